@@ -1,0 +1,29 @@
+"""lsdiff-env: a rear-wheel-drive car with an electronically controlled limited-slip
+differential, as a Gymnasium benchmark and a handling-analysis toolkit (Greco, 2007)."""
+
+from .vehicle import (
+    PRESETS,
+    Aero,
+    Brakes,
+    Chassis,
+    Differential,
+    DiffMode,
+    Driveline,
+    Inputs,
+    Telemetry,
+    TyreParams,
+    Tyres,
+    VehicleParams,
+    get_preset,
+    load_params,
+    save_params,
+    simulate,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Aero", "Brakes", "Chassis", "DiffMode", "Differential", "Driveline", "Inputs", "PRESETS",
+    "Telemetry", "TyreParams", "Tyres", "VehicleParams", "get_preset", "load_params",
+    "save_params", "simulate",
+]

@@ -1,0 +1,140 @@
+"""The batched vehicle core: N cars as arrays, advanced by compiled kernels.
+
+:class:`VehicleBatch` owns the arrays (layouts in :mod:`layout`) and calls
+:func:`advance` (one thread) or :func:`advance_parallel` (all cores, for large N).
+The single environment is the N = 1 case of the same code, so the two can never disagree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ._jit import jit, jit_parallel, prange
+from .dynamics import LOCKED, substep
+from .layout import (
+    C_MU11,
+    C_MU22,
+    NC,
+    NP,
+    NS,
+    NT,
+    S_GEARPREV,
+    S_PACT,
+    S_R,
+    S_U,
+    S_V,
+    S_W11,
+    S_W12,
+    S_W21,
+    S_W22,
+    pack_params,
+)
+from .params import VehicleParams
+
+PARALLEL_MIN_CARS = 32  # below this many cars, thread start-up costs more than it saves
+
+
+@jit
+def advance(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray, gear: np.ndarray,
+            n_sub: int, dt: float, tel: np.ndarray, record: bool) -> None:
+    """Advance every car ``n_sub`` physics steps of ``dt`` s with inputs ``C`` held."""
+    for i in range(P.shape[0]):
+        for k in range(n_sub):
+            substep(P[i], S[i], C[i], mode, gear, i, dt, tel, k, record)
+
+
+@jit_parallel
+def advance_parallel(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray,
+                     gear: np.ndarray, n_sub: int, dt: float, tel: np.ndarray,
+                     record: bool) -> None:
+    """:func:`advance` with the cars spread over the available cores."""
+    for i in prange(P.shape[0]):
+        for k in range(n_sub):
+            substep(P[i], S[i], C[i], mode, gear, i, dt, tel, k, record)
+
+
+_NO_TELEMETRY = np.zeros((1, 1, NT))
+
+
+class VehicleBatch:
+    """State, parameters and inputs of N cars.
+
+    Parameters
+    ----------
+    params : one :class:`VehicleParams` for all cars or a sequence of N.
+    n : number of cars.
+    dt : physics step, s.
+    actuator : apply the hydraulic actuator lag to the commanded clutch force.
+    """
+
+    def __init__(self, params: VehicleParams | Sequence[VehicleParams], n: int = 1,
+                 dt: float = 1e-3, actuator: bool = False) -> None:
+        if not (isinstance(dt, float | int) and 0.0 < dt <= 0.01):
+            raise ValueError(f"dt = {dt!r} is invalid: expected a physics step in (0, 0.01] s")
+        if int(n) < 1:
+            raise ValueError(f"n = {n!r} is invalid: expected at least one car")
+        self.n = int(n)
+        self.dt = float(dt)
+        self.actuator = actuator
+        self.P = np.zeros((self.n, NP))
+        self.S = np.zeros((self.n, NS))
+        self.C = np.zeros((self.n, NC))
+        self.C[:, C_MU11:C_MU22 + 1] = 1.0
+        self.mode = np.full(self.n, LOCKED, dtype=np.int64)
+        self.gear = np.ones(self.n, dtype=np.int64)
+        single = isinstance(params, VehicleParams)
+        self.params: list[VehicleParams] = [params] * self.n if single else list(params)
+        if len(self.params) != self.n:
+            raise ValueError(f"got {len(self.params)} parameter sets for n = {self.n} cars")
+        for i, prm in enumerate(self.params):
+            self.set_params(i, prm)
+
+    def set_params(self, i: int, params: VehicleParams) -> None:
+        """Give car ``i`` the parameters ``params``."""
+        self.params[i] = params
+        self.P[i] = pack_params(params, self.actuator)
+
+    def reset_car(self, i: int, speed: float, gear: int, p: float = 0.0) -> None:
+        """Car ``i`` driving straight at ``speed`` m/s, wheels rolling, in ``gear``.
+
+        The differential starts LOCKED (equal wheel speeds, consistent with any p: the
+        locked clutch torque is zero on a straight line) and the actuator at ``p``.
+        """
+        prm = self.params[i]
+        if not 1 <= gear <= prm.driveline.n_gears:
+            raise ValueError(f"gear = {gear} is invalid: expected 1..{prm.driveline.n_gears}")
+        self.S[i] = 0.0
+        self.S[i, S_U] = speed
+        self.S[i, S_W11] = self.S[i, S_W12] = speed / prm.tyres.front.radius
+        self.S[i, S_W21] = self.S[i, S_W22] = speed / prm.tyres.rear.radius
+        self.S[i, S_PACT] = p
+        self.S[i, S_GEARPREV] = gear
+        self.gear[i] = gear
+        self.mode[i] = LOCKED
+        self.C[i] = 0.0
+        self.C[i, C_MU11:C_MU22 + 1] = 1.0
+
+    def advance(self, n_sub: int, telemetry: np.ndarray | None = None) -> None:
+        """Advance all cars ``n_sub`` physics steps with the current inputs ``C``.
+
+        ``telemetry``, if given, has shape (N, n_sub, NT) and receives one row per step.
+        """
+        record = telemetry is not None
+        tel = telemetry if record else _NO_TELEMETRY
+        kernel = advance_parallel if self.n >= PARALLEL_MIN_CARS else advance
+        kernel(self.P, self.S, self.C, self.mode, self.gear, int(n_sub), self.dt, tel, record)
+
+    def state_is_finite(self) -> np.ndarray:
+        """Boolean (N,) mask of cars whose state holds no NaN or inf."""
+        return np.isfinite(self.S).all(axis=1)
+
+    @property
+    def speed(self) -> np.ndarray:
+        """Forward speed u of each car, m/s."""
+        return self.S[:, S_U]
+
+    def kinematics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u, v, r) of each car."""
+        return self.S[:, S_U], self.S[:, S_V], self.S[:, S_R]

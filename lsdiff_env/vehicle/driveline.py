@@ -1,0 +1,85 @@
+"""Engine map and gearbox of the rigid driveline [thesis 4.17-4.20, 4.29]."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ._jit import jit
+from .layout import (
+    P_DRAG0,
+    P_DRAGC,
+    P_FINAL,
+    P_GEAR,
+    P_IDLE,
+    P_MAP_T,
+    P_MAP_W,
+    P_NGEAR,
+    P_NMAP,
+    P_REVLIM,
+)
+
+if TYPE_CHECKING:
+    from .params import VehicleParams
+
+
+@jit
+def overall_ratio(P: np.ndarray, gear: int) -> float:
+    """tau = Wc / We for ``gear`` (1-based, clipped to the gearbox) [4.17]."""
+    n = int(P[P_NGEAR])
+    g = min(max(gear, 1), n)
+    return 1.0 / (P[P_GEAR + g - 1] * P[P_FINAL])
+
+
+@jit
+def engine_torque(P: np.ndarray, we: float, throttle: float) -> float:
+    """Engine torque Te (N m) at engine speed ``we`` (rad/s) and throttle 0..1.
+
+    ``throttle * T_full(We) - (1 - throttle) * T_drag(We)``: the full-throttle curve is
+    interpolated linearly in the map (flat outside it); the closed-throttle drag
+    ``drag_torque0 + drag_coeff We`` is friction, so it fades to zero as We -> 0 below idle
+    (it never spins the engine backwards).  Above the rev limit the fuel is cut.
+    """
+    n = int(P[P_NMAP])
+    if we <= P[P_MAP_W]:
+        full = P[P_MAP_T]
+    elif we >= P[P_MAP_W + n - 1]:
+        full = P[P_MAP_T + n - 1]
+    else:
+        k = 1
+        while P[P_MAP_W + k] < we:
+            k += 1
+        w0 = P[P_MAP_W + k - 1]
+        t0 = P[P_MAP_T + k - 1]
+        full = t0 + (P[P_MAP_T + k] - t0) * (we - w0) / (P[P_MAP_W + k] - w0)
+    drag = (P[P_DRAG0] + P[P_DRAGC] * abs(we)) * min(max(we, 0.0) / P[P_IDLE], 1.0)
+    if we > P[P_REVLIM]:
+        return -drag
+    return throttle * full - (1.0 - throttle) * drag
+
+
+def gear_for_speed(params: VehicleParams, speed: float, rev_share: float = 0.7) -> int:
+    """Lowest gear whose engine speed at road ``speed`` (m/s) stays below
+    ``rev_share`` of the rev limit (wheels rolling without slip): the starting gear."""
+    d = params.driveline
+    w_wheel = speed / params.tyres.rear.radius
+    for gear in range(1, d.n_gears + 1):
+        if w_wheel / d.tau(gear) <= rev_share * d.rev_limit:
+            return gear
+    return d.n_gears
+
+
+def automatic_gear(params: VehicleParams, gear: int, we: float, up_share: float = 0.95,
+                   down_share: float = 0.45) -> int:
+    """Gear after a simple automatic shift rule: up above ``up_share`` of the rev limit,
+    down when the engine would stay below ``up_share`` after the downshift and is now under
+    ``down_share`` of it.  ``we`` is the engine speed in rad/s."""
+    d = params.driveline
+    if we > up_share * d.rev_limit and gear < d.n_gears:
+        return gear + 1
+    if gear > 1 and we < down_share * d.rev_limit:
+        we_down = we * d.tau(gear) / d.tau(gear - 1)
+        if we_down < up_share * d.rev_limit:
+            return gear - 1
+    return gear

@@ -1,0 +1,206 @@
+"""Open-loop simulation: :func:`simulate` drives the batched core with a function of time."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .core import VehicleBatch
+from .driveline import automatic_gear, gear_for_speed
+from .layout import (
+    C_MB11,
+    C_MB22,
+    C_MU11,
+    C_MU22,
+    C_PCMD,
+    C_STEER,
+    C_THROTTLE,
+    NT,
+    S_EAERO,
+    S_EBRAKE,
+    S_ECLUTCH,
+    S_EENG,
+    S_ESHIFT,
+    S_ETYRE,
+    S_NSWITCH,
+    S_R,
+    S_U,
+    S_V,
+    S_W11,
+    S_W22,
+    T_WE,
+    TEL_NAMES,
+)
+from .params import VehicleParams
+
+
+class Inputs(NamedTuple):
+    """Driver and controller inputs held over one control interval.
+
+    steer : road-wheel steer angle delta, rad (+ = left).
+    throttle : 0..1.
+    brake : brake torques on wheels 11, 12, 21, 22, N m (>= 0).
+    p : clutch normal force, N (>= 0).
+    gear : gear to engage (1-based), or None to keep the gear / shift automatically.
+    """
+
+    steer: float = 0.0
+    throttle: float = 0.0
+    brake: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    p: float = 0.0
+    gear: int | None = None
+
+
+@dataclass
+class Telemetry:
+    """One row per physics step; wheel order 11, 12, 21, 22 (FL, FR, RL, RR).
+
+    Scalar channels (n,): ``t`` (s), ``u, v`` (m/s), ``r`` (rad/s), ``mode``
+    (:class:`DiffMode`), ``Tf, Tf_max`` (N m at the pinion), ``p`` (N), ``throttle``,
+    ``steer`` (rad), ``gear``, ``x, y`` (m), ``psi`` (rad), ``ax, ay`` (m/s^2, true
+    accelerations of G), ``Te`` (N m), ``We`` (rad/s).  Wheel channels (n, 4): ``omega``
+    (rad/s), ``Fx, Fy, Fz`` (N, wheel frames), ``sx, sy`` (theoretical slips), ``Mb``
+    (signed brake torques, N m).  ``energy`` holds the run's energy account in J:
+    ``engine`` work and the losses ``tyre, clutch, brake, aero, shift`` plus the
+    ``kinetic`` energy at start and end (:func:`kinetic_energy`).  ``mode_switches``
+    counts differential mode changes.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    r: np.ndarray
+    omega: np.ndarray
+    mode: np.ndarray
+    Tf: np.ndarray
+    Tf_max: np.ndarray
+    Fx: np.ndarray
+    Fy: np.ndarray
+    Fz: np.ndarray
+    sx: np.ndarray
+    sy: np.ndarray
+    Mb: np.ndarray
+    p: np.ndarray
+    throttle: np.ndarray
+    steer: np.ndarray
+    gear: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    psi: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    Te: np.ndarray
+    We: np.ndarray
+    energy: dict[str, float]
+    mode_switches: int
+
+    @classmethod
+    def from_rows(cls, rows: np.ndarray, energy: dict[str, float], switches: int) -> Telemetry:
+        col = {name: rows[:, j] for j, name in enumerate(TEL_NAMES)}
+
+        def wheels(prefix: str) -> np.ndarray:
+            return np.stack([col[f"{prefix}{ij}"] for ij in ("11", "12", "21", "22")], axis=1)
+
+        scalars = {n: col[n] for n in ("t", "u", "v", "r", "Tf", "Tf_max", "p", "throttle",
+                                      "steer", "x", "y", "psi", "ax", "ay", "Te", "We")}
+        return cls(**scalars, omega=wheels("w"), mode=col["mode"].astype(np.int64),
+                   gear=col["gear"].astype(np.int64), Fx=wheels("fx"), Fy=wheels("fy"),
+                   Fz=wheels("fz"), sx=wheels("sx"), sy=wheels("sy"), Mb=wheels("mb"),
+                   energy=energy, mode_switches=switches)
+
+
+def kinetic_energy(params: VehicleParams, state: np.ndarray, gear: int) -> float:
+    """Kinetic energy (J) of chassis, wheels and driveline of one car's state row.
+
+    0.5 m (u^2 + v^2) + 0.5 J r^2 + 0.5 Jw (W11^2 + W12^2) + 0.5 Ja (W21^2 + W22^2)
+    + 0.5 Jt Wc^2 with Jt = Jc + Je / tau^2 and Wc = (W21 + W22) / 2 [4.19-4.27].
+    """
+    c, d = params.chassis, params.driveline
+    u, v, r = state[S_U], state[S_V], state[S_R]
+    w11, w12, w21, w22 = state[S_W11:S_W22 + 1]
+    tau = d.tau(gear)
+    jt = d.Jc + d.Je / tau**2
+    wc = 0.5 * (w21 + w22)
+    return (0.5 * c.m * (u * u + v * v) + 0.5 * c.J * r * r
+            + 0.5 * d.Jw * (w11 * w11 + w12 * w12) + 0.5 * d.Ja * (w21 * w21 + w22 * w22)
+            + 0.5 * jt * wc * wc)
+
+
+def _check_inputs(inp: Inputs, t: float, params: VehicleParams) -> None:
+    values = {"steer": inp.steer, "throttle": inp.throttle, "p": inp.p}
+    values.update({f"brake[{j}]": b for j, b in enumerate(inp.brake)})
+    for name, value in values.items():
+        if not math.isfinite(value):
+            raise ValueError(f"inputs({t:.3f}).{name} = {value!r}: inputs must be finite")
+    if len(inp.brake) != 4:
+        raise ValueError(f"inputs({t:.3f}).brake needs 4 wheel torques, got {len(inp.brake)}")
+    if inp.p < 0 or any(b < 0 for b in inp.brake):
+        raise ValueError(f"inputs({t:.3f}): p and brake torques must be >= 0, got {inp}")
+    if inp.gear is not None and not 1 <= inp.gear <= params.driveline.n_gears:
+        n = params.driveline.n_gears
+        raise ValueError(f"inputs({t:.3f}).gear = {inp.gear}: expected 1..{n}")
+
+
+def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: float,
+             dt: float = 1e-3, control_dt: float = 1e-2, initial_speed: float = 20.0,
+             initial_gear: int | None = None, mu: float | tuple[float, float, float, float] = 1.0,
+             auto_shift: bool = True, actuator: bool = False) -> Telemetry:
+    """Simulate one car open loop and return its :class:`Telemetry`.
+
+    Parameters
+    ----------
+    params : the vehicle.
+    inputs : ``inputs(t) -> Inputs``, called once per control interval (zero-order hold).
+    t_end : simulated time, s.
+    dt : physics step, s.
+    control_dt : input hold interval, s (a whole number of physics steps).
+    initial_speed : straight-line start speed, m/s (wheels rolling, differential locked).
+    initial_gear : starting gear; default the lowest gear below 70 % of the rev limit.
+    mu : road friction scale, one value or one per wheel.
+    auto_shift : when ``Inputs.gear`` is None, shift automatically
+        (:func:`automatic_gear`); else keep the gear.
+    actuator : pass p through the hydraulic actuator lag (default: p acts directly, as
+        in the thesis' simulations).
+    """
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end = {t_end!r} is invalid: expected a positive time in s")
+    n_sub = round(control_dt / dt)
+    if n_sub < 1 or not math.isclose(n_sub * dt, control_dt, rel_tol=1e-9):
+        raise ValueError(f"control_dt = {control_dt} must be a whole multiple of dt = {dt}")
+    if not (math.isfinite(initial_speed) and initial_speed >= 0):
+        raise ValueError(f"initial_speed = {initial_speed!r}: expected a speed >= 0 m/s")
+    car = VehicleBatch(params, 1, dt=dt, actuator=actuator)
+    gear = gear_for_speed(params, initial_speed) if initial_gear is None else initial_gear
+    car.reset_car(0, initial_speed, gear)
+    car.C[0, C_MU11:C_MU22 + 1] = mu
+    ke0 = kinetic_energy(params, car.S[0], gear)
+    n_ctrl = math.ceil(t_end / control_dt - 1e-9)
+    rows = np.zeros((1, n_ctrl * n_sub, NT))
+    for j in range(n_ctrl):
+        t = j * control_dt
+        inp = inputs(t)
+        _check_inputs(inp, t, params)
+        if inp.gear is not None:
+            car.gear[0] = inp.gear
+        elif auto_shift and j > 0:
+            car.gear[0] = automatic_gear(params, int(car.gear[0]), rows[0, j * n_sub - 1, T_WE])
+        car.C[0, C_STEER] = inp.steer
+        car.C[0, C_THROTTLE] = inp.throttle
+        car.C[0, C_MB11:C_MB22 + 1] = inp.brake
+        car.C[0, C_PCMD] = inp.p
+        car.advance(n_sub, rows[:, j * n_sub:(j + 1) * n_sub])
+        if not car.state_is_finite()[0]:
+            raise FloatingPointError(
+                f"the simulation became non-finite at t = {t + control_dt:.3f} s; "
+                "check the parameters (or report a bug with them)")
+    s = car.S[0]
+    energy = {"engine": s[S_EENG], "tyre": s[S_ETYRE], "clutch": s[S_ECLUTCH],
+              "brake": s[S_EBRAKE], "aero": s[S_EAERO], "shift": s[S_ESHIFT],
+              "kinetic_start": ke0,
+              "kinetic_end": kinetic_energy(params, s, int(car.gear[0]))}
+    return Telemetry.from_rows(rows[0], {k: float(v) for k, v in energy.items()},
+                               int(s[S_NSWITCH]))
