@@ -81,10 +81,7 @@ def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
                               params.aero, params.driveline, params.differential, params.brakes)
     row = np.zeros(NP)
     l = c.l  # noqa: E741 - thesis symbol
-    k_phi = c.k_phi1 + c.k_phi2
-    d_g = (c.a2 * c.d1 + c.a1 * c.d2) / l
-    b1 = (c.a2 * c.d1 / l + c.k_phi1 / k_phi * (c.h - d_g)) / c.t1
-    b2 = (c.a1 * c.d2 / l + c.k_phi2 / k_phi * (c.h - d_g)) / c.t2
+    b1, b2 = c.load_transfer
     row[[P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2]] = (
         c.m, c.J, c.a1, c.a2, c.t1, c.t2, c.h, l, b1, b2)
     row[P_R1:P_EF + 1] = (tf.radius, tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E)

@@ -71,6 +71,22 @@ class Chassis:
         """Wheelbase a1 + a2, m."""
         return self.a1 + self.a2
 
+    @property
+    def d(self) -> float:
+        """Roll-axis height under G, d = (a2 d1 + a1 d2) / l, m [4.13]."""
+        return (self.a2 * self.d1 + self.a1 * self.d2) / self.l
+
+    @property
+    def load_transfer(self) -> tuple[float, float]:
+        """Lateral load-transfer coefficients (B1, B2), m/m: dFz_i = m B_i ay [4.12, 4.13].
+
+        B1 = (a2 d1 / l + k_phi1 / k_phi (h - d)) / t1, B2 likewise with a1, d2, k_phi2, t2.
+        """
+        k_phi = self.k_phi1 + self.k_phi2
+        b1 = (self.a2 * self.d1 / self.l + self.k_phi1 / k_phi * (self.h - self.d)) / self.t1
+        b2 = (self.a1 * self.d2 / self.l + self.k_phi2 / k_phi * (self.h - self.d)) / self.t2
+        return b1, b2
+
 
 @dataclass(frozen=True)
 class TyreParams:
