@@ -1,0 +1,210 @@
+"""Corner geometry and the path frame: entry straight, clothoid-arc-clothoid, exit straight.
+
+The corner is a left or right turn of radius ``R`` (m) and turn angle ``theta`` (rad) built
+from a clothoid (curvature rising linearly from 0 to 1/R over ``Lc``), a circular arc and a
+mirror clothoid, between an entry straight and an exit straight.  An exit line crosses the
+road ``exit_distance`` m after the end of the corner.  Stations along the centreline:
+
+    0 ── s0 (corner start) ── s1 (arc start) ── s_apex (middle of the arc) ── s2 (arc end)
+      ── s3 (corner end) ── s_exit (exit line) ── s_end
+
+The centreline is tabulated every :data:`DS` m in a float64 table (columns ``TR_*``): x, y
+(m, global frame: start at the origin heading along +x), heading (rad), curvature (1/m,
++ = left) and the driver's target speed (m/s, filled by :mod:`lsdiff_env.scenario.driver`).
+Between table points the centreline is the straight chord (error DS^2 / (8 R), 2 mm at
+R = 15 m).  The compiled :func:`path_frame` projects a car onto it: station s, lateral
+offset (m, + = left of the centreline) and heading error (rad, car minus road).
+
+Nothing here imports Gymnasium: the scenario is usable on its own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..vehicle._jit import jit
+
+DS = 0.5  # m, spacing of the centreline table
+TR_X, TR_Y, TR_HDG, TR_KAP, TR_VREF = range(5)
+NTR = 5
+TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs road ahead)
+
+
+@dataclass(frozen=True)
+class CornerGeometry:
+    """One corner.
+
+    Attributes
+    ----------
+    radius : arc radius R, m.
+    turn_angle : total heading change theta, rad (0 < theta <= pi).
+    direction : +1 left turn, -1 right turn.
+    clothoid_share : share of theta turned in the two clothoids together (0 = pure arc,
+        1 = no arc); each clothoid is Lc = clothoid_share R theta long (:attr:`lc`).
+    entry_length : entry straight, m.
+    exit_distance : distance from the corner's end to the exit line, m.
+    half_width : half the road width, m.
+    """
+
+    radius: float
+    turn_angle: float
+    direction: int
+    clothoid_share: float
+    entry_length: float
+    exit_distance: float
+    half_width: float
+
+    @property
+    def lc(self) -> float:
+        """Length of each clothoid, m: both together turn clothoid_share * theta."""
+        return self.clothoid_share * self.radius * self.turn_angle
+
+    @property
+    def la(self) -> float:
+        """Length of the circular arc, m."""
+        return self.radius * self.turn_angle - self.lc
+
+    def stations(self) -> dict[str, float]:
+        """Stations (m along the centreline) of the corner's landmarks."""
+        s0 = self.entry_length
+        s1 = s0 + self.lc
+        s2 = s1 + self.la
+        s3 = s2 + self.lc
+        s_exit = s3 + self.exit_distance
+        return {"s0": s0, "s1": s1, "s_apex": 0.5 * (s1 + s2), "s2": s2, "s3": s3,
+                "s_exit": s_exit, "s_end": s_exit + TAIL}
+
+    def n_points(self) -> int:
+        """Rows of the centreline table."""
+        return int(math.ceil(self.stations()["s_end"] / DS)) + 2
+
+
+@jit
+def _heading(s: float, s0: float, lc: float, la: float, k0: float) -> float:
+    """Heading (rad) at station ``s`` of the piecewise-linear curvature profile."""
+    if s <= s0:
+        return 0.0
+    q = s - s0
+    if q <= lc:
+        return k0 * q * q / (2.0 * lc) if lc > 0.0 else 0.0
+    q -= lc
+    if q <= la:
+        return k0 * lc / 2.0 + k0 * q
+    q -= la
+    if q <= lc:
+        return k0 * lc / 2.0 + k0 * la + k0 * (q - q * q / (2.0 * lc))
+    return k0 * (lc + la)
+
+
+@jit
+def _curvature(s: float, s0: float, lc: float, la: float, k0: float) -> float:
+    if s <= s0:
+        return 0.0
+    q = s - s0
+    if q <= lc:
+        return k0 * q / lc
+    q -= lc
+    if q <= la:
+        return k0
+    q -= la
+    if q <= lc:
+        return k0 * (1.0 - q / lc)
+    return 0.0
+
+
+@jit
+def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
+                     k0: float) -> None:
+    """Fill rows 0..n-1 of ``table`` (columns TR_X..TR_KAP) for the corner.
+
+    ``k0`` = direction / R (1/m).  Heading is exact; positions integrate cos/sin of the
+    heading by Simpson's rule over each DS interval (error far below a millimetre).
+    """
+    x = 0.0
+    y = 0.0
+    for j in range(n):
+        s = j * DS
+        if j > 0:
+            sa = s - DS
+            ha = _heading(sa, s0, lc, la, k0)
+            hm = _heading(sa + 0.5 * DS, s0, lc, la, k0)
+            hb = _heading(s, s0, lc, la, k0)
+            x += DS * (math.cos(ha) + 4.0 * math.cos(hm) + math.cos(hb)) / 6.0
+            y += DS * (math.sin(ha) + 4.0 * math.sin(hm) + math.sin(hb)) / 6.0
+        table[j, TR_X] = x
+        table[j, TR_Y] = y
+        table[j, TR_HDG] = _heading(s, s0, lc, la, k0)
+        table[j, TR_KAP] = _curvature(s, s0, lc, la, k0)
+
+
+@jit
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to (-pi, pi]."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@jit
+def _dist2(table: np.ndarray, j: int, x: float, y: float) -> float:
+    dx = x - table[j, TR_X]
+    dy = y - table[j, TR_Y]
+    return dx * dx + dy * dy
+
+
+@jit
+def path_frame(table: np.ndarray, n: int, x: float, y: float, psi: float,
+               hint: int) -> tuple[int, float, float, float]:
+    """Project the pose (x, y, psi) on the centreline.
+
+    A local search from the table row ``hint`` (the previous answer) walks to the nearest
+    row, then projects on the chord to its successor.  Returns ``(row, s, e_y, e_psi)``:
+    station (m), lateral offset (m, + = left of the centreline) and heading error
+    psi - road heading (rad, wrapped).
+    """
+    j = min(max(hint, 0), n - 2)
+    d = _dist2(table, j, x, y)
+    while j + 1 < n - 1:
+        dn = _dist2(table, j + 1, x, y)
+        if dn >= d:
+            break
+        j += 1
+        d = dn
+    while j > 0:
+        dp = _dist2(table, j - 1, x, y)
+        if dp >= d:
+            break
+        j -= 1
+        d = dp
+    # chord j -> j+1; step back one chord if the car is behind row j
+    h = table[j, TR_HDG]
+    c, sn = math.cos(h), math.sin(h)
+    along = (x - table[j, TR_X]) * c + (y - table[j, TR_Y]) * sn
+    if along < 0.0 and j > 0:
+        j -= 1
+    x0, y0 = table[j, TR_X], table[j, TR_Y]
+    tx, ty = table[j + 1, TR_X] - x0, table[j + 1, TR_Y] - y0
+    norm = math.sqrt(tx * tx + ty * ty)
+    tx /= norm
+    ty /= norm
+    along = (x - x0) * tx + (y - y0) * ty
+    e_y = tx * (y - y0) - ty * (x - x0)
+    t = min(max(along / DS, 0.0), 1.0)
+    hdg = table[j, TR_HDG] + t * (table[j + 1, TR_HDG] - table[j, TR_HDG])
+    s = j * DS + along
+    return j, s, e_y, wrap_angle(psi - hdg)
+
+
+@jit
+def sample(table: np.ndarray, n: int, s: float, col: int) -> float:
+    """Column ``col`` of the centreline table at station ``s`` (m), linearly interpolated
+    (held at the ends)."""
+    q = s / DS
+    if q <= 0.0:
+        return table[0, col]
+    j = int(q)
+    if j >= n - 1:
+        return table[n - 1, col]
+    t = q - j
+    return table[j, col] + t * (table[j + 1, col] - table[j, col])

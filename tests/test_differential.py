@@ -1,0 +1,71 @@
+"""The differential finite-state machine [4.31-4.36, Fig. 4.8] and the batched core."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import lsdiff_env
+from lsdiff_env import DiffMode, Inputs, simulate
+from lsdiff_env.vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
+from lsdiff_env.vehicle.layout import C_PCMD, C_STEER, C_THROTTLE
+
+F1 = lsdiff_env.get_preset("f1")
+
+
+def with_ks(params, ratio):
+    diff = dataclasses.replace(params.differential, ks=ratio * params.differential.kc)
+    return dataclasses.replace(params, differential=diff)
+
+
+def steady_turn(params, p):
+    return simulate(params, lambda t: Inputs(steer=0.02 if t > 0.5 else 0.0, throttle=0.3, p=p),
+                    6.0, initial_speed=30.0)
+
+
+@pytest.fixture(scope="module")
+def locked_torque():
+    tel = steady_turn(F1, F1.differential.p_max)
+    return float(np.mean(np.abs(tel.Tf[tel.t > 2.0])))
+
+
+@pytest.mark.parametrize("share", [0.98, 1.0, 1.02])
+def test_static_capacity_above_kinetic_removes_stick_slip_chatter(locked_torque, share):
+    # |Tf| hovering at the capacity: with ks = kc (the thesis' choice) the FSM dwells one
+    # step at a time; a 10 % higher static capacity gives a handful of real stick-slip cycles
+    switches = {}
+    for ratio in (1.0, 1.1):
+        params = with_ks(F1, ratio)
+        tel = steady_turn(params, share * locked_torque / params.differential.ks)
+        switches[ratio] = tel.mode_switches
+    assert switches[1.0] > 100
+    assert switches[1.1] <= 15
+
+
+def test_unlocked_axle_does_not_relock_while_the_speeds_part():
+    # after the guard |Tf| > ks p opens the clutch, |W21 - W22| < eps but growing: stay slipping
+    tel = steady_turn(F1, 0.5 * F1.differential.p_max * 0.004)
+    slipping = tel.mode != DiffMode.LOCKED
+    assert slipping[tel.t > 1.0].all()
+
+
+def test_batched_lanes_equal_single_cars_bit_for_bit():
+    n = PARALLEL_MIN_CARS + 8  # the parallel kernel
+    rng = np.random.default_rng(3)
+    steer, throttle = rng.uniform(-0.05, 0.05, n), rng.uniform(0, 1, n)
+    p = rng.uniform(0, F1.differential.p_max * 0.01, n)
+    batch = VehicleBatch(F1, n)
+    for i in range(n):
+        batch.reset_car(i, 25.0, 3)
+    batch.C[:, C_STEER], batch.C[:, C_THROTTLE], batch.C[:, C_PCMD] = steer, throttle, p
+    for _ in range(50):
+        batch.advance(10)
+    for i in (0, 7, n - 1):
+        single = VehicleBatch(F1)
+        single.reset_car(0, 25.0, 3)
+        single.C[0, C_STEER], single.C[0, C_THROTTLE], single.C[0, C_PCMD] = (
+            steer[i], throttle[i], p[i])
+        for _ in range(50):
+            single.advance(10)
+        np.testing.assert_array_equal(single.S[0], batch.S[i])
+        assert single.mode[0] == batch.mode[i]

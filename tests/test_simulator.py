@@ -1,0 +1,152 @@
+"""Whole-car behaviour of the chapter 4 model: symmetry, limits, braking, energy."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import lsdiff_env
+from lsdiff_env import DiffMode, Inputs, simulate
+
+SPORTS = lsdiff_env.get_preset("sports")
+
+
+def turn(steer, throttle=0.4, p=0.0):
+    return lambda t: Inputs(steer=steer if t >= 0.5 else 0.0, throttle=throttle, p=p)
+
+
+def test_straight_line_gives_no_lateral_motion_and_no_mode_switch():
+    tel = simulate(SPORTS, lambda t: Inputs(throttle=1.0, p=5000.0), 6.0, initial_speed=10.0)
+    assert np.all(tel.v == 0.0) and np.all(tel.r == 0.0)
+    assert tel.mode_switches == 0 and np.all(tel.mode == DiffMode.LOCKED)
+    assert tel.u[-1] > 25.0  # it did accelerate (and shift: gears went up)
+    assert tel.gear[-1] > tel.gear[0]
+
+
+def test_mirrored_steer_mirrors_v_r_and_swaps_left_and_right():
+    left = simulate(SPORTS, turn(0.03, p=3000.0), 4.0)
+    right = simulate(SPORTS, turn(-0.03, p=3000.0), 4.0)
+    np.testing.assert_allclose(right.u, left.u, rtol=1e-12)
+    np.testing.assert_allclose(right.v, -left.v, atol=1e-9)
+    np.testing.assert_allclose(right.r, -left.r, atol=1e-9)
+    np.testing.assert_allclose(right.omega, left.omega[:, [1, 0, 3, 2]], rtol=1e-12)
+    np.testing.assert_allclose(right.Fz, left.Fz[:, [1, 0, 3, 2]], rtol=1e-9)
+    np.testing.assert_array_equal(right.mode, np.where(left.mode == 0, 0, 3 - left.mode))
+    assert np.abs(left.r).max() > 0.2
+
+
+def test_open_differential_sends_equal_torques():
+    # p = 0: Tf = 0, so in steady cornering each rear wheel gets Te/(2 tau) [4.30] and, with
+    # equal wheel accelerations, Fx21 = Fx22 even though the inner wheel is less loaded
+    tel = simulate(SPORTS, turn(0.04, throttle=0.25), 6.0, initial_speed=15.0)
+    assert np.all(tel.Tf == 0.0)
+    late = tel.t > 5.0
+    assert np.all(tel.Fz[late, 2] < 0.8 * tel.Fz[late, 3])
+    np.testing.assert_allclose(tel.Fx[late, 2], tel.Fx[late, 3], rtol=0.01)
+    assert np.all(tel.omega[late, 3] > tel.omega[late, 2])  # outer wheel faster
+
+
+def test_huge_clutch_force_keeps_the_axle_locked():
+    strong = dataclasses.replace(SPORTS.differential, p_max=1e9)
+    params = dataclasses.replace(SPORTS, differential=strong)
+    tel = simulate(params, turn(0.08, throttle=1.0, p=1e9), 5.0, initial_speed=12.0)
+    assert np.all(tel.mode == DiffMode.LOCKED) and tel.mode_switches == 0
+    np.testing.assert_array_equal(tel.omega[:, 2], tel.omega[:, 3])
+    assert np.abs(tel.Tf).max() > 100.0  # it had real torque to carry
+
+
+def test_locked_axle_in_a_left_turn_favours_the_inner_wheel():
+    # equal speeds, shorter inner path: more drive slip on the inner wheel, Fx21 > Fx22,
+    # an understeering yaw moment Mz2 = (Fx22 - Fx21) t2/2 < 0 (sections 1.2, 4.6)
+    tel = simulate(SPORTS, turn(0.02, throttle=0.3, p=SPORTS.differential.p_max), 5.0,
+                   initial_speed=20.0)
+    late = tel.t > 3.0
+    assert np.all(tel.Fx[late, 2] > tel.Fx[late, 3])
+    assert np.all(tel.Tf[late] < 0)
+
+
+def test_full_braking_from_30_m_s_stops_without_nan_or_reverse_spin():
+    mu_g = SPORTS.tyres.front.friction(SPORTS.static_loads()[0]) * 9.81
+    tel = simulate(SPORTS, lambda t: Inputs(brake=SPORTS.brakes.wheel_torques(1.0)), 6.0,
+                   initial_speed=30.0, auto_shift=False, initial_gear=3)
+    assert np.isfinite(tel.u).all() and np.isfinite(tel.Fx).all()
+    assert tel.omega.min() >= 0.0  # brakes are friction: they never reverse a wheel
+    stop = np.argmax(tel.u < 0.05)
+    assert stop > 0 and np.all(tel.u[stop:] < 0.05) and tel.u[-1] >= 0.0
+    decel = 30.0 / tel.t[stop]
+    # full pedal locks the wheels: they slide at Ft(inf) = D sin(C pi / 2) [1.26]
+    sliding = mu_g * np.sin(SPORTS.tyres.front.C * np.pi / 2)
+    assert decel == pytest.approx(sliding, rel=0.12)
+
+
+def test_best_braking_reaches_about_mu_g():
+    mu_g = SPORTS.tyres.front.friction(SPORTS.static_loads()[0]) * 9.81
+    best = 0.0
+    for pedal in (0.45, 0.5, 0.55, 0.6, 0.65):
+        tel = simulate(SPORTS, lambda t, pedal=pedal: Inputs(brake=SPORTS.brakes.wheel_torques(
+            pedal)), 1.0, initial_speed=30.0, auto_shift=False, initial_gear=3)
+        best = max(best, -np.mean(tel.ax[tel.t > 0.3]))
+    assert 0.85 * mu_g < best < 1.05 * mu_g
+
+
+def test_standstill_stays_at_rest_and_launches_forward():
+    rest = simulate(SPORTS, lambda t: Inputs(), 2.0, initial_speed=0.0, initial_gear=1)
+    assert np.isfinite(rest.u).all() and np.abs(rest.u).max() < 1e-6
+    launch = simulate(SPORTS, lambda t: Inputs(throttle=0.5), 2.0, initial_speed=0.0,
+                      initial_gear=1)
+    assert np.isfinite(launch.u).all() and launch.u[-1] > 3.0
+
+
+def test_load_transfer_follows_the_true_lateral_acceleration():
+    # spin the car: in a slide u r overstates ay; loads follow ay = dv/dt + u r (MODEL.md)
+    tel = simulate(SPORTS, turn(0.15, throttle=1.0, p=SPORTS.differential.p_max), 4.0,
+                   initial_speed=25.0, mu=0.6)
+    b1, b2 = SPORTS.chassis.load_transfer
+    m = SPORTS.chassis.m
+    inside = (tel.Fz > 0).all(axis=1)
+    dfz = 0.5 * (tel.Fz[inside, 3] - tel.Fz[inside, 2])
+    np.testing.assert_allclose(dfz, m * b2 * tel.ay[inside], rtol=1e-9, atol=1e-6)
+    ur = tel.u * tel.r
+    assert np.max(np.abs(ur - tel.ay)) > 3.0  # it did slide: u r and ay parted
+    assert np.all(np.abs(tel.ay) < 1.3 * 9.81 * 1.15)
+
+
+def test_inputs_are_called_once_per_control_interval_and_validated():
+    calls = []
+
+    def inputs(t):
+        calls.append(t)
+        return Inputs(throttle=0.2)
+
+    tel = simulate(SPORTS, inputs, 1.0, dt=1e-3, control_dt=0.02)
+    assert len(calls) == 50 and len(tel.t) == 1000
+    with pytest.raises(ValueError, match="steer"):
+        simulate(SPORTS, lambda t: Inputs(steer=float("nan")), 0.1)
+    with pytest.raises(ValueError, match="control_dt"):
+        simulate(SPORTS, lambda t: Inputs(), 0.1, control_dt=0.0155)
+    with pytest.raises(ValueError, match="brake"):
+        simulate(SPORTS, lambda t: Inputs(brake=(-1.0, 0.0, 0.0, 0.0)), 0.1)
+
+
+def energy_residual(tel):
+    e = tel.energy
+    stored = e["kinetic_end"] - e["kinetic_start"]
+    losses = e["tyre"] + e["clutch"] + e["brake"] + e["aero"] + e["shift"]
+    return e["engine"] - stored - losses
+
+
+def test_energy_balance_with_clutch_slip():
+    # engine work = kinetic energy change + tyre, clutch (|Tf| ld/(2 hd) |W21 - W22|),
+    # brake, aero and shift losses; checks the driveline signs of [4.28] and [4.35].
+    # The tolerance, 0.5 % of the largest term, is the O(dt) error of the 1 ms Euler step.
+    # a power slide on a wet road with a weak clutch (the inner wheel spins), then braking
+    def inputs(t):
+        return Inputs(steer=0.08 if t > 0.5 else 0.0, throttle=1.0 if t < 3.0 else 0.0,
+                      p=1000.0,
+                      brake=SPORTS.brakes.wheel_torques(0.3) if t > 4.0 else (0, 0, 0, 0))
+
+    tel = simulate(SPORTS, inputs, 5.0, initial_speed=10.0, auto_shift=False, initial_gear=2,
+                   mu=0.6)
+    assert tel.energy["clutch"] > 1000.0 and tel.energy["brake"] > 1000.0
+    scale = max(abs(v) for v in tel.energy.values())
+    assert abs(energy_residual(tel)) < 0.005 * scale
