@@ -343,6 +343,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
         if abs(tf) > P[P_KS] * p:
             mode = SLIP_21 if tf > 0.0 else SLIP_22
             S[S_NSWITCH] += 1.0
+    step_mode = mode  # the mode that governs this step (telemetry records it)
     if mode == LOCKED:
         tf_max = P[P_KS] * p
         jl = 2.0 * ja + jt
@@ -394,7 +395,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     dr = mz / P[P_J]
 
     if record:
-        _record(tel, i, k, S, mode, tf, tf_max, fx11, fx12, fx21, fx22, fy11, fy12, fy21,
+        _record(tel, i, k, S, step_mode, tf, tf_max, fx11, fx12, fx21, fx22, fy11, fy12, fy21,
                 fy22, fz11, fz12, fz21, fz22, sx11, sx12, sx21, sx22, sy11, sy12, sy21, sy22,
                 p, throttle, steer, gear, te, we, b11, b12, b21, b22)
 

@@ -19,18 +19,23 @@ RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 def compact() -> VehicleParams:
     """The thesis' chapter 1 compact rear-wheel-drive passenger car.
 
-    The thesis gives only its linear handling coefficients K0 = 0.00333 s^2/m,
-    G = -0.0163 s^2/m and F = 0.519 m (1.53, 1.54); the chassis and tyre numbers here are
-    plausible compact-car values (about 1200 kg, 2.5 m wheelbase) tuned to reproduce them,
-    see ``examples/calibrate_compact.py``.  Engine: a 2-litre petrol engine, 190 N m.
+    The thesis gives only its linear handling coefficients K0 = 0.00333 s^2/m (1.87 deg/g),
+    G = -0.0163 s^2/m and F = 0.519 m (1.53, 1.54).  The chassis is a plausible C-segment
+    car (1250 kg, 2.60 m wheelbase, 53 % front weight, tracks 1.52/1.50 m, 60 % front roll
+    stiffness); the tyres' friction (q1, q2), shape C and front q4 are typical values, and
+    the front q3 and rear q3, q4 were solved so that
+    :func:`lsdiff_env.analysis.linear_coefficients` gives K0, G, F (then rounded to 10 N):
+    ``examples/calibrate_compact.py`` re-derives them.  Result: per-tyre cornering stiffness
+    about 11 Fz (front) and 18 Fz (rear) per rad, the rear tyres the stiffer (wider) ones.
+    Engine: a 2-litre petrol engine, 190 N m.
     """
     return VehicleParams(
         name="compact",
-        chassis=Chassis(m=1200.0, J=1800.0, a1=1.1, a2=1.4, t1=1.45, t2=1.45, h=0.50,
-                        d1=0.05, d2=0.10, k_phi1=40000.0, k_phi2=30000.0),
+        chassis=Chassis(m=1250.0, J=2000.0, a1=1.22, a2=1.38, t1=1.52, t2=1.50, h=0.55,
+                        d1=0.05, d2=0.10, k_phi1=48000.0, k_phi2=32000.0),
         tyres=Tyres(
-            front=TyreParams(radius=0.30, q1=-2.5e-5, q2=1.10, q3=55000.0, q4=4500.0, C=1.5),
-            rear=TyreParams(radius=0.30, q1=-2.5e-5, q2=1.10, q3=60000.0, q4=4500.0, C=1.5),
+            front=TyreParams(radius=0.30, q1=-2.5e-5, q2=1.10, q3=40100.0, q4=5000.0, C=1.5),
+            rear=TyreParams(radius=0.30, q1=-2.5e-5, q2=1.10, q3=54590.0, q4=4110.0, C=1.5),
         ),
         aero=Aero(S=2.0, cx=0.32),
         driveline=Driveline(

@@ -59,7 +59,8 @@ class Inputs(NamedTuple):
 class Telemetry:
     """One row per physics step; wheel order 11, 12, 21, 22 (FL, FR, RL, RR).
 
-    Scalar channels (n,): ``t`` (s), ``u, v`` (m/s), ``r`` (rad/s), ``mode``
+    Each row holds the state at the start of its step and the forces and mode that governed
+    the step.  Scalar channels (n,): ``t`` (s), ``u, v`` (m/s), ``r`` (rad/s), ``mode``
     (:class:`DiffMode`), ``Tf, Tf_max`` (N m at the pinion), ``p`` (N), ``throttle``,
     ``steer`` (rad), ``gear``, ``x, y`` (m), ``psi`` (rad), ``ax, ay`` (m/s^2, true
     accelerations of G), ``Te`` (N m), ``We`` (rad/s).  Wheel channels (n, 4): ``omega``

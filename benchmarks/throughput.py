@@ -1,0 +1,101 @@
+"""Throughput of the vehicle core (and, when present, of the environments).
+
+Prints physics substeps per second for one car and for a batch of cars (all cores), the
+time a fresh process needs from ``import lsdiff_env`` to its first physics step with a warm
+compile cache, and one JSON line with every number.  Ratios measured in one run are what
+to compare; the machines are noisy.
+
+    python benchmarks/throughput.py            # N = 1 and N = 1024
+    python benchmarks/throughput.py --batch 4096 --seconds 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import lsdiff_env
+from lsdiff_env.vehicle.core import VehicleBatch
+from lsdiff_env.vehicle.layout import C_PCMD, C_STEER, C_THROTTLE
+
+SUBSTEPS_PER_CALL = 20  # one 50 Hz control step of 1 ms physics steps
+
+FIRST_STEP_SCRIPT = """
+import time
+t0 = time.perf_counter()
+import lsdiff_env
+lsdiff_env.simulate(lsdiff_env.get_preset("sports"), lambda t: lsdiff_env.Inputs(), 0.001)
+print(time.perf_counter() - t0)
+"""
+
+
+def substeps_per_second(n: int, seconds: float, preset: str) -> float:
+    """Physics substeps per second (cars x steps) for a batch of ``n`` cars cornering."""
+    params = lsdiff_env.get_preset(preset)
+    cars = VehicleBatch(params, n)
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        cars.reset_car(i, 25.0, 3)
+    cars.C[:, C_STEER] = rng.uniform(-0.03, 0.03, n)
+    cars.C[:, C_THROTTLE] = rng.uniform(0.2, 0.8, n)
+    cars.C[:, C_PCMD] = rng.uniform(0.0, 0.2, n) * params.differential.p_max
+    cars.advance(SUBSTEPS_PER_CALL)  # compile / load from cache
+    calls, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        for i in range(n):
+            if cars.S[i, 0] > 45.0 or cars.S[i, 0] < 5.0:  # keep every car in a sane regime
+                cars.reset_car(i, 25.0, 3)
+        cars.advance(SUBSTEPS_PER_CALL)
+        calls += 1
+    return calls * n * SUBSTEPS_PER_CALL / elapsed
+
+
+def first_step_seconds() -> float:
+    """Seconds from a fresh interpreter's ``import lsdiff_env`` to its first physics step."""
+    subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True, capture_output=True)
+    out = subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True,
+                         capture_output=True, text=True)
+    return float(out.stdout.strip())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=1024, help="cars in the batched run")
+    parser.add_argument("--seconds", type=float, default=2.0, help="time per measurement, s")
+    parser.add_argument("--preset", default="sports", choices=lsdiff_env.PRESETS)
+    parser.add_argument("--skip-env", action="store_true",
+                        help="measure the vehicle core only, not the Gymnasium environments")
+    args = parser.parse_args()
+    if args.batch < 1 or args.seconds <= 0:
+        parser.error("--batch must be >= 1 and --seconds > 0")
+
+    results: dict[str, float] = {}
+    results["core_substeps_per_s_n1"] = substeps_per_second(1, args.seconds, args.preset)
+    results[f"core_substeps_per_s_n{args.batch}"] = substeps_per_second(
+        args.batch, args.seconds, args.preset)
+    results["batch_over_single"] = (results[f"core_substeps_per_s_n{args.batch}"]
+                                    / results["core_substeps_per_s_n1"])
+    results["first_step_s_warm_cache"] = first_step_seconds()
+    print(f"vehicle core, N = 1        : {results['core_substeps_per_s_n1']:12.3e} substeps/s")
+    print(f"vehicle core, N = {args.batch:<8} : "
+          f"{results[f'core_substeps_per_s_n{args.batch}']:12.3e} substeps/s "
+          f"({results['batch_over_single']:.2f}x the single car)")
+    print(f"fresh process to first step: {results['first_step_s_warm_cache']:.2f} s (warm cache)")
+
+    env_benchmark = Path(__file__).with_name("env_throughput.py")
+    if not args.skip_env and env_benchmark.exists():
+        sys.path.insert(0, str(env_benchmark.parent))
+        import env_throughput
+
+        results.update(env_throughput.measure(args.seconds))
+    print(json.dumps({k: round(v, 4) for k, v in results.items()}))
+
+
+if __name__ == "__main__":
+    main()
