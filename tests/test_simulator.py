@@ -150,3 +150,18 @@ def test_energy_balance_with_clutch_slip():
     assert tel.energy["clutch"] > 1000.0 and tel.energy["brake"] > 1000.0
     scale = max(abs(v) for v in tel.energy.values())
     assert abs(energy_residual(tel)) < 0.005 * scale
+
+
+def test_rolling_backwards_stays_finite_and_brakes_stop_it():
+    from lsdiff_env.vehicle.core import VehicleBatch
+    from lsdiff_env.vehicle.layout import C_MB11, C_MB22, S_U, S_W11, S_W22
+
+    car = VehicleBatch(SPORTS)
+    car.reset_car(0, -4.0, 1)  # reverse rotation: every W < 0
+    car.advance(500)
+    assert car.state_is_finite()[0] and -4.0 < car.S[0, S_U] < 0.0
+    car.C[0, C_MB11:C_MB22 + 1] = SPORTS.brakes.wheel_torques(0.5)
+    car.advance(3000)
+    assert car.state_is_finite()[0]
+    assert abs(car.S[0, S_U]) < 0.05
+    assert np.all(car.S[0, S_W11:S_W22 + 1] <= 0.0)  # stopped from below, never pushed forward
