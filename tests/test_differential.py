@@ -69,3 +69,20 @@ def test_batched_lanes_equal_single_cars_bit_for_bit():
             single.advance(10)
         np.testing.assert_array_equal(single.S[0], batch.S[i])
         assert single.mode[0] == batch.mode[i]
+
+
+def test_hydraulic_actuator_lags_and_rate_limits_the_clutch_force():
+    from lsdiff_env.vehicle.layout import S_PACT
+
+    diff = F1.differential
+    car = VehicleBatch(F1, actuator=True)
+    car.reset_car(0, 20.0, 2)
+    car.C[0, C_PCMD] = 0.01 * diff.p_max  # small step: first-order lag, time constant tau
+    car.advance(round(diff.actuator_tau / car.dt))
+    assert car.S[0, S_PACT] == pytest.approx(0.01 * diff.p_max * (1 - np.exp(-1)), rel=0.02)
+    start = car.S[0, S_PACT]
+    car.C[0, C_PCMD] = 10 * diff.p_max  # beyond the range: clipped to p_max, rate-limited
+    car.advance(10)
+    assert car.S[0, S_PACT] - start == pytest.approx(10 * car.dt * diff.actuator_rate)
+    car.advance(5000)
+    assert car.S[0, S_PACT] == pytest.approx(diff.p_max)
