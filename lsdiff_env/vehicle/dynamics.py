@@ -189,9 +189,10 @@ def _brake_torque(mb: float, w: float, drive: float) -> float:
 
 
 @jit
-def _stop_at_zero(w_old: float, w_new: float, mb: float) -> float:
-    """A braked wheel that would reverse its spin within the step stops at zero instead."""
-    if mb > 0.0 and w_old * w_new < 0.0:
+def _stop_at_zero(w_old: float, w_new: float, mb: float, drive: float) -> float:
+    """A braked wheel that would reverse its spin within the step stops at zero instead,
+    and a stopped one stays stopped while the brake can hold the torque ``drive``."""
+    if mb > 0.0 and (w_old * w_new < 0.0 or (w_old == 0.0 and abs(drive) <= mb)):
         return 0.0
     return w_new
 
@@ -327,8 +328,10 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     jw = P[P_JW]
     b11 = _brake_torque(mb11, w11, -fx11 * r1)
     b12 = _brake_torque(mb12, w12, -fx12 * r1)
-    w11n = _stop_at_zero(w11, w11 + dt * (-fx11 * r1 - b11) / (jw + dt * r1 * k11), mb11)
-    w12n = _stop_at_zero(w12, w12 + dt * (-fx12 * r1 - b12) / (jw + dt * r1 * k12), mb12)
+    w11n = _stop_at_zero(w11, w11 + dt * (-fx11 * r1 - b11) / (jw + dt * r1 * k11), mb11,
+                         -fx11 * r1)
+    w12n = _stop_at_zero(w12, w12 + dt * (-fx12 * r1 - b12) / (jw + dt * r1 * k12), mb12,
+                         -fx12 * r1)
 
     # rear axle and differential FSM [4.28-4.36, Fig. 4.8]
     ja, ld, hd = P[P_JA], P[P_LD], P[P_HD]
@@ -348,14 +351,17 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
         tf_max = P[P_KS] * p
         jl = 2.0 * ja + jt
         wl = w21 + dt * (drive - b_axle) / (jl + dt * r2 * (k21 + k22))
-        w21n = _stop_at_zero(w21, wl, mb21 + mb22)
+        w21n = _stop_at_zero(w21, wl, mb21 + mb22, drive)
         w22n = w21n
     else:
         tf_max = P[P_KC] * p
         sgn = 1.0 if mode == SLIP_21 else -1.0
         tf = sgn * tf_max
-        b21 = _brake_torque(mb21, w21, 0.0)
-        b22 = _brake_torque(mb22, w22, 0.0)
+        # torques on each half-axle but for its brake (inertial coupling left out)
+        drive21 = te / (2.0 * tau) - tf * ld / (2.0 * hd) - fx21 * r2
+        drive22 = te / (2.0 * tau) + tf * ld / (2.0 * hd) - fx22 * r2
+        b21 = _brake_torque(mb21, w21, drive21)
+        b22 = _brake_torque(mb22, w22, drive22)
         den = 2.0 * ja * jt + 4.0 * ja * ja
         ad = 1.0 / (tau * (jt + 2.0 * ja))
         bd = ld / (2.0 * hd * ja)
@@ -371,8 +377,8 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
         det = m11 * m22 - m12 * m21
         dw21 = dt * (m22 * acc21 - m12 * acc22) / det
         dw22 = dt * (m11 * acc22 - m21 * acc21) / det
-        w21n = _stop_at_zero(w21, w21 + dw21, mb21)
-        w22n = _stop_at_zero(w22, w22 + dw22, mb22)
+        w21n = _stop_at_zero(w21, w21 + dw21, mb21, drive21)
+        w22n = _stop_at_zero(w22, w22 + dw22, mb22, drive22)
         d_old = w21 - w22
         d_new = w21n - w22n
         if d_new * sgn <= 0.0 or (abs(d_new) < P[P_EPS] and (d_new - d_old) * sgn < 0.0):
