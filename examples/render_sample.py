@@ -66,14 +66,11 @@ def sample_frame() -> dict:
         "car_length": 4.4,
         "car_width": 1.8,
         "wheelbase": 2.6,
-        "track_width": 1.55,
     }
 
 
 def main(out: str = "docs/render_sample.png") -> None:
     """Render the sample frame, time draw() and save the PNG to ``out``."""
-    import pygame
-
     centre = corner_centreline()
     top = (STRAIGHT + RADIUS, RADIUS + STRAIGHT)
     drawing = TrackDrawing(
@@ -82,6 +79,8 @@ def main(out: str = "docs/render_sample.png") -> None:
         exit_line=((top[0] - HALF_WIDTH, top[1]), (top[0] + HALF_WIDTH, top[1])),
     )
     renderer = Renderer(drawing, 600, 600)
+    import pygame  # after Renderer(), which hides pygame's greeting
+
     frame = sample_frame()
     image = renderer.draw(frame)
     n = 200

@@ -103,10 +103,11 @@ def slip_colour(slip: float) -> Colour:
     if not math.isfinite(s):
         return SLIP_NAN_COLOUR
     xs = [p for p, _ in SLIP_COLOUR_STOPS]
-    return tuple(  # type: ignore[return-value]
+    r, g, b = (
         int(round(float(np.interp(s, xs, [c[i] for _, c in SLIP_COLOUR_STOPS]))))
         for i in range(3)
     )
+    return (r, g, b)
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,8 +127,9 @@ class TrackDrawing:
     Raises
     ------
     ValueError
-        If the centreline is not a finite ``(n, 2)`` array with ``n >= 2``, the half
-        width is not a positive finite number, or the exit line is not two finite points.
+        If the centreline is not a finite ``(n, 2)`` array of ``n >= 2`` points, not all
+        equal, the half width is not a positive finite number, or the exit line is not
+        two finite points.
     """
 
     centre_xy: np.ndarray
@@ -140,6 +142,8 @@ class TrackDrawing:
             raise ValueError(f"centre_xy must have shape (n >= 2, 2), got {c.shape}")
         if not np.all(np.isfinite(c)):
             raise ValueError("centre_xy must be finite")
+        if not np.any(c[1:] != c[:-1]):
+            raise ValueError("centre_xy must contain at least two distinct points")
         c.setflags(write=False)
         hw = float(self.half_width)
         if not (math.isfinite(hw) and hw > 0.0):
@@ -167,7 +171,6 @@ class _Frame:
     car_length: float
     car_width: float
     wheelbase: float
-    track_width: float
 
 
 def _import_pygame() -> ModuleType:
@@ -216,9 +219,6 @@ def _parse_frame(frame: Mapping[str, Any]) -> _Frame:
     wheelbase = _number(frame, "wheelbase", positive=True) if "wheelbase" in frame else (
         0.6 * length
     )
-    track_width = (
-        _number(frame, "track_width", positive=True) if "track_width" in frame else width
-    )
     try:
         slip = np.asarray(frame["wheel_slip"], dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
@@ -251,7 +251,6 @@ def _parse_frame(frame: Mapping[str, Any]) -> _Frame:
         car_length=length,
         car_width=width,
         wheelbase=wheelbase,
-        track_width=track_width,
     )
 
 
@@ -265,7 +264,15 @@ def _unit_normals(p: np.ndarray) -> np.ndarray:
 
 
 def _offset_polyline(p: np.ndarray, dist: float) -> np.ndarray:
-    """Polyline ``p`` (n, 2) offset by ``dist`` to its left (mitred joints), shape (n, 2)."""
+    """Polyline ``p`` (n, 2) offset by ``dist`` to its left (mitred joints).
+
+    Repeated consecutive points are dropped first, so the result may have fewer rows.
+    """
+    keep = np.ones(len(p), dtype=bool)
+    keep[1:] = np.any(p[1:] != p[:-1], axis=1)
+    p = p[keep]
+    if len(p) < 2:
+        return p
     seg = _unit_normals(p)
     vert = np.empty_like(p)
     vert[0], vert[-1] = seg[0], seg[-1]
@@ -282,7 +289,7 @@ def _segment_quad(p0: np.ndarray, p1: np.ndarray, width: float) -> list[tuple[fl
     """Corners of a rectangle of ``width`` centred on the segment ``p0``-``p1`` (pixels)."""
     d = p1 - p0
     n = np.array([-d[1], d[0]]) / max(float(np.hypot(d[0], d[1])), 1e-12) * (0.5 * width)
-    return [tuple(p0 + n), tuple(p1 + n), tuple(p1 - n), tuple(p0 - n)]  # type: ignore[misc]
+    return [(float(q[0]), float(q[1])) for q in (p0 + n, p1 + n, p1 - n, p0 - n)]
 
 
 class Renderer:
@@ -305,12 +312,18 @@ class Renderer:
     ------
     ImportError
         If pygame is not installed.
+    TypeError
+        If ``drawing`` is not a :class:`TrackDrawing`.
+    ValueError
+        If the image is smaller than 16 x 16 px or the margin leaves no room.
 
     Notes
     -----
     The car rectangle is centred on the pose ``(x, y)`` and points along ``psi``.
-    Without the optional frame keys ``wheelbase`` and ``track_width`` [m] the axles are
-    at +-0.3 ``car_length`` from the centre and the wheel centres at +-``car_width``/2.
+    The axles are at +-``wheelbase``/2 from the centre (optional frame key, default
+    0.6 ``car_length``); the wheel centres are on the body sides, at +-``car_width``/2,
+    so that the wheels stand half out of the body and their colours stay visible. Wheels
+    are drawn at least 6 x 4 px.
     pygame has one window per process, so only one renderer at a time should
     :meth:`show`.
     """
@@ -322,7 +335,7 @@ class Renderer:
         height: int = 600,
         *,
         margin_px: int = 20,
-        min_car_px: float = 30.0,
+        min_car_px: float = 36.0,
     ) -> None:
         self._pg = _import_pygame()
         if not isinstance(drawing, TrackDrawing):
@@ -330,7 +343,7 @@ class Renderer:
         width, height = int(width), int(height)
         if width < 16 or height < 16:
             raise ValueError(f"image must be at least 16 x 16 px, got {width} x {height}")
-        if not 0 <= int(margin_px) < min(width, height) // 2 - 4:
+        if not (0 <= int(margin_px) and 2 * int(margin_px) <= min(width, height) - 8):
             raise ValueError(f"margin_px out of range: {margin_px}")
         self.drawing = drawing
         self.width = width
@@ -343,11 +356,15 @@ class Renderer:
         self._clock: Any = None
         self._display_owned = False
         self._fit(int(margin_px))
-        # The frame surface draws straight into a numpy buffer: draw() copies the background
-        # array into it, draws the dynamic parts and returns a copy of the buffer.
-        self._buffer = np.zeros((height, width, 3), dtype=np.uint8)
-        self._surface = self._pg.image.frombuffer(self._buffer, (width, height), "RGB")
-        self._background = self._render_background()
+        # Drawing happens on a 32-bit surface (pygame 2.6's anti-aliased lines crash on
+        # 24-bit ones); each frame is then blitted onto a 24-bit surface that wraps a numpy
+        # buffer, and draw() returns a copy of that buffer (~0.2 ms for 600 x 600).
+        pg = self._pg
+        self._surface = pg.Surface((width, height), 0, 32)
+        self._rgb = np.zeros((height, width, 3), dtype=np.uint8)
+        self._rgb_surface = pg.image.frombuffer(self._rgb, (width, height), "RGB")
+        self._background = pg.Surface((width, height), 0, 32)
+        self._render_background(self._background)
 
     # ------------------------------------------------------------------ geometry
     def _fit(self, margin_px: int) -> None:
@@ -445,21 +462,17 @@ class Renderer:
         return surf
 
     # ------------------------------------------------------------------ background
-    def _render_background(self) -> np.ndarray:
-        """Rasterise the static picture (grass, road, lines, scale bar, legend)."""
+    def _render_background(self, surf: Any) -> None:
+        """Rasterise the static picture (grass, road, lines, scale bar, legend) on ``surf``."""
         pg = self._pg
-        surf = self._surface
         surf.fill(_GRASS)
         d = self.drawing
         c = self.world_to_px(d.centre_xy)
-        hw = d.half_width * self._scale
-        # Road surface: a rectangle per segment plus a disc at every inner vertex, i.e. the
-        # centreline swept by a disc, which stays right in tight bends.
-        for i in range(len(c) - 1):
-            if np.hypot(*(c[i + 1] - c[i])) > 1e-9:
-                pg.draw.polygon(surf, _ROAD, _segment_quad(c[i], c[i + 1], 2.0 * hw))
-        for p in c[1:-1]:
-            pg.draw.circle(surf, _ROAD, (float(p[0]), float(p[1])), hw)
+        # Road surface: one polygon, left edge out and right edge back (mitred offsets of
+        # the centreline); square ends at the first and last centreline points.
+        left = self.world_to_px(_offset_polyline(d.centre_xy, d.half_width))
+        right = self.world_to_px(_offset_polyline(d.centre_xy, -d.half_width))
+        pg.draw.polygon(surf, _ROAD, np.vstack([left, right[::-1]]).tolist())
         # Dashed centreline: 10 px dashes, 10 px gaps along the arc length.
         seg = np.hypot(*np.diff(c, axis=0).T)
         s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -470,8 +483,7 @@ class Renderer:
                 pg.draw.aaline(surf, _CENTRE, tuple(pts[i]), tuple(pts[i + 1]))
         # Edge lines (2 px), from the world offsets so that they match the road width.
         edge_w = max(2, int(round(0.15 * self._scale)))
-        for side in (1.0, -1.0):
-            e = self.world_to_px(_offset_polyline(d.centre_xy, side * d.half_width))
+        for e in (left, right):
             pg.draw.lines(surf, _EDGE, False, e.tolist(), edge_w)
         # Exit line: chequered black / white, about 1 m thick (at least 4 px).
         a, b = self.world_to_px(np.asarray(d.exit_line))
@@ -487,7 +499,6 @@ class Renderer:
                 pg.draw.polygon(surf, colour, _segment_quad(p0 + nrm, p1 + nrm, 0.5 * thick))
         self._draw_scale_bar(surf)
         self._draw_legend(surf)
-        return self._buffer.copy()
 
     def _draw_scale_bar(self, surf: Any) -> None:
         """A bar of a round length [m] with its label, bottom left."""
@@ -535,9 +546,10 @@ class Renderer:
             ``x``, ``y`` (car position [m]), ``psi`` (heading [rad], body x axis forward),
             ``steer`` (road-wheel angle [rad], + left), ``wheel_slip`` (4 combined slip
             magnitudes [-] of FL, FR, RL, RR), ``trace`` ((k, 2) past positions [m];
-            non-finite rows are skipped), ``hud`` (mapping str -> str, drawn as
-            ``"key: value"`` lines, top left), ``car_length``, ``car_width`` [m].
-            Optional: ``wheelbase``, ``track_width`` [m].
+            non-finite rows are skipped), ``hud`` (mapping str -> str, drawn in order as
+            ``"key: value"`` lines, top left; an empty key draws the value alone),
+            ``car_length``, ``car_width`` [m].
+            Optional: ``wheelbase`` [m] (default 0.6 ``car_length``).
 
         Returns
         -------
@@ -551,12 +563,13 @@ class Renderer:
             the key.
         """
         f = _parse_frame(frame)
-        np.copyto(self._buffer, self._background)
         surf = self._surface
+        surf.blit(self._background, (0, 0))
         self._draw_trace(surf, f.trace)
         self._draw_car(surf, f)
         self._draw_hud(surf, f.hud)
-        return self._buffer.copy()
+        self._rgb_surface.blit(surf, (0, 0))
+        return self._rgb.copy()
 
     def _draw_trace(self, surf: Any, trace: np.ndarray) -> None:
         """Polyline of past positions, 2 px, thinned to one point per pixel moved."""
@@ -596,14 +609,14 @@ class Renderer:
         pg.draw.polygon(surf, _BODY, body)
         pg.draw.polygon(surf, _BODY_EDGE, body, 1)
         glass = np.array(
-            [[0.42 * hl, 0.80 * hw], [0.18 * hl, 0.86 * hw], [0.18 * hl, -0.86 * hw],
-             [0.42 * hl, -0.80 * hw]]
+            [[0.50 * hl, 0.74 * hw], [0.22 * hl, 0.84 * hw], [0.22 * hl, -0.84 * hw],
+             [0.50 * hl, -0.74 * hw]]
         )
         pg.draw.polygon(surf, _GLASS, place(glass))
         wl = max(0.17 * f.car_length * k, 6.0)  # wheel length [px]
-        ww = max(0.12 * f.car_width * k, 3.0)  # wheel width [px]
+        ww = max(0.13 * f.car_width * k, 4.0)  # wheel width [px]
         ax = 0.5 * f.wheelbase * k
-        ty = 0.5 * f.track_width * k
+        ty = hw  # wheel centres on the body sides, so that half of each wheel shows
         wheels = (  # FL, FR, RL, RR: (centre in body frame [px], angle [rad])
             ((ax, ty), f.steer),
             ((ax, -ty), f.steer),
