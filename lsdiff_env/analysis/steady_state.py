@@ -26,7 +26,10 @@ fixed pair is one of three internal *modes*:
 * ``MODE_AY_S``: (ay, s) with s = l/R, so u = sqrt(ay l / s), r = ay / u [2.6]; used for
   the handling surface and for the constant-speed and constant-radius manoeuvres;
 * ``MODE_U_DELTA``: (u, delta), unknown s (r = s u / l); used for the surfaces A, Y;
-* ``MODE_AY_DELTA``: (ay, delta), unknown s; used for the constant-steer manoeuvre.
+* ``MODE_AY_DELTA``: (ay, delta), unknown s; used for the constant-steer manoeuvre;
+* ``MODE_S_DELTA``: (s, delta), unknown ay (in g).
+
+:func:`steady_state` maps any pair among ay, s, u, delta and R onto one of them.
 
 Choices (MODEL.md leaves them open):
 
@@ -75,7 +78,7 @@ Differential = Literal["locked", "open"]
 TyreModel = Literal["linear", "nonlinear"]
 SlipModel = Literal["exact", "linearised"]
 
-MODE_AY_S, MODE_U_DELTA, MODE_AY_DELTA = 0, 1, 2
+MODE_AY_S, MODE_U_DELTA, MODE_AY_DELTA, MODE_S_DELTA = 0, 1, 2, 3
 
 REASON_OK = 0
 REASON_NO_CONVERGENCE = 1
@@ -180,8 +183,10 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     elif mode == MODE_U_DELTA:
         s, delta = x[1], p2
         ay = p1 * p1 * s / l
-    else:
+    elif mode == MODE_AY_DELTA:
         ay, s, delta = p1, x[1], p2
+    else:
+        ay, s, delta = x[1] * G_ACC, p1, p2
     if mode == MODE_U_DELTA:
         u = p1
     elif ay > 0.0 and s > 0.0:
@@ -305,8 +310,10 @@ def linear_coefficients(params: VehicleParams) -> dict[str, float]:
     Returns
     -------
     dict with ``K0, G, F`` and ``K0_deg_per_g`` (K0 in deg/g), the per-tyre ``C1, C2``
-    (N/rad) and ``k1, k2`` (1/rad), ``A = -C2 t2^2 / 2`` (N m^2/rad... N m^2) and ``Cm``
-    (kg m/rad, [1.46]), ``B1, B2`` and the static loads ``F01, F02`` (N).
+    (N per unit slip, = N/rad for lateral slip) and ``k1, k2`` (dimensionless: N of force
+    per N of load per unit slip), ``A = -C2 t2^2 / 2`` (N m^2) and ``Cm = k2 B2 m t2``
+    (kg m) of Mz2 ~ A/R + Cm chi ay [1.46], ``B1, B2`` [1.37] and the static loads
+    ``F01, F02`` (N) [1.39].
     """
     c = params.chassis
     f01, f02 = params.static_loads()
@@ -391,11 +398,16 @@ class SteadyStateSolver:
             s = delta / (1.0 + (k["K0"] * u * u + f_term) / l)
             ay = u * u * s / l
             x1 = s
-        else:
+        elif mode == MODE_AY_DELTA:
             ay, delta = p1, p2
             s = max((delta - k["K0"] * ay) / (1.0 + f_term / l), 1e-4)
             u = math.sqrt(ay * l / s) if ay > 0 else 1.0
             x1 = s
+        else:
+            s, delta = p1, p2
+            ay = max((delta - s * (1.0 + f_term / l)) / k["K0"], 0.05) if k["K0"] > 0 else 1.0
+            u = math.sqrt(ay * l / s) if s > 0 else 1.0
+            x1 = ay / G_ACC
         r = ay / u if u > 0 else 0.0
         alpha2 = c.m * ay * c.a1 / (l * 2.0 * k["C2"])
         beta = r * c.a2 / u - alpha2 if u > 0 else 0.0
@@ -408,13 +420,9 @@ class SteadyStateSolver:
         return np.array([beta, x1, chi, z1, z2])
 
     def _domain_ok(self, mode: int, p1: float, p2: float) -> bool:
-        if not (math.isfinite(p1) and math.isfinite(p2)):
-            return False
-        if mode == MODE_AY_S:
-            return p1 > 0 and p2 > 0
-        if mode == MODE_U_DELTA:
-            return p1 > 0 and p2 > 0
-        return p1 > 0 and p2 > 0
+        # every mode's fixed pair is positive in a left turn: (ay, s), (u, delta),
+        # (ay, delta), (s, delta)
+        return math.isfinite(p1) and math.isfinite(p2) and p1 > 0 and p2 > 0
 
     def solve(self, mode: int, p1: float, p2: float,
               x0: np.ndarray | None = None) -> PointSolution:
@@ -480,3 +488,54 @@ def outputs(q: np.ndarray, params: VehicleParams) -> dict[str, float]:
         "Fx2": q[Q_FX21] + q[Q_FX22], "Fy1": q[Q_FY11] + q[Q_FY12],
         "Fy2": q[Q_FY21] + q[Q_FY22], "Mz2": (q[Q_FX22] - q[Q_FX21]) * c.t2 / 2.0,
     }
+
+
+def steady_state(params: VehicleParams, *, ay: float | None = None, s: float | None = None,
+                 u: float | None = None, delta: float | None = None, R: float | None = None,
+                 differential: Differential = "locked", tyres: TyreModel = "nonlinear",
+                 slips: SlipModel | None = None, mu: float = 1.0,
+                 mz2_loads: bool = True) -> dict[str, float | bool | str]:
+    """Solve one steady state (2.4) from any two of ay, s = l/R, u, delta, R [2.5, 2.6].
+
+    Parameters
+    ----------
+    params : the vehicle.
+    ay : lateral acceleration u r, m/s^2.   s : l/R (dimensionless).   u : forward speed,
+        m/s.   delta : road-wheel steer angle, rad.   R : turning radius u/r, m.
+        Exactly two must be given (s and R together are one quantity); all > 0 (left turn).
+    differential, tyres, slips, mu, mz2_loads : model options (:class:`SteadyStateSolver`).
+
+    Returns
+    -------
+    dict of :func:`outputs` (NaN where no steady state) plus ``valid`` and ``reason`` (text).
+    """
+    given = {k: v for k, v in {"ay": ay, "s": s, "u": u, "delta": delta, "R": R}.items()
+             if v is not None}
+    if len(given) != 2 or set(given) == {"s", "R"}:
+        raise ValueError(f"steady_state needs exactly two of ay, s, u, delta, R (not s and R "
+                         f"together), got {given}")
+    l = params.chassis.l  # noqa: E741
+    if "R" in given:
+        if not given["R"] > 0:
+            raise ValueError(f"R = {given['R']!r}: expected a turning radius > 0 m")
+        given["s"] = l / given.pop("R")
+    keys = frozenset(given)
+    g = given
+    if keys == {"ay", "s"}:
+        mode, p1, p2 = MODE_AY_S, g["ay"], g["s"]
+    elif keys == {"ay", "u"}:
+        mode, p1, p2 = MODE_AY_S, g["ay"], l * g["ay"] / g["u"] ** 2
+    elif keys == {"u", "s"}:
+        mode, p1, p2 = MODE_AY_S, g["u"] ** 2 * g["s"] / l, g["s"]
+    elif keys == {"u", "delta"}:
+        mode, p1, p2 = MODE_U_DELTA, g["u"], g["delta"]
+    elif keys == {"ay", "delta"}:
+        mode, p1, p2 = MODE_AY_DELTA, g["ay"], g["delta"]
+    else:  # {"s", "delta"}
+        mode, p1, p2 = MODE_S_DELTA, g["s"], g["delta"]
+    solver = SteadyStateSolver(params, differential, tyres, slips, mu, mz2_loads)
+    sol = solver.solve(mode, float(p1), float(p2))
+    out: dict[str, float | bool | str] = dict(outputs(sol.q, params))
+    out["valid"] = sol.ok
+    out["reason"] = REASONS[sol.reason]
+    return out
