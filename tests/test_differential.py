@@ -43,10 +43,15 @@ def test_static_capacity_above_kinetic_removes_stick_slip_chatter(locked_torque,
 
 
 def test_unlocked_axle_does_not_relock_while_the_speeds_part():
-    # after the guard |Tf| > ks p opens the clutch, |W21 - W22| < eps but growing: stay slipping
-    tel = steady_turn(F1, 0.5 * F1.differential.p_max * 0.004)
-    slipping = tel.mode != DiffMode.LOCKED
-    assert slipping[tel.t > 1.0].all()
+    # the steer step opens a weak clutch: after a brief opening the other way and a lock at
+    # the crossing, the guard |Tf| > ks p opens it as SLIP_22 at 0.515 s; for the next
+    # steps |W21 - W22| < eps but growing, and the FSM must not lock again (no chatter)
+    tel = steady_turn(F1, 30.0)
+    after = tel.t > 0.5155
+    gap = np.abs(tel.omega[:, 2] - tel.omega[:, 3])
+    assert (gap[after][:5] < F1.differential.eps).all()  # the steps that would chatter
+    assert np.all(tel.mode[after] == DiffMode.SLIP_22)
+    assert tel.mode_switches == 3
 
 
 def test_batched_lanes_equal_single_cars_bit_for_bit():

@@ -106,6 +106,13 @@ def test_load_transfer_follows_the_true_lateral_acceleration():
     inside = (tel.Fz > 0).all(axis=1)
     dfz = 0.5 * (tel.Fz[inside, 3] - tel.Fz[inside, 2])
     np.testing.assert_allclose(dfz, m * b2 * tel.ay[inside], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(0.5 * (tel.Fz[inside, 1] - tel.Fz[inside, 0]),
+                               m * b1 * tel.ay[inside], rtol=1e-9, atol=1e-6)
+    # longitudinal transfer [4.14]: the front axle loses m h ax / l (plus its aero share)
+    c, a = SPORTS.chassis, SPORTS.aero
+    down = 0.5 * a.rho * a.S * a.cz * tel.u**2
+    front = m * 9.81 * c.a2 / c.l - m * c.h * tel.ax / c.l + a.balance * down
+    np.testing.assert_allclose((tel.Fz[:, 0] + tel.Fz[:, 1])[inside], front[inside], rtol=1e-9)
     ur = tel.u * tel.r
     assert np.max(np.abs(ur - tel.ay)) > 3.0  # it did slide: u r and ay parted
     assert np.all(np.abs(tel.ay) < 1.3 * 9.81 * 1.15)
@@ -138,18 +145,30 @@ def energy_residual(tel):
 def test_energy_balance_with_clutch_slip():
     # engine work = kinetic energy change + tyre, clutch (|Tf| ld/(2 hd) |W21 - W22|),
     # brake, aero and shift losses; checks the driveline signs of [4.28] and [4.35].
-    # The tolerance, 0.5 % of the largest term, is the O(dt) error of the 1 ms Euler step.
-    # a power slide on a wet road with a weak clutch (the inner wheel spins), then braking
-    def inputs(t):
+    # The residual is the O(dt) error of the Euler step: it must halve with dt, which a
+    # missing or wrong term of any size would break.
+    def inputs(t):  # a power slide on a wet road, weak clutch (inner wheel spins), then brakes
         return Inputs(steer=0.08 if t > 0.5 else 0.0, throttle=1.0 if t < 3.0 else 0.0,
                       p=1000.0,
                       brake=SPORTS.brakes.wheel_torques(0.3) if t > 4.0 else (0, 0, 0, 0))
 
-    tel = simulate(SPORTS, inputs, 5.0, initial_speed=10.0, auto_shift=False, initial_gear=2,
-                   mu=0.6)
-    assert tel.energy["clutch"] > 1000.0 and tel.energy["brake"] > 1000.0
-    scale = max(abs(v) for v in tel.energy.values())
-    assert abs(energy_residual(tel)) < 0.005 * scale
+    residual = {}
+    for dt in (1e-3, 5e-4):
+        tel = simulate(SPORTS, inputs, 5.0, dt=dt, initial_speed=10.0, auto_shift=False,
+                       initial_gear=2, mu=0.6)
+        assert tel.energy["clutch"] > 1000.0 and tel.energy["brake"] > 1000.0
+        assert abs(energy_residual(tel)) < 0.002 * tel.energy["engine"]
+        residual[dt] = energy_residual(tel)
+    assert 1.6 < residual[1e-3] / residual[5e-4] < 2.4
+
+
+def test_frictionless_road_gives_no_tyre_force_and_bad_mu_is_rejected():
+    tel = simulate(SPORTS, lambda t: Inputs(brake=SPORTS.brakes.wheel_torques(1.0)), 0.5,
+                   initial_speed=20.0, mu=0.0)
+    assert np.all(tel.Fx == 0.0) and np.all(tel.Fy == 0.0)
+    assert tel.u[-1] > 19.5  # only drag slows it
+    with pytest.raises(ValueError, match="mu"):
+        simulate(SPORTS, lambda t: Inputs(), 0.1, mu=float("nan"))
 
 
 def test_rolling_backwards_stays_finite_and_brakes_stop_it():

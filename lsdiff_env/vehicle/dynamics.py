@@ -5,7 +5,9 @@ Implements the thesis' chapter 4 model (MODEL.md):
 * loads [4.11-4.15] from the *true* accelerations of G, ax = du/dt - v r and
   ay = dv/dt + u r, taken from the previous step (this breaks the algebraic loop forces ->
   du/dt -> loads; u r alone overstates ay in a slide).  Aero downforce is split by the aero
-  balance; drag can act at a height (pitching load transfer).  Loads never go negative.
+  balance; drag can act at a height (pitching load transfer).  Loads never go negative: a
+  lifted tyre carries zero load and no force, and the four loads then sum to more than
+  m g + downforce (the transfer the lifted wheel cannot take is not redistributed).
 * contact-point velocities and slips [4.4, 4.5] (small steer angle), tyre forces
   [4.6-4.10] (:mod:`tyre`);
 * chassis [4.1-4.3] including the (Fy11 - Fy12) t1 delta / 2 yaw term, which makes the
@@ -25,6 +27,7 @@ Differential locking: a slipping axle locks when W21 - W22 crosses zero inside t
 or when it is within ``eps`` and still closing.  Locking sets both wheels to the mean of
 their speeds at the end of the step: the clutch torque does not act on the mean (it is
 internal to the axle), so this is exactly the momentum-conserving merge at the crossing.
+(The merge dissipates Ja (W21 - W22)^2 / 4, at most about 1e-3 J at ``eps``: not booked.)
 The locked guard |Tf| <= ks p [4.35] is checked from the forces at the start of every
 locked step, i.e. at once after locking.
 """
@@ -164,9 +167,10 @@ from .layout import (
     T_X,
     T_Y,
 )
+from .modes import DiffMode
 from .tyre import tyre_forces
 
-LOCKED, SLIP_21, SLIP_22 = 0, 1, 2
+LOCKED, SLIP_21, SLIP_22 = int(DiffMode.LOCKED), int(DiffMode.SLIP_21), int(DiffMode.SLIP_22)
 W_STOP = 1e-9  # rad/s: a wheel slower than this counts as stopped for the brake's hold logic
 
 

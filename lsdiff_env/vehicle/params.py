@@ -233,16 +233,6 @@ class Driveline:
             raise ValueError(f"gear = {gear} is invalid: expected 1..{self.n_gears}")
         return 1.0 / (self.gear_ratios[gear - 1] * self.final_drive)
 
-    def full_throttle_torque(self, we: float) -> float:
-        """Full-throttle engine torque at engine speed ``we`` (rad/s), N m."""
-        xs, ys = self.engine_speed, self.engine_torque
-        if we <= xs[0]:
-            return ys[0]
-        for x0, x1, y0, y1 in zip(xs, xs[1:], ys, ys[1:], strict=False):
-            if we <= x1:
-                return y0 + (y1 - y0) * (we - x0) / (x1 - x0)
-        return ys[-1]
-
 
 @dataclass(frozen=True)
 class Differential:
@@ -291,6 +281,8 @@ class Brakes:
 
     def wheel_torques(self, pedal: float) -> tuple[float, float, float, float]:
         """Brake torques (N m) on wheels 11, 12, 21, 22 at pedal position 0..1."""
+        if not 0.0 <= pedal <= 1.0:
+            raise ValueError(f"brake pedal = {pedal!r} is invalid: expected 0 <= pedal <= 1")
         front = 0.5 * pedal * self.max_torque * self.front_bias
         rear = 0.5 * pedal * self.max_torque * (1.0 - self.front_bias)
         return (front, front, rear, rear)

@@ -174,10 +174,13 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
         raise ValueError(f"control_dt = {control_dt} must be a whole multiple of dt = {dt}")
     if not (math.isfinite(initial_speed) and initial_speed >= 0):
         raise ValueError(f"initial_speed = {initial_speed!r}: expected a speed >= 0 m/s")
+    mu_wheels = np.broadcast_to(np.asarray(mu, dtype=float), (4,))
+    if not (np.isfinite(mu_wheels).all() and (mu_wheels >= 0).all()):
+        raise ValueError(f"mu = {mu!r} is invalid: expected finite road friction scales >= 0")
     car = VehicleBatch(params, 1, dt=dt, actuator=actuator)
     gear = gear_for_speed(params, initial_speed) if initial_gear is None else initial_gear
     car.reset_car(0, initial_speed, gear)
-    car.C[0, C_MU11:C_MU22 + 1] = mu
+    car.C[0, C_MU11:C_MU22 + 1] = mu_wheels
     ke0 = kinetic_energy(params, car.S[0], gear)
     n_ctrl = math.ceil(t_end / control_dt - 1e-9)
     rows = np.zeros((1, n_ctrl * n_sub, NT))

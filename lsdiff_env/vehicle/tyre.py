@@ -3,10 +3,11 @@
 Slips are built from the contact-patch slip velocity so that a locked wheel (W -> 0) or a
 car at standstill never divides by zero: with the wheel's rolling speed ``W R`` and the
 slip velocity ``(vx - W R, vy)`` the theoretical slips [4.4, 4.5] are
-``sx = (vx - W R) / den``, ``sy = vy / den`` with ``den = sqrt((W R)^2 + V_REG^2)``.
-``V_REG`` (1 m/s, :mod:`layout`) only matters below a few m/s: it turns the tyre into a
-stiff linear damper at standstill instead of a singularity (our low-speed treatment; the
-environment ends episodes below about 2 m/s, where the slip formulas stop being meaningful).
+``sx = (vx - W R) / den``, ``sy = vy / den`` with ``den = max(|W R|, V_REG)``: exactly the
+thesis' slips while the wheel rolls faster than ``V_REG`` (1 m/s, :mod:`layout`); below it
+the tyre becomes a stiff linear damper instead of a singularity (our low-speed treatment;
+the environment ends episodes below about 2 m/s, where the slip formulas stop being
+meaningful).
 The force is ``-(s_vec / s) Ft(s)``: its direction tends to the slip velocity's, so a
 locked, sliding wheel gets the finite force mu Fz opposing its sliding.
 """
@@ -28,14 +29,14 @@ def magic_formula(s: float, fz: float, mu_road: float, q1: float, q2: float, q3:
     Ft = D sin(C atan(B s - E (B s - atan(B s)))) with D = mu_road (q1 Fz + q2) Fz and
     BCD = q3 sin(2 atan(Fz / q4)) [1.26, 1.27]; the road friction scale ``mu_road`` scales
     D only (the slip stiffness belongs to the tyre).  Returns BCD as s -> 0 (no 0/0) and 0
-    for a lifted tyre (Fz <= 0).
+    for a lifted tyre (Fz <= 0) or a frictionless road (``mu_road`` <= 0).
     """
-    if fz <= 0.0:
+    if fz <= 0.0 or mu_road <= 0.0:
         return 0.0
     mu = max(q1 * fz + q2, MIN_FRICTION_SHARE * q2)
     d = mu_road * mu * fz
     bcd = q3 * math.sin(2.0 * math.atan(fz / q4))
-    if s < 1e-9 or d <= 0.0:
+    if s < 1e-9:
         return bcd
     b = bcd / (c * d)
     bs = b * s
@@ -57,7 +58,7 @@ def tyre_forces(vx: float, vy: float, w: float, radius: float, fz: float, mu_roa
     uses to treat the stiff wheel-spin mode implicitly.
     """
     wr = w * radius
-    den = math.sqrt(wr * wr + v_reg * v_reg)
+    den = max(abs(wr), v_reg)
     sx = (vx - wr) / den
     sy = vy / den
     s = math.sqrt(sx * sx + sy * sy)
