@@ -119,3 +119,10 @@ def test_plots_write_pngs(tmp_path: Path) -> None:
                       ("uv", plot_uv_surfaces(uv))):
         path = save_figure(fig, tmp_path / "sub" / f"{name}.png")
         assert path.read_bytes()[:4] == PNG and path.stat().st_size > 10_000
+
+
+def test_cli_reports_bad_option_values_without_a_traceback(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["surface", "--preset", "compact", "--mu", "-1", "--no-progress"])
+    assert info.value.code == 2
+    assert "mu = -1.0" in capsys.readouterr().err

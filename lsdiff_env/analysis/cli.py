@@ -270,14 +270,18 @@ def _cmd_uv(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``lsdiff-handling``; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     if getattr(args, "out", None) is not None:
         import matplotlib
 
         matplotlib.use("Agg")  # files only: no display needed
     commands = {"coefficients": _cmd_coefficients, "curves": _cmd_curves,
                 "surface": _cmd_surface, "uv": _cmd_uv}
-    return commands[args.command](args)
+    try:
+        return commands[args.command](args)
+    except ValueError as exc:  # bad option values found by the library: no traceback
+        parser.error(str(exc))
 
 
 if __name__ == "__main__":
