@@ -101,3 +101,12 @@ def test_load_transfer_coefficients_match_4_12():
     assert b1 == pytest.approx((c.a2 * c.d1 / c.l + c.k_phi1 / k * (c.h - d)) / c.t1)
     # total roll moment: B1 t1 + B2 t2 = h (the roll axis carries the rest) [4.11-4.13]
     assert b1 * c.t1 + b2 * c.t2 == pytest.approx(c.h)
+
+
+def test_brake_pedal_maps_to_wheel_torques_with_the_bias():
+    b = lsdiff_env.get_preset("sports").brakes
+    front, _, rear, _ = b.wheel_torques(1.0)
+    assert 2 * (front + rear) == pytest.approx(b.max_torque)
+    assert front / (front + rear) == pytest.approx(b.front_bias)
+    with pytest.raises(ValueError, match="pedal = 1.5"):
+        b.wheel_torques(1.5)
