@@ -1,6 +1,7 @@
 """lsdiff-env: a rear-wheel-drive car with an electronically controlled limited-slip
 differential, as a Gymnasium benchmark and a handling-analysis toolkit (Greco, 2007)."""
 
+from .envs.registration import register_envs
 from .vehicle import (
     PRESETS,
     Aero,
@@ -21,6 +22,8 @@ from .vehicle import (
 )
 
 __version__ = "0.1.0"
+
+register_envs()
 
 __all__ = [
     "Aero", "Brakes", "Chassis", "DiffMode", "Differential", "Driveline", "Inputs", "PRESETS",

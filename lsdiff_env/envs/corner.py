@@ -1,0 +1,423 @@
+"""``LSDiffCorner-v0``: the eLSD control unit of a rear-wheel-drive car taking a corner."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from ..scenario.driver import D_PEDAL, DriverParams
+from ..scenario.track import TR_HDG, TR_X, TR_Y
+from ..vehicle import VehicleParams
+from ..vehicle.layout import (
+    C_STEER,
+    C_THROTTLE,
+    P_KC,
+    P_KS,
+    S_PACT,
+    S_PSI,
+    S_R,
+    S_TF,
+    S_U,
+    S_V,
+    S_W11,
+    S_W12,
+    S_W21,
+    S_W22,
+    S_X,
+    S_Y,
+)
+from .batch import CornerBatch
+from .config import CornerConfig, Range
+from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TERM_NAMES, TIMEOUT
+
+MODE_NAMES = ("LOCKED", "SLIP_21", "SLIP_22")
+
+
+def observation_space() -> spaces.Box:
+    """The float32 observation Box, entries named by :data:`OBS_NAMES`."""
+    return spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(NOBS,), dtype=np.float32)
+
+
+def action_space() -> spaces.Box:
+    """The float32 action Box: one entry in [-1, 1] mapped to p in [0, p_max]."""
+    return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+
+def check_action(action: Any, n: int | None = None) -> np.ndarray:
+    """Validate an action (or a batch of ``n``) and return it as float64 of shape (n,).
+
+    Finite values outside [-1, 1] are clipped later (documented); NaN, inf or a wrong
+    shape raise ``ValueError``.
+    """
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action {action!r} is invalid: expected a float array of shape "
+                         f"{(1,) if n is None else (n, 1)} in [-1, 1]") from None
+    if n is None:
+        if a.shape not in ((1,), ()):
+            raise ValueError(f"action has shape {a.shape}: expected shape (1,) (one clutch "
+                             f"command in [-1, 1])")
+        a = a.reshape(1)
+    else:
+        if a.shape not in ((n, 1), (n,)):
+            raise ValueError(f"actions have shape {a.shape}: expected ({n}, 1), one clutch "
+                             f"command in [-1, 1] per sub-environment")
+        a = a.reshape(n)
+    if not np.isfinite(a).all():
+        raise ValueError(f"action {a.tolist()} is not finite: every entry must be a number in "
+                         f"[-1, 1] (NaN and inf are rejected; finite values are clipped)")
+    return a
+
+
+class LSDiffCornerEnv(gym.Env, EzPickle):
+    r"""## Description
+    A rear-wheel-drive car with an electronically controlled limited-slip differential
+    (eLSD) takes one corner (Greco 2007, chapter 4 model).  A closed-loop driver model
+    steers, brakes, shifts and opens the throttle; **the agent is the differential's
+    control unit** and its only action is the clutch normal force p.  p = 0 is an open
+    differential, p_max (nearly) a locked one.  The thesis' trade-off is what there is
+    to learn: locking in the corner makes the car understeer (the locked axle's yaw moment
+    opposes the turn, section 2.2), an open differential on exit lets the unloaded inner
+    rear wheel spin and waste the drive (section 4.6, Figs. 4.9-4.12).
+
+    The corner is an entry straight, a clothoid, a circular arc of radius R, a clothoid
+    and an exit straight; the episode ends at an exit line ``exit_distance`` m after the
+    corner.  The driver brakes at a braking point computed from mu, R and the car
+    (downforce included) for an apex speed of ``aggressiveness`` times the arc's
+    grip-limit speed, trail-brakes into the corner, holds the apex speed, and after the apex
+    asks for ``overask`` (1.5) times the drive force its estimate says the rear axle can
+    carry, lifting when the car slides (see :mod:`lsdiff_env.scenario.driver`).  The driver
+    never sees the differential's command.
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)``: the clutch force command ``p_cmd = (a + 1) / 2 p_max``
+    (N).  A hydraulic actuator (first-order lag ``actuator_tau``, rate limit
+    ``actuator_rate``) turns the command into the applied p.  Finite actions outside
+    [-1, 1] are clipped; NaN, inf or a wrong shape raise ``ValueError``.
+
+    ## Observation Space
+    ``Box(-10, 10, (23,), float32)``, every entry clipped to the bounds, names in
+    ``env.unwrapped.obs_names``.  What an eLSD control unit measures, plus the path ahead:
+
+    | idx | name                  | meaning (scale)                                         |
+    |-----|-----------------------|---------------------------------------------------------|
+    | 0-3 | wheel_speed_11..22    | wheel rim speed W R of FL, FR, RL, RR (/ 50 m/s)        |
+    | 4   | yaw_rate              | r (/ 1 rad/s, + = left)                                 |
+    | 5   | accel_x               | longitudinal acceleration of G (/ g)                    |
+    | 6   | accel_y               | lateral acceleration of G (/ g, + = left)               |
+    | 7   | steer                 | road-wheel steer (/ 0.3 rad)                            |
+    | 8   | throttle              | 0..1                                                    |
+    | 9   | brake                 | brake pedal 0..1                                        |
+    | 10  | gear                  | gear / number of gears                                  |
+    | 11  | engine_speed          | We / rev limit                                          |
+    | 12  | p                     | applied clutch force / p_max                            |
+    | 13  | rear_speed_difference | (W22 - W21) R2 (/ 2 m/s)                                |
+    | 14  | diff_mode             | 0 LOCKED, +1 SLIP_21 (W21 > W22), -1 SLIP_22            |
+    | 15  | sideslip_estimate     | atan(v / u) (/ 0.3 rad)                                 |
+    | 16  | lateral_offset        | offset from the centreline (/ half road width, + = left)|
+    | 17  | heading_error         | car heading minus road heading (/ 0.5 rad)              |
+    | 18-21 | curvature_0m..60m   | road curvature 0, 20, 40, 60 m ahead (x 20 m, + = left) |
+    | 22  | distance_to_exit      | distance to the exit line along the road (/ 200 m)      |
+
+    With ``sensor_noise`` > 0 each entry gets Gaussian noise of that standard deviation
+    (in the normalised units above) from ``np_random``.
+
+    ## Rewards
+    The reward is the sum of named terms, each in ``info["reward_terms"]`` every step, with
+    weights from ``reward_weights`` (defaults in brackets):
+
+    - ``progress`` [1]: weight x (distance travelled along the road) / (distance from the
+      start to the exit line): a finished episode collects the weight once.
+    - ``exit_speed`` [10]: at the exit line only, weight x exit speed / grip-limit speed of
+      the arc (the corner's natural speed scale).
+    - ``yaw_rate`` [1]: -weight x (r - u kappa)^2 dt, kappa the road's curvature under the
+      car (yaw stability against the path's yaw rate; (rad/s)^2 s).
+    - ``sideslip`` [1]: -weight x max(|beta| - ``sideslip_threshold``, 0) dt (rad s).
+    - ``clutch_slip`` [1]: -weight x clutch slip energy of the step / 100 kJ.
+    - ``action_rate`` [0.01]: -weight x (a_k - a_{k-1})^2 (zero at the first step).
+    - ``failure`` [5]: -weight once, when the episode ends by spin, off_track or stalled.
+
+    Over fixed-p policies on fixed seeds the return ranks finished episodes like their exit
+    speed does (``tests/test_env_policies.py`` states the rank correlation).
+
+    ## Starting State
+    The car drives straight along the entry straight at the entry speed, in the lowest gear
+    that keeps the engine under 70 % of the rev limit, wheels rolling without slip, yaw
+    rate and sideslip zero, the differential LOCKED (equal rear wheel speeds: consistent
+    with any p on a straight line) and the actuator at p = 0.  Per reset the scenario is
+    drawn from ``np_random``: radius, turn angle, direction, mu, aggressiveness, entry speed
+    and track width (each either fixed or a ``(low, high)`` range).  ``info`` of ``reset``
+    carries the drawn scenario.
+
+    ## Episode End
+    ``terminated`` when the car crosses the exit line (``outcome = "exit"``), spins
+    (|sideslip| > ``spin_sideslip``, 30 deg, or |heading error| > ``spin_heading``, 60 deg:
+    cars recover from slides past 20 deg, so these stay above 25 deg), leaves the road
+    (its edge past the road's edge: ``"off_track"``) or stalls (u < ``stall_speed``,
+    2 m/s, below which the slip formulas stop being meaningful: ``"stalled"``).
+    ``truncated`` by the ``TimeLimit`` of the registration (``max_episode_steps``; the last
+    ``info`` then says ``outcome = "timeout"``, counted against the registered limit, not
+    one passed to ``gym.make(..., max_episode_steps=...)``).  The last step's ``info`` carries
+    ``outcome``, ``exit_speed`` (m/s, at the exit line, interpolated between control
+    steps), ``corner_time`` (s, from the corner's start to the end), ``max_abs_beta``
+    (rad) and ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode).
+
+    ## Arguments
+    ``gym.make("LSDiffCorner-v0", **kwargs)``; the scenario options may also be given to
+    ``reset(options={...})`` for one episode (not ``control_hz``, ``physics_dt``).
+    Options of type "range" take a number (fixed) or a ``(low, high)`` pair (drawn
+    uniformly at each reset).
+
+    | Parameter          | Type        | Default      | Description                            |
+    |--------------------|-------------|--------------|----------------------------------------|
+    | vehicle            | str/params  | "sports"     | preset (compact, sports, f1) or params |
+    | radius             | range       | (30, 70)     | arc radius R, m                        |
+    | turn_angle         | range       | pi/2         | corner angle theta, rad (0.05..pi)     |
+    | direction          | str         | "random"     | "left", "right" or "random"            |
+    | mu                 | range       | (0.7, 1.0)   | road friction scale (all wheels)       |
+    | entry_speed        | range/None  | None         | entry speed, m/s (None: factor below)  |
+    | entry_speed_factor | range       | (1.25, 1.5)  | entry speed / driver's apex speed      |
+    | aggressiveness     | range       | (0.90, 0.95) | apex speed / grip-limit speed          |
+    | track_width        | range       | 10           | road width, m                          |
+    | clothoid_share     | float       | 0.3          | share of theta turned in clothoids     |
+    | exit_distance      | float       | 20           | exit line after the corner's end, m    |
+    | split_mu           | float       | 1.0          | mu scale, inner road half after apex   |
+    | driver             | dict/params | None         | driver model (DriverParams fields)     |
+    | control_hz         | float       | 50           | control rate, Hz (constructor only)    |
+    | physics_dt         | float       | 1e-3         | physics step, s (constructor only)     |
+    | actuator_tau       | float/None  | None         | actuator lag, s (None: vehicle's)      |
+    | actuator_rate      | float/None  | None         | actuator rate limit, N/s (None: idem)  |
+    | sensor_noise       | float       | 0.0          | observation noise std (normalised)     |
+    | reward_weights     | dict/None   | None         | weights of the reward terms            |
+    | sideslip_threshold | float       | 5 deg        | start of the sideslip term, rad        |
+    | spin_sideslip      | float       | 30 deg       | sideslip that ends the episode, rad    |
+    | spin_heading       | float       | 60 deg       | heading error that ends it, rad        |
+    | stall_speed        | float       | 2.0          | speed below which it stalled, m/s      |
+    | render_mode        | str/None    | None         | None, "rgb_array" or "human"           |
+
+    Bad values raise ``ValueError`` naming the option and the accepted range.
+
+    Registered variants: ``LSDiffHairpin-v0`` (R 12-20 m, 180 deg), ``LSDiffF1Corner-v0``
+    (the ``f1`` preset, R 50-90 m, high speed with downforce), ``LSDiffWetCorner-v0``
+    (mu 0.45-0.65), ``LSDiffSplitExit-v0`` (inner half of the road at 0.5 x mu after the
+    apex).
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        vehicle: str | VehicleParams = "sports",
+        radius: Range = (30.0, 70.0),
+        turn_angle: Range = math.pi / 2,
+        direction: str = "random",
+        mu: Range = (0.7, 1.0),
+        entry_speed: Range | None = None,
+        entry_speed_factor: Range = (1.25, 1.5),
+        aggressiveness: Range = (0.90, 0.95),
+        track_width: Range = 10.0,
+        clothoid_share: float = 0.3,
+        exit_distance: float = 20.0,
+        split_mu: float = 1.0,
+        driver: Mapping[str, float] | DriverParams | None = None,
+        control_hz: float = 50.0,
+        physics_dt: float = 1e-3,
+        actuator_tau: float | None = None,
+        actuator_rate: float | None = None,
+        sensor_noise: float = 0.0,
+        reward_weights: Mapping[str, float] | None = None,
+        sideslip_threshold: float = math.radians(5.0),
+        spin_sideslip: float = math.radians(30.0),
+        spin_heading: float = math.radians(60.0),
+        stall_speed: float = 2.0,
+        render_mode: str | None = None,
+    ) -> None:
+        options = dict(
+            vehicle=vehicle, radius=radius, turn_angle=turn_angle, direction=direction, mu=mu,
+            entry_speed=entry_speed, entry_speed_factor=entry_speed_factor,
+            aggressiveness=aggressiveness, track_width=track_width,
+            clothoid_share=clothoid_share, exit_distance=exit_distance, split_mu=split_mu,
+            driver=driver, control_hz=control_hz, physics_dt=physics_dt,
+            actuator_tau=actuator_tau, actuator_rate=actuator_rate, sensor_noise=sensor_noise,
+            reward_weights=reward_weights, sideslip_threshold=sideslip_threshold,
+            spin_sideslip=spin_sideslip, spin_heading=spin_heading, stall_speed=stall_speed)
+        EzPickle.__init__(self, render_mode=render_mode, **options)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} is invalid: expected None, "
+                             f"'rgb_array' or 'human'")
+        self.config = CornerConfig(**options)
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.config.control_hz}
+        self.action_space = action_space()
+        self.observation_space = observation_space()
+        self.obs_names: tuple[str, ...] = OBS_NAMES
+        self._batch = CornerBatch(1, self.config)
+        self.dt: float = 1.0 / self.config.control_hz
+        self.physics_dt: float = self.config.physics_dt
+        self._episode_cfg = self.config
+        self._steps = 0
+        self._max_steps: int | None = None
+        self._done = True
+        self._renderer: Any = None
+        self._trace: deque[tuple[float, float]] = deque(maxlen=2000)
+
+    # ------------------------------------------------------------------------------------
+    @property
+    def batch(self) -> CornerBatch:
+        """The N = 1 lane batch underneath (vehicle core, track, driver)."""
+        return self._batch
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._episode_cfg = self.config.with_options(options)
+        sc = self._batch.reset_lane(0, self.np_random, self._episode_cfg)
+        self._steps = 0
+        self._done = False
+        self._max_steps = _registered_max_steps(self.spec)
+        self._trace.clear()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        info: dict[str, Any] = {"scenario": sc.summary()}
+        if self.render_mode == "human":
+            self.render()
+        return self._batch.obs[0].copy(), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        b = self._batch
+        b.act[0] = check_action(action)[0]
+        b.step([self.np_random] if b.noise_std[0] > 0.0 else None)
+        self._steps += 1
+        out = int(b.outcome[0])
+        terminated = out != 0
+        info: dict[str, Any] = {
+            "reward_terms": dict(zip(TERM_NAMES, b.terms[0].tolist(), strict=True)),
+            "phase": b.phase(0),
+        }
+        max_steps = self._max_steps
+        if terminated:
+            info.update(b.final_info(0))
+        elif max_steps is not None and self._steps >= max_steps:
+            b.running_summary(0)
+            b.outcome[0] = TIMEOUT
+            info.update(b.final_info(0))
+            b.outcome[0] = 0
+        if self.render_mode is not None:
+            st = b.vehicle.S[0]
+            self._trace.append((st[S_X], st[S_Y]))
+            if self.render_mode == "human":
+                self.render()
+        return b.obs[0].copy(), float(b.rew[0]), terminated, False, info
+
+    # ------------------------------------------------------------------------------------
+    def _drawing(self) -> Any:
+        from .render import TrackDrawing
+
+        b = self._batch
+        n = int(b.NPTS[0])
+        tab = b.TR[0, :n]
+        q = b.scenarios[0]
+        assert q is not None
+        s_exit = q.geometry.stations()["s_exit"]
+        j = min(int(s_exit / 0.5), n - 1)
+        x, y, h = tab[j, TR_X], tab[j, TR_Y], tab[j, TR_HDG]
+        hw = q.geometry.half_width
+        nx, ny = -math.sin(h) * hw, math.cos(h) * hw
+        return TrackDrawing(centre_xy=tab[:, [TR_X, TR_Y]].copy(), half_width=hw,
+                            exit_line=((x - nx, y - ny), (x + nx, y + ny)))
+
+    def frame(self) -> dict[str, Any]:
+        """The renderer's frame dict for the current state (see :mod:`.render`)."""
+        b = self._batch
+        st, c, p = b.vehicle.S[0], b.vehicle.C[0], b.vehicle.P[0]
+        prm = b.vehicle.params[0]
+        mode = int(b.vehicle.mode[0])
+        pact = st[S_PACT]
+        tf_max = (p[P_KS] if mode == 0 else p[P_KC]) * pact
+        tf_ratio = abs(st[S_TF]) / tf_max if tf_max > 1e-9 else 0.0
+        speed = math.hypot(st[S_U], st[S_V])
+        ch = prm.chassis
+        hud = {
+            "speed": f"{speed * 3.6:5.1f} km/h", "gear": str(int(b.vehicle.gear[0])),
+            "p": f"{pact / 1000:5.2f} kN", "|Tf|/Tf_max": f"{tf_ratio:4.2f}",
+            "diff": MODE_NAMES[mode],
+            "throttle/brake": f"{c[C_THROTTLE]:4.2f} / {b.D[0, D_PEDAL]:4.2f}",
+            "steer": f"{math.degrees(c[C_STEER]):5.1f} deg", "phase": b.phase(0),
+        }
+        return {"x": st[S_X], "y": st[S_Y], "psi": st[S_PSI],
+                "wheel_slip": wheel_slips(st, c, prm), "steer": c[C_STEER],
+                "trace": np.array(self._trace, dtype=float).reshape(-1, 2), "hud": hud,
+                "car_length": ch.l + 1.6, "car_width": max(ch.t1, ch.t2) + 0.2,
+                "wheelbase": ch.l}
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None: pass render_mode="
+                            "'rgb_array' or 'human' to gym.make")
+            return None
+        if self._batch.scenarios[0] is None:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        from .render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self._drawing())
+        image = self._renderer.draw(self.frame())
+        if self.render_mode == "human":
+            self._renderer.show(image, fps=self.metadata["render_fps"])
+            return None
+        return image
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+    # ------------------------------------------------------------------------------------
+    def episode_info(self) -> dict[str, Any]:
+        """The final-info keys for the episode so far (outcome "running" while it runs)."""
+        return self._batch.final_info(0)
+
+
+def _registered_max_steps(spec: Any) -> int | None:
+    """``max_episode_steps`` of the registered id (gym.make gives the unwrapped env a spec
+    without it), so the env can say ``outcome = "timeout"`` on the TimeLimit's last step."""
+    if spec is None:
+        return None
+    if spec.max_episode_steps is not None:
+        return int(spec.max_episode_steps)
+    registered = gym.envs.registration.registry.get(spec.id)
+    return None if registered is None else registered.max_episode_steps
+
+
+def wheel_slips(st: np.ndarray, c: np.ndarray, prm: VehicleParams) -> list[float]:
+    """Combined slip magnitude |s| of wheels 11, 12, 21, 22 [4.4, 4.5] (for drawing)."""
+    u, v, r, d = st[S_U], st[S_V], st[S_R], c[C_STEER]
+    ch = prm.chassis
+    r1, r2 = prm.tyres.front.radius, prm.tyres.rear.radius
+    vf = v + r * ch.a1
+    out = []
+    for w, rad, vx, vy in (
+            (st[S_W11], r1, (u - r * ch.t1 / 2) + vf * d, -(u - r * ch.t1 / 2) * d + vf),
+            (st[S_W12], r1, (u + r * ch.t1 / 2) + vf * d, -(u + r * ch.t1 / 2) * d + vf),
+            (st[S_W21], r2, u - r * ch.t2 / 2, v - r * ch.a2),
+            (st[S_W22], r2, u + r * ch.t2 / 2, v - r * ch.a2)):
+        wr = w * rad
+        den = math.sqrt(wr * wr + 1.0)
+        out.append(math.hypot(vx - wr, vy) / den)
+    return out
+
+
+__all__ = ["LSDiffCornerEnv", "OBS_NAMES", "OUTCOMES", "TERM_NAMES", "check_action"]

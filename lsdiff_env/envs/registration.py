@@ -1,0 +1,43 @@
+"""Gymnasium ids of the cornering environments, registered when ``lsdiff_env`` is imported.
+
+Gymnasium 1.x has no plugin entry points, so ``lsdiff_env/__init__.py`` calls
+:func:`register_envs`; ``gym.make("lsdiff_env:LSDiffCorner-v0")`` imports the package first
+and so works in fresh (spawn-started) processes too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from gymnasium.envs.registration import register, registry
+
+ENTRY_POINT = "lsdiff_env.envs.corner:LSDiffCornerEnv"
+VECTOR_ENTRY_POINT = "lsdiff_env.envs.vector:LSDiffCornerVectorEnv"
+MAX_EPISODE_STEPS = 1500  # 30 s at the default 50 Hz: every scenario ends well before
+
+#: id -> keyword arguments that make the variant (on top of the defaults)
+VARIANTS: dict[str, dict[str, Any]] = {
+    # the default scenario: sports car, 90 deg, R 30-70 m, mu 0.7-1.0, random direction
+    "LSDiffCorner-v0": {},
+    # a tight 180 deg hairpin: low speed, high yaw rate, the inner rear wheel unloads
+    "LSDiffHairpin-v0": {"radius": (12.0, 20.0), "turn_angle": math.pi,
+                         "entry_speed_factor": (1.4, 1.8)},
+    # chapter 4's F1-like car in a fast corner with downforce
+    "LSDiffF1Corner-v0": {"vehicle": "f1", "radius": (50.0, 90.0), "mu": (0.85, 1.0),
+                          "turn_angle": (math.pi / 3, math.pi / 2), "track_width": 14.0},
+    # a wet road
+    "LSDiffWetCorner-v0": {"mu": (0.45, 0.65)},
+    # a split-friction exit: the inner half of the road after the apex at half the friction
+    "LSDiffSplitExit-v0": {"mu": (0.8, 1.0), "split_mu": 0.5},
+}
+
+
+def register_envs() -> None:
+    """Register every id of :data:`VARIANTS` (idempotent) with ``max_episode_steps`` and
+    the native ``vector_entry_point``."""
+    for env_id, kwargs in VARIANTS.items():
+        if env_id in registry:
+            continue
+        register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
+                 max_episode_steps=MAX_EPISODE_STEPS, kwargs=dict(kwargs))

@@ -1,0 +1,240 @@
+"""Native vector environment: N cornering lanes stepped by one compiled call.
+
+``gym.make_vec("LSDiffCorner-v0", num_envs=N)`` builds :class:`LSDiffCornerVectorEnv`
+through the registration's ``vector_entry_point``.  Lane i seeded with ``seed + i`` plays
+exactly the episodes of a single ``LSDiffCorner-v0`` seeded with ``seed + i`` given the same
+actions (bit for bit: same kernel, same draws).  Autoreset follows Gymnasium's
+``AutoresetMode``: ``NEXT_STEP`` (default: the step after a lane's episode ended resets
+it, returning its first observation with reward 0 and the action ignored) or
+``SAME_STEP`` (the lane is reset within the step that ended it; its last observation and
+final info are in ``info["final_obs"]`` and ``info["final_info"]``), which the
+stable-baselines3 adapter uses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..scenario.driver import D_PHASE
+from .batch import CornerBatch
+from .config import config_from_kwargs
+from .corner import action_space, check_action, observation_space
+from .kernel import OBS_NAMES, TERM_NAMES, TIMEOUT
+
+_FINAL_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
+
+
+class LSDiffCornerVectorEnv(VectorEnv):
+    """``num_envs`` lanes of :class:`~lsdiff_env.envs.corner.LSDiffCornerEnv` in one batch.
+
+    Parameters
+    ----------
+    num_envs : number of lanes.
+    max_episode_steps : truncate a lane's episode after this many steps (the registration
+        passes its own); None never truncates.
+    autoreset_mode : ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (or their
+        string values).
+    render_mode : None or "rgb_array" (draws lane 0).
+    **options : the scenario options of ``LSDiffCornerEnv`` (same names and defaults).
+
+    ``info`` of :meth:`step` holds ``reward_terms`` (a dict of (N,) arrays) and
+    ``phase`` (N,) driver phase indices, each with a ``_key`` mask of the lanes that were
+    stepped; lanes whose episode ended carry the final keys (``outcome``, ``exit_speed``,
+    ``corner_time``, ``max_abs_beta``, ``yaw_rate_rms_error``) with their ``_key`` masks.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50,
+                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 render_mode: str | None = None, **options: Any) -> None:
+        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
+            raise ValueError(f"num_envs = {num_envs!r} is invalid: expected an integer >= 1")
+        if max_episode_steps is not None and not (
+                isinstance(max_episode_steps, int | np.integer) and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps = {max_episode_steps!r} is invalid: expected "
+                             f"None or an integer >= 1")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode = {autoreset_mode!r} is invalid: expected "
+                             f"AutoresetMode.NEXT_STEP or AutoresetMode.SAME_STEP") from None
+        if mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode = DISABLED is not supported: use NEXT_STEP or "
+                             "SAME_STEP")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is invalid for the vector env: "
+                             f"expected None or 'rgb_array'")
+        self.num_envs = int(num_envs)
+        self.config = config_from_kwargs(options)
+        self.render_mode = render_mode
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "render_fps": self.config.control_hz,
+                         "autoreset_mode": mode}
+        self.max_episode_steps = max_episode_steps
+        self.single_action_space = action_space()
+        self.single_observation_space = observation_space()
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.obs_names: tuple[str, ...] = OBS_NAMES
+        self.dt: float = 1.0 / self.config.control_hz
+        self.physics_dt: float = self.config.physics_dt
+        self._batch = CornerBatch(self.num_envs, self.config)
+        self._rngs: list[np.random.Generator] = [
+            seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._episode_cfg = self.config
+        self._reset_once = False
+        self._renderer: Any = None
+        self._lane0: Any = None
+
+    @property
+    def batch(self) -> CornerBatch:
+        """The lane batch underneath."""
+        return self._batch
+
+    @property
+    def np_random_lanes(self) -> list[np.random.Generator]:
+        """One generator per lane (lane i seeded with ``seed + i``)."""
+        return self._rngs
+
+    # ------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset lanes (all, or ``options["reset_mask"]``); ``seed`` an int (lane i gets
+        ``seed + i``) or one seed per lane."""
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"got {len(seeds)} seeds for num_envs = {n}: pass one int or "
+                                 f"a list of {n}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            lanes = np.arange(n)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (n,):
+                raise ValueError(f"options['reset_mask'] has shape {mask.shape}: expected ({n},)")
+            lanes = np.flatnonzero(mask)
+        self._episode_cfg = self.config.with_options(options)
+        for i in lanes:
+            if seeds[i] is not None or not self._reset_once:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+            self._reset_lane(int(i))
+        self._reset_once = True
+        self._autoreset[lanes] = False
+        return self._batch.obs.copy(), {}
+
+    def _reset_lane(self, i: int) -> None:
+        self._batch.reset_lane(i, self._rngs[i], self._episode_cfg)
+        self._steps[i] = 0
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          dict[str, Any]]:
+        b = self._batch
+        n = self.num_envs
+        b.act[:] = check_action(actions, n)
+        restarting = self._autoreset.copy()
+        if restarting.any():
+            for i in np.flatnonzero(restarting):
+                self._reset_lane(int(i))
+        b.active[:] = ~restarting
+        b.step(self._rngs if self.config.sensor_noise > 0 or
+               (b.noise_std > 0).any() else None)
+        self._steps[~restarting] += 1
+        rewards = np.where(restarting, 0.0, b.rew)
+        terminated = (b.outcome != 0) & ~restarting
+        truncated = np.zeros(n, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = (self._steps >= self.max_episode_steps) & ~terminated & ~restarting
+        stepped = ~restarting
+        info: dict[str, Any] = {
+            "reward_terms": {k: np.where(stepped, b.terms[:, j], 0.0)
+                             for j, k in enumerate(TERM_NAMES)},
+            "_reward_terms": stepped,
+            "phase": b.D[:, D_PHASE].astype(np.int64), "_phase": stepped,
+        }
+        done = terminated | truncated
+        if done.any():
+            final = self._final_info(done, truncated)
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                final_obs = np.empty(n, dtype=object)
+                for i in np.flatnonzero(done):
+                    final_obs[i] = b.obs[i].copy()
+                info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+                info["final_info"], info["_final_info"] = final, done.copy()
+                for i in np.flatnonzero(done):
+                    self._reset_lane(int(i))
+            else:
+                info.update(final)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = done
+        return b.obs.copy(), rewards, terminated, truncated, info
+
+    def _final_info(self, done: np.ndarray, truncated: np.ndarray) -> dict[str, Any]:
+        b = self._batch
+        n = self.num_envs
+        out: dict[str, Any] = {"outcome": np.full(n, "", dtype=object)}
+        for k in _FINAL_KEYS[1:]:
+            out[k] = np.zeros(n)
+        for i in np.flatnonzero(done):
+            if truncated[i]:
+                b.running_summary(int(i))
+                b.outcome[i] = TIMEOUT
+            fi = b.final_info(int(i))
+            for k in _FINAL_KEYS:
+                out[k][i] = fi[k]
+        for k in _FINAL_KEYS:
+            out["_" + k] = done.copy()
+        return out
+
+    # ------------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """Lane 0 as an RGB image (render_mode "rgb_array")."""
+        if self.render_mode is None:
+            return None
+        from .corner import LSDiffCornerEnv
+        from .render import Renderer
+
+        if self._lane0 is None:
+            self._lane0 = LSDiffCornerEnv.__new__(LSDiffCornerEnv)
+            self._lane0._trace = []
+        view = self._lane0
+        view._batch = _LaneView(self._batch)
+        if self._renderer is None:
+            self._renderer = Renderer(view._drawing())
+        return self._renderer.draw(view.frame())
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class _LaneView:
+    """Lane 0 of a batch seen as an N = 1 batch (for drawing)."""
+
+    def __init__(self, batch: CornerBatch) -> None:
+        self._b = batch
+        self.NPTS, self.TR, self.scenarios = batch.NPTS[:1], batch.TR[:1], batch.scenarios[:1]
+        self.vehicle, self.D = batch.vehicle, batch.D[:1]
+
+    def phase(self, i: int) -> str:
+        return self._b.phase(i)
+
+
+__all__ = ["LSDiffCornerVectorEnv"]

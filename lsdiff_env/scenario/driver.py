@@ -1,0 +1,390 @@
+"""The driver model: a closed-loop, deterministic driver who takes the car through the corner.
+
+The agent of the environment is the differential's control unit; the driver is part of the
+scenario and never sees the clutch command.  The driver runs every ``update_dt`` (10 ms by
+default, a fixed rate independent of the agent's control rate) and sets the road-wheel
+steer, throttle, the four brake torques and the gear of the core's input row.
+
+Steering (preview path tracking with yaw-rate damping)
+    Aim at the centreline point ``L = max(preview_min, preview_time u)`` ahead; the arc
+    through it (pure pursuit) has curvature ``k = 2 y_L / (x_L^2 + y_L^2)`` in the car's
+    frame.  Command ``delta = l k + yaw_damping (u k - r)``, clipped to ``max_steer``
+    (limited authority) and followed at most at ``steer_rate``: a car that understeers
+    runs wide when the authority runs out, one that oversteers can spin.
+
+Speed (braking point from mu, R and the car, downforce included)
+    The grip-limit speed of the arc ``v_grip`` solves m v^2 / R = lateral capacity of the
+    limiting axle (road friction times the tyre's q1 Fz + q2 at the static plus aero load,
+    :func:`grip_limit`).  The target apex speed is ``aggressiveness * v_grip``.  The target
+    speed profile (:func:`fill_speed_profile`) is the corner speed of the local curvature,
+    reached by braking backwards at ``brake_share`` of the friction circle left over by the
+    lateral acceleration: braking starts at the braking point this implies and goes on,
+    lighter, into the entry clothoid (trail braking).
+
+Phases (thesis chapter 4's names, by station)
+    0 braking (entry straight, up to the corner), 1 end of braking (entry clothoid: trail
+    braking), 2 mid-corner (arc up to the apex: the driver holds the apex speed with a light
+    throttle), 3 traction (after the apex: throttle up towards full).
+
+Traction and the slide reflex
+    After the apex the driver asks for ``overask`` times an estimate of the drive force the
+    rear axle can carry, ``sqrt((mu Fz2)^2 - (m a1/l u^2 kappa)^2)`` (static plus aero rear
+    load, lateral demand from the path's curvature), throttle rising at most at
+    ``throttle_rate``.  The driver lifts in proportion to the sideslip beyond ``beta_lift``
+    and the yaw-rate excess over the driver's intended yaw rate u k (k the pure-pursuit
+    curvature) beyond ``yaw_lift``, through a first-order reflex lag ``lift_lag``.
+    (Lessons of the prototype: a driver who never over-asks makes every differential equal,
+    one who floors it with no reaction makes every one spin.)
+
+Gears
+    Up above ``upshift`` of the rev limit, down below ``downshift`` (when the lower gear
+    stays under 85 % of it), never sooner than ``min_gear_time`` after the last shift:
+    shifting on the engine speed of a spinning rear wheel would otherwise cascade up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from ..vehicle._jit import jit
+from ..vehicle.driveline import engine_torque, overall_ratio
+from ..vehicle.layout import (
+    C_MB11,
+    C_MB12,
+    C_MB21,
+    C_MB22,
+    C_MU11,
+    C_MU12,
+    C_MU21,
+    C_MU22,
+    C_STEER,
+    C_THROTTLE,
+    P_A1,
+    P_A2,
+    P_BAL,
+    P_BFRONT,
+    P_BMAX,
+    P_CX,
+    P_G,
+    P_L,
+    P_M,
+    P_NGEAR,
+    P_R1,
+    P_R2,
+    P_REVLIM,
+    P_RHO,
+    P_S,
+    P_T1,
+    P_T2,
+    S_PSI,
+    S_R,
+    S_U,
+    S_V,
+    S_W21,
+    S_W22,
+    S_X,
+    S_Y,
+)
+from ..vehicle.params import G_ACC, VehicleParams
+from .track import DS, TR_KAP, TR_VREF, TR_X, TR_Y, path_frame, sample
+
+# --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
+(Q_DIR, Q_S0, Q_S1, Q_SAPEX, Q_S2, Q_S3, Q_SEXIT, Q_HALFW, Q_MU, Q_MUE, Q_QZM, Q_VENTRY,
+ Q_VAPEX, Q_VGRIP, Q_SPLIT, Q_RADIUS,
+ Q_TPREV, Q_LPMIN, Q_KR, Q_DMAX, Q_DRATE, Q_OVERASK, Q_BETA0, Q_KBETA, Q_KYAW, Q_TLIFT,
+ Q_THRATE, Q_UP, Q_DOWN, Q_TGEAR, Q_KV, Q_BSHARE, Q_DDT, Q_YAW0) = range(34)
+NQ = 34
+
+# --- driver state row D -----------------------------------------------------------------
+(D_IDX, D_STEER, D_THR, D_PEDAL, D_LIFT, D_TGEAR, D_PHASE, D_CNT, D_S, D_EY, D_EPSI,
+ D_KAP) = range(12)
+ND = 12
+
+PHASES = ("braking", "end_of_braking", "mid_corner", "traction")
+
+
+@dataclass(frozen=True)
+class DriverParams:
+    """Parameters of the driver model (units in brackets).
+
+    Attributes
+    ----------
+    preview_time : preview distance over speed, s.
+    preview_min : shortest preview distance, m.
+    yaw_damping : steer per unit yaw-rate error, rad / (rad/s) = s.
+    max_steer : largest road-wheel steer, rad.
+    steer_rate : largest road-wheel steer rate, rad/s.
+    overask : exit drive-force request over the estimated rear-axle capacity, -.
+    beta_lift : sideslip below which the slide reflex stays quiet, rad.
+    lift_gain_beta : throttle lifted per rad of sideslip beyond beta_lift, 1/rad.
+    yaw_lift : yaw-rate excess over u k_cmd below which the reflex stays quiet, rad/s.
+    lift_gain_yaw : throttle lifted per rad/s of yaw-rate excess beyond yaw_lift, s/rad.
+    lift_lag : time constant of the slide reflex, s.
+    throttle_rate : largest throttle increase rate, 1/s (a lift is immediate).
+    upshift, downshift : shift thresholds as shares of the rev limit, -.
+    min_gear_time : shortest time between shifts, s.
+    speed_gain : speed-error gain of throttle and brake, 1/s.
+    brake_share : share of the friction circle the driver brakes with, -.
+    update_dt : driver update period, s.
+    """
+
+    preview_time: float = 0.7
+    preview_min: float = 6.0
+    yaw_damping: float = 0.08
+    max_steer: float = 0.30
+    steer_rate: float = 0.6
+    overask: float = 1.5
+    beta_lift: float = 0.05
+    lift_gain_beta: float = 8.0
+    yaw_lift: float = 0.0
+    lift_gain_yaw: float = 3.0
+    lift_lag: float = 0.08
+    throttle_rate: float = 2.5
+    upshift: float = 0.95
+    downshift: float = 0.30
+    min_gear_time: float = 1.0
+    speed_gain: float = 2.0
+    brake_share: float = 0.85
+    update_dt: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"DriverParams.{f.name} = {value!r} is invalid: expected a "
+                                 f"finite number >= 0")
+        for name in ("preview_time", "max_steer", "steer_rate", "lift_lag", "throttle_rate",
+                     "update_dt", "speed_gain", "brake_share"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"DriverParams.{name} = {getattr(self, name)!r} is invalid: "
+                                 f"expected a positive number")
+        if not self.downshift < self.upshift <= 1.0:
+            raise ValueError(f"DriverParams.upshift = {self.upshift}, downshift = "
+                             f"{self.downshift}: expected 0 <= downshift < upshift <= 1")
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
+    """Copy ``d`` into the driver columns of the scenario row ``q``."""
+    q[Q_TPREV], q[Q_LPMIN], q[Q_KR] = d.preview_time, d.preview_min, d.yaw_damping
+    q[Q_DMAX], q[Q_DRATE], q[Q_OVERASK] = d.max_steer, d.steer_rate, d.overask
+    q[Q_BETA0], q[Q_KBETA], q[Q_KYAW] = d.beta_lift, d.lift_gain_beta, d.lift_gain_yaw
+    q[Q_TLIFT], q[Q_THRATE] = d.lift_lag, d.throttle_rate
+    q[Q_UP], q[Q_DOWN], q[Q_TGEAR] = d.upshift, d.downshift, d.min_gear_time
+    q[Q_KV], q[Q_BSHARE], q[Q_DDT] = d.speed_gain, d.brake_share, d.update_dt
+    q[Q_YAW0] = d.yaw_lift
+
+
+def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, float]:
+    """Grip-limit speed of a steady turn of ``radius`` m on road friction ``mu``.
+
+    Each axle must carry its share of m v^2 / R (a2/l front, a1/l rear) with the lateral
+    capacity ``mu * 2 (q1 Fz + q2) Fz`` of its tyres at the static plus aero load Fz
+    (downforce 0.5 rho S cz v^2 split by the aero balance; lateral load transfer is
+    ignored).  Solved by bisection on v.
+
+    Returns
+    -------
+    v_grip : m/s (capped at 150 m/s where downforce outgrows the demand).
+    mu_eff : the effective lateral friction v^2 / R / (g + qz v^2 / m) at v_grip, with
+        qz = 0.5 rho S cz: the driver's grip estimate for any other curvature.
+    """
+    c, a = params.chassis, params.aero
+    qz = 0.5 * a.rho * a.S * a.cz
+
+    def margin(v: float) -> float:
+        need = c.m * v * v / radius
+        worst = math.inf
+        for tyre, share_load, share_need, bal in (
+                (params.tyres.front, c.a2, c.a2, a.balance),
+                (params.tyres.rear, c.a1, c.a1, 1.0 - a.balance)):
+            fz = 0.5 * (c.m * G_ACC * share_load / c.l + bal * qz * v * v)
+            fric = max(tyre.friction(fz), 0.1 * tyre.q2)
+            worst = min(worst, mu * 2.0 * fric * fz - need * share_need / c.l)
+        return worst
+
+    lo, hi = 0.0, 150.0
+    if margin(hi) > 0.0:
+        v = hi
+    else:
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if margin(mid) > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        v = lo
+    mu_eff = v * v / radius / (G_ACC + qz * v * v / c.m)
+    return v, mu_eff
+
+
+@jit
+def corner_speed(kappa: float, mu_eff: float, qzm: float, g: float, v_cap: float) -> float:
+    """Grip-limit speed (m/s) at curvature ``kappa`` (1/m): v^2 kappa = mu (g + qz/m v^2)."""
+    k = abs(kappa)
+    den = k - mu_eff * qzm
+    if den <= 0.0:
+        return v_cap
+    return min(math.sqrt(mu_eff * g / den), v_cap)
+
+
+@jit
+def fill_speed_profile(table: np.ndarray, n: int, mu_eff: float, qzm: float, g: float,
+                       aggressiveness: float, brake_share: float, v_entry: float,
+                       s_apex: float) -> None:
+    """The driver's target speed (column TR_VREF) up to the apex.
+
+    ``aggressiveness * corner_speed(kappa)`` where the road curves, reached by braking
+    backwards at ``brake_share`` of the friction circle left over by the lateral
+    acceleration v^2 kappa (trail braking); never above ``v_entry``.  Past the apex the
+    column holds the apex speed (the driver is on the throttle there).
+    """
+    j_apex = min(int(s_apex / DS), n - 1)
+    v_next = 1e9
+    for j in range(n - 1, -1, -1):
+        vc = aggressiveness * corner_speed(table[j, TR_KAP], mu_eff, qzm, g, 1e3)
+        if j >= j_apex:
+            v_next = min(v_next, vc)
+            table[j, TR_VREF] = v_next
+            continue
+        a_tot = mu_eff * (g + qzm * v_next * v_next)
+        a_lat = v_next * v_next * abs(table[j, TR_KAP])
+        a_lon = brake_share * math.sqrt(max(a_tot * a_tot - a_lat * a_lat, 0.0))
+        v = min(math.sqrt(v_next * v_next + 2.0 * a_lon * DS), vc)
+        v_next = v
+        table[j, TR_VREF] = min(v, v_entry)
+
+
+@jit
+def _drive_force_throttle(P: np.ndarray, we: float, tau: float, force: float) -> float:
+    """Throttle (0..1) for the engine to give the drive force ``force`` (N) at the road."""
+    full = engine_torque(P, we, 1.0)
+    drag = -engine_torque(P, we, 0.0)
+    te = force * P[P_R2] * tau
+    return min(max((te + drag) / max(full + drag, 1.0), 0.0), 1.0)
+
+
+@jit
+def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndarray, i: int,
+                  table: np.ndarray, n: int, Q: np.ndarray, D: np.ndarray) -> None:
+    """One driver update of car ``i``: write steer, throttle, brakes, road friction, gear.
+
+    ``P``, ``S``, ``C`` are the car's rows of the core's arrays, ``table`` its centreline
+    (``n`` rows), ``Q`` its scenario row and ``D`` its driver-state row.
+    """
+    ddt = Q[Q_DDT]
+    u, v, r = S[S_U], S[S_V], S[S_R]
+    x, y, psi = S[S_X], S[S_Y], S[S_PSI]
+    j, s, e_y, e_psi = path_frame(table, n, x, y, psi, int(D[D_IDX]))
+    D[D_IDX] = j
+    kap = sample(table, n, s, TR_KAP)
+    D[D_S], D[D_EY], D[D_EPSI], D[D_KAP] = s, e_y, e_psi, kap
+    uu = max(u, 1.0)
+    dirn = Q[Q_DIR]
+    m, l = P[P_M], P[P_L]
+
+    # --- steering: preview point, pure pursuit, yaw-rate damping, authority and rate limits
+    lp = max(Q[Q_LPMIN], Q[Q_TPREV] * uu)
+    dx = sample(table, n, s + lp, TR_X) - x
+    dy = sample(table, n, s + lp, TR_Y) - y
+    c, sn = math.cos(psi), math.sin(psi)
+    xv = c * dx + sn * dy
+    yv = -sn * dx + c * dy
+    k_cmd = 2.0 * yv / max(xv * xv + yv * yv, 1.0)
+    delta = l * k_cmd + Q[Q_KR] * (uu * k_cmd - r)
+    delta = min(max(delta, -Q[Q_DMAX]), Q[Q_DMAX])
+    step = Q[Q_DRATE] * ddt
+    delta = D[D_STEER] + min(max(delta - D[D_STEER], -step), step)
+    D[D_STEER] = delta
+
+    # --- speed: braking / holding before the apex, traction after it
+    gear = gear_arr[i]
+    tau = overall_ratio(P, gear)
+    we = 0.5 * (S[S_W21] + S[S_W22]) / tau
+    qa = 0.5 * P[P_RHO] * P[P_S]
+    drag_force = qa * P[P_CX] * u * abs(u)
+    thr_target = 0.0
+    a_brake = 0.0
+    if s < Q[Q_SAPEX]:
+        s_look = s + 0.3 * uu
+        v_ref = sample(table, n, s_look, TR_VREF)
+        v_a = sample(table, n, s_look + DS, TR_VREF)
+        a_ff = max((v_ref * v_ref - v_a * v_a) / (2.0 * DS), 0.0)
+        err = u - v_ref
+        if err > 0.0 and (a_ff > 0.0 or err > 0.5):
+            a_brake = a_ff + Q[Q_KV] * err
+        else:
+            force = drag_force + m * Q[Q_KV] * (v_ref - u)
+            thr_target = _drive_force_throttle(P, we, tau, force)
+        phase = 0.0 if s < Q[Q_S0] else (1.0 if s < Q[Q_S1] else 2.0)
+    else:
+        phase = 3.0
+        fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZM] * m * u * u
+        fy2 = m * P[P_A1] / l * u * u * abs(kap)
+        cap = math.sqrt(max((Q[Q_MUE] * fz2) ** 2 - fy2 * fy2, 0.0))
+        thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
+    D[D_PHASE] = phase
+
+    # --- slide reflex: lift on sideslip beyond beta_lift and on yaw-rate excess, with a lag
+    beta = math.atan2(v, uu)
+    b_ex = max(abs(beta) - Q[Q_BETA0], 0.0)
+    r_ex = max(dirn * (r - u * kap) - Q[Q_YAW0], 0.0)
+    z = Q[Q_KBETA] * b_ex + Q[Q_KYAW] * r_ex
+    D[D_LIFT] += (z - D[D_LIFT]) * min(ddt / Q[Q_TLIFT], 1.0)
+    thr_target *= max(1.0 - D[D_LIFT], 0.0)
+    thr = D[D_THR]
+    thr = min(thr_target, thr + Q[Q_THRATE] * ddt)
+    D[D_THR] = thr
+
+    # --- brakes: a deceleration request turned into pedal and wheel torques
+    pedal = 0.0
+    if a_brake > 0.0:
+        g = P[P_G]
+        a_cap = Q[Q_MUE] * (g + Q[Q_QZM] * u * u)
+        a_brake = min(a_brake, a_cap)
+        r_mean = 0.5 * (P[P_R1] + P[P_R2])
+        pedal = min(max((m * a_brake - drag_force) * r_mean / P[P_BMAX], 0.0), 1.0)
+    D[D_PEDAL] = pedal
+    front = 0.5 * pedal * P[P_BMAX] * P[P_BFRONT]
+    rear = 0.5 * pedal * P[P_BMAX] * (1.0 - P[P_BFRONT])
+
+    C[C_STEER] = delta
+    C[C_THROTTLE] = thr
+    C[C_MB11] = front
+    C[C_MB12] = front
+    C[C_MB21] = rear
+    C[C_MB22] = rear
+
+    # --- road friction per wheel: split friction on the inner half of the road after the apex
+    mu = Q[Q_MU]
+    mu11 = mu12 = mu21 = mu22 = mu
+    if Q[Q_SPLIT] < 1.0 and s > Q[Q_SAPEX]:
+        ce, se = math.cos(e_psi), math.sin(e_psi)
+        t1, t2, a1, a2 = P[P_T1], P[P_T2], P[P_A1], P[P_A2]
+        low = mu * Q[Q_SPLIT]
+        if dirn * (e_y + 0.5 * t1 * ce + a1 * se) > 0.0:
+            mu11 = low
+        if dirn * (e_y - 0.5 * t1 * ce + a1 * se) > 0.0:
+            mu12 = low
+        if dirn * (e_y + 0.5 * t2 * ce - a2 * se) > 0.0:
+            mu21 = low
+        if dirn * (e_y - 0.5 * t2 * ce - a2 * se) > 0.0:
+            mu22 = low
+    C[C_MU11], C[C_MU12], C[C_MU21], C[C_MU22] = mu11, mu12, mu21, mu22
+
+    # --- gears on engine speed, with a minimum time in gear
+    D[D_TGEAR] += ddt
+    if D[D_TGEAR] >= Q[Q_TGEAR]:
+        rev = P[P_REVLIM]
+        if we > Q[Q_UP] * rev and gear < int(P[P_NGEAR]):
+            gear_arr[i] = gear + 1
+            D[D_TGEAR] = 0.0
+        elif gear > 1 and we < Q[Q_DOWN] * rev:
+            if we * tau / overall_ratio(P, gear - 1) < 0.85 * rev:
+                gear_arr[i] = gear - 1
+                D[D_TGEAR] = 0.0

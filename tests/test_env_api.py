@@ -1,0 +1,179 @@
+"""Gymnasium interface of LSDiffCorner-v0: checks, seeding, pickling, errors, variants."""
+
+import math
+import multiprocessing as mp
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lsdiff_env
+from lsdiff_env.envs import OBS_NAMES, TERM_NAMES, VARIANTS, LSDiffCornerEnv
+
+FINAL_KEYS = {"outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error"}
+
+
+def _rollout(env, seed, action=0.0, n=None):
+    obs, info = env.reset(seed=seed)
+    out = [obs]
+    k = 0
+    while True:
+        obs, r, term, trunc, info = env.step(np.array([action], dtype=np.float32))
+        out.append(obs)
+        k += 1
+        if term or trunc or (n is not None and k >= n):
+            return np.array(out), info
+
+
+def test_gymnasium_and_sb3_check_env():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("LSDiffCorner-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(env.unwrapped, warn=True)
+
+
+def test_spaces_names_and_attributes():
+    env = gym.make("LSDiffCorner-v0").unwrapped
+    assert env.observation_space.dtype == np.float32 and env.action_space.dtype == np.float32
+    assert np.all(np.isfinite(env.observation_space.low))
+    assert len(env.obs_names) == env.observation_space.shape[0] == len(set(OBS_NAMES))
+    assert env.dt == pytest.approx(0.02) and env.physics_dt == pytest.approx(1e-3)
+    assert env.metadata["render_fps"] == 50
+    assert gym.make("LSDiffCorner-v0", control_hz=25).unwrapped.metadata["render_fps"] == 25
+
+
+def test_episode_ends_with_final_info_and_reward_terms():
+    env = gym.make("LSDiffCorner-v0")
+    obs, info = env.reset(seed=3)
+    assert "scenario" in info
+    total = 0.0
+    while True:
+        obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+        assert env.observation_space.contains(obs)
+        assert set(info["reward_terms"]) == set(TERM_NAMES)
+        assert r == pytest.approx(sum(info["reward_terms"].values()))
+        total += r
+        if term or trunc:
+            break
+    assert FINAL_KEYS <= set(info)
+    assert info["outcome"] in {"exit", "spin", "off_track", "stalled", "timeout"}
+    assert info["exit_speed"] > 2.0 and info["corner_time"] > 0.0
+
+
+def test_seeding_is_reproducible_and_leaves_global_rng_alone():
+    env = gym.make("LSDiffCorner-v0", sensor_noise=0.01)
+    state = np.random.get_state()[1].copy()
+    a, _ = _rollout(env, 7, n=80)
+    b, _ = _rollout(env, 7, n=80)
+    c, _ = _rollout(env, 8, n=80)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a[0], c[0])
+    assert np.array_equal(state, np.random.get_state()[1])
+
+
+def test_pickle_round_trip_gives_the_same_env():
+    env = gym.make("LSDiffCorner-v0", radius=45.0, mu=0.8).unwrapped
+    clone = pickle.loads(pickle.dumps(env))
+    assert isinstance(clone, LSDiffCornerEnv) and clone.config == env.config
+    assert np.array_equal(_rollout(env, 1, n=50)[0], _rollout(clone, 1, n=50)[0])
+
+
+def _spawn_worker(q):
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make("lsdiff_env:LSDiffCorner-v0")
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(np.zeros(1, np.float32))
+    q.put(obs.shape)
+
+
+def test_make_with_module_prefix_in_spawn_subprocess():
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_spawn_worker, args=(q,))
+    p.start()
+    p.join(120)
+    assert p.exitcode == 0
+    assert q.get(timeout=5) == (len(OBS_NAMES),)
+
+
+@pytest.mark.parametrize("env_id", list(VARIANTS))
+def test_every_variant_registered_and_runs(env_id):
+    env = gym.make(env_id)
+    assert env.spec.max_episode_steps is not None and env.spec.vector_entry_point
+    _, info = env.reset(seed=0)
+    for _ in range(20):
+        obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+        assert np.all(np.isfinite(obs)) and math.isfinite(r)
+
+
+@pytest.mark.parametrize("action", [np.array([np.nan], np.float32), np.array([np.inf]),
+                                    np.zeros(2, np.float32), np.zeros((1, 1)), "x"])
+def test_bad_actions_raise(action):
+    env = gym.make("LSDiffCorner-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+
+
+def test_out_of_range_actions_are_clipped():
+    env = gym.make("LSDiffCorner-v0").unwrapped
+    a, _ = _rollout(env, 2, action=5.0, n=30)
+    b, _ = _rollout(env, 2, action=1.0, n=30)
+    assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"vehicle": "bus"}, "vehicle"), ({"radius": -3.0}, "radius"),
+    ({"radius": (70.0, 30.0)}, "radius"), ({"mu": float("nan")}, "mu"),
+    ({"direction": "up"}, "direction"), ({"spin_sideslip": 0.2}, "spin_sideslip"),
+    ({"control_hz": 33.0}, "control_hz"), ({"reward_weights": {"speed": 1.0}}, "reward"),
+    ({"driver": {"gain": 1.0}}, "driver"), ({"split_mu": 0.0}, "split_mu"),
+])
+def test_bad_options_raise_naming_the_option(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("LSDiffCorner-v0", **kwargs)
+
+
+def test_reset_options_validated_and_applied_for_one_episode():
+    env = gym.make("LSDiffCorner-v0").unwrapped
+    _, info = env.reset(seed=0, options={"radius": 25.0, "direction": "right", "mu": 0.6})
+    assert info["scenario"]["radius"] == 25.0 and info["scenario"]["direction"] == "right"
+    _, info = env.reset()
+    assert 30.0 <= info["scenario"]["radius"] <= 70.0
+    with pytest.raises(ValueError, match="unknown option"):
+        env.reset(options={"radious": 30.0})
+    with pytest.raises(ValueError, match="control_hz"):
+        env.reset(options={"control_hz": 100.0})
+
+
+def test_timeout_reports_outcome():
+    if "LSDiffCornerShort-v0" not in gym.registry:
+        gym.register("LSDiffCornerShort-v0", entry_point="lsdiff_env.envs.corner:LSDiffCornerEnv",
+                     max_episode_steps=10)
+    env = gym.make("LSDiffCornerShort-v0")
+    env.reset(seed=0)
+    for _ in range(10):
+        *_, term, trunc, info = env.step(np.zeros(1, np.float32))
+    assert trunc and not term and info["outcome"] == "timeout"
+
+
+def test_rgb_array_render():
+    pytest.importorskip("pygame")
+    env = gym.make("LSDiffCorner-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.zeros(1, np.float32))
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert img.std() > 0
+    env.close()
+
+
+def test_package_import_registers_ids():
+    assert "LSDiffCorner-v0" in gym.registry
+    assert lsdiff_env.envs.LSDiffCornerEnv is LSDiffCornerEnv

@@ -1,0 +1,117 @@
+"""Native vector env and the stable-baselines3 adapter."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import lsdiff_env  # noqa: F401
+from lsdiff_env.envs import LSDiffCornerVectorEnv
+
+N = 3
+STEPS = 700  # long enough for every lane to finish an episode and autoreset
+
+
+def _actions(steps, n, seed=0):
+    return np.random.default_rng(seed).uniform(-1.2, 1.2, size=(steps, n, 1)).astype(np.float32)
+
+
+def test_make_vec_uses_the_native_vector_env():
+    venv = gym.make_vec("LSDiffCorner-v0", num_envs=2)
+    assert isinstance(venv.unwrapped, LSDiffCornerVectorEnv)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert venv.unwrapped.max_episode_steps == 1500
+
+
+def test_vector_lanes_equal_single_envs_bit_for_bit():
+    """Lane i seeded seed + i == a single env seeded seed + i, across autoresets."""
+    acts = _actions(STEPS, N)
+    venv = gym.make_vec("LSDiffCorner-v0", num_envs=N, sensor_noise=0.02)
+    vobs, _ = venv.reset(seed=10)
+    singles = [gym.make("LSDiffCorner-v0", sensor_noise=0.02) for _ in range(N)]
+    sobs = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
+    pending = [False] * N
+    ends = 0
+    for k in range(STEPS):
+        for i in range(N):
+            assert np.array_equal(vobs[i], sobs[i]), (k, i)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts[k])
+        for i, e in enumerate(singles):
+            if pending[i]:  # NEXT_STEP autoreset: the vector lane resets now
+                sobs[i], _ = e.reset()
+                pending[i] = False
+                assert vrew[i] == 0.0 and not vterm[i]
+                continue
+            sobs[i], r, term, trunc, info = e.step(acts[k, i])
+            assert vrew[i] == r and vterm[i] == term and vtrunc[i] == trunc
+            if term or trunc:
+                pending[i] = True
+                ends += 1
+                assert vinfo["outcome"][i] == info["outcome"]
+                assert vinfo["exit_speed"][i] == info["exit_speed"]
+    assert ends >= N  # every lane went through at least one autoreset
+
+
+def test_same_step_autoreset_reports_final_obs():
+    venv = LSDiffCornerVectorEnv(num_envs=2, autoreset_mode="SameStep")
+    venv.reset(seed=0)
+    for _ in range(STEPS):
+        obs, r, term, trunc, info = venv.step(np.zeros((2, 1), np.float32))
+        if (term | trunc).any():
+            i = int(np.flatnonzero(term | trunc)[0])
+            assert info["_final_obs"][i] and info["final_obs"][i].shape == obs[i].shape
+            assert not np.array_equal(info["final_obs"][i], obs[i])
+            assert info["final_info"]["outcome"][i] in {"exit", "spin", "off_track", "stalled"}
+            return
+    pytest.fail("no episode ended")
+
+
+def test_vector_bad_actions_raise():
+    venv = LSDiffCornerVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(np.array([[0.0], [np.nan]]))
+    with pytest.raises(ValueError, match="num_envs"):
+        LSDiffCornerVectorEnv(num_envs=0)
+
+
+def test_sb3_adapter_terminal_observation_and_ppo():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from lsdiff_env.envs.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("LSDiffCorner-v0", n_envs=2, seed=0)
+    obs = venv.reset()
+    assert obs.shape == (2, 23)
+    seen = False
+    for _ in range(STEPS):
+        obs, rew, dones, infos = venv.step(np.zeros((2, 1), np.float32))
+        if dones.any():
+            i = int(np.flatnonzero(dones)[0])
+            assert infos[i]["terminal_observation"].shape == (23,)
+            assert "TimeLimit.truncated" in infos[i] and "outcome" in infos[i]
+            seen = True
+            break
+    assert seen
+    model = PPO("MlpPolicy", VecMonitor(venv), n_steps=32, batch_size=32, n_epochs=1,
+                seed=0, device="cpu")
+    model.learn(64)
+
+
+def test_parallel_kernel_lanes_equal_single_envs():
+    """N >= 32 runs the prange kernel: still bit for bit equal to single envs."""
+    n, steps = 32, 120
+    acts = _actions(steps, n, seed=1)
+    venv = LSDiffCornerVectorEnv(num_envs=n)
+    vobs, _ = venv.reset(seed=0)
+    singles = [gym.make("LSDiffCorner-v0") for _ in range(n)]
+    sobs = np.array([e.reset(seed=i)[0] for i, e in enumerate(singles)])
+    assert np.array_equal(vobs, sobs)
+    for k in range(steps):
+        vobs, *_ = venv.step(acts[k])
+        sobs = np.array([e.step(acts[k, i])[0] for i, e in enumerate(singles)])
+        assert np.array_equal(vobs, sobs), k
