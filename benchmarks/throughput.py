@@ -93,7 +93,9 @@ def main() -> None:
         sys.path.insert(0, str(env_benchmark.parent))
         import env_throughput
 
-        results.update(env_throughput.measure(args.seconds))
+        results.update(env_throughput.env_throughput())
+        results["vector_1024_over_single_env"] = (results["vector_env_1024_steps_per_s"]
+                                                / results["single_env_steps_per_s"])
     print(json.dumps({k: round(v, 4) for k, v in results.items()}))
 
 
