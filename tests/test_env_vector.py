@@ -82,7 +82,7 @@ def test_sb3_adapter_terminal_observation_and_ppo():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from lsdiff_env.envs.sb3 import make_sb3_vec_env
+    from agents.vec_env import make_sb3_vec_env
 
     venv = make_sb3_vec_env("LSDiffCorner-v0", n_envs=2, seed=0)
     obs = venv.reset()

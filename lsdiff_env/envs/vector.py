@@ -27,7 +27,7 @@ from .config import config_from_kwargs
 from .corner import action_space, check_action, observation_space
 from .kernel import OBS_NAMES, TERM_NAMES, TIMEOUT
 
-_FINAL_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
+FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 
 
 class LSDiffCornerVectorEnv(VectorEnv):
@@ -189,16 +189,16 @@ class LSDiffCornerVectorEnv(VectorEnv):
         b = self._batch
         n = self.num_envs
         out: dict[str, Any] = {"outcome": np.full(n, "", dtype=object)}
-        for k in _FINAL_KEYS[1:]:
+        for k in FINAL_INFO_KEYS[1:]:
             out[k] = np.zeros(n)
         for i in np.flatnonzero(done):
             if truncated[i]:
                 b.running_summary(int(i))
                 b.outcome[i] = TIMEOUT
             fi = b.final_info(int(i))
-            for k in _FINAL_KEYS:
+            for k in FINAL_INFO_KEYS:
                 out[k][i] = fi[k]
-        for k in _FINAL_KEYS:
+        for k in FINAL_INFO_KEYS:
             out["_" + k] = done.copy()
         return out
 

@@ -1,9 +1,9 @@
 """A stable-baselines3 ``VecEnv`` over the native vector environment.
 
-stable-baselines3 is imported only when this module is (``lsdiff_env`` never imports it
-otherwise)::
+It lives in ``agents``, not in ``lsdiff_env``: the environment knows nothing of
+stable-baselines3, which is imported only here::
 
-    from lsdiff_env.envs.sb3 import make_sb3_vec_env
+    from agents.vec_env import make_sb3_vec_env
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -32,7 +32,7 @@ except ImportError as exc:  # pragma: no cover - optional dependency
 
 from gymnasium.vector import AutoresetMode
 
-from .vector import _FINAL_KEYS, LSDiffCornerVectorEnv
+from lsdiff_env.envs.vector import FINAL_INFO_KEYS, LSDiffCornerVectorEnv
 
 
 class LSDiffSB3VecEnv(VecEnv):
@@ -79,7 +79,7 @@ class LSDiffSB3VecEnv(VecEnv):
                 d = infos[i]
                 d["terminal_observation"] = final_obs[i]
                 d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-                for k in _FINAL_KEYS:
+                for k in FINAL_INFO_KEYS:
                     v = final[k][i]
                     d[k] = v if isinstance(v, str) else float(v)
         return obs, rew.astype(np.float32), dones, infos
