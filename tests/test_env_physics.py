@@ -81,10 +81,13 @@ def test_locking_in_the_corner_adds_understeer(runs):
 def test_fixed_policies_give_measurably_different_exit_speeds(runs):
     v = np.stack([runs[p]["exit_speed"] for p in runs])
     spread = v.max(axis=0) - v.min(axis=0)
-    assert np.mean(spread) > 0.15  # m/s per scenario (the integration is deterministic)
-    # and no constant is best in every scenario
+    # m/s per scenario (the integration is deterministic; measured 0.85 mean, 0.33 least)
+    assert np.mean(spread) > 0.6
+    assert np.all(spread > 0.15)
+    # and no constant is best in every scenario: at least three constants are best somewhere
     best = np.argmax(np.where(np.stack([runs[p]["outcome"] for p in runs]) == "exit", v, -1), 0)
-    assert len(set(best.tolist())) >= 2
+    assert len(set(best.tolist())) >= 3
+    assert np.max(np.bincount(best)) <= 0.75 * SEEDS
 
 
 def test_return_ranks_finished_episodes_like_exit_speed(runs):

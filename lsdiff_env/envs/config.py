@@ -95,10 +95,10 @@ class CornerConfig:
     mu: Range = (0.7, 1.0)
     entry_speed: Range | None = None
     entry_speed_factor: Range = (1.25, 1.5)
-    aggressiveness: Range = (0.90, 0.95)
-    track_width: Range = 10.0
+    aggressiveness: Range = (0.92, 0.98)
+    track_width: Range = 9.0
     clothoid_share: float = 0.3
-    exit_distance: float = 20.0
+    exit_distance: float = 40.0
     split_mu: float = 1.0
     driver: Mapping[str, float] | DriverParams | None = None
     control_hz: float = 50.0

@@ -92,10 +92,15 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     and an exit straight; the episode ends at an exit line ``exit_distance`` m after the
     corner.  The driver brakes at a braking point computed from mu, R and the car
     (downforce included) for an apex speed of ``aggressiveness`` times the arc's
-    grip-limit speed, trail-brakes into the corner, holds the apex speed, and after the apex
-    asks for ``overask`` (1.5) times the drive force its estimate says the rear axle can
-    carry, lifting when the car slides (see :mod:`lsdiff_env.scenario.driver`).  The driver
-    never sees the differential's command.
+    grip-limit speed, trail-brakes and shifts down for the exit, holds the apex speed, and
+    after the apex asks for ``overask`` (2) times the drive force its estimate says the
+    rear axle can carry (less while the car has run wide), counter-steering and lifting
+    when the car slides (see :mod:`lsdiff_env.scenario.driver`).  The driver never sees the
+    differential's command.  With the defaults (aggressiveness 0.92-0.98, a 9 m road, exit
+    line 40 m after the corner) open, locked and preloaded differentials give exit speeds
+    about 1 m/s apart per scenario and different outcomes (locked runs wide, off the road,
+    more often), the best constant p differs between scenarios, and the phase rule "open in
+    the corner, locked on the throttle" beats every constant (``benchmarks/fixed_policies.py``).
 
     ## Action Space
     ``Box(-1, 1, (1,), float32)``: the clutch force command ``p_cmd = (a + 1) / 2 p_max``
@@ -185,10 +190,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     | mu                 | range       | (0.7, 1.0)   | road friction scale (all wheels)       |
     | entry_speed        | range/None  | None         | entry speed, m/s (None: factor below)  |
     | entry_speed_factor | range       | (1.25, 1.5)  | entry speed / driver's apex speed      |
-    | aggressiveness     | range       | (0.90, 0.95) | apex speed / grip-limit speed          |
-    | track_width        | range       | 10           | road width, m                          |
+    | aggressiveness     | range       | (0.92, 0.98) | apex speed / grip-limit speed          |
+    | track_width        | range       | 9            | road width, m                          |
     | clothoid_share     | float       | 0.3          | share of theta turned in clothoids     |
-    | exit_distance      | float       | 20           | exit line after the corner's end, m    |
+    | exit_distance      | float       | 40           | exit line after the corner's end, m    |
     | split_mu           | float       | 1.0          | mu scale, inner road half after apex   |
     | driver             | dict/params | None         | driver model (DriverParams fields)     |
     | control_hz         | float       | 50           | control rate, Hz (constructor only)    |
@@ -225,10 +230,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         mu: Range = (0.7, 1.0),
         entry_speed: Range | None = None,
         entry_speed_factor: Range = (1.25, 1.5),
-        aggressiveness: Range = (0.90, 0.95),
-        track_width: Range = 10.0,
+        aggressiveness: Range = (0.92, 0.98),
+        track_width: Range = 9.0,
         clothoid_share: float = 0.3,
-        exit_distance: float = 20.0,
+        exit_distance: float = 40.0,
         split_mu: float = 1.0,
         driver: Mapping[str, float] | DriverParams | None = None,
         control_hz: float = 50.0,

@@ -25,7 +25,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
                          "entry_speed_factor": (1.4, 1.8)},
     # chapter 4's F1-like car in a fast corner with downforce
     "LSDiffF1Corner-v0": {"vehicle": "f1", "radius": (50.0, 90.0), "mu": (0.85, 1.0),
-                          "turn_angle": (math.pi / 3, math.pi / 2), "track_width": 14.0},
+                          "turn_angle": (math.pi / 3, math.pi / 2), "track_width": 14.0,
+                          # at F1 speeds the default counter-steer makes the car run wide
+                          "driver": {"countersteer": 0.0}},
     # a wet road
     "LSDiffWetCorner-v0": {"mu": (0.45, 0.65)},
     # a split-friction exit: the inner half of the road after the apex at half the friction

@@ -8,9 +8,12 @@ steer, throttle, the four brake torques and the gear of the core's input row.
 Steering (preview path tracking with yaw-rate damping)
     Aim at the centreline point ``L = max(preview_min, preview_time u)`` ahead; the arc
     through it (pure pursuit) has curvature ``k = 2 y_L / (x_L^2 + y_L^2)`` in the car's
-    frame.  Command ``delta = l k + yaw_damping (u k - r)``, clipped to ``max_steer``
-    (limited authority) and followed at most at ``steer_rate``: a car that understeers
-    runs wide when the authority runs out, one that oversteers can spin.
+    frame.  Command ``delta = l k + yaw_damping (u k - r) + countersteer (beta -
+    clip(beta, +-countersteer_beta))`` (the last term: in a slide the driver turns the
+    front wheels towards the direction of travel, as a real driver catches a power slide),
+    clipped to ``max_steer`` (limited authority) and followed at most at ``steer_rate``: a
+    car that understeers runs wide when the authority runs out, one that oversteers can
+    spin.
 
 Speed (braking point from mu, R and the car, downforce included)
     The grip-limit speed of the arc ``v_grip`` solves m v^2 / R = lateral capacity of the
@@ -29,17 +32,27 @@ Phases (thesis chapter 4's names, by station)
 Traction and the slide reflex
     After the apex the driver asks for ``overask`` times an estimate of the drive force the
     rear axle can carry, ``sqrt((mu Fz2)^2 - (m a1/l u^2 kappa)^2)`` (static plus aero rear
-    load, lateral demand from the path's curvature), throttle rising at most at
-    ``throttle_rate``.  The driver lifts in proportion to the sideslip beyond ``beta_lift``
-    and the yaw-rate excess over the driver's intended yaw rate u k (k the pure-pursuit
-    curvature) beyond ``yaw_lift``, through a first-order reflex lag ``lift_lag``.
+    load; lateral demand from the larger of the path's curvature and the pure-pursuit
+    curvature k the driver steers for, so a car that has run wide, or points into the
+    corner less than the road, gets less throttle until it points out of the corner: the
+    price of understeer), throttle rising at most at ``throttle_rate``.  The driver lifts
+    in proportion to the sideslip beyond ``beta_lift`` and the yaw-rate excess over the
+    driver's intended yaw rate u k (k the pure-pursuit curvature) beyond ``yaw_lift``,
+    through a first-order reflex lag ``lift_lag``.
     (Lessons of the prototype: a driver who never over-asks makes every differential equal,
-    one who floors it with no reaction makes every one spin.)
+    one who floors it with no reaction makes every one spin.)  With the defaults
+    (``overask`` 2, ``throttle_rate`` 4/s) the request exceeds what an open differential
+    can pass (twice the unloaded inner rear wheel's force): its inner wheel spins, a locked
+    or preloaded one turns the excess into drive, and the counter-steer lets the driver
+    hold the resulting power oversteer instead of spinning.
 
 Gears
-    Up above ``upshift`` of the rev limit, down below ``downshift`` (when the lower gear
-    stays under 85 % of it), never sooner than ``min_gear_time`` after the last shift:
-    shifting on the engine speed of a spinning rear wheel would otherwise cascade up.
+    Up above ``upshift`` of the rev limit; before the apex down whenever the lower gear
+    would run below ``downshift`` (0.75) of it, so the car leaves the corner in the gear
+    a driver picks for the exit (high torque, the rear axle can be overpowered); after
+    the apex down only if the engine falls below 0.3 of the rev limit; never sooner than
+    ``min_gear_time`` after the last shift: shifting on the engine speed of a spinning
+    rear wheel would otherwise cascade up.
 """
 
 from __future__ import annotations
@@ -95,8 +108,8 @@ from .track import DS, TR_KAP, TR_VREF, TR_X, TR_Y, path_frame, sample
 (Q_DIR, Q_S0, Q_S1, Q_SAPEX, Q_S2, Q_S3, Q_SEXIT, Q_HALFW, Q_MU, Q_MUE, Q_QZM, Q_VENTRY,
  Q_VAPEX, Q_VGRIP, Q_SPLIT, Q_RADIUS,
  Q_TPREV, Q_LPMIN, Q_KR, Q_DMAX, Q_DRATE, Q_OVERASK, Q_BETA0, Q_KBETA, Q_KYAW, Q_TLIFT,
- Q_THRATE, Q_UP, Q_DOWN, Q_TGEAR, Q_KV, Q_BSHARE, Q_DDT, Q_YAW0) = range(34)
-NQ = 34
+ Q_THRATE, Q_UP, Q_DOWN, Q_TGEAR, Q_KV, Q_BSHARE, Q_DDT, Q_YAW0, Q_KCS, Q_BCS) = range(36)
+NQ = 36
 
 # --- driver state row D -----------------------------------------------------------------
 (D_IDX, D_STEER, D_THR, D_PEDAL, D_LIFT, D_TGEAR, D_PHASE, D_CNT, D_S, D_EY, D_EPSI,
@@ -117,6 +130,9 @@ class DriverParams:
     yaw_damping : steer per unit yaw-rate error, rad / (rad/s) = s.
     max_steer : largest road-wheel steer, rad.
     steer_rate : largest road-wheel steer rate, rad/s.
+    countersteer : steer per rad of sideslip beyond countersteer_beta, towards the
+        direction of travel (counter-steer in a slide), rad/rad.
+    countersteer_beta : sideslip below which the driver does not counter-steer, rad.
     overask : exit drive-force request over the estimated rear-axle capacity, -.
     beta_lift : sideslip below which the slide reflex stays quiet, rad.
     lift_gain_beta : throttle lifted per rad of sideslip beyond beta_lift, 1/rad.
@@ -124,7 +140,9 @@ class DriverParams:
     lift_gain_yaw : throttle lifted per rad/s of yaw-rate excess beyond yaw_lift, s/rad.
     lift_lag : time constant of the slide reflex, s.
     throttle_rate : largest throttle increase rate, 1/s (a lift is immediate).
-    upshift, downshift : shift thresholds as shares of the rev limit, -.
+    upshift : up when the engine passes this share of the rev limit, -.
+    downshift : before the apex, down when the lower gear would run below this share of
+        the rev limit (a driver braking down through the gears for the exit), -.
     min_gear_time : shortest time between shifts, s.
     speed_gain : speed-error gain of throttle and brake, 1/s.
     brake_share : share of the friction circle the driver brakes with, -.
@@ -133,18 +151,20 @@ class DriverParams:
 
     preview_time: float = 0.7
     preview_min: float = 6.0
-    yaw_damping: float = 0.08
+    yaw_damping: float = 0.15
     max_steer: float = 0.30
     steer_rate: float = 0.6
-    overask: float = 1.5
+    countersteer: float = 1.0
+    countersteer_beta: float = 0.03
+    overask: float = 2.0
     beta_lift: float = 0.05
     lift_gain_beta: float = 8.0
     yaw_lift: float = 0.0
     lift_gain_yaw: float = 3.0
     lift_lag: float = 0.08
-    throttle_rate: float = 2.5
+    throttle_rate: float = 4.0
     upshift: float = 0.95
-    downshift: float = 0.30
+    downshift: float = 0.75
     min_gear_time: float = 1.0
     speed_gain: float = 2.0
     brake_share: float = 0.85
@@ -178,6 +198,7 @@ def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
     q[Q_UP], q[Q_DOWN], q[Q_TGEAR] = d.upshift, d.downshift, d.min_gear_time
     q[Q_KV], q[Q_BSHARE], q[Q_DDT] = d.speed_gain, d.brake_share, d.update_dt
     q[Q_YAW0] = d.yaw_lift
+    q[Q_KCS], q[Q_BCS] = d.countersteer, d.countersteer_beta
 
 
 def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, float]:
@@ -296,7 +317,11 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     xv = c * dx + sn * dy
     yv = -sn * dx + c * dy
     k_cmd = 2.0 * yv / max(xv * xv + yv * yv, 1.0)
+    beta = math.atan2(v, uu)
     delta = l * k_cmd + Q[Q_KR] * (uu * k_cmd - r)
+    # counter-steer: front wheels turned towards the direction of travel in a slide
+    b_cs = Q[Q_BCS]
+    delta += Q[Q_KCS] * (beta - min(max(beta, -b_cs), b_cs))
     delta = min(max(delta, -Q[Q_DMAX]), Q[Q_DMAX])
     step = Q[Q_DRATE] * ddt
     delta = D[D_STEER] + min(max(delta - D[D_STEER], -step), step)
@@ -325,13 +350,12 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     else:
         phase = 3.0
         fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZM] * m * u * u
-        fy2 = m * P[P_A1] / l * u * u * abs(kap)
+        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
         cap = math.sqrt(max((Q[Q_MUE] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
     D[D_PHASE] = phase
 
     # --- slide reflex: lift on sideslip beyond beta_lift and on yaw-rate excess, with a lag
-    beta = math.atan2(v, uu)
     b_ex = max(abs(beta) - Q[Q_BETA0], 0.0)
     r_ex = max(dirn * (r - u * kap) - Q[Q_YAW0], 0.0)
     z = Q[Q_KBETA] * b_ex + Q[Q_KYAW] * r_ex
@@ -384,7 +408,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
         if we > Q[Q_UP] * rev and gear < int(P[P_NGEAR]):
             gear_arr[i] = gear + 1
             D[D_TGEAR] = 0.0
-        elif gear > 1 and we < Q[Q_DOWN] * rev:
-            if we * tau / overall_ratio(P, gear - 1) < 0.85 * rev:
-                gear_arr[i] = gear - 1
-                D[D_TGEAR] = 0.0
+        elif gear > 1 and (we < 0.3 * rev or (phase < 3.0 and we * tau / overall_ratio(
+                P, gear - 1) < Q[Q_DOWN] * rev)):
+            gear_arr[i] = gear - 1
+            D[D_TGEAR] = 0.0
