@@ -164,7 +164,10 @@ def main(argv: list[str] | None = None) -> int:
         better = float(np.mean(rule > scores[k]))
         print(f"| {n} | {counts[k]} ({counts[k] / args.episodes:.0%}) | "
               f"{summaries[n]['exit_speed_all']:.2f} | {diff:+.2f} | {better:.0%} |")
-    oracle = float(np.where(scores.max(axis=0) > 0, scores.max(axis=0), 0).mean())
+    # the oracle picks the best-scoring constant of each scenario; its speed counts like the
+    # "all" column (a failed episode with the speed it had when it failed)
+    speeds = np.stack([results[n]["exit_speed"] for n in const_names])
+    oracle = float(speeds[best, np.arange(args.episodes)].mean())
     print(f"\nphase rule mean exit speed {summaries['phase rule']['exit_speed_all']:.2f} m/s; "
           f"best constant {best_const_mean:.2f} m/s; per-scenario best constant (oracle) "
           f"{oracle:.2f} m/s.  Distinct best constants: "
