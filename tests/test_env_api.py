@@ -177,3 +177,11 @@ def test_rgb_array_render():
 def test_package_import_registers_ids():
     assert "LSDiffCorner-v0" in gym.registry
     assert lsdiff_env.envs.LSDiffCornerEnv is LSDiffCornerEnv
+
+
+def test_a_non_finite_state_raises_instead_of_ending_as_an_outcome():
+    env = gym.make("LSDiffCorner-v0")
+    env.reset(seed=0)
+    env.unwrapped.batch.vehicle.S[0, 1] = float("nan")  # corrupt v: a stand-in for a bug
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        env.step(np.zeros(1, np.float32))

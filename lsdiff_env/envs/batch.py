@@ -60,6 +60,7 @@ from .kernel import (
     NA,
     NE,
     NOBS,
+    NON_FINITE,
     NTERM,
     OUTCOMES,
     reset_lane_kernel,
@@ -192,6 +193,13 @@ class CornerBatch:
         self._kernel(vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q, self.D,
                      self.E, self.A, self.act, self.active, self.noise, self.obs, self.rew,
                      self.terms, self.outcome, self.n_sub, vb.dt, self._tel)
+        if self.outcome.max() == NON_FINITE:
+            i = int(np.argmax(self.outcome == NON_FINITE))
+            raise FloatingPointError(
+                f"lane {i}: the car's state became non-finite at t = "
+                f"{vb.S[i, S_T]:.3f} s in scenario {self.scenarios[i].summary()}; this is a "
+                "simulator bug or a vehicle far outside its parameter ranges: please report "
+                "it with this scenario")
 
     # ------------------------------------------------------------------------------------
     def final_info(self, i: int) -> dict[str, float | str]:

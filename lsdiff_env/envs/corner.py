@@ -167,7 +167,9 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     (|sideslip| > ``spin_sideslip``, 30 deg, or |heading error| > ``spin_heading``, 60 deg:
     cars recover from slides past 20 deg, so these stay above 25 deg), leaves the road
     (its edge past the road's edge: ``"off_track"``) or stalls (u < ``stall_speed``,
-    2 m/s, below which the slip formulas stop being meaningful: ``"stalled"``).
+    2 m/s, below which the slip formulas stop being meaningful: ``"stalled"``).  A state
+    that becomes non-finite (a simulator bug) raises ``FloatingPointError`` naming the
+    scenario; it is never passed off as an outcome.
     ``truncated`` by the ``TimeLimit`` of the registration (``max_episode_steps``; the last
     ``info`` then says ``outcome = "timeout"``, counted against the registered limit, not
     one passed to ``gym.make(..., max_episode_steps=...)``).  The last step's ``info`` carries

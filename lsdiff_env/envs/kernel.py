@@ -94,8 +94,9 @@ NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACT
 CLUTCH_ENERGY_SCALE = 1.0e5  # J of clutch slip energy per unit of the clutch_slip term
 
 # --- outcomes ---------------------------------------------------------------------------
-OUTCOMES: tuple[str, ...] = ("running", "exit", "spin", "off_track", "stalled", "timeout")
-RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT = range(6)
+OUTCOMES: tuple[str, ...] = ("running", "exit", "spin", "off_track", "stalled", "timeout",
+                             "non_finite")
+RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(7)
 
 # --- env parameter row E ------------------------------------------------------------------
 (E_WPROG, E_WEXIT, E_WYAW, E_WBETA, E_WCLUTCH, E_WRATE, E_WFAIL, E_BETA_TH, E_BETA_SPIN,
@@ -214,8 +215,8 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
     # termination
     out = RUNNING
     finite = math.isfinite(u) and math.isfinite(v) and math.isfinite(r) and math.isfinite(s)
-    if not finite:
-        out = SPIN
+    if not finite:  # never passed off as an outcome: the Python side raises
+        out = NON_FINITE
         for k in range(NTERM):
             tm[k] = 0.0
     elif s >= Q[i, Q_SEXIT]:
@@ -231,7 +232,7 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         out = OFF_TRACK
     elif u < e[E_USTALL]:
         out = STALLED
-    if out >= SPIN:
+    if SPIN <= out <= STALLED:
         tm[6] = -e[E_WFAIL]
         a_[A_EXIT_SPEED] = speed if finite else 0.0
         a_[A_EXIT_TIME] = t
