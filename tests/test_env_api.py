@@ -185,3 +185,21 @@ def test_a_non_finite_state_raises_instead_of_ending_as_an_outcome():
     env.unwrapped.batch.vehicle.S[0, 1] = float("nan")  # corrupt v: a stand-in for a bug
     with pytest.raises(FloatingPointError, match="non-finite"):
         env.step(np.zeros(1, np.float32))
+
+
+def test_rgb_array_frames_record_with_gymnasium_record_video(tmp_path):
+    pytest.importorskip("pygame")
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    folder = tmp_path / "videos"
+    env = RecordVideo(gym.make("LSDiffCorner-v0", render_mode="rgb_array"), str(folder),
+                      step_trigger=lambda step: step == 0, video_length=40,
+                      disable_logger=True)
+    assert env.metadata["render_fps"] == 50  # the control rate: the video runs in real time
+    env.reset(seed=0)
+    for _ in range(45):
+        env.step(np.zeros(1, np.float32))
+    env.close()
+    videos = list(folder.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
