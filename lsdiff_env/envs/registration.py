@@ -26,7 +26,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
     # chapter 4's F1-like car in a fast corner with downforce
     "LSDiffF1Corner-v0": {"vehicle": "f1", "radius": (50.0, 90.0), "mu": (0.85, 1.0),
                           "turn_angle": (math.pi / 3, math.pi / 2), "track_width": 14.0,
-                          # at F1 speeds the default counter-steer makes the car run wide
+                          # the driver's grip estimate ignores lateral load transfer, which
+                          # flatters the F1 car most: at the default 0.92-0.98 one car in
+                          # seven ran off whatever the differential; 0.88-0.94 finishes ~97 %
+                          "aggressiveness": (0.88, 0.94),
+                          # its slicks work at larger sideslip: the default counter-steer
+                          # (from 0.03 rad) steers it out of the corner
                           "driver": {"countersteer": 0.0}},
     # a wet road
     "LSDiffWetCorner-v0": {"mu": (0.45, 0.65)},
