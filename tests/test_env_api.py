@@ -217,3 +217,27 @@ def test_constructor_defaults_equal_the_option_defaults():
     assert public and all(f.name in sig for f in public)
     for f in public:
         assert sig[f.name].default == f.default, f.name
+
+
+def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
+    from lsdiff_env.envs.config import CornerConfig, draw_scenario
+
+    cfg = CornerConfig(actuator_tau=(0.01, 0.08), actuator_rate=(1e5, 3e5),
+                       sensor_noise=(0.0, 0.05), driver={"overask": (1.5, 2.5), "lift_lag": 0.1})
+    a = [draw_scenario(np.random.default_rng(s), cfg) for s in range(20)]
+    b = [draw_scenario(np.random.default_rng(s), cfg) for s in range(20)]
+    taus = [sc.actuator_tau for sc in a]
+    assert taus == [sc.actuator_tau for sc in b]  # reproducible from the seed
+    assert 0.01 <= min(taus) < max(taus) <= 0.08
+    asks = [sc.driver.overask for sc in a]
+    assert 1.5 <= min(asks) < max(asks) <= 2.5 and all(sc.driver.lift_lag == 0.1 for sc in a)
+    # fixed options draw nothing: the corner of a seed is the same with or without ranges
+    plain = draw_scenario(np.random.default_rng(3), CornerConfig())
+    assert plain.geometry == a[3].geometry and plain.mu == a[3].mu
+    env = gym.make("LSDiffCorner-v0", actuator_tau=(0.01, 0.08), sensor_noise=(0.0, 0.02))
+    env.reset(seed=1)
+    env.step(np.zeros(1, np.float32))
+    with pytest.raises(ValueError, match="driver\\['overask'\\]"):
+        CornerConfig(driver={"overask": (2.0, 1.0)})
+    with pytest.raises(ValueError, match="actuator_tau"):
+        CornerConfig(actuator_tau=(0.0, 0.1))

@@ -123,10 +123,7 @@ class CornerBatch:
         if vb.params[i] is not params:
             vb.set_params(i, params)
         prm_row = vb.P[i]
-        dfl = params.differential
-        prm_row[P_ACT_TAU] = dfl.actuator_tau if cfg.actuator_tau is None else cfg.actuator_tau
-        prm_row[P_ACT_RATE] = (dfl.actuator_rate if cfg.actuator_rate is None
-                               else cfg.actuator_rate)
+        prm_row[P_ACT_TAU], prm_row[P_ACT_RATE] = sc.actuator_tau, sc.actuator_rate
         geom = sc.geometry
         n_pts = geom.n_points()
         if n_pts > self.TR.shape[1]:
@@ -139,7 +136,7 @@ class CornerBatch:
         build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
         a = params.aero
         qzm = 0.5 * a.rho * a.S * a.cz / params.chassis.m
-        drv = cfg.driver_params
+        drv = sc.driver
         fill_speed_profile(table, n_pts, sc.mu_eff, qzm, G_ACC, sc.aggressiveness,
                            drv.brake_share, sc.entry_speed, st["s_apex"])
         self.NPTS[i] = n_pts
@@ -168,7 +165,7 @@ class CornerBatch:
         vb.reset_car(i, sc.entry_speed, sc.gear, p0)
         self.D[i] = 0.0
         self.D[i, D_IDX] = 0
-        self.noise_std[i] = cfg.sensor_noise
+        self.noise_std[i] = sc.sensor_noise
         self._draw_noise(i, rng)
         reset_lane_kernel(i, vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q,
                           self.D, self.A, self.noise, self.obs)

@@ -100,18 +100,19 @@ class CornerConfig:
     clothoid_share: float = 0.3
     exit_distance: float = 40.0
     split_mu: float = 1.0
-    driver: Mapping[str, float] | DriverParams | None = None
+    driver: Mapping[str, Range] | DriverParams | None = None
     control_hz: float = 50.0
     physics_dt: float = 1e-3
-    actuator_tau: float | None = None
-    actuator_rate: float | None = None
-    sensor_noise: float = 0.0
+    actuator_tau: Range | None = None
+    actuator_rate: Range | None = None
+    sensor_noise: Range = 0.0
     reward_weights: Mapping[str, float] | None = None
     sideslip_threshold: float = math.radians(5.0)
     spin_sideslip: float = math.radians(30.0)
     spin_heading: float = math.radians(60.0)
     stall_speed: float = 2.0
     _driver: DriverParams = field(default_factory=DriverParams, repr=False)
+    _driver_ranges: tuple[tuple[str, tuple[float, float]], ...] = field(default=(), repr=False)
     _weights: tuple[tuple[str, float], ...] = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
@@ -153,14 +154,12 @@ class CornerConfig:
             raise ValueError(f"options control_hz = {self.control_hz} and physics_dt = "
                              f"{self.physics_dt} are incompatible: the control period must "
                              f"be a whole number of physics steps (e.g. 50 Hz with 1e-3 s)")
-        if self.actuator_tau is not None:
-            put(self, "actuator_tau", _check_number("actuator_tau", self.actuator_tau, 0.0,
-                                                    2.0, "s", lo_open=True))
-        if self.actuator_rate is not None:
-            put(self, "actuator_rate", _check_number("actuator_rate", self.actuator_rate, 0.0,
-                                                     1e9, "N/s", lo_open=True))
-        put(self, "sensor_noise", _check_number("sensor_noise", self.sensor_noise, 0.0, 1.0,
-                                                "(std of the normalised observation)"))
+        put(self, "actuator_tau", _check_range("actuator_tau", self.actuator_tau, 1e-3, 2.0,
+                                               "s", allow_none=True))
+        put(self, "actuator_rate", _check_range("actuator_rate", self.actuator_rate, 1.0, 1e9,
+                                                "N/s", allow_none=True))
+        put(self, "sensor_noise", _check_range("sensor_noise", self.sensor_noise, 0.0, 1.0,
+                                               "(std of the normalised observation)"))
         put(self, "sideslip_threshold", _check_number(
             "sideslip_threshold", self.sideslip_threshold, 0.0, 0.5, "rad"))
         put(self, "spin_sideslip", _check_number("spin_sideslip", self.spin_sideslip,
@@ -180,7 +179,16 @@ class CornerConfig:
             if bad:
                 raise ValueError(f"option driver has unknown keys {bad}: the driver's "
                                  f"parameters are {sorted(known)}")
-            drv = DriverParams(**dict(self.driver))
+            fixed, ranges = {}, {}
+            for k, v in self.driver.items():
+                if isinstance(v, tuple | list):
+                    ranges[k] = _check_range(f"driver[{k!r}]", tuple(v), 0.0, 1e6, "")
+                else:
+                    fixed[k] = v
+            # both ends of every range must make a valid driver; the low end is the nominal one
+            DriverParams(**fixed, **{k: r[1] for k, r in ranges.items()})
+            drv = DriverParams(**fixed, **{k: r[0] for k, r in ranges.items()})
+            put(self, "_driver_ranges", tuple(sorted(ranges.items())))
         else:
             raise ValueError(f"option driver = {self.driver!r} is invalid: expected a dict of "
                              f"DriverParams fields or a DriverParams")
@@ -262,6 +270,10 @@ class Scenario:
     mu_eff: float
     v_apex: float
     gear: int
+    driver: DriverParams
+    actuator_tau: float
+    actuator_rate: float
+    sensor_noise: float
 
     def summary(self) -> dict[str, float | str]:
         g = self.geometry
@@ -279,7 +291,9 @@ def top_speed_estimate(params: VehicleParams) -> float:
 
 def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     """Draw one episode's scenario from ``rng`` (always in the same order: radius,
-    turn angle, direction, mu, aggressiveness, entry speed, track width)."""
+    turn angle, direction, mu, aggressiveness, entry speed, track width, the driver's
+    ranged parameters in name order, actuator lag, actuator rate, sensor noise; a fixed
+    option draws nothing)."""
     from ..vehicle.driveline import gear_for_speed
 
     params = cfg.vehicle_params()
@@ -299,8 +313,16 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
         v_entry = _draw(rng, cfg.entry_speed)
     v_entry = min(v_entry, top_speed_estimate(params))
     width = _draw(rng, cfg.track_width)
-    # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
+    # drawn after the corner so that fixed values here leave every earlier draw unchanged
     drv = cfg.driver_params
+    if cfg._driver_ranges:
+        drv = replace(drv, **{k: _draw(rng, r) for k, r in cfg._driver_ranges})
+    dfl = params.differential
+    act_tau = dfl.actuator_tau if cfg.actuator_tau is None else _draw(rng, cfg.actuator_tau)
+    act_rate = (dfl.actuator_rate if cfg.actuator_rate is None
+                else _draw(rng, cfg.actuator_rate))
+    noise = _draw(rng, cfg.sensor_noise)
+    # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
     a_brake = 0.7 * drv.brake_share * mu_eff * 9.81
     brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
     entry_length = brake_dist + 1.5 * v_entry + 20.0
@@ -309,4 +331,5 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
                           exit_distance=cfg.exit_distance, half_width=0.5 * width)
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
-                    v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear)
+                    v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
+                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise)

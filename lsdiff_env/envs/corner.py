@@ -197,12 +197,12 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     | clothoid_share     | float       | 0.3          | share of theta turned in clothoids     |
     | exit_distance      | float       | 40           | exit line after the corner's end, m    |
     | split_mu           | float       | 1.0          | mu scale, inner road half after apex   |
-    | driver             | dict/params | None         | driver model (DriverParams fields)     |
+    | driver             | dict/params | None         | DriverParams fields: number or range   |
     | control_hz         | float       | 50           | control rate, Hz (constructor only)    |
     | physics_dt         | float       | 1e-3         | physics step, s (constructor only)     |
-    | actuator_tau       | float/None  | None         | actuator lag, s (None: vehicle's)      |
-    | actuator_rate      | float/None  | None         | actuator rate limit, N/s (None: idem)  |
-    | sensor_noise       | float       | 0.0          | observation noise std (normalised)     |
+    | actuator_tau       | range/None  | None         | actuator lag, s (None: vehicle's)      |
+    | actuator_rate      | range/None  | None         | actuator rate limit, N/s (None: idem)  |
+    | sensor_noise       | range       | 0.0          | observation noise std (normalised)     |
     | reward_weights     | dict/None   | None         | weights of the reward terms            |
     | sideslip_threshold | float       | 5 deg        | start of the sideslip term, rad        |
     | spin_sideslip      | float       | 30 deg       | sideslip that ends the episode, rad    |
@@ -237,12 +237,12 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         clothoid_share: float = 0.3,
         exit_distance: float = 40.0,
         split_mu: float = 1.0,
-        driver: Mapping[str, float] | DriverParams | None = None,
+        driver: Mapping[str, Range] | DriverParams | None = None,
         control_hz: float = 50.0,
         physics_dt: float = 1e-3,
-        actuator_tau: float | None = None,
-        actuator_rate: float | None = None,
-        sensor_noise: float = 0.0,
+        actuator_tau: Range | None = None,
+        actuator_rate: Range | None = None,
+        sensor_noise: Range = 0.0,
         reward_weights: Mapping[str, float] | None = None,
         sideslip_threshold: float = math.radians(5.0),
         spin_sideslip: float = math.radians(30.0),

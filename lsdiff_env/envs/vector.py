@@ -153,8 +153,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
             for i in np.flatnonzero(restarting):
                 self._reset_lane(int(i))
         b.active[:] = ~restarting
-        b.step(self._rngs if self.config.sensor_noise > 0 or
-               (b.noise_std > 0).any() else None)
+        b.step(self._rngs if (b.noise_std > 0).any() else None)
         self._steps[~restarting] += 1
         rewards = np.where(restarting, 0.0, b.rew)
         terminated = (b.outcome != 0) & ~restarting
