@@ -275,7 +275,6 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         self._episode_cfg = self.config
         self._steps = 0
         self._max_steps: int | None = None
-        self._done = True
         self._renderer: Any = None
         self._trace: deque[tuple[float, float]] = deque(maxlen=2000)
 
@@ -291,7 +290,6 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         self._episode_cfg = self.config.with_options(options)
         sc = self._batch.reset_lane(0, self.np_random, self._episode_cfg)
         self._steps = 0
-        self._done = False
         self._max_steps = _registered_max_steps(self.spec)
         self._trace.clear()
         if self._renderer is not None:

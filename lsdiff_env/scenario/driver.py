@@ -58,7 +58,7 @@ Gears
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -184,9 +184,6 @@ class DriverParams:
         if not self.downshift < self.upshift <= 1.0:
             raise ValueError(f"DriverParams.upshift = {self.upshift}, downshift = "
                              f"{self.downshift}: expected 0 <= downshift < upshift <= 1")
-
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
 
 
 def write_driver_row(q: np.ndarray, d: DriverParams) -> None:

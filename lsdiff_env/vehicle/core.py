@@ -22,9 +22,7 @@ from .layout import (
     NT,
     S_GEARPREV,
     S_PACT,
-    S_R,
     S_U,
-    S_V,
     S_W11,
     S_W12,
     S_W21,
@@ -129,12 +127,3 @@ class VehicleBatch:
     def state_is_finite(self) -> np.ndarray:
         """Boolean (N,) mask of cars whose state holds no NaN or inf."""
         return np.isfinite(self.S).all(axis=1)
-
-    @property
-    def speed(self) -> np.ndarray:
-        """Forward speed u of each car, m/s."""
-        return self.S[:, S_U]
-
-    def kinematics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(u, v, r) of each car."""
-        return self.S[:, S_U], self.S[:, S_V], self.S[:, S_R]
