@@ -26,7 +26,7 @@ import numpy as np
 
 from ..vehicle.params import G_ACC, VehicleParams
 from ..vehicle.presets import PRESETS, get_preset
-from .handling import handling_curve, handling_surface, handling_surfaces_uv
+from .handling import handling_curve, handling_surface, handling_surfaces_uv, progress_bar
 from .steady_state import REASONS, linear_coefficients
 
 
@@ -160,7 +160,8 @@ def _cmd_curves(args: argparse.Namespace) -> int:
     ay = np.linspace(args.ay_max / args.n, args.ay_max, args.n) * G_ACC
     scale = math.pi / 180.0 if args.manoeuvre == "steer" else 1.0
     curves, refs = [], []
-    for v in args.values:
+    for v in progress_bar(args.values, len(args.values), not args.no_progress, "curves",
+                          unit="curve"):
         try:
             curves.append(handling_curve(params, args.manoeuvre, v * scale, ay,
                                          differential=args.diff, tyres=args.tyres,

@@ -46,7 +46,8 @@ _CURVE_FIELDS = ("H", "delta", "u", "chi", "Mz2", "s", "beta", "alpha1", "alpha2
                  "dFz1", "dFz2")
 
 
-def _progress(iterable: Iterable[Any], total: int, enabled: bool, desc: str) -> Iterable[Any]:
+def progress_bar(iterable: Iterable[Any], total: int, enabled: bool, desc: str,
+                 unit: str = "col") -> Iterable[Any]:
     """Wrap ``iterable`` in a tqdm bar when ``enabled`` and tqdm is installed."""
     if not enabled:
         return iterable
@@ -55,7 +56,7 @@ def _progress(iterable: Iterable[Any], total: int, enabled: bool, desc: str) -> 
     except ImportError:  # pragma: no cover - tqdm ships with the test and rl extras
         log.info("tqdm is not installed: no progress bar (pip install tqdm)")
         return iterable
-    return tqdm(iterable, total=total, desc=desc, unit="col", leave=False)
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
 
 
 def _as_1d(name: str, values: float | Sequence[float] | np.ndarray) -> np.ndarray:
@@ -304,7 +305,7 @@ def handling_surface(params: VehicleParams, ay: float | Sequence[float] | np.nda
     ia = np.argsort(ay_arr, kind="stable")
     js = np.argsort(s_arr, kind="stable")
     seed = None
-    for j in _progress(js, ns, progress, "handling surface"):
+    for j in progress_bar(js, ns, progress, "handling surface"):
         sols, first = _solve_path(solver, MODE_AY_S, ay_arr[ia], np.full(na, s_arr[j]), seed)
         if first is not None:
             seed = first
@@ -492,7 +493,7 @@ def handling_surfaces_uv(params: VehicleParams, u: float | Sequence[float] | np.
     iu = np.argsort(u_arr, kind="stable")
     jd = np.argsort(d_arr, kind="stable")
     seed = None
-    for i in _progress(iu, nu, progress, "A, Y surfaces"):
+    for i in progress_bar(iu, nu, progress, "A, Y surfaces"):
         ui = float(u_arr[i])
         sols, first = _solve_path(solver, MODE_U_DELTA, np.full(nd, ui), d_arr[jd], seed)
         if first is not None:
