@@ -10,6 +10,7 @@ import pytest
 
 import lsdiff_env
 from lsdiff_env.envs import OBS_NAMES, TERM_NAMES, VARIANTS, LSDiffCornerEnv
+from lsdiff_env.scenario.driver import DriverParams
 
 FINAL_KEYS = {"outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error"}
 
@@ -241,3 +242,35 @@ def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
         CornerConfig(driver={"overask": (2.0, 1.0)})
     with pytest.raises(ValueError, match="actuator_tau"):
         CornerConfig(actuator_tau=(0.0, 0.1))
+
+
+def test_an_episode_without_noise_has_none_after_one_with_noise():
+    noisy = gym.make("LSDiffCorner-v0", sensor_noise=0.05)
+    noisy.reset(seed=4)
+    obs_noisy, _ = noisy.reset(seed=4, options={"sensor_noise": 0.0})
+    obs_clean, _ = gym.make("LSDiffCorner-v0").reset(seed=4)
+    np.testing.assert_array_equal(obs_noisy, obs_clean)
+
+
+def test_reset_options_replace_ranged_driver_parameters():
+    from lsdiff_env.envs.config import CornerConfig, draw_scenario
+
+    ranged = CornerConfig(driver={"overask": (1.5, 2.5)})
+    for fixed in (None, DriverParams(overask=1.0), {"overask": 1.2}):
+        cfg = ranged.with_options({"driver": fixed})
+        drawn = draw_scenario(np.random.default_rng(0), cfg).driver.overask
+        assert drawn == (2.0 if fixed is None else (1.0 if isinstance(fixed, DriverParams)
+                                                     else 1.2))
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"driver": {"upshift": (0.8, 0.95), "downshift": (0.75, 0.9)}}, "upshift"),
+    ({"driver": {"update_dt": 0.0015}}, "update_dt"),
+    ({"driver": {"update_dt": (0.01, 0.02)}}, "update_dt"),
+    ({"radius": (8.0, 20.0), "track_width": 14.0}, "track_width"),
+    ({"sideslip_threshold": 0.6, "spin_sideslip": 0.5}, "sideslip_threshold"),
+    ({"spin_heading": math.pi}, "spin_heading"),
+])
+def test_inconsistent_options_are_rejected(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("LSDiffCorner-v0", **kwargs)

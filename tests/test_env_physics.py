@@ -15,6 +15,7 @@ from lsdiff_env.vehicle.layout import (
     C_THROTTLE,
     S_PACT,
     S_R,
+    S_TF,
     S_U,
     S_W21,
     S_W22,
@@ -127,19 +128,21 @@ def test_driver_goes_through_the_phases_in_order_and_brakes_before_the_corner():
 
 
 def test_driver_does_not_see_the_clutch_command():
+    # the driver's inputs hold no trace of the differential: command, applied force,
+    # clutch torque and mode may all change without changing what the driver does
     env = gym.make("LSDiffCorner-v0").unwrapped
     env.reset(seed=2)
     for _ in range(200):
         env.step(np.zeros(1, np.float32))
     b = env.batch
     outs = []
-    for p in (0.0, 1.0e4):
+    for p, tf, mode in ((0.0, 0.0, 0), (1.0e4, 350.0, 2)):
         P, S, C = b.vehicle.P[0].copy(), b.vehicle.S[0].copy(), b.vehicle.C[0].copy()
         D, gear = b.D[0].copy(), b.vehicle.gear.copy()
-        C[C_PCMD] = p
-        S[S_PACT] = S[S_PACT]
+        C[C_PCMD], S[S_PACT], S[S_TF] = p, p, tf
+        b.vehicle.mode[0] = mode
         driver_update(P, S, C, gear, 0, b.TR[0], b.NPTS[0], b.Q[0], D)
-        outs.append((C[C_STEER], C[C_THROTTLE], C[C_MB11], gear[0], D[D_S]))
+        outs.append((C[C_STEER], C[C_THROTTLE], C[C_MB11], gear[0], D[D_S], D[D_PHASE]))
     assert outs[0] == outs[1]
 
 

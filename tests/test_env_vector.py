@@ -52,6 +52,50 @@ def test_vector_lanes_equal_single_envs_bit_for_bit():
     assert ends >= N  # every lane went through at least one autoreset
 
 
+def test_lanes_equal_single_envs_with_reset_options_and_a_time_limit():
+    """reset(options) applies to the episode it starts only (an autoreset, like a plain
+    reset(), starts from the constructor's options); truncation as gymnasium's TimeLimit;
+    every reward term equal."""
+    limit, steps = 120, 400
+    acts = _actions(steps, N, seed=1)
+    venv = gym.make_vec("LSDiffCorner-v0", num_envs=N, max_episode_steps=limit)
+    vobs, _ = venv.reset(seed=20, options={"radius": 25.0})
+    singles = [gym.make("LSDiffCorner-v0", max_episode_steps=limit) for _ in range(N)]
+    sobs = [e.reset(seed=20 + i, options={"radius": 25.0})[0] for i, e in enumerate(singles)]
+    pending, truncations = [False] * N, 0
+    for k in range(steps):
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts[k])
+        for i, e in enumerate(singles):
+            if pending[i]:
+                sobs[i], _ = e.reset()
+                pending[i] = False
+            else:
+                sobs[i], r, term, trunc, info = e.step(acts[k, i])
+                assert (vrew[i], vterm[i], vtrunc[i]) == (r, term, trunc), (k, i)
+                for name, value in info["reward_terms"].items():
+                    assert vinfo["reward_terms"][name][i] == value
+                pending[i] = term or trunc
+                truncations += trunc
+            assert np.array_equal(vobs[i], sobs[i]), (k, i)
+    radii = [sc.geometry.radius for sc in venv.unwrapped.batch.scenarios]
+    assert truncations >= N and all(r != 25.0 for r in radii)  # later episodes: 30-70 m
+
+
+def test_vector_render_follows_lane_0_into_its_next_episode():
+    pytest.importorskip("pygame")
+    venv = LSDiffCornerVectorEnv(num_envs=2, render_mode="rgb_array", max_episode_steps=60)
+    venv.reset(seed=0)
+    first = venv.render()
+    for _ in range(62):  # lane 0 truncates at 60 and autoresets on the next step
+        venv.step(np.zeros((2, 1), np.float32))
+    second = venv.render()
+    assert first.shape == second.shape and first.dtype == np.uint8
+    assert venv._drawn is venv.batch.scenarios[0]  # the road of the new episode
+    assert len(venv._trace0) == 2  # restarted with the episode: its start and one step
+    with pytest.raises(gym.error.ResetNeeded):
+        LSDiffCornerVectorEnv(num_envs=2).step(np.zeros((2, 1), np.float32))
+
+
 def test_same_step_autoreset_reports_final_obs():
     venv = LSDiffCornerVectorEnv(num_envs=2, autoreset_mode="SameStep")
     venv.reset(seed=0)

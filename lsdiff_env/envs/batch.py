@@ -176,6 +176,8 @@ class CornerBatch:
     def _draw_noise(self, i: int, rng: np.random.Generator) -> None:
         if self.noise_std[i] > 0.0:
             self.noise[i] = rng.normal(0.0, self.noise_std[i], NOBS)
+        else:  # no noise this episode, whatever the last one had
+            self.noise[i] = 0.0
 
     def step(self, rngs: list[np.random.Generator] | None = None) -> None:
         """Advance every active lane one control step with the actions in :attr:`act`.

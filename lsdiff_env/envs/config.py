@@ -165,10 +165,12 @@ class CornerConfig:
         put(self, "spin_sideslip", _check_number("spin_sideslip", self.spin_sideslip,
                                                  math.radians(25.0), math.pi / 2, "rad"))
         put(self, "spin_heading", _check_number("spin_heading", self.spin_heading,
-                                                math.radians(25.0), math.pi, "rad"))
+                                                math.radians(25.0), math.radians(170.0),
+                                                "rad"))
         put(self, "stall_speed", _check_number("stall_speed", self.stall_speed, 0.5, 20.0,
                                                "m/s"))
         # driver
+        put(self, "_driver_ranges", ())
         if isinstance(self.driver, DriverParams):
             drv = self.driver
         elif self.driver is None:
@@ -185,14 +187,36 @@ class CornerConfig:
                     ranges[k] = _check_range(f"driver[{k!r}]", tuple(v), 0.0, 1e6, "")
                 else:
                     fixed[k] = v
-            # both ends of every range must make a valid driver; the low end is the nominal one
+            # both ends of every range must make a valid driver, and so must the worst pair
+            # of the one cross-constrained pair of fields (downshift < upshift)
             DriverParams(**fixed, **{k: r[1] for k, r in ranges.items()})
+            worst = {k: r[0] for k, r in ranges.items()}
+            if "downshift" in ranges:
+                worst["downshift"] = ranges["downshift"][1]
+            DriverParams(**fixed, **worst)
             drv = DriverParams(**fixed, **{k: r[0] for k, r in ranges.items()})
             put(self, "_driver_ranges", tuple(sorted(ranges.items())))
         else:
             raise ValueError(f"option driver = {self.driver!r} is invalid: expected a dict of "
                              f"DriverParams fields or a DriverParams")
         put(self, "_driver", drv)
+        ratio = drv.update_dt / self.physics_dt
+        if "update_dt" in dict(self._driver_ranges) or abs(ratio - round(ratio)) > 1e-6 or (
+                round(ratio) < 1):
+            raise ValueError(f"option driver['update_dt'] = {drv.update_dt!r} is invalid: the "
+                             f"driver's period must be a fixed whole number of physics steps "
+                             f"(physics_dt = {self.physics_dt} s)")
+        # cross-checks between options
+        min_radius = self.radius if isinstance(self.radius, float) else self.radius[0]
+        max_width = self.track_width if isinstance(self.track_width, float) else (
+            self.track_width[1])
+        if max_width / 2 >= 0.8 * min_radius:
+            raise ValueError(f"options radius = {self.radius} and track_width = "
+                             f"{self.track_width} are incompatible: half the road must stay "
+                             f"below 0.8 R (the road's inner edge would fold over)")
+        if self.sideslip_threshold >= self.spin_sideslip:
+            raise ValueError(f"option sideslip_threshold = {self.sideslip_threshold} must be "
+                             f"below spin_sideslip = {self.spin_sideslip} (rad)")
         # reward weights
         weights = dict(REWARD_WEIGHTS)
         if self.reward_weights is not None:

@@ -12,32 +12,16 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..scenario.driver import D_PEDAL, DriverParams
-from ..scenario.track import TR_HDG, TR_X, TR_Y
+from ..scenario.driver import DriverParams
 from ..vehicle import VehicleParams
 from ..vehicle.layout import (
-    C_STEER,
-    C_THROTTLE,
-    P_KC,
-    P_KS,
-    S_PACT,
-    S_PSI,
-    S_R,
-    S_TF,
-    S_U,
-    S_V,
-    S_W11,
-    S_W12,
-    S_W21,
-    S_W22,
     S_X,
     S_Y,
 )
+from . import scene
 from .batch import CornerBatch
 from .config import CornerConfig, Range
 from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TERM_NAMES, TIMEOUT
-
-MODE_NAMES = ("LOCKED", "SLIP_21", "SLIP_22")
 
 
 def observation_space() -> spaces.Box:
@@ -151,7 +135,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     - ``failure`` [5]: -weight once, when the episode ends by spin, off_track or stalled.
 
     Over fixed-p policies on fixed seeds the return ranks finished episodes like their exit
-    speed does (``tests/test_env_policies.py`` states the rank correlation).
+    speed does (``tests/test_env_physics.py`` states the rank correlation).
 
     ## Starting State
     The car drives straight along the entry straight at the entry speed, in the lowest gear
@@ -173,9 +157,13 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     ``truncated`` by the ``TimeLimit`` of the registration (``max_episode_steps``; the last
     ``info`` then says ``outcome = "timeout"``, counted against the registered limit, not
     one passed to ``gym.make(..., max_episode_steps=...)``).  The last step's ``info`` carries
-    ``outcome``, ``exit_speed`` (m/s, at the exit line, interpolated between control
-    steps), ``corner_time`` (s, from the corner's start to the end), ``max_abs_beta``
-    (rad) and ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode).
+    ``outcome``, ``exit_speed`` (m/s: at the exit line, interpolated between control
+    steps; for any other outcome the speed when the episode ended), ``corner_time`` (s,
+    from the corner's start to the end; NaN if the episode ended before the corner),
+    ``max_abs_beta`` (rad) and ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode).
+    With a time limit other than the registered one (``gym.make(...,
+    max_episode_steps=N)``) the environment cannot know the last step: call
+    ``env.unwrapped.episode_info()`` on truncation for the same keys.
 
     ## Arguments
     ``gym.make("LSDiffCorner-v0", **kwargs)``; the scenario options may also be given to
@@ -314,7 +302,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         max_steps = self._max_steps
         if terminated:
             info.update(b.final_info(0))
-        elif max_steps is not None and self._steps >= max_steps:
+        elif max_steps is not None and self._steps == max_steps:
             b.running_summary(0)
             b.outcome[0] = TIMEOUT
             info.update(b.final_info(0))
@@ -327,45 +315,9 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return b.obs[0].copy(), float(b.rew[0]), terminated, False, info
 
     # ------------------------------------------------------------------------------------
-    def _drawing(self) -> Any:
-        from .render import TrackDrawing
-
-        b = self._batch
-        n = int(b.NPTS[0])
-        tab = b.TR[0, :n]
-        q = b.scenarios[0]
-        assert q is not None
-        s_exit = q.geometry.stations()["s_exit"]
-        j = min(int(s_exit / 0.5), n - 1)
-        x, y, h = tab[j, TR_X], tab[j, TR_Y], tab[j, TR_HDG]
-        hw = q.geometry.half_width
-        nx, ny = -math.sin(h) * hw, math.cos(h) * hw
-        return TrackDrawing(centre_xy=tab[:, [TR_X, TR_Y]].copy(), half_width=hw,
-                            exit_line=((x - nx, y - ny), (x + nx, y + ny)))
-
     def frame(self) -> dict[str, Any]:
         """The renderer's frame dict for the current state (see :mod:`.render`)."""
-        b = self._batch
-        st, c, p = b.vehicle.S[0], b.vehicle.C[0], b.vehicle.P[0]
-        prm = b.vehicle.params[0]
-        mode = int(b.vehicle.mode[0])
-        pact = st[S_PACT]
-        tf_max = (p[P_KS] if mode == 0 else p[P_KC]) * pact
-        tf_ratio = abs(st[S_TF]) / tf_max if tf_max > 1e-9 else 0.0
-        speed = math.hypot(st[S_U], st[S_V])
-        ch = prm.chassis
-        hud = {
-            "speed": f"{speed * 3.6:5.1f} km/h", "gear": str(int(b.vehicle.gear[0])),
-            "p": f"{pact / 1000:5.2f} kN", "|Tf|/Tf_max": f"{tf_ratio:4.2f}",
-            "diff": MODE_NAMES[mode],
-            "throttle/brake": f"{c[C_THROTTLE]:4.2f} / {b.D[0, D_PEDAL]:4.2f}",
-            "steer": f"{math.degrees(c[C_STEER]):5.1f} deg", "phase": b.phase(0),
-        }
-        return {"x": st[S_X], "y": st[S_Y], "psi": st[S_PSI],
-                "wheel_slip": wheel_slips(st, c, prm), "steer": c[C_STEER],
-                "trace": np.array(self._trace, dtype=float).reshape(-1, 2), "hud": hud,
-                "car_length": ch.l + 1.6, "car_width": max(ch.t1, ch.t2) + 0.2,
-                "wheelbase": ch.l}
+        return scene.frame(self._batch, 0, self._trace)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -377,7 +329,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         from .render import Renderer
 
         if self._renderer is None:
-            self._renderer = Renderer(self._drawing())
+            self._renderer = Renderer(scene.track_drawing(self._batch, 0))
         image = self._renderer.draw(self.frame())
         if self.render_mode == "human":
             self._renderer.show(image, fps=self.metadata["render_fps"])
@@ -405,24 +357,6 @@ def _registered_max_steps(spec: Any) -> int | None:
         return int(spec.max_episode_steps)
     registered = gym.envs.registration.registry.get(spec.id)
     return None if registered is None else registered.max_episode_steps
-
-
-def wheel_slips(st: np.ndarray, c: np.ndarray, prm: VehicleParams) -> list[float]:
-    """Combined slip magnitude |s| of wheels 11, 12, 21, 22 [4.4, 4.5] (for drawing)."""
-    u, v, r, d = st[S_U], st[S_V], st[S_R], c[C_STEER]
-    ch = prm.chassis
-    r1, r2 = prm.tyres.front.radius, prm.tyres.rear.radius
-    vf = v + r * ch.a1
-    out = []
-    for w, rad, vx, vy in (
-            (st[S_W11], r1, (u - r * ch.t1 / 2) + vf * d, -(u - r * ch.t1 / 2) * d + vf),
-            (st[S_W12], r1, (u + r * ch.t1 / 2) + vf * d, -(u + r * ch.t1 / 2) * d + vf),
-            (st[S_W21], r2, u - r * ch.t2 / 2, v - r * ch.a2),
-            (st[S_W22], r2, u + r * ch.t2 / 2, v - r * ch.a2)):
-        wr = w * rad
-        den = math.sqrt(wr * wr + 1.0)
-        out.append(math.hypot(vx - wr, vy) / den)
-    return out
 
 
 __all__ = ["LSDiffCornerEnv", "OBS_NAMES", "OUTCOMES", "TERM_NAMES", "check_action"]

@@ -204,7 +204,7 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
 
     # reward terms
     tm = terms[i]
-    tm[0] = e[E_WPROG] * (s - a_[A_S]) / Q[i, Q_SEXIT]
+    tm[0] = e[E_WPROG] * (min(s, Q[i, Q_SEXIT]) - a_[A_S]) / Q[i, Q_SEXIT]
     tm[1] = 0.0
     tm[2] = -e[E_WYAW] * yerr * yerr * ctrl_dt
     tm[3] = -e[E_WBETA] * max(abs(beta) - e[E_BETA_TH], 0.0) * ctrl_dt

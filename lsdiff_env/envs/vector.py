@@ -13,15 +13,19 @@ stable-baselines3 adapter uses.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..scenario.driver import D_PHASE
+from ..vehicle.layout import S_X, S_Y
+from . import scene
 from .batch import CornerBatch
 from .config import config_from_kwargs
 from .corner import action_space, check_action, observation_space
@@ -91,10 +95,13 @@ class LSDiffCornerVectorEnv(VectorEnv):
             seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._episode_cfg = self.config
+        # the options of each lane's episode: reset(options) applies to the lanes it resets,
+        # for one episode; an autoreset starts the next one from the constructor's options
+        self._lane_cfg = [self.config] * self.num_envs
         self._reset_once = False
         self._renderer: Any = None
-        self._lane0: Any = None
+        self._drawn: Any = None  # the scenario the renderer's road belongs to
+        self._trace0: deque[tuple[float, float]] = deque(maxlen=2000)  # lane 0's positions
 
     @property
     def batch(self) -> CornerBatch:
@@ -130,8 +137,9 @@ class LSDiffCornerVectorEnv(VectorEnv):
             if mask.shape != (n,):
                 raise ValueError(f"options['reset_mask'] has shape {mask.shape}: expected ({n},)")
             lanes = np.flatnonzero(mask)
-        self._episode_cfg = self.config.with_options(options)
+        cfg = self.config.with_options(options)
         for i in lanes:
+            self._lane_cfg[i] = cfg
             if seeds[i] is not None or not self._reset_once:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
             self._reset_lane(int(i))
@@ -139,27 +147,36 @@ class LSDiffCornerVectorEnv(VectorEnv):
         self._autoreset[lanes] = False
         return self._batch.obs.copy(), {}
 
-    def _reset_lane(self, i: int) -> None:
-        self._batch.reset_lane(i, self._rngs[i], self._episode_cfg)
+    def _reset_lane(self, i: int, autoreset: bool = False) -> None:
+        if autoreset:
+            self._lane_cfg[i] = self.config
+        self._batch.reset_lane(i, self._rngs[i], self._lane_cfg[i])
         self._steps[i] = 0
+        if i == 0:
+            self._trace0.clear()
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
+        if not self._reset_once:
+            raise gym.error.ResetNeeded("call reset() before step()")
         b = self._batch
         n = self.num_envs
         b.act[:] = check_action(actions, n)
         restarting = self._autoreset.copy()
         if restarting.any():
             for i in np.flatnonzero(restarting):
-                self._reset_lane(int(i))
+                self._reset_lane(int(i), autoreset=True)
         b.active[:] = ~restarting
         b.step(self._rngs if (b.noise_std > 0).any() else None)
         self._steps[~restarting] += 1
+        if self.render_mode is not None:
+            self._trace0.append((b.vehicle.S[0, S_X], b.vehicle.S[0, S_Y]))
         rewards = np.where(restarting, 0.0, b.rew)
         terminated = (b.outcome != 0) & ~restarting
         truncated = np.zeros(n, dtype=bool)
         if self.max_episode_steps is not None:
-            truncated = (self._steps >= self.max_episode_steps) & ~terminated & ~restarting
+            # as gymnasium's TimeLimit: truncated at the limit even if also terminated
+            truncated = (self._steps >= self.max_episode_steps) & ~restarting
         stepped = ~restarting
         info: dict[str, Any] = {
             "reward_terms": {k: np.where(stepped, b.terms[:, j], 0.0)
@@ -169,7 +186,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
         }
         done = terminated | truncated
         if done.any():
-            final = self._final_info(done, truncated)
+            final = self._final_info(done, truncated & ~terminated)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
                 final_obs = np.empty(n, dtype=object)
                 for i in np.flatnonzero(done):
@@ -177,21 +194,22 @@ class LSDiffCornerVectorEnv(VectorEnv):
                 info["final_obs"], info["_final_obs"] = final_obs, done.copy()
                 info["final_info"], info["_final_info"] = final, done.copy()
                 for i in np.flatnonzero(done):
-                    self._reset_lane(int(i))
+                    self._reset_lane(int(i), autoreset=True)
             else:
                 info.update(final)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done
         return b.obs.copy(), rewards, terminated, truncated, info
 
-    def _final_info(self, done: np.ndarray, truncated: np.ndarray) -> dict[str, Any]:
+    def _final_info(self, done: np.ndarray, timed_out: np.ndarray) -> dict[str, Any]:
+        """Final keys of the lanes ``done``; ``timed_out`` lanes end as "timeout"."""
         b = self._batch
         n = self.num_envs
         out: dict[str, Any] = {"outcome": np.full(n, "", dtype=object)}
         for k in FINAL_INFO_KEYS[1:]:
             out[k] = np.zeros(n)
         for i in np.flatnonzero(done):
-            if truncated[i]:
+            if timed_out[i]:
                 b.running_summary(int(i))
                 b.outcome[i] = TIMEOUT
             fi = b.final_info(int(i))
@@ -203,37 +221,25 @@ class LSDiffCornerVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
-        """Lane 0 as an RGB image (render_mode "rgb_array")."""
+        """Lane 0 as an RGB image (render_mode "rgb_array"), with its trace."""
         if self.render_mode is None:
             return None
-        from .corner import LSDiffCornerEnv
         from .render import Renderer
 
-        if self._lane0 is None:
-            self._lane0 = LSDiffCornerEnv.__new__(LSDiffCornerEnv)
-            self._lane0._trace = []
-        view = self._lane0
-        view._batch = _LaneView(self._batch)
-        if self._renderer is None:
-            self._renderer = Renderer(view._drawing())
-        return self._renderer.draw(view.frame())
+        sc = self._batch.scenarios[0]
+        if sc is None:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        if self._renderer is None or self._drawn is not sc:  # a new episode: a new road
+            if self._renderer is not None:
+                self._renderer.close()
+            self._renderer = Renderer(scene.track_drawing(self._batch, 0))
+            self._drawn = sc
+        return self._renderer.draw(scene.frame(self._batch, 0, self._trace0))
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-class _LaneView:
-    """Lane 0 of a batch seen as an N = 1 batch (for drawing)."""
-
-    def __init__(self, batch: CornerBatch) -> None:
-        self._b = batch
-        self.NPTS, self.TR, self.scenarios = batch.NPTS[:1], batch.TR[:1], batch.scenarios[:1]
-        self.vehicle, self.D = batch.vehicle, batch.D[:1]
-
-    def phase(self, i: int) -> str:
-        return self._b.phase(i)
 
 
 __all__ = ["LSDiffCornerVectorEnv"]

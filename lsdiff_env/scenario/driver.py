@@ -37,7 +37,7 @@ Traction and the slide reflex
     corner less than the road, gets less throttle until it points out of the corner: the
     price of understeer), throttle rising at most at ``throttle_rate``.  The driver lifts
     in proportion to the sideslip beyond ``beta_lift`` and the yaw-rate excess over the
-    driver's intended yaw rate u k (k the pure-pursuit curvature) beyond ``yaw_lift``,
+    path's yaw rate u kappa (kappa the road's curvature under the car) beyond ``yaw_lift``,
     through a first-order reflex lag ``lift_lag``.
     (Lessons of the prototype: a driver who never over-asks makes every differential equal,
     one who floors it with no reaction makes every one spin.)  With the defaults
@@ -136,7 +136,8 @@ class DriverParams:
     overask : exit drive-force request over the estimated rear-axle capacity, -.
     beta_lift : sideslip below which the slide reflex stays quiet, rad.
     lift_gain_beta : throttle lifted per rad of sideslip beyond beta_lift, 1/rad.
-    yaw_lift : yaw-rate excess over u k_cmd below which the reflex stays quiet, rad/s.
+    yaw_lift : yaw-rate excess over u kappa (road curvature) below which the reflex stays
+        quiet, rad/s.
     lift_gain_yaw : throttle lifted per rad/s of yaw-rate excess beyond yaw_lift, s/rad.
     lift_lag : time constant of the slide reflex, s.
     throttle_rate : largest throttle increase rate, 1/s (a lift is immediate).

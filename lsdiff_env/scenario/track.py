@@ -142,7 +142,7 @@ def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
 
 @jit
 def wrap_angle(a: float) -> float:
-    """``a`` wrapped to (-pi, pi]."""
+    """``a`` wrapped to [-pi, pi)."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 

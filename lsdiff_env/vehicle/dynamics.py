@@ -168,7 +168,7 @@ from .layout import (
     T_Y,
 )
 from .modes import DiffMode
-from .tyre import tyre_forces
+from .tyre import theoretical_slips, tyre_forces
 
 LOCKED, SLIP_21, SLIP_22 = int(DiffMode.LOCKED), int(DiffMode.SLIP_21), int(DiffMode.SLIP_22)
 W_STOP = 1e-9  # rad/s: a wheel slower than this counts as stopped for the brake's hold logic
@@ -259,6 +259,33 @@ def _record(tel: np.ndarray, i: int, k: int, S: np.ndarray, mode: int, tf: float
 
 
 @jit
+def contact_velocities(P: np.ndarray, u: float, v: float, r: float,
+                       steer: float) -> tuple[float, float, float, float, float, float, float]:
+    """Contact-point velocities in the wheel frames [4.4, 4.5] (small steer angle), m/s:
+    ``(vx11, vy11, vx12, vy12, vx21, vx22, vy2)`` (both rear wheels share vy2)."""
+    a1, a2, t1, t2 = P[P_A1], P[P_A2], P[P_T1], P[P_T2]
+    vf = v + r * a1
+    ul1, ur1 = u - r * t1 / 2.0, u + r * t1 / 2.0
+    return (ul1 + vf * steer, -ul1 * steer + vf, ur1 + vf * steer, -ur1 * steer + vf,
+            u - r * t2 / 2.0, u + r * t2 / 2.0, v - r * a2)
+
+
+@jit
+def combined_slips(P: np.ndarray, S: np.ndarray, steer: float, out: np.ndarray) -> None:
+    """Write the combined slip magnitudes |s| of wheels 11, 12, 21, 22 of one car into
+    ``out`` (4,), the same slips the tyre forces use [4.4, 4.5]."""
+    vx11, vy11, vx12, vy12, vx21, vx22, vy2 = contact_velocities(
+        P, S[S_U], S[S_V], S[S_R], steer)
+    r1, r2, v0 = P[P_R1], P[P_R2], P[P_V0]
+    for j, (vx, vy, w, radius) in enumerate(((vx11, vy11, S[S_W11], r1),
+                                             (vx12, vy12, S[S_W12], r1),
+                                             (vx21, vy2, S[S_W21], r2),
+                                             (vx22, vy2, S[S_W22], r2))):
+        sx, sy = theoretical_slips(vx, vy, w, radius, v0)
+        out[j] = math.sqrt(sx * sx + sy * sy)
+
+
+@jit
 def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
             gear_arr: np.ndarray, i: int, dt: float, tel: np.ndarray, k: int,
             record: bool) -> None:
@@ -308,13 +335,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     fz11, fz12 = max(fz_f - dfz1, 0.0), max(fz_f + dfz1, 0.0)
     fz21, fz22 = max(fz_r - dfz2, 0.0), max(fz_r + dfz2, 0.0)
 
-    # contact-point velocities in the wheel frames [4.4, 4.5]
-    vf = v + r * a1
-    ul1, ur1 = u - r * t1 / 2.0, u + r * t1 / 2.0
-    vx11, vy11 = ul1 + vf * steer, -ul1 * steer + vf
-    vx12, vy12 = ur1 + vf * steer, -ur1 * steer + vf
-    vx21, vx22 = u - r * t2 / 2.0, u + r * t2 / 2.0
-    vy2 = v - r * a2
+    vx11, vy11, vx12, vy12, vx21, vx22, vy2 = contact_velocities(P, u, v, r, steer)
 
     r1, r2, v0 = P[P_R1], P[P_R2], P[P_V0]
     qf1, qf2, qf3, qf4, cf, ef = P[P_Q1F], P[P_Q2F], P[P_Q3F], P[P_Q4F], P[P_CF], P[P_EF]

@@ -44,6 +44,17 @@ def magic_formula(s: float, fz: float, mu_road: float, q1: float, q2: float, q3:
 
 
 @jit
+def theoretical_slips(vx: float, vy: float, w: float, radius: float,
+                      v_reg: float) -> tuple[float, float]:
+    """Theoretical slips ``(sx, sy)`` [4.4, 4.5] of a wheel spinning at ``w`` (rad/s) whose
+    contact point moves at ``(vx, vy)`` (m/s, wheel frame), with the module's
+    regularised denominator max(|W R|, v_reg)."""
+    wr = w * radius
+    den = max(abs(wr), v_reg)
+    return (vx - wr) / den, vy / den
+
+
+@jit
 def tyre_forces(vx: float, vy: float, w: float, radius: float, fz: float, mu_road: float,
                 q1: float, q2: float, q3: float, q4: float, c: float, e: float,
                 v_reg: float) -> tuple[float, float, float, float, float]:
@@ -57,10 +68,7 @@ def tyre_forces(vx: float, vy: float, w: float, radius: float, fz: float, mu_roa
     ``k = (Ft/s) R / den`` (N s/rad), the secant estimate of d(fx)/d(w) that the integrator
     uses to treat the stiff wheel-spin mode implicitly.
     """
-    wr = w * radius
-    den = max(abs(wr), v_reg)
-    sx = (vx - wr) / den
-    sy = vy / den
+    sx, sy = theoretical_slips(vx, vy, w, radius, v_reg)
     s = math.sqrt(sx * sx + sy * sy)
     kt = magic_formula(s, fz, mu_road, q1, q2, q3, q4, c, e)
-    return -kt * sx, -kt * sy, sx, sy, kt * radius / den
+    return -kt * sx, -kt * sy, sx, sy, kt * radius / max(abs(w * radius), v_reg)
