@@ -178,7 +178,8 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     | turn_angle         | range       | pi/2         | corner angle theta, rad (0.05..pi)     |
     | direction          | str         | "random"     | "left", "right" or "random"            |
     | mu                 | range       | (0.7, 1.0)   | road friction scale (all wheels)       |
-    | entry_speed        | range/None  | None         | entry speed, m/s (None: factor below)  |
+    | entry_speed        | range/None  | None         | entry speed, m/s (None: factor below); |
+    |                    |             |              | capped at 0.9 of the car's top speed   |
     | entry_speed_factor | range       | (1.25, 1.5)  | entry speed / driver's apex speed      |
     | aggressiveness     | range       | (0.92, 0.98) | apex speed / grip-limit speed          |
     | track_width        | range       | 9            | road width, m                          |
