@@ -2,6 +2,7 @@
 differential, as a Gymnasium benchmark and a handling-analysis toolkit (Greco, 2007)."""
 
 from .envs.registration import register_envs
+from .score import FAILURE_SCORE, episode_score
 from .vehicle import (
     PRESETS,
     Aero,
@@ -26,7 +27,8 @@ __version__ = "0.1.0"
 register_envs()
 
 __all__ = [
-    "Aero", "Brakes", "Chassis", "DiffMode", "Differential", "Driveline", "Inputs", "PRESETS",
+    "Aero", "Brakes", "Chassis", "DiffMode", "Differential", "Driveline", "FAILURE_SCORE", "Inputs",
+    "PRESETS",
     "Telemetry", "TyreParams", "Tyres", "VehicleParams", "get_preset", "load_params",
-    "save_params", "simulate",
+    "save_params", "simulate", "episode_score",
 ]
