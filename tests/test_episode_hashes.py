@@ -27,6 +27,8 @@ from lsdiff_env.envs.registration import VARIANTS
 
 DATA = Path(__file__).parent / "data" / "episode_hashes.json"
 SEEDS = (0, 1, 2)
+#: the final-info keys hashed (new keys may be added to info without changing a hash)
+FINAL_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 
 
 def _episode_hash(env_id: str, seed: int) -> str:
@@ -41,8 +43,7 @@ def _episode_hash(env_id: str, seed: int) -> str:
         h.update(np.float64(rew).tobytes())
         h.update(np.array(list(info["reward_terms"].values())).tobytes())
         if term or trunc:
-            h.update(repr(sorted((k, v) for k, v in info.items()
-                                 if k not in ("reward_terms", "phase"))).encode())
+            h.update(repr([(key, info[key]) for key in FINAL_KEYS]).encode())
             break
     env.close()
     return h.hexdigest()

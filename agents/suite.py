@@ -1,0 +1,34 @@
+"""The benchmark suite and the seed policy every script follows.
+
+The suite is every registered scenario id (:data:`lsdiff_env.envs.VARIANTS`), so a new
+registered scenario joins the benchmark. Seeds are split so that nothing is ever tuned on
+the episodes it is reported on:
+
+* :data:`TUNE_SEEDS`: rule tuning (phase-rule threshold, state-machine gains) and any
+  other search; training of PPO draws its episodes from RNG streams seeded below
+  :data:`EVAL_SEED_BASE` as well;
+* :data:`PPO_EVAL_SEED_BASE`: the evaluation env of PPO training (model selection);
+* :data:`EVAL_SEED_BASE`: reported results. ``lsdiff-bench --seed S --episodes N`` and
+  ``benchmarks/headroom.py`` run episode k of each id with seed ``EVAL_SEED_BASE + S + k``.
+"""
+
+from __future__ import annotations
+
+from lsdiff_env.envs import VARIANTS
+
+#: scenario ids of the benchmark suite
+SUITE_IDS: tuple[str, ...] = tuple(VARIANTS)
+#: seeds for tuning rule-based controllers (and any other search)
+TUNE_SEEDS = range(0, 100_000)
+#: first seed of the evaluation env during PPO training (model selection, not reporting)
+PPO_EVAL_SEED_BASE = 500_000
+#: first seed of every reported result
+EVAL_SEED_BASE = 1_000_000
+
+
+def eval_seeds(seed: int, episodes: int) -> list[int]:
+    """Seeds of the reported episodes: ``EVAL_SEED_BASE + seed + k``, k < ``episodes``."""
+    if seed < 0 or episodes < 1:
+        raise ValueError(f"seed = {seed}, episodes = {episodes}: expected seed >= 0 and "
+                         f"episodes >= 1")
+    return [EVAL_SEED_BASE + seed + k for k in range(episodes)]
