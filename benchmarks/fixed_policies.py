@@ -1,14 +1,14 @@
 """Fixed-policy tables for LSDiffCorner: does the differential matter, and does any constant win?
 
-Runs every fixed policy (open p = 0, constant preloads, locked p = p_max, and a simple
-phase rule "light in the corner, locking on exit") on the same seeded episodes of an
-environment id and prints two markdown tables:
+Runs every fixed policy (open p = 0, constant preloads, locked p = p_max, and the phase
+rule "light in the corner, locking on the throttle", :class:`agents.baselines.PhaseRule`)
+on the same seeded episodes of an environment id and prints two markdown tables:
 
-1. per policy: finish rate, outcomes, mean exit speed (finished episodes and all, a failed
+1. per policy: finish rate, outcomes, mean benchmark score (:func:`lsdiff_env.episode_score`:
+   exit speed, a failure scoring 0), mean exit speed (finished episodes and all, a failed
    episode counting with the speed it had when it failed), mean return;
-2. "no constant may win": for each scenario the best constant p (highest exit speed, a
-   failure ranking below every finish), how often each constant is best, and the phase
-   rule's mean exit speed against every constant's.
+2. "no constant may win": for each scenario the best constant p (highest score), how often
+   each constant is best, and the phase rule's mean score against every constant's.
 
 Usage::
 
@@ -30,21 +30,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import lsdiff_env  # noqa: F401 - registers the ids
-from lsdiff_env.envs.kernel import OBS_NAMES
+import lsdiff_env
+from agents.baselines import PhaseRule
 
 CONSTANTS = (0.0, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)  # p / p_max
-I_THROTTLE = OBS_NAMES.index("throttle")
-I_BRAKE = OBS_NAMES.index("brake")
-
-
-def phase_rule(obs: np.ndarray, light: float = 0.0, lock: float = 1.0,
-               throttle_on: float = 0.3) -> np.ndarray:
-    """"Light in the corner, locking on exit": p = lock x p_max once the driver is on the
-    throttle (above ``throttle_on``, brake released), p = light x p_max otherwise."""
-    on_exit = (obs[:, I_THROTTLE] > throttle_on) & (obs[:, I_BRAKE] <= 0.0)
-    share = np.where(on_exit, lock, light)
-    return (2.0 * share - 1.0).reshape(-1, 1)
 
 
 def run_policy(env_id: str, policy: Any, episodes: int, seed: int, kwargs: dict[str, Any],
@@ -62,7 +51,8 @@ def run_policy(env_id: str, policy: Any, episodes: int, seed: int, kwargs: dict[
     corner_time = np.zeros(episodes)
     max_beta = np.zeros(episodes)
     while not done.all():
-        act = policy(obs) if callable(policy) else np.full((episodes, 1), policy)
+        act = (policy.predict(obs)[0] if hasattr(policy, "predict")
+               else np.full((episodes, 1), policy))
         obs, rew, term, trunc, info = venv.step(act.astype(np.float32))
         ret += np.where(done, 0.0, rew)
         ended = (term | trunc) & ~done
@@ -84,7 +74,7 @@ def summarise(res: dict[str, Any]) -> dict[str, float]:
     out = np.array(res["outcome"])
     v = np.array(res["exit_speed"])
     ok = out == "exit"
-    summary = {"finish_rate": float(ok.mean()),
+    summary = {"finish_rate": float(ok.mean()), "score": float(score(res).mean()),
                "exit_speed_finished": float(v[ok].mean()) if ok.any() else float("nan"),
                "exit_speed_all": float(v.mean()), "return": float(np.mean(res["return"]))}
     for name in ("spin", "off_track", "stalled", "timeout"):
@@ -93,10 +83,9 @@ def summarise(res: dict[str, Any]) -> dict[str, float]:
 
 
 def score(res: dict[str, Any]) -> np.ndarray:
-    """Per-episode score for ranking: exit speed if finished, else -1000 + speed."""
-    out = np.array(res["outcome"])
-    v = np.array(res["exit_speed"])
-    return np.where(out == "exit", v, -1000.0 + v)
+    """Per-episode benchmark score (:func:`lsdiff_env.episode_score`), m/s."""
+    return np.array([lsdiff_env.episode_score({"outcome": o, "exit_speed": v})
+                     for o, v in zip(res["outcome"], res["exit_speed"], strict=True)])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -124,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
             kwargs[key] = value
 
     policies: dict[str, Any] = {f"p={c:g}": 2.0 * c - 1.0 for c in CONSTANTS}
-    policies["phase rule"] = phase_rule
+    policies["phase rule"] = PhaseRule()
     try:
         from tqdm import tqdm
         bar = None if args.no_progress else tqdm(total=args.episodes * len(policies),
@@ -141,11 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     summaries = {name: summarise(r) for name, r in results.items()}
     print(f"\n### Fixed policies on {args.env}: {args.episodes} episodes, seeds "
           f"{args.seed}..{args.seed + args.episodes - 1}\n")
-    print("| policy (p / p_max) | finished | spin | off track | stalled | timeout | "
-          "exit speed, finished (m/s) | exit speed, all (m/s) | mean return |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| policy (p / p_max) | score (m/s) | finished | spin | off track | stalled | "
+          "timeout | exit speed, finished (m/s) | exit speed, all (m/s) | mean return |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, s in summaries.items():
-        print(f"| {name} | {s['finish_rate']:.1%} | {s['spin']} | {s['off_track']} | "
+        print(f"| {name} | {s['score']:.2f} | {s['finish_rate']:.1%} | {s['spin']} | "
+              f"{s['off_track']} | "
               f"{s['stalled']} | {s['timeout']} | {s['exit_speed_finished']:.2f} | "
               f"{s['exit_speed_all']:.2f} | {s['return']:.2f} |")
 
@@ -154,22 +144,20 @@ def main(argv: list[str] | None = None) -> int:
     best = np.argmax(scores, axis=0)
     counts = np.bincount(best, minlength=len(CONSTANTS))
     rule = score(results["phase rule"])
-    best_const_mean = max(summaries[n]["exit_speed_all"] for n in const_names)
+    best_const_mean = max(summaries[n]["score"] for n in const_names)
     print("\n### No constant may win\n")
-    print("| constant | best in scenarios | mean exit speed, all (m/s) | phase rule minus "
+    print("| constant | best in scenarios | mean score (m/s) | phase rule minus "
           "constant (m/s) | phase rule better in |")
     print("|---|---|---|---|---|")
     for k, n in enumerate(const_names):
-        diff = summaries["phase rule"]["exit_speed_all"] - summaries[n]["exit_speed_all"]
+        diff = summaries["phase rule"]["score"] - summaries[n]["score"]
         better = float(np.mean(rule > scores[k]))
         print(f"| {n} | {counts[k]} ({counts[k] / args.episodes:.0%}) | "
-              f"{summaries[n]['exit_speed_all']:.2f} | {diff:+.2f} | {better:.0%} |")
-    # the oracle picks the best-scoring constant of each scenario; its speed counts like the
-    # "all" column (a failed episode with the speed it had when it failed)
-    speeds = np.stack([results[n]["exit_speed"] for n in const_names])
-    oracle = float(speeds[best, np.arange(args.episodes)].mean())
-    print(f"\nphase rule mean exit speed {summaries['phase rule']['exit_speed_all']:.2f} m/s; "
-          f"best constant {best_const_mean:.2f} m/s; per-scenario best constant (oracle) "
+              f"{summaries[n]['score']:.2f} | {diff:+.2f} | {better:.0%} |")
+    # the clairvoyant choice: the best-scoring constant of each scenario
+    oracle = float(scores[best, np.arange(args.episodes)].mean())
+    print(f"\nphase rule mean score {summaries['phase rule']['score']:.2f} m/s; "
+          f"best constant {best_const_mean:.2f} m/s; per-scenario best constant "
           f"{oracle:.2f} m/s.  Distinct best constants: "
           f"{int((counts > 0).sum())} of {len(CONSTANTS)}.  ({wall:.0f} s)")
 
