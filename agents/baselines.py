@@ -23,7 +23,7 @@ import numpy as np
 from lsdiff_env.vehicle import VehicleParams, get_preset
 
 from .base import Controller, share_to_action
-from .signals import signals
+from .signals import bicycle_yaw_rate, signals
 
 
 def _check_unit(name: str, value: float) -> float:
@@ -165,9 +165,8 @@ class YawFeedback(Controller):
 
     * ``"path"``: the road's, ``r_ref = u kappa``;
     * ``"bicycle"``: the steady-state linear bicycle model's response to the road-wheel
-      steer, ``r_ref = u delta / (l + K u^2)`` (l the wheelbase, K the understeer gradient
-      ``m (a2 / C1 - a1 / C2) / l`` in s^2/m from the vehicle's axle cornering stiffnesses
-      C_i = slip stiffness of the tyres at the static load, per radian).
+      steer, ``r_ref = u delta / (l + K u^2)`` (l the wheelbase, K the linear understeer
+      gradient, :func:`agents.signals.bicycle_yaw_rate`).
 
     The error ``e = turn x (r - r_ref)`` (rad/s) is positive when the car oversteers (yaws
     into the turn faster than the reference) and negative when it understeers. The law::
@@ -205,16 +204,13 @@ class YawFeedback(Controller):
             raise ValueError(f"reference = {reference!r} is unknown: choose one of "
                              f"{', '.join(self.REFERENCES)}")
         self.reference = reference
-        params = _vehicle(vehicle)
-        self.wheelbase = params.chassis.l
-        self.understeer_gradient = understeer_gradient(params)
+        self.vehicle = _vehicle(vehicle)
 
     def reference_yaw_rate(self, sig: Any) -> np.ndarray:
         """The reference yaw rate (rad/s) of the batch (see the class docstring)."""
         if self.reference == "path":
             return sig.path_yaw_rate
-        u = sig.u
-        return u * sig.steer / (self.wheelbase + self.understeer_gradient * u * u)
+        return bicycle_yaw_rate(sig, self.vehicle)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         sig = signals(obs)
@@ -225,15 +221,3 @@ class YawFeedback(Controller):
                               - self.k_under * np.maximum(-e, 0.0))
         return share_to_action(share), state
 
-
-def understeer_gradient(params: VehicleParams) -> float:
-    """Linear understeer gradient K = m (a2 / C1 - a1 / C2) / l (s^2/m).
-
-    C1, C2 are the axle cornering stiffnesses (N/rad): twice the tyre's slip stiffness at
-    the static wheel load (aero downforce left out).
-    """
-    ch, ty = params.chassis, params.tyres
-    fz1, fz2 = params.static_loads()
-    c1 = 2.0 * ty.front.slip_stiffness(fz1)
-    c2 = 2.0 * ty.rear.slip_stiffness(fz2)
-    return ch.m * (ch.a2 / c1 - ch.a1 / c2) / ch.l

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lsdiff_env.envs.kernel import DW_SCALE, KAP_SCALE, R_SCALE, STEER_SCALE, V_SCALE
+from lsdiff_env.envs.kernel import BETA_SCALE, DW_SCALE, KAP_SCALE, R_SCALE, STEER_SCALE, V_SCALE
+from lsdiff_env.vehicle import VehicleParams
 
 from .base import OBS_INDEX
 
@@ -30,7 +31,8 @@ class Signals:
     rim_21, rim_22 : rear-left and rear-right rim speeds W R2 (m/s).
     dw : rear speed difference (W22 - W21) R2 (m/s; > 0 when the right wheel is faster).
     yaw_rate : r (rad/s, + = left).
-    ax, ay : accelerations of G (m/s^2 / g, i.e. in g).
+    ax, ay : accelerations of G (in g).
+    sideslip : sideslip angle estimate beta = atan(v / u) (rad).
     steer : road-wheel steer angle delta (rad, + = left).
     throttle, brake : pedals, 0..1.
     p_share : applied clutch force / p_max.
@@ -47,6 +49,7 @@ class Signals:
     yaw_rate: np.ndarray
     ax: np.ndarray
     ay: np.ndarray
+    sideslip: np.ndarray
     steer: np.ndarray
     throttle: np.ndarray
     brake: np.ndarray
@@ -54,6 +57,12 @@ class Signals:
     curvature: np.ndarray
     curvature_ahead: np.ndarray
     turn: np.ndarray
+
+    @property
+    def road_curves(self) -> np.ndarray:
+        """True where the road curves here or 20 m ahead (beyond STRAIGHT_CURVATURE)."""
+        return ((np.abs(self.curvature) > STRAIGHT_CURVATURE)
+                | (np.abs(self.curvature_ahead) > STRAIGHT_CURVATURE))
 
     @property
     def path_yaw_rate(self) -> np.ndarray:
@@ -69,6 +78,26 @@ class Signals:
         return self.turn * (self.yaw_rate - reference)
 
 
+def understeer_gradient(params: VehicleParams) -> float:
+    """Linear understeer gradient K = m (a2 / C1 - a1 / C2) / l (s^2/m).
+
+    C1, C2 are the axle cornering stiffnesses (N/rad): twice the tyre's slip stiffness
+    [1.27] at the static wheel load (aero downforce left out).
+    """
+    ch, ty = params.chassis, params.tyres
+    fz1, fz2 = params.static_loads()
+    c1 = 2.0 * ty.front.slip_stiffness(fz1)
+    c2 = 2.0 * ty.rear.slip_stiffness(fz2)
+    return ch.m * (ch.a2 / c1 - ch.a1 / c2) / ch.l
+
+
+def bicycle_yaw_rate(sig: Signals, params: VehicleParams) -> np.ndarray:
+    """The steady-state linear bicycle model's yaw rate for the measured steer (rad/s):
+    ``u delta / (l + K u^2)`` (K from :func:`understeer_gradient`)."""
+    k = understeer_gradient(params)
+    return sig.u * sig.steer / (params.chassis.l + k * sig.u**2)
+
+
 def signals(obs: np.ndarray) -> Signals:
     """Physical signals of a float64 observation batch ``(n, n_obs)`` (see :class:`Signals`)."""
     col = {name: obs[:, i] for name, i in OBS_INDEX.items()}
@@ -82,6 +111,7 @@ def signals(obs: np.ndarray) -> Signals:
         u=0.5 * (col["wheel_speed_11"] + col["wheel_speed_12"]) * V_SCALE,
         rim_21=col["wheel_speed_21"] * V_SCALE, rim_22=col["wheel_speed_22"] * V_SCALE,
         dw=col["rear_speed_difference"] * DW_SCALE, yaw_rate=r,
-        ax=col["accel_x"], ay=col["accel_y"], steer=col["steer"] * STEER_SCALE,
+        ax=col["accel_x"], ay=col["accel_y"],
+        sideslip=col["sideslip_estimate"] * BETA_SCALE, steer=col["steer"] * STEER_SCALE,
         throttle=col["throttle"], brake=col["brake"], p_share=col["p"],
         curvature=kappa, curvature_ahead=kappa_ahead, turn=turn)
