@@ -16,6 +16,8 @@ force share ``p / p_max`` in [0, 1], mapped to the action by
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,6 +26,11 @@ from lsdiff_env.vehicle import VehicleParams, get_preset
 
 from .base import Controller, share_to_action
 from .signals import bicycle_yaw_rate, signals
+
+#: the tuning script's outputs (``benchmarks/tune_controllers.py``)
+TUNED_DIR = Path(__file__).with_name("tuned")
+PHASE_RULE_FILE = TUNED_DIR / "phase_rule.json"
+DEFAULT_THROTTLE_ON = 0.3
 
 
 def _check_unit(name: str, value: float) -> float:
@@ -101,21 +108,40 @@ class PhaseRule(Controller):
     ----------
     light : p / p_max off the throttle, in [0, 1].
     lock : p / p_max on the throttle, in [0, 1].
-    throttle_on : throttle (0..1) above which the rule locks; tuned per scenario by
-        ``benchmarks/tune_controllers.py``.
+    throttle_on : throttle (0..1) above which the rule locks; None: the value tuned for
+        ``env_id`` (``agents/tuned/phase_rule.json``), or 0.3 without ``env_id``.
+    env_id : the scenario id whose tuned threshold to use (with ``throttle_on=None``).
     """
 
     name = "phase_rule"
 
-    def __init__(self, light: float = 0.0, lock: float = 1.0, throttle_on: float = 0.3) -> None:
+    def __init__(self, light: float = 0.0, lock: float = 1.0, throttle_on: float | None = None,
+                 env_id: str | None = None) -> None:
         self.light = _check_unit("light", light)
         self.lock = _check_unit("lock", lock)
+        if throttle_on is None:
+            throttle_on = DEFAULT_THROTTLE_ON if env_id is None else tuned_throttle_on(env_id)
+        elif env_id is not None:
+            raise ValueError(f"phase_rule: pass throttle_on = {throttle_on!r} or env_id = "
+                             f"{env_id!r} (its tuned threshold), not both")
         self.throttle_on = _check_unit("throttle_on", throttle_on)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         sig = signals(obs)
         on_throttle = (sig.throttle > self.throttle_on) & (sig.brake <= 0.0)
         return share_to_action(np.where(on_throttle, self.lock, self.light)), state
+
+
+def tuned_throttle_on(env_id: str, path: Path = PHASE_RULE_FILE) -> float:
+    """The phase rule's throttle threshold tuned for ``env_id`` (from ``path``)."""
+    if not path.exists():
+        raise ValueError(f"no tuned phase-rule thresholds at {path}: run "
+                         f"benchmarks/tune_controllers.py --controller phase_rule")
+    table = json.loads(path.read_text())["throttle_on"]
+    if env_id not in table:
+        raise ValueError(f"phase_rule: no tuned throttle_on for env_id {env_id!r} in {path}; "
+                         f"tuned ids: {', '.join(table)}")
+    return float(table[env_id])
 
 
 class SlipFeedback(Controller):

@@ -15,6 +15,7 @@ the episodes it is reported on:
 from __future__ import annotations
 
 from lsdiff_env.envs import VARIANTS
+from lsdiff_env.envs.config import CornerConfig
 
 #: scenario ids of the benchmark suite
 SUITE_IDS: tuple[str, ...] = tuple(VARIANTS)
@@ -32,3 +33,15 @@ def eval_seeds(seed: int, episodes: int) -> list[int]:
         raise ValueError(f"seed = {seed}, episodes = {episodes}: expected seed >= 0 and "
                          f"episodes >= 1")
     return [EVAL_SEED_BASE + seed + k for k in range(episodes)]
+
+
+def vehicle_of(env_id: str) -> str:
+    """The vehicle preset a registered id drives: the calibration a rule-based control unit
+    of that car is programmed with (``make_controller("state_machine", vehicle=...)``)."""
+    if env_id not in VARIANTS:
+        raise ValueError(f"env id {env_id!r} is not registered: choose one of "
+                         f"{', '.join(VARIANTS)}")
+    vehicle = VARIANTS[env_id].get("vehicle", CornerConfig.vehicle)
+    if not isinstance(vehicle, str):
+        raise ValueError(f"env id {env_id!r} drives a custom VehicleParams, not a preset")
+    return vehicle
