@@ -1,0 +1,297 @@
+"""Headroom: how much a controller that knows the scenario beats the best simple rule.
+
+Per env id, on the evaluation seeds (``agents.suite.eval_seeds``: seed
+``EVAL_SEED_BASE + k`` for k in ``--seeds A:B``), every policy plays the same episodes:
+
+* ``open`` (p = 0) and ``locked`` (p = p_max);
+* ``best constant``: one constant share for all seeds, chosen on the tuning seeds;
+* ``clairvoyant constant``: the best constant of the grid on each seed (knows the seed);
+* ``phase rule`` (``agents`` ``phase_rule``) and ``slip feedback`` (``slip_feedback``,
+  the simple state-feedback rule), each with ``throttle_on`` tuned per env id on the
+  tuning seeds (``--tune-seeds C:D``, seeds of ``agents.suite.TUNE_SEEDS``);
+* ``oracle``: :func:`lsdiff_env.oracle.optimise_schedule` on each seed (``--budget``
+  episodes a seed), by default a residual schedule on the tuned phase rule
+  (``--oracle-base``), so it never scores below open, locked or the phase rule.
+
+The best simple rule is the best of ``best constant``, ``phase rule`` and ``slip
+feedback`` by mean score on the evaluation seeds. Headroom = oracle minus the best simple
+rule, paired per seed: mean in m/s and in % of the rule's mean score, with a 95 % t
+confidence interval over seeds; and the same on exit speed over the seeds both finish.
+Score: :func:`lsdiff_env.episode_score` (exit speed, 0 for a failed episode).
+
+Output: a markdown table per env id on stdout, then one JSON line (also written to
+``--json FILE``)::
+
+    {"benchmark": "headroom", "command": str, "envs": {env_id: {
+        "seeds": [int, ...],                 # evaluation seeds
+        "tune_seeds": [int, ...],            # tuning seeds
+        "budget": int, "knots": int, "restarts": int, "popsize": int,   # oracle settings
+        "oracle_base": "phase_rule" | "none",
+        "best_constant": float,              # share of the best constant (tuning seeds)
+        "throttle_on": {"phase rule": float, "slip feedback": float},
+        "policies": {name: {"mean_score": float, "exit_speed_finished": float | null,
+                            "finished": int, "failures": int,
+                            "outcomes": {outcome: int}}},
+        "score_mean": {name: float},         # mean score of every policy (m/s)
+        "best_simple_rule": str,             # its name among the policies
+        "best_simple_rule_mean_score": float,
+        "oracle_mean_score": float,
+        "headroom": {"n": int, "mps": float, "pct": float,
+                     "ci95_mps": [lo, hi], "ci95_pct": [lo, hi]},
+        "headroom_finished": {...same keys, over the seeds both finish...}}}}
+
+Usage::
+
+    python benchmarks/headroom.py --env LSDiffCorner-v0 --seeds 0:60 --budget 600
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shlex
+import sys
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+from tqdm import tqdm
+
+from agents.base import Controller
+from agents.registry import make_controller
+from agents.rollout import run_episodes
+from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, eval_seeds
+from lsdiff_env.oracle import CONSTANT_GRID, default_popsize, optimise_schedule
+
+THROTTLE_GRID = tuple(np.round(np.arange(0.05, 0.651, 0.05), 2))
+SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
+
+
+def parse_range(text: str, flag: str) -> tuple[int, int]:
+    """``"A:B"`` -> (A, B) with 0 <= A < B (ValueError naming the flag otherwise)."""
+    try:
+        a, b = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: expected A:B, two integers") from None
+    if not 0 <= a < b:
+        raise ValueError(f"{flag} {text!r}: expected 0 <= A < B")
+    return a, b
+
+
+def scores(infos: Sequence[dict[str, Any]]) -> np.ndarray:
+    return np.array([fi["score"] for fi in infos])
+
+
+def summary(infos: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Mean score, exit speed over finished episodes, failure counts of one policy."""
+    finished = [fi for fi in infos if fi["outcome"] == "exit"]
+    return {"mean_score": float(scores(infos).mean()),
+            "exit_speed_finished": (float(np.mean([fi["exit_speed"] for fi in finished]))
+                                    if finished else None),
+            "finished": len(finished), "failures": len(infos) - len(finished),
+            "outcomes": dict(Counter(fi["outcome"] for fi in infos))}
+
+
+def paired(diff: np.ndarray, reference: float) -> dict[str, Any]:
+    """Mean of paired differences with a 95 % t interval, in m/s and % of ``reference``."""
+    n = diff.size
+    mean = float(diff.mean()) if n else math.nan
+    half = (float(stats.t.ppf(0.975, n - 1) * diff.std(ddof=1) / math.sqrt(n))
+            if n > 1 else math.nan)
+    ci = [mean - half, mean + half]
+    return {"n": int(n), "mps": mean, "pct": 100.0 * mean / reference,
+            "ci95_mps": ci, "ci95_pct": [100.0 * c / reference for c in ci]}
+
+
+def share_rule(ctrl: Controller) -> Any:
+    """A controller as the oracle's base rule: observation batch -> share in [0, 1]."""
+    def base(obs: np.ndarray) -> np.ndarray:
+        action, _ = ctrl.predict(obs)
+        return (action[:, 0].astype(np.float64) + 1.0) / 2.0
+    return base
+
+
+def tune(env_id: str, tune_seeds: list[int], bar: tqdm) -> tuple[float, dict[str, float]]:
+    """Best constant share and best ``throttle_on`` of each rule on the tuning seeds."""
+    rules = {"phase rule": lambda x: make_controller("phase_rule", throttle_on=x),
+             "slip feedback": lambda x: make_controller("slip_feedback", throttle_on=x)}
+    ctrls = [make_controller("passive", share=c) for c in CONSTANT_GRID]
+    for make in rules.values():
+        ctrls += [make(x) for x in THROTTLE_GRID]
+    means = [scores(g).mean() for g in run_episodes(ctrls, env_id, tune_seeds, progress=bar)]
+    n_c, n_t = len(CONSTANT_GRID), len(THROTTLE_GRID)
+    best_constant = float(CONSTANT_GRID[int(np.argmax(means[:n_c]))])
+    throttle_on = {name: float(THROTTLE_GRID[int(np.argmax(means[n_c + j * n_t:
+                                                                 n_c + (j + 1) * n_t]))])
+                   for j, name in enumerate(rules)}
+    return best_constant, throttle_on
+
+
+def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
+                knots: int, restarts: int, popsize: int, oracle_base: str,
+                bar: tqdm) -> dict[str, Any]:
+    """Every policy on ``seeds`` of ``env_id`` and the headroom (see the module docstring)."""
+    best_constant, throttle_on = tune(env_id, tune_seeds, bar)
+    phase = make_controller("phase_rule", throttle_on=throttle_on["phase rule"])
+    named = {"open": make_controller("open"), "locked": make_controller("locked"),
+             "best constant": make_controller("passive", share=best_constant),
+             "phase rule": phase,
+             "slip feedback": make_controller("slip_feedback",
+                                              throttle_on=throttle_on["slip feedback"])}
+    grid = [make_controller("passive", share=c) for c in CONSTANT_GRID]
+    infos = run_episodes(list(named.values()) + grid, env_id, seeds, progress=bar)
+    results = dict(zip(named, infos[:len(named)], strict=True))
+    # clairvoyant constant: per seed, the grid constant that scores best on it
+    grid_scores = np.stack([scores(g) for g in infos[len(named):]])
+    pick = np.argmax(grid_scores, axis=0)
+    results["clairvoyant constant"] = [infos[len(named) + int(j)][k]
+                                       for k, j in enumerate(pick)]
+    base = share_rule(phase) if oracle_base == "phase_rule" else None
+    oracle = []
+    for seed in seeds:
+        r = optimise_schedule(env_id, seed, budget=budget, knots=knots, restarts=restarts,
+                              popsize=popsize, base=base)
+        oracle.append({"outcome": r.outcome, "exit_speed": r.exit_speed, "score": r.score,
+                       "seed": seed})
+        bar.update(r.evaluations)
+    results["oracle"] = oracle
+
+    policies = {name: summary(res) for name, res in results.items()}
+    best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
+    rule_mean = policies[best_rule]["mean_score"]
+    diff = scores(oracle) - scores(results[best_rule])
+    both = np.array([o["outcome"] == "exit" and b["outcome"] == "exit"
+                     for o, b in zip(oracle, results[best_rule], strict=True)])
+    speed_diff = np.array([o["exit_speed"] - b["exit_speed"]
+                           for o, b in zip(oracle, results[best_rule], strict=True)])[both]
+    rule_speed = (float(np.mean([b["exit_speed"] for b, ok in zip(results[best_rule], both,
+                                                                   strict=True) if ok]))
+                  if both.any() else math.nan)
+    return {"seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
+            "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
+            "best_constant": best_constant, "throttle_on": throttle_on, "policies": policies,
+            "score_mean": {name: p["mean_score"] for name, p in policies.items()},
+            "best_simple_rule": best_rule, "best_simple_rule_mean_score": rule_mean,
+            "oracle_mean_score": policies["oracle"]["mean_score"],
+            "headroom": paired(diff, rule_mean),
+            "headroom_finished": paired(speed_diff, rule_speed)}
+
+
+def finite_or_none(x: Any) -> Any:
+    """``x`` with every NaN or infinity replaced by None (JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {k: finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [finite_or_none(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def fmt(x: float | None, spec: str = ".2f") -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def print_table(env_id: str, res: dict[str, Any]) -> None:
+    seeds = res["seeds"]
+    print(f"\n### Headroom on {env_id}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), oracle "
+          f"budget {res['budget']} episodes a seed, {res['knots']} knots, base "
+          f"{res['oracle_base']}\n")
+    print("| policy | mean score (m/s) | exit speed, finished (m/s) | finished | failures |")
+    print("|---|---|---|---|---|")
+    for name, p in res["policies"].items():
+        label = name
+        if name == "best constant":
+            label += f" (p = {res['best_constant']:g} p_max)"
+        elif name in res["throttle_on"]:
+            label += f" (throttle_on {res['throttle_on'][name]:g})"
+        if name == res["best_simple_rule"]:
+            label = f"**{label}**"
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(p["outcomes"].items()) if k != "exit")
+        print(f"| {label} | {fmt(p['mean_score'], '.3f')} | {fmt(p['exit_speed_finished'], '.3f')}"
+              f" | {p['finished']} | {p['failures']}{f' ({fails})' if fails else ''} |")
+    for key, what in (("headroom", "score, all seeds"),
+                      ("headroom_finished", "exit speed, seeds both finish")):
+        h = res[key]
+        print(f"\nheadroom, oracle minus {res['best_simple_rule']} ({what}, n = {h['n']}): "
+              f"{fmt(h['mps'], '+.3f')} m/s (95 % CI {fmt(h['ci95_mps'][0], '+.3f')} .. "
+              f"{fmt(h['ci95_mps'][1], '+.3f')}), {fmt(h['pct'], '+.2f')} % "
+              f"({fmt(h['ci95_pct'][0], '+.2f')} .. {fmt(h['ci95_pct'][1], '+.2f')} %)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="LSDiffCorner-v0",
+                    help="env id(s), comma-separated, or 'suite' for every registered id")
+    ap.add_argument("--seeds", default="0:60", metavar="A:B",
+                    help=f"evaluation seeds EVAL_SEED_BASE + k, A <= k < B "
+                         f"(EVAL_SEED_BASE = {EVAL_SEED_BASE}; default 0:60)")
+    ap.add_argument("--tune-seeds", default="0:60", metavar="C:D",
+                    help="tuning seeds C <= seed < D of agents.suite.TUNE_SEEDS (best "
+                         "constant, throttle thresholds; default 0:60)")
+    ap.add_argument("--budget", type=int, default=600,
+                    help="oracle episodes per evaluation seed (default 600)")
+    ap.add_argument("--knots", type=int, default=16, help="oracle schedule knots (default 16)")
+    ap.add_argument("--restarts", type=int, default=3, help="oracle CMA-ES runs (default 3)")
+    ap.add_argument("--popsize", type=int, default=None,
+                    help="oracle CMA-ES population, lanes per batch (default: "
+                         "lsdiff_env.oracle.default_popsize)")
+    ap.add_argument("--oracle-base", choices=("phase_rule", "none"), default="phase_rule",
+                    help="the oracle's schedule: a residual on the tuned phase rule "
+                         "(default) or a plain schedule")
+    ap.add_argument("--json", type=Path, default=None, metavar="FILE",
+                    help="also write the JSON line to FILE")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    env_ids = list(SUITE_IDS) if args.env == "suite" else args.env.split(",")
+    bad = [e for e in env_ids if e not in SUITE_IDS]
+    if bad:
+        ap.error(f"--env {args.env!r}: unknown id(s) {', '.join(bad)}; choose from "
+                 f"{', '.join(SUITE_IDS)} or 'suite'")
+    try:
+        a, b = parse_range(args.seeds, "--seeds")
+        c, d = parse_range(args.tune_seeds, "--tune-seeds")
+    except ValueError as err:
+        ap.error(str(err))
+    if d - 1 not in TUNE_SEEDS:
+        ap.error(f"--tune-seeds {args.tune_seeds!r}: must lie in TUNE_SEEDS = {TUNE_SEEDS}")
+    if args.knots < 2 or args.restarts < 1 or (args.popsize is not None and args.popsize < 2):
+        ap.error(f"--knots {args.knots} --restarts {args.restarts} --popsize {args.popsize}: "
+                 f"expected knots >= 2, restarts >= 1 and popsize >= 2")
+    popsize = default_popsize(args.knots) if args.popsize is None else args.popsize
+    min_budget = len(CONSTANT_GRID) + popsize
+    if args.budget < min_budget:
+        ap.error(f"--budget {args.budget}: the oracle needs at least {min_budget} episodes a "
+                 f"seed ({len(CONSTANT_GRID)} constants and one CMA population)")
+    seeds, tune_seeds = eval_seeds(a, b - a), list(range(c, d))
+    n_tune = (len(CONSTANT_GRID) + 2 * len(THROTTLE_GRID)) * len(tune_seeds)
+    n_eval = (5 + len(CONSTANT_GRID)) * len(seeds)
+    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + args.budget * len(seeds)), unit="ep",
+               file=sys.stderr, disable=args.no_progress)
+    out: dict[str, Any] = {}
+    try:
+        for env_id in env_ids:
+            out[env_id] = headroom_of(env_id, seeds, tune_seeds, args.budget, args.knots,
+                                      args.restarts, popsize, args.oracle_base, bar)
+    finally:
+        bar.close()
+    for env_id, res in out.items():
+        print_table(env_id, res)
+    command = shlex.join(["python", "benchmarks/headroom.py", *(sys.argv[1:] if argv is None
+                                                               else argv)])
+    line = json.dumps(finite_or_none({"benchmark": "headroom", "command": command,
+                                      "envs": out}), allow_nan=False)
+    print(line)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(line + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

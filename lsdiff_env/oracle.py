@@ -1,0 +1,349 @@
+"""The oracle: the best open-loop clutch schedule for one scenario, an upper bound per seed.
+
+A controller sees only the observation; the oracle knows the scenario (env id, seed,
+options) in advance and searches the clutch command as a function of where the car is,
+
+    p(s) / p_max = interp(s, stations, knots),
+
+with ``s`` the distance travelled along the road (metres, read from the observation's
+``distance_to_exit`` entry: ``s = d0 - distance_to_exit``, ``d0`` its value at the start)
+and ``knots`` the schedule's values at ``stations`` (linear interpolation, constant beyond
+the end knots).  The objective is the benchmark score :func:`lsdiff_env.episode_score`
+(exit speed if the car reaches the exit line, 0 otherwise).
+
+The search (:func:`optimise_schedule`):
+
+1. a grid of constant schedules (:data:`CONSTANT_GRID`): the result is never worse than
+   the best constant on that seed;
+2. CMA-ES (the ``cma`` package) in the box of the knots, ``restarts`` independent runs:
+   the first from the best constant of the grid, the others from uniform random means,
+   each with an equal share of the remaining episode budget (a run that stops early
+   leaves its share to the next).
+
+Every CMA population is one batch of lanes of ONE native vector env
+(``gym.make_vec(env_id, num_envs=popsize, vectorization_mode="vector_entry_point")``), all
+lanes reset with the same seed (identical scenarios), each stepped until its first episode
+ends: the physics runs in the compiled kernel; Python only interpolates the schedules
+once per control step.
+
+With ``base`` (a callable: observation batch -> share in [0, 1], for example a rule-based
+controller) the schedule is a residual: ``p / p_max = clip(base(obs) + interp(...), 0,
+1)``, knots in [-1, 1]; the constant grid is then one of constant residuals, which
+includes 0 (the base rule itself), -1 (open) and +1 (locked).
+
+:func:`run_episodes` (and :class:`LaneRunner`) run any policy on a list of seeds, one lane
+per seed, and score the episodes the same way; ``benchmarks/headroom.py`` uses them.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .envs.kernel import DIST_SCALE, OBS_BOUND, OBS_NAMES
+from .score import episode_score
+
+log = logging.getLogger(__name__)
+
+#: a policy for :class:`LaneRunner`: (observation batch (n, n_obs), distance travelled (n,)
+#: in m) -> clutch share p / p_max in [0, 1], shape (n,)
+SharePolicy = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: the closed-loop rule under a residual schedule: observation batch -> share (n,)
+BaseRule = Callable[[np.ndarray], np.ndarray]
+
+#: constant schedules evaluated before the search (share, or residual share with ``base``)
+CONSTANT_GRID: tuple[float, ...] = tuple(np.round(np.linspace(0.0, 1.0, 11), 10))
+I_DIST = OBS_NAMES.index("distance_to_exit")
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """Scored episodes, one per lane: ``score`` and ``exit_speed`` (m/s), ``outcome``."""
+
+    score: np.ndarray
+    exit_speed: np.ndarray
+    outcome: np.ndarray
+
+    @property
+    def finished(self) -> np.ndarray:
+        """Bool per episode: the car reached the exit line."""
+        return self.outcome == "exit"
+
+
+@dataclass(frozen=True)
+class OracleResult:
+    """The best schedule :func:`optimise_schedule` found for one scenario.
+
+    Attributes
+    ----------
+    env_id, seed : the scenario.
+    stations : (k,) distance travelled (m) at the knots.
+    knots : (k,) schedule values at the stations: share p / p_max in [0, 1], or the
+        residual share in [-1, 1] on top of ``base`` when ``residual``.
+    residual : whether the schedule is a residual on a closed-loop rule.
+    score : its benchmark score (m/s; 0 if the episode failed).
+    exit_speed : its exit speed (m/s; for a failure the speed when it ended).
+    outcome : its outcome ("exit", "spin", "off_track", ...).
+    evaluations : episodes used (constant grid included), never above the budget.
+    best_constant, best_constant_score : the best constant of the grid and its score.
+    history : (episodes used, best score so far) after the grid and after every generation.
+    """
+
+    env_id: str
+    seed: int
+    stations: np.ndarray
+    knots: np.ndarray
+    residual: bool
+    score: float
+    exit_speed: float
+    outcome: str
+    evaluations: int
+    best_constant: float
+    best_constant_score: float
+    history: list[tuple[int, float]] = field(default_factory=list)
+
+
+class LaneRunner:
+    """Runs policies on lanes of the native vector env of one env id and options.
+
+    One vector env per lane count is built on first use and reused (``close()`` frees
+    them).  :meth:`run` resets lane i with ``seeds[i]`` and steps every lane until its
+    first episode ends.
+    """
+
+    def __init__(self, env_id: str, options: Mapping[str, Any] | None = None) -> None:
+        if not isinstance(env_id, str):
+            raise ValueError(f"env_id = {env_id!r}: expected a registered id such as "
+                             f"'LSDiffCorner-v0'")
+        gym.spec(env_id)  # raises gymnasium's clear error for an unknown id
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"options = {options!r}: expected a dict of scenario options "
+                             f"(keyword arguments of gym.make) or None")
+        self.env_id = env_id
+        self.options = dict(options or {})
+        self._venvs: dict[int, Any] = {}
+
+    def _venv(self, n: int) -> Any:
+        if n not in self._venvs:
+            self._venvs[n] = gym.make_vec(self.env_id, num_envs=n,
+                                          vectorization_mode="vector_entry_point",
+                                          **self.options)
+        return self._venvs[n]
+
+    def _start_distance(self, obs: np.ndarray) -> np.ndarray:
+        if (obs[:, I_DIST] >= OBS_BOUND).any():
+            raise ValueError(f"{self.env_id}: the exit line is {OBS_BOUND * DIST_SCALE:.0f} m "
+                             f"or more away at the start, beyond the observation's range: "
+                             f"the distance travelled cannot be read from it")
+        return obs[:, I_DIST].astype(np.float64) * DIST_SCALE
+
+    def exit_distance(self, seed: int) -> float:
+        """Distance (m) from the start to the exit line of the scenario of ``seed``."""
+        obs, _ = self._venv(1).reset(seed=[int(seed)])
+        return float(self._start_distance(obs)[0])
+
+    def run(self, seeds: Sequence[int], policy: SharePolicy) -> Episodes:
+        """One episode per seed under ``policy``; returns the scored episodes.
+
+        ``policy(obs, travelled)`` gets the float32 observation batch and the distance
+        travelled (m) of every lane and returns the share p / p_max (clipped to [0, 1]).
+        """
+        seeds = [int(s) for s in seeds]
+        n = len(seeds)
+        if n == 0:
+            raise ValueError("seeds is empty: pass at least one seed")
+        venv = self._venv(n)
+        obs, _ = venv.reset(seed=seeds)
+        d0 = self._start_distance(obs)
+        done = np.zeros(n, dtype=bool)
+        score = np.zeros(n)
+        exit_speed = np.zeros(n)
+        outcome = np.full(n, "", dtype=object)
+        while not done.all():
+            travelled = d0 - obs[:, I_DIST].astype(np.float64) * DIST_SCALE
+            share = np.clip(np.asarray(policy(obs, travelled), dtype=np.float64).reshape(n),
+                            0.0, 1.0)
+            if not np.isfinite(share).all():
+                raise ValueError(f"the policy returned a non-finite share in lanes "
+                                 f"{np.flatnonzero(~np.isfinite(share)).tolist()}")
+            obs, _, term, trunc, info = venv.step((2.0 * share - 1.0).astype(np.float32)
+                                                  .reshape(n, 1))
+            ended = (term | trunc) & ~done
+            for i in np.flatnonzero(ended):
+                final = {"outcome": info["outcome"][i], "exit_speed": info["exit_speed"][i]}
+                score[i] = episode_score(final)
+                exit_speed[i] = final["exit_speed"]
+                outcome[i] = final["outcome"]
+            done |= ended
+        return Episodes(score=score, exit_speed=exit_speed, outcome=outcome.astype(str))
+
+    def close(self) -> None:
+        """Close the vector envs."""
+        for venv in self._venvs.values():
+            venv.close()
+        self._venvs.clear()
+
+    def __enter__(self) -> LaneRunner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def run_episodes(env_id: str, seeds: Sequence[int], policy: SharePolicy,
+                 options: Mapping[str, Any] | None = None) -> Episodes:
+    """One episode per seed of ``env_id`` under ``policy`` (see :meth:`LaneRunner.run`)."""
+    with LaneRunner(env_id, options) as runner:
+        return runner.run(seeds, policy)
+
+
+def schedule_policy(stations: np.ndarray, knots: np.ndarray,
+                    base: BaseRule | None = None) -> SharePolicy:
+    """The policy of one schedule per lane: ``knots`` of shape (k,) (all lanes) or (n, k).
+
+    Share ``interp(s, stations, knots)``, or ``clip(base(obs) + interp(...), 0, 1)``.
+    """
+    stations = np.asarray(stations, dtype=np.float64)
+    knots = np.atleast_2d(np.asarray(knots, dtype=np.float64))
+    if knots.shape[1] != stations.size:
+        raise ValueError(f"knots have {knots.shape[1]} columns for {stations.size} stations")
+
+    def policy(obs: np.ndarray, travelled: np.ndarray) -> np.ndarray:
+        # piecewise-linear interpolation of every lane's own schedule at its own s
+        s = np.clip(travelled, stations[0], stations[-1])
+        j = np.clip(np.searchsorted(stations, s, side="right") - 1, 0, stations.size - 2)
+        w = (s - stations[j]) / (stations[j + 1] - stations[j])
+        rows = np.arange(s.size) % knots.shape[0]
+        value = (1.0 - w) * knots[rows, j] + w * knots[rows, j + 1]
+        if base is None:
+            return value
+        return np.asarray(base(obs), dtype=np.float64).reshape(s.size) + value
+
+    return policy
+
+
+def _check_int(name: str, value: Any, minimum: int, hint: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{name} = {value!r} is invalid: expected an integer >= {minimum} "
+                         f"({hint})")
+    return int(value)
+
+
+def default_popsize(knots: int) -> int:
+    """CMA population (lanes per batch) when none is given: at least 32, the batch size
+    from which the env's kernel steps the lanes in parallel threads."""
+    return max(32, 4 + int(3 * math.log(knots)))
+
+
+def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None = None,
+                      budget: int = 2000, knots: int = 16, restarts: int = 3,
+                      popsize: int | None = None, base: BaseRule | None = None,
+                      rng_seed: int = 0, progress: bool = False) -> OracleResult:
+    """Search the best clutch schedule p(s) for one scenario (CMA-ES with restarts).
+
+    Parameters
+    ----------
+    env_id : registered id, e.g. ``"LSDiffCorner-v0"``.
+    seed : the scenario's reset seed.
+    options : scenario options (keyword arguments of ``gym.make``), or None.
+    budget : episodes in all (the constant grid included); never exceeded.
+    knots : schedule knots, evenly spaced from the start (s = 0) to the exit line.
+    restarts : independent CMA-ES runs (the first from the best constant).
+    popsize : CMA population = lanes of the vector env; None: :func:`default_popsize`.
+    base : closed-loop rule (observation batch -> share in [0, 1]) under a residual
+        schedule; None: a plain schedule.
+    rng_seed : seed of the search (same seed, same result).
+    progress : show a tqdm bar over the budget.
+
+    Returns
+    -------
+    :class:`OracleResult` with the best schedule found and its score.
+    """
+    import cma  # the optimiser: an optional dependency (extra "oracle")
+
+    seed = _check_int("seed", seed, 0, "the scenario's reset seed")
+    knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
+    restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
+    rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
+    if popsize is None:
+        popsize = default_popsize(knots)
+    popsize = _check_int("popsize", popsize, 2, "CMA-ES population, lanes per batch")
+    n_grid = len(CONSTANT_GRID)
+    budget = _check_int("budget", budget, n_grid + popsize,
+                        f"{n_grid} constants plus at least one population of {popsize}")
+    if base is not None and not callable(base):
+        raise ValueError(f"base = {base!r}: expected a callable (observation batch -> share "
+                         f"in [0, 1]) or None")
+    lo, hi = (-1.0, 1.0) if base is not None else (0.0, 1.0)
+    grid = np.asarray(CONSTANT_GRID) * (hi - lo) + lo
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=budget, unit="ep", desc=f"oracle {env_id} seed {seed}", leave=False)
+    runner = LaneRunner(env_id, options)
+    try:
+        # the stations: evenly spaced distance travelled from the start to the exit line
+        stations = np.linspace(0.0, runner.exit_distance(seed), knots)
+
+        used = 0
+        best = {"score": -math.inf, "x": None, "exit_speed": math.nan, "outcome": ""}
+        history: list[tuple[int, float]] = []
+
+        def evaluate(x: np.ndarray) -> np.ndarray:
+            nonlocal used
+            x = np.clip(np.asarray(x, dtype=np.float64), lo, hi)
+            eps = runner.run([seed] * x.shape[0], schedule_policy(stations, x, base))
+            used += x.shape[0]
+            k = int(np.argmax(eps.score))
+            if eps.score[k] > best["score"]:  # strict: the earlier (the grid) wins a tie
+                best.update(score=float(eps.score[k]), x=x[k].copy(),
+                            exit_speed=float(eps.exit_speed[k]), outcome=str(eps.outcome[k]))
+            history.append((used, best["score"]))
+            if bar is not None:
+                bar.update(x.shape[0])
+            return eps.score
+
+        grid_scores = evaluate(np.repeat(grid[:, None], knots, axis=1))
+        k_const = int(np.argmax(grid_scores))
+        best_constant, best_constant_score = float(grid[k_const]), float(grid_scores[k_const])
+        log.info("%s seed %d: best constant %.2f scores %.3f m/s", env_id, seed,
+                 best_constant, best_constant_score)
+
+        rng = np.random.default_rng(rng_seed)
+        for r in range(restarts):
+            share = (budget - used) // (restarts - r)
+            if share < popsize:
+                continue
+            x0 = (np.full(knots, best_constant) if r == 0
+                  else rng.uniform(lo, hi, knots))
+            es = cma.CMAEvolutionStrategy(
+                x0, 0.3 * (hi - lo),
+                {"bounds": [lo, hi], "popsize": popsize, "verbose": -9,
+                 "seed": int(rng.integers(1, 2**31 - 1)), "maxfevals": math.inf})
+            stop_at = used + share
+            while used + popsize <= stop_at and not es.stop():
+                xs = es.ask()
+                es.tell(xs, (-evaluate(np.array(xs))).tolist())
+            log.info("%s seed %d: restart %d ends at %d episodes, best %.3f m/s (%s)",
+                     env_id, seed, r, used, best["score"], es.stop() or "budget")
+    finally:
+        runner.close()
+        if bar is not None:
+            bar.close()
+    return OracleResult(env_id=env_id, seed=seed, stations=stations, knots=best["x"],
+                        residual=base is not None, score=best["score"],
+                        exit_speed=best["exit_speed"], outcome=best["outcome"],
+                        evaluations=used, best_constant=best_constant,
+                        best_constant_score=best_constant_score, history=history)
+
+
+__all__ = ["CONSTANT_GRID", "Episodes", "LaneRunner", "OracleResult", "default_popsize",
+           "optimise_schedule",
+           "run_episodes", "schedule_policy"]

@@ -1,0 +1,159 @@
+"""The oracle (lsdiff_env.oracle) and benchmarks/headroom.py, on short scenarios."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lsdiff_env.oracle import (
+    CONSTANT_GRID,
+    LaneRunner,
+    optimise_schedule,
+    run_episodes,
+    schedule_policy,
+)
+
+ENV = "LSDiffCorner-v0"
+# a short corner: fixed radius and angle, exit line close after it (short episodes)
+SHORT = {"radius": 35.0, "turn_angle": 1.0, "exit_distance": 15.0, "direction": "left"}
+SEED = 3
+POP = 8  # a small CMA population keeps the tests fast
+HEADROOM = Path(__file__).parents[1] / "benchmarks" / "headroom.py"
+
+
+def test_schedule_interpolates_per_lane() -> None:
+    stations = np.array([0.0, 10.0, 30.0])
+    policy = schedule_policy(stations, np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.5]]))
+    share = policy(np.zeros((2, 23)), np.array([5.0, 40.0]))
+    np.testing.assert_allclose(share, [0.5, 0.5])  # lane 0 half way up, lane 1 past the end
+    residual = schedule_policy(stations, np.array([-0.25, 0.0, 0.0]),
+                               base=lambda obs: np.full(len(obs), 0.5))
+    np.testing.assert_allclose(residual(np.zeros((1, 23)), np.array([0.0])), [0.25])
+
+
+def test_finds_the_brute_force_optimum_of_a_two_knot_schedule() -> None:
+    """Two knots: the oracle matches a 7 x 7 brute-force grid of schedules (or beats it)."""
+    with LaneRunner(ENV, SHORT) as runner:
+        stations = np.linspace(0.0, runner.exit_distance(SEED), 2)
+        levels = np.linspace(0.0, 1.0, 7)
+        grid = np.array([(a, b) for a in levels for b in levels])
+        brute = runner.run([SEED] * len(grid), schedule_policy(stations, grid)).score
+    result = optimise_schedule(ENV, SEED, SHORT, budget=len(CONSTANT_GRID) + 8 * POP, knots=2,
+                               restarts=2, popsize=POP)
+    assert brute.max() - brute.min() > 0.05  # the schedule matters in this scenario
+    assert result.score >= brute.max() - 0.01
+    assert result.outcome == "exit" and result.score == pytest.approx(result.exit_speed)
+    np.testing.assert_allclose(result.stations, stations)
+    # the returned schedule replays to its score
+    replay = run_episodes(ENV, [SEED], schedule_policy(result.stations, result.knots), SHORT)
+    assert replay.score[0] == pytest.approx(result.score, abs=1e-9)
+
+
+def test_never_below_the_best_constant_and_budget_respected() -> None:
+    budget = len(CONSTANT_GRID) + POP + 5  # room for exactly one population
+    result = optimise_schedule(ENV, SEED, SHORT, budget=budget, knots=6, restarts=1,
+                               popsize=POP)
+    constants = run_episodes(ENV, [SEED] * len(CONSTANT_GRID),
+                             lambda obs, s: np.asarray(CONSTANT_GRID), SHORT).score
+    assert result.best_constant_score == pytest.approx(constants.max(), abs=1e-9)
+    assert result.best_constant == CONSTANT_GRID[int(np.argmax(constants))]
+    assert result.score >= constants.max()
+    assert result.evaluations == len(CONSTANT_GRID) + POP <= budget
+    used = [u for u, _ in result.history]
+    best = [b for _, b in result.history]
+    assert used[-1] == result.evaluations and np.all(np.diff(used) > 0)
+    assert np.all(np.diff(best) >= 0) and best[-1] == result.score
+
+
+def test_residual_schedule_is_never_below_its_base_rule() -> None:
+    def base(obs: np.ndarray) -> np.ndarray:
+        return np.full(len(obs), 0.3)
+
+    result = optimise_schedule(ENV, SEED, SHORT, budget=len(CONSTANT_GRID) + POP, knots=4,
+                               restarts=1, popsize=POP, base=base)
+    plain = run_episodes(ENV, [SEED], lambda obs, s: base(obs), SHORT).score[0]
+    assert result.residual and result.knots.min() >= -1.0 and result.knots.max() <= 1.0
+    assert result.score >= plain
+
+
+def test_same_rng_seed_same_result() -> None:
+    kwargs = dict(budget=len(CONSTANT_GRID) + 2 * POP, knots=4, restarts=2, popsize=POP)
+    a = optimise_schedule(ENV, SEED, SHORT, rng_seed=7, **kwargs)
+    b = optimise_schedule(ENV, SEED, SHORT, rng_seed=7, **kwargs)
+    np.testing.assert_array_equal(a.knots, b.knots)
+    assert a.score == b.score and a.history == b.history
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"budget": 10}, "budget"),
+    ({"knots": 1}, "knots"),
+    ({"restarts": 0}, "restarts"),
+    ({"popsize": 1}, "popsize"),
+    ({"seed": -1}, "seed"),
+    ({"rng_seed": 1.5}, "rng_seed"),
+    ({"base": 0.5}, "base"),
+    ({"options": [1, 2]}, "options"),
+])
+def test_bad_arguments_raise_clear_errors(kwargs: dict, match: str) -> None:
+    args = {"env_id": ENV, "seed": SEED, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        optimise_schedule(**args)
+
+
+def test_unknown_env_id_is_named() -> None:
+    with pytest.raises(Exception, match="NoSuchCorner"):
+        optimise_schedule("NoSuchCorner-v0", SEED)
+
+
+def _headroom_module():
+    spec = importlib.util.spec_from_file_location("headroom", HEADROOM)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    headroom = _headroom_module()
+    out = tmp_path / "headroom.json"
+    budget = len(CONSTANT_GRID) + POP
+    assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
+                          str(budget), "--restarts", "1", "--popsize", str(POP), "--json",
+                          str(out), "--no-progress"]) == 0
+    stdout = capsys.readouterr().out
+    assert "| oracle |" in stdout and "headroom, oracle minus" in stdout
+    line = json.loads(stdout.strip().splitlines()[-1])
+    assert line == json.loads(out.read_text())
+    res = line["envs"][ENV]
+    assert res["seeds"] == [1_000_000, 1_000_001] and res["tune_seeds"] == [0]
+    assert res["budget"] == budget and res["popsize"] == POP
+    names = {"open", "locked", "best constant", "clairvoyant constant", "phase rule",
+             "slip feedback", "oracle"}
+    assert set(res["score_mean"]) == names
+    assert res["best_simple_rule"] in ("best constant", "phase rule", "slip feedback")
+    assert res["best_simple_rule_mean_score"] == max(
+        res["score_mean"][n] for n in ("best constant", "phase rule", "slip feedback"))
+    # the oracle's residual on the phase rule includes the phase rule itself
+    assert res["oracle_mean_score"] >= res["score_mean"]["phase rule"]
+    assert res["score_mean"]["clairvoyant constant"] >= max(
+        res["score_mean"][n] for n in ("open", "locked", "best constant"))
+    h = res["headroom"]
+    assert h["n"] == 2 and math.isclose(
+        h["mps"], res["oracle_mean_score"] - res["best_simple_rule_mean_score"], abs_tol=1e-9)
+    assert h["ci95_mps"][0] <= h["mps"] <= h["ci95_mps"][1]
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--seeds", "5:2"], "--seeds"),
+    (["--env", "Nope-v0"], "Nope-v0"),
+    (["--budget", "3"], "--budget"),
+])
+def test_headroom_bad_flags(argv: list[str], match: str,
+                            capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        _headroom_module().main(argv + ["--no-progress"])
+    assert match in capsys.readouterr().err
