@@ -108,7 +108,7 @@ def paired(diff: np.ndarray, reference: float) -> dict[str, Any]:
 
 
 def share_rule(ctrl: Controller) -> Any:
-    """A controller as the oracle's base rule: observation batch -> share in [0, 1]."""
+    """A stateless controller as the oracle's base rule: observation batch -> share."""
     def base(obs: np.ndarray) -> np.ndarray:
         action, _ = ctrl.predict(obs)
         return (action[:, 0].astype(np.float64) + 1.0) / 2.0

@@ -237,7 +237,9 @@ def _check_int(name: str, value: Any, minimum: int, hint: str) -> int:
 
 def default_popsize(knots: int) -> int:
     """CMA population (lanes per batch) when none is given: at least 32, the batch size
-    from which the env's kernel steps the lanes in parallel threads."""
+    from which the env's kernel steps the lanes in parallel threads.  On cores shared with
+    other work, a population below 32 (the serial kernel) or ``NUMBA_NUM_THREADS=1`` runs
+    faster."""
     return max(32, 4 + int(3 * math.log(knots)))
 
 
@@ -326,7 +328,7 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
             es = cma.CMAEvolutionStrategy(
                 x0, 0.3 * (hi - lo),
                 {"bounds": [lo, hi], "popsize": popsize, "verbose": -9,
-                 "seed": int(rng.integers(1, 2**31 - 1)), "maxfevals": math.inf})
+                 "seed": int(rng.integers(1, 2**31 - 1))})
             stop_at = used + share
             while used + popsize <= stop_at and not es.stop():
                 xs = es.ask()
