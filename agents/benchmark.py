@@ -1,0 +1,591 @@
+"""``lsdiff-bench``: controllers on the benchmark suite, with confidence intervals.
+
+Usage::
+
+    lsdiff-bench --controllers open,locked,phase_rule,state_machine,ppo \\
+        --episodes 60 --seed 0 --out results/bench
+
+(or ``python -m agents.benchmark ...``). Every controller plays exactly the same episodes:
+episode k of each scenario id (default :data:`agents.suite.SUITE_IDS`) starts from seed
+``eval_seeds(S, N)[k]`` (:func:`agents.suite.eval_seeds`). The N episodes of one id are the
+lanes of one native vector env (lane k reset once with its seed); a lane's first episode
+is recorded and the lane is then held at action 0 until every lane has finished.
+
+Per episode (SI units): ``outcome``, ``score`` (:func:`lsdiff_env.episode_score`),
+``exit_speed`` (m/s), ``corner_time`` (s; NaN, written ``null``, when the episode ended
+before the corner), ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s), ``mean_p``
+(applied clutch force / p_max averaged over the control steps), ``clutch_heat`` (J, the
+clutch's slip energy over the episode) and ``return``.
+
+Statistics (all deterministic):
+
+* mean and 95 % confidence interval of every metric: Student t-interval
+  ``mean +- t(0.975, n - 1) s / sqrt(n)`` over the episodes where the metric is defined
+  (``null`` when fewer than two are);
+* ``success_rate``: share of episodes with ``outcome == "exit"``;
+* paired difference against the reference controller (``--reference``, default
+  ``state_machine``): per episode ``d = controller - reference`` on the same seed, its mean
+  and t-interval, and the shares of episodes where the controller is better and worse
+  (by the metric's direction: higher score, exit speed, return and success, lower corner
+  time, sideslip, yaw-rate error and clutch heat; ``mean_p`` has no direction);
+* with ``--oracle FILE`` (see :func:`read_oracle`), the share of the oracle's headroom a
+  controller captures, ``(controller - best rule) / (oracle - best rule)`` on the mean
+  score, per id and over the suite (the mean over ids); its interval maps the
+  controller's score interval, taking the oracle's and the rule's means as fixed.
+
+Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``
+``{"summary": {controller: {"success_rate": float, METRIC: {"mean": float, "ci95":
+[low, high]}}}, "by_env": {env_id: {controller: ...}}, "paired": {...}, "headroom": {...},
+"episodes": [...], "config": {...}}``, identical for the same arguments; and, unless
+``--no-plots``, ``OUT/metrics.png`` (bars with intervals) and ``OUT/telemetry.png`` (one
+scenario driven by every controller, see :mod:`agents.bench_plots`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from scipy import stats
+
+from agents.base import OBS_INDEX, Controller
+from agents.suite import SUITE_IDS, eval_seeds
+from lsdiff_env import episode_score
+from lsdiff_env.vehicle.layout import P_PMAX, S_ECLUTCH, S_PACT
+
+log = logging.getLogger(__name__)
+
+#: per-episode metrics, in table order
+METRICS: tuple[str, ...] = ("score", "exit_speed", "corner_time", "max_abs_beta",
+                            "yaw_rate_rms_error", "mean_p", "clutch_heat", "return")
+#: +1 higher is better, -1 lower is better, 0 no direction (paired better/worse shares)
+DIRECTION: dict[str, int] = {"score": 1, "exit_speed": 1, "corner_time": -1,
+                             "max_abs_beta": -1, "yaw_rate_rms_error": -1, "mean_p": 0,
+                             "clutch_heat": -1, "return": 1, "success": 1}
+#: metrics of the paired comparison (``success``: 1 if the episode ends at the exit line)
+PAIRED_METRICS: tuple[str, ...] = ("success", *METRICS)
+#: the env's final-info keys copied into each episode record
+FINAL_KEYS = ("exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
+CONFIDENCE = 0.95
+DEFAULT_REFERENCE = "state_machine"
+I_P = OBS_INDEX["p"]
+
+
+# ----------------------------------------------------------------------------------------
+# running episodes
+def run_episodes(env_id: str, controller: Controller, seeds: Sequence[int],
+                 on_episode: Callable[[], None] | None = None) -> list[dict[str, Any]]:
+    """Play one episode per seed with ``controller`` on the native vector env.
+
+    Lane k of ``gym.make_vec(env_id, num_envs=len(seeds))`` is reset once with
+    ``seeds[k]``; ``predict`` gets the whole batch each step with its state and
+    ``episode_start`` (True on a lane's first observation, including the autoreset one
+    after its episode ended). A lane's first episode is recorded; afterwards its action is
+    held at 0 (ignored) until the slowest lane finishes.
+
+    Returns one record per seed (without ``env_id`` and ``controller``): ``seed``,
+    ``outcome`` and the metrics of :data:`METRICS`.
+    """
+    n = len(seeds)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    try:
+        obs, _ = venv.reset(seed=[int(s) for s in seeds])
+        vehicle = venv.unwrapped.batch.vehicle
+        p_max = vehicle.P[:, P_PMAX].copy()
+        heat0 = vehicle.S[:, S_ECLUTCH].copy()
+        done = np.zeros(n, dtype=bool)
+        episode_start = np.ones(n, dtype=bool)
+        ret, p_sum, steps = np.zeros(n), np.zeros(n), np.zeros(n)
+        records: list[dict[str, Any] | None] = [None] * n
+        state = None
+        while not done.all():
+            action, state = controller.predict(obs, state=state, episode_start=episode_start,
+                                               deterministic=True)
+            action = np.where(done[:, None], 0.0, np.asarray(action, dtype=np.float32))
+            obs, reward, terminated, truncated, info = venv.step(action)
+            live = ~done
+            ret[live] += reward[live]
+            p_sum[live] += vehicle.S[live, S_PACT] / p_max[live]
+            steps[live] += 1
+            ended = (terminated | truncated) & live
+            for i in np.flatnonzero(ended):
+                final = {key: info[key][i] for key in ("outcome", *FINAL_KEYS)}
+                heat = (info["clutch_heat"][i] if "clutch_heat" in info
+                        else vehicle.S[i, S_ECLUTCH] - heat0[i])
+                records[i] = {"seed": int(seeds[i]), "outcome": str(final["outcome"]),
+                              "score": episode_score(final),
+                              **{key: float(final[key]) for key in FINAL_KEYS},
+                              "mean_p": float(p_sum[i] / steps[i]),
+                              "clutch_heat": float(heat), "return": float(ret[i])}
+                if on_episode is not None:
+                    on_episode()
+            done |= ended
+            # NEXT_STEP autoreset: the lanes that ended now return a first observation next
+            episode_start = terminated | truncated
+    finally:
+        venv.close()
+    return [r for r in records if r is not None]
+
+
+def run_suite(controllers: Mapping[str, Controller], env_ids: Sequence[str], seeds: Sequence[int],
+              progress: bool = True) -> list[dict[str, Any]]:
+    """Every controller on every id's episodes; records ordered by id, controller, seed."""
+    from tqdm.auto import tqdm
+
+    episodes: list[dict[str, Any]] = []
+    with tqdm(total=len(env_ids) * len(controllers) * len(seeds), unit="episode",
+              desc="lsdiff-bench", disable=not progress) as bar:
+        for env_id in env_ids:
+            for name, controller in controllers.items():
+                bar.set_postfix_str(f"{env_id} {name}")
+                for rec in run_episodes(env_id, controller, seeds,
+                                        on_episode=lambda: bar.update(1)):
+                    episodes.append({"env_id": env_id, "controller": name, **rec})
+    return episodes
+
+
+# ----------------------------------------------------------------------------------------
+# statistics
+def mean_ci(values: Sequence[float], confidence: float = CONFIDENCE) -> dict[str, Any]:
+    """Mean and Student t-interval of the finite ``values``.
+
+    Returns ``{"mean": float | None, "ci95": [low, high] | None}``: the mean is None
+    without finite values, the interval None with fewer than two.
+    """
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"mean": None, "ci95": None}
+    mean = float(x.mean())
+    if x.size < 2:
+        return {"mean": mean, "ci95": None}
+    half = float(stats.t.ppf(0.5 + confidence / 2, x.size - 1) * x.std(ddof=1)
+                 / math.sqrt(x.size))
+    return {"mean": mean, "ci95": [mean - half, mean + half]}
+
+
+def paired_difference(values: Sequence[float], reference: Sequence[float], direction: int,
+                      confidence: float = CONFIDENCE) -> dict[str, Any]:
+    """Paired comparison of ``values`` against ``reference`` (same episodes, same order).
+
+    Over the pairs where both are finite, ``d = values - reference``: ``mean_diff`` and
+    its t-interval ``ci95`` (:func:`mean_ci`), ``better`` and ``worse`` (shares of pairs
+    with ``direction * d`` above and below 0; None when ``direction`` is 0) and ``n``.
+    """
+    x, r = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if x.shape != r.shape:
+        raise ValueError(f"paired_difference: {x.shape[0]} values against {r.shape[0]} "
+                         f"reference values; the pairs must be the same episodes")
+    both = np.isfinite(x) & np.isfinite(r)
+    d = x[both] - r[both]
+    ci = mean_ci(d, confidence)
+    out: dict[str, Any] = {"mean_diff": ci["mean"], "ci95": ci["ci95"], "better": None,
+                           "worse": None, "n": int(d.size)}
+    if direction and d.size:
+        out["better"] = float(np.mean(direction * d > 0))
+        out["worse"] = float(np.mean(direction * d < 0))
+    return out
+
+
+def _metric_values(records: Sequence[Mapping[str, Any]], metric: str) -> np.ndarray:
+    if metric == "success":
+        return np.array([float(r["outcome"] == "exit") for r in records])
+    return np.array([np.nan if r[metric] is None else r[metric] for r in records], dtype=float)
+
+
+def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """``{"success_rate": float, METRIC: mean_ci(...)}`` over ``records``."""
+    out: dict[str, Any] = {"success_rate": float(_metric_values(records, "success").mean())}
+    for metric in METRICS:
+        out[metric] = mean_ci(_metric_values(records, metric))
+    return out
+
+
+def _select(episodes: Sequence[Mapping[str, Any]], controller: str,
+            env_id: str | None = None) -> list[Mapping[str, Any]]:
+    return [e for e in episodes
+            if e["controller"] == controller and (env_id is None or e["env_id"] == env_id)]
+
+
+def compare(episodes: Sequence[Mapping[str, Any]], controller: str,
+            reference: str, env_id: str | None = None) -> dict[str, Any]:
+    """:func:`paired_difference` of every metric of ``controller`` against ``reference``."""
+    mine, ref = _select(episodes, controller, env_id), _select(episodes, reference, env_id)
+    keys = [(e["env_id"], e["seed"]) for e in mine]
+    if keys != [(e["env_id"], e["seed"]) for e in ref]:
+        raise ValueError(f"{controller!r} and {reference!r} did not play the same episodes")
+    return {m: paired_difference(_metric_values(mine, m), _metric_values(ref, m), DIRECTION[m])
+            for m in PAIRED_METRICS}
+
+
+# ----------------------------------------------------------------------------------------
+# the oracle's headroom
+def read_oracle(path: str | Path, env_ids: Sequence[str],
+                seeds: Sequence[int]) -> dict[str, dict[str, float]]:
+    """Read the oracle's result (the JSON line of ``benchmarks/headroom.py``).
+
+    The file holds one JSON object (the last non-empty line is read, so a log with the
+    JSON line at its end works) with these fields::
+
+        {"seeds": [int, ...] or "A:B",   # the episode seeds (A:B is range(A, B))
+         "by_env": {env_id: {"oracle_score": float,     # oracle's mean score, m/s
+                             "best_rule_score": float,  # best simple rule's mean, m/s
+                             "best_rule": str}}}        # its name (optional)
+
+    The seeds must be exactly ``seeds`` (the headroom is measured on the same episodes)
+    and every id of ``env_ids`` must be present. Returns ``{env_id: {"oracle_score",
+    "best_rule_score", "best_rule"}}``; anything else raises ``ValueError`` naming the
+    problem.
+    """
+    path = Path(path)
+    try:
+        lines = [line for line in path.read_text().splitlines() if line.strip()]
+    except OSError as err:
+        raise ValueError(f"--oracle {path}: cannot read it ({err.strerror})") from None
+    if not lines:
+        raise ValueError(f"--oracle {path}: the file is empty; expected the JSON line of "
+                         f"benchmarks/headroom.py")
+    try:
+        data = json.loads(lines[-1])
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--oracle {path}: the last line is not JSON ({err})") from None
+    if not isinstance(data, dict) or "seeds" not in data or "by_env" not in data:
+        raise ValueError(f"--oracle {path}: expected a JSON object with keys 'seeds' and "
+                         f"'by_env' (benchmarks/headroom.py's JSON line)")
+    file_seeds = _parse_seeds(data["seeds"], path)
+    if file_seeds != [int(s) for s in seeds]:
+        raise ValueError(f"--oracle {path}: its seeds {_seed_range(file_seeds)} are not this "
+                         f"run's {_seed_range(seeds)}; run headroom.py and lsdiff-bench on the "
+                         f"same seeds (same --seed and --episodes)")
+    by_env = data["by_env"]
+    out: dict[str, dict[str, Any]] = {}
+    for env_id in env_ids:
+        entry = by_env.get(env_id) if isinstance(by_env, dict) else None
+        if not isinstance(entry, dict):
+            raise ValueError(f"--oracle {path}: no entry for {env_id!r} in 'by_env'")
+        row: dict[str, Any] = {"best_rule": str(entry.get("best_rule", "best rule"))}
+        for key in ("oracle_score", "best_rule_score"):
+            value = entry.get(key)
+            if isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not math.isfinite(value):
+                raise ValueError(f"--oracle {path}: by_env[{env_id!r}][{key!r}] = {value!r}: "
+                                 f"expected a finite number (mean score, m/s)")
+            row[key] = float(value)
+        out[env_id] = row
+    return out
+
+
+def _parse_seeds(value: Any, path: Path) -> list[int]:
+    if isinstance(value, str) and value.count(":") == 1:
+        a, b = value.split(":")
+        if a.strip().isdigit() and b.strip().isdigit():
+            return list(range(int(a), int(b)))
+    if isinstance(value, list) and all(isinstance(s, int) and not isinstance(s, bool)
+                                       for s in value):
+        return list(value)
+    raise ValueError(f"--oracle {path}: 'seeds' = {value!r}: expected a list of ints or 'A:B'")
+
+
+def _seed_range(seeds: Sequence[int]) -> str:
+    seeds = list(seeds)
+    if seeds and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}:{seeds[-1] + 1}"
+    return str(seeds)
+
+
+def headroom_share(score: Mapping[str, Any], oracle: float, rule: float) -> dict[str, Any]:
+    """Share of the headroom ``oracle - rule`` that a mean ``score`` (``mean_ci`` dict)
+    captures, with its interval mapped from the score's; None where there is no headroom."""
+    room = oracle - rule
+    if not room > 0.0 or score["mean"] is None:
+        return {"share": None, "ci95": None, "headroom": room}
+    ci = score["ci95"]
+    return {"share": (score["mean"] - rule) / room, "headroom": room,
+            "ci95": None if ci is None else [(ci[0] - rule) / room, (ci[1] - rule) / room]}
+
+
+def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
+             env_ids: Sequence[str], oracle: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
+    """``{controller: {"suite": share, "by_env": {env_id: share}}}`` (:func:`headroom_share`);
+    the suite's share uses the means over ids of the controller's, oracle's and rule's
+    scores (the score interval is the suite's t-interval)."""
+    out: dict[str, Any] = {}
+    o_mean = float(np.mean([oracle[e]["oracle_score"] for e in env_ids]))
+    r_mean = float(np.mean([oracle[e]["best_rule_score"] for e in env_ids]))
+    for name in controllers:
+        by_env = {e: headroom_share(mean_ci(_metric_values(_select(episodes, name, e), "score")),
+                                    oracle[e]["oracle_score"], oracle[e]["best_rule_score"])
+                  for e in env_ids}
+        suite = headroom_share(mean_ci(_metric_values(_select(episodes, name), "score")),
+                               o_mean, r_mean)
+        out[name] = {"suite": suite, "by_env": by_env}
+    for e in env_ids:
+        if not oracle[e]["oracle_score"] > oracle[e]["best_rule_score"]:
+            log.warning("%s: the oracle (%.3f) does not beat the best rule (%.3f): no "
+                        "headroom share", e, oracle[e]["oracle_score"],
+                        oracle[e]["best_rule_score"])
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# results
+def build_results(episodes: list[dict[str, Any]], controllers: Sequence[str],
+                  env_ids: Sequence[str], reference: str,
+                  oracle: Mapping[str, Mapping[str, float]] | None,
+                  config: dict[str, Any]) -> dict[str, Any]:
+    """The ``results.json`` object (see the module docstring)."""
+    results: dict[str, Any] = {
+        "summary": {c: summarise(_select(episodes, c)) for c in controllers},
+        "by_env": {e: {c: summarise(_select(episodes, c, e)) for c in controllers}
+                   for e in env_ids},
+        "paired": {"reference": reference,
+                   "suite": {c: compare(episodes, c, reference) for c in controllers
+                             if c != reference},
+                   "by_env": {e: {c: compare(episodes, c, reference, e) for c in controllers
+                                  if c != reference} for e in env_ids}},
+    }
+    if oracle is not None:
+        results["headroom"] = {"oracle": {e: dict(oracle[e]) for e in env_ids},
+                               "controllers": headroom(episodes, controllers, env_ids, oracle)}
+    results["episodes"] = episodes
+    results["config"] = config
+    return _json_ready(results)
+
+
+def _json_ready(value: Any) -> Any:
+    """NaN and inf -> None, NumPy scalars -> Python, recursively."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _fmt(stat: Mapping[str, Any] | None, digits: int = 3) -> str:
+    if stat is None or stat["mean"] is None:
+        return "-"
+    text = f"{stat['mean']:.{digits}g}"
+    if stat["ci95"] is not None:
+        lo, hi = stat["ci95"]
+        text += f" [{lo:.{digits}g}, {hi:.{digits}g}]"
+    return text
+
+
+def _fmt_diff(stat: Mapping[str, Any]) -> str:
+    return _fmt({"mean": stat["mean_diff"], "ci95": stat["ci95"]})
+
+
+def markdown_tables(results: Mapping[str, Any]) -> str:
+    """The summary as markdown: metrics, paired comparison (and headroom), score per id."""
+    summary, paired = results["summary"], results["paired"]
+    ref = paired["reference"]
+    names = list(summary)
+    lines = ["Mean [95 % CI] over the suite's episodes (SI units: m/s, s, rad, rad/s, J).", "",
+             "| controller | success | " + " | ".join(METRICS) + " |",
+             "|---" * (len(METRICS) + 2) + "|"]
+    for c in names:
+        s = summary[c]
+        lines.append(f"| {c} | {s['success_rate']:.3f} | "
+                     + " | ".join(_fmt(s[m]) for m in METRICS) + " |")
+    head = results.get("headroom")
+    lines += ["", f"Paired against `{ref}` (same episodes): mean difference [95 % CI]; "
+              "better / worse: share of episodes.", "",
+              "| controller | d score | better / worse | d success | d exit_speed |"
+              + (" headroom share [95 % CI] |" if head else ""),
+              "|---|---|---|---|---|" + ("---|" if head else "")]
+    for c in names:
+        row = f"| {c} | "
+        if c == ref:
+            row += "(reference) | | | |"
+        else:
+            p = paired["suite"][c]
+            bw = (f"{p['score']['better']:.2f} / {p['score']['worse']:.2f}"
+                  if p["score"]["better"] is not None else "-")
+            row += (f"{_fmt_diff(p['score'])} | {bw} | {_fmt_diff(p['success'])} | "
+                    f"{_fmt_diff(p['exit_speed'])} |")
+        if head:
+            h = head["controllers"][c]["suite"]
+            row += f" {_fmt({'mean': h['share'], 'ci95': h['ci95']})} |"
+        lines.append(row)
+    env_ids = list(results["by_env"])
+    lines += ["", "Mean score (m/s) [95 % CI] per scenario id.", "",
+              "| controller | " + " | ".join(env_ids) + " |", "|---" * (len(env_ids) + 1) + "|"]
+    for c in names:
+        lines.append(f"| {c} | " + " | ".join(_fmt(results["by_env"][e][c]["score"])
+                                              for e in env_ids) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------------------
+# command line
+def _registry() -> tuple[Callable[[], Sequence[str]], Callable[..., Controller]]:
+    from agents.registry import list_controllers, make_controller
+
+    return list_controllers, make_controller
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="lsdiff-bench", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Benchmark eLSD controllers on the lsdiff-env suite: every controller "
+                    "plays the same seeded episodes; table on stdout, summary.md, "
+                    "results.json and plots in --out.",
+        epilog="Seeds: episode k of each id uses agents.suite.eval_seeds(S, N)[k] = "
+               "EVAL_SEED_BASE + S + k, apart from every tuning and training seed.")
+    ap.add_argument("--controllers", required=True, metavar="NAME,NAME",
+                    help="comma-separated controller names (agents.list_controllers())")
+    ap.add_argument("--episodes", type=int, required=True, metavar="N",
+                    help="episodes per scenario id (>= 1; >= 2 for confidence intervals)")
+    ap.add_argument("--seed", type=int, default=0, metavar="S",
+                    help="seed offset S >= 0 of the evaluation seeds (default 0)")
+    ap.add_argument("--out", type=Path, required=True, metavar="DIR",
+                    help="output folder (created; summary.md, results.json, *.png "
+                         "overwritten)")
+    ap.add_argument("--envs", default=None, metavar="ID,ID",
+                    help="scenario ids to run (default: the whole suite, "
+                         + ", ".join(SUITE_IDS) + ")")
+    ap.add_argument("--reference", default=None, metavar="NAME",
+                    help=f"controller the others are paired against (default "
+                         f"{DEFAULT_REFERENCE} if listed, else the first listed)")
+    ap.add_argument("--oracle", type=Path, default=None, metavar="FILE",
+                    help="headroom.py's JSON line on the same seeds: report the share of "
+                         "the oracle's headroom over the best simple rule each controller "
+                         "captures")
+    ap.add_argument("--controller-arg", action="append", default=[],
+                    metavar="NAME:KEY=VALUE",
+                    help="keyword argument for make_controller(NAME) (VALUE a Python "
+                         "literal or a string), repeatable; e.g. passive:preload=0.3 or "
+                         "ppo:path=runs/ppo/best_model.zip")
+    ap.add_argument("--telemetry", default=None, metavar="ID[:K]",
+                    help="scenario of the telemetry plot: id and episode index K (default: "
+                         "the first id, episode 0)")
+    ap.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return ap
+
+
+def _split(text: str) -> list[str]:
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
+def _controller_kwargs(ap: argparse.ArgumentParser, items: Sequence[str],
+                       names: Sequence[str]) -> dict[str, dict[str, Any]]:
+    kwargs: dict[str, dict[str, Any]] = {n: {} for n in names}
+    for item in items:
+        name, sep, rest = item.partition(":")
+        key, eq, raw = rest.partition("=")
+        if not (sep and eq and key.strip().isidentifier()):
+            ap.error(f"--controller-arg {item!r}: expected NAME:KEY=VALUE")
+        if name not in kwargs:
+            ap.error(f"--controller-arg {item!r}: {name!r} is not in --controllers")
+        try:
+            value = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            value = raw
+        kwargs[name][key.strip()] = value
+    return kwargs
+
+
+def _telemetry_choice(ap: argparse.ArgumentParser, text: str | None, env_ids: Sequence[str],
+                      episodes: int) -> tuple[str, int]:
+    if text is None:
+        return env_ids[0], 0
+    env_id, _, k = text.partition(":")
+    if env_id not in env_ids:
+        ap.error(f"--telemetry {text!r}: {env_id!r} is not among the ids run "
+                 f"({', '.join(env_ids)})")
+    if k and not (k.isdigit() and int(k) < episodes):
+        ap.error(f"--telemetry {text!r}: episode index {k!r} must be an integer in "
+                 f"0..{episodes - 1}")
+    return env_id, int(k or 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark CLI (see ``lsdiff-bench --help``); returns the exit status."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    list_controllers, make_controller = _registry()
+    known = list(list_controllers())
+    names = _split(args.controllers)
+    bad = [n for n in names if n not in known]
+    if not names or bad:
+        ap.error(f"--controllers {args.controllers!r}: unknown {', '.join(map(repr, bad))}; "
+                 f"choose from {', '.join(known)}" if bad else "--controllers: none given")
+    if len(set(names)) != len(names):
+        ap.error(f"--controllers {args.controllers!r}: a controller is listed twice")
+    env_ids = list(SUITE_IDS) if args.envs is None else _split(args.envs)
+    bad = [e for e in env_ids if e not in SUITE_IDS]
+    if not env_ids or bad or len(set(env_ids)) != len(env_ids):
+        ap.error(f"--envs {args.envs!r}: expected distinct ids among {', '.join(SUITE_IDS)}"
+                 + (f" (unknown: {', '.join(bad)})" if bad else ""))
+    if args.episodes < 1:
+        ap.error(f"--episodes {args.episodes}: expected an integer >= 1")
+    if args.seed < 0:
+        ap.error(f"--seed {args.seed}: expected an integer >= 0")
+    if args.out.exists() and not args.out.is_dir():
+        ap.error(f"--out {args.out}: exists and is not a folder")
+    reference = args.reference or (DEFAULT_REFERENCE if DEFAULT_REFERENCE in names
+                                   else names[0])
+    if reference not in names:
+        ap.error(f"--reference {reference!r} is not in --controllers ({', '.join(names)})")
+    seeds = eval_seeds(args.seed, args.episodes)
+    oracle = None
+    if args.oracle is not None:
+        try:
+            oracle = read_oracle(args.oracle, env_ids, seeds)
+        except ValueError as err:
+            ap.error(str(err))
+    telemetry = _telemetry_choice(ap, args.telemetry, env_ids, args.episodes)
+    kwargs = _controller_kwargs(ap, args.controller_arg, names)
+    controllers: dict[str, Controller] = {}
+    for name in names:
+        try:
+            controllers[name] = make_controller(name, **kwargs[name])
+        except (TypeError, ValueError, OSError) as err:
+            ap.error(f"controller {name!r} with {kwargs[name]}: {err}")
+
+    t0 = time.perf_counter()
+    episodes = run_suite(controllers, env_ids, seeds, progress=not args.no_progress)
+    config = {"controllers": names, "controller_args": kwargs, "env_ids": env_ids,
+              "episodes": args.episodes, "seed": args.seed, "seeds": seeds,
+              "reference": reference, "oracle": None if args.oracle is None else str(args.oracle),
+              "confidence": CONFIDENCE, "interval": "student-t",
+              "telemetry": {"env_id": telemetry[0], "seed": seeds[telemetry[1]]}}
+    results = build_results(episodes, names, env_ids, reference, oracle, config)
+    table = markdown_tables(results)
+    args.out.mkdir(parents=True, exist_ok=True)
+    command = "lsdiff-bench " + " ".join(sys.argv[1:] if argv is None else argv)
+    (args.out / "summary.md").write_text(f"# lsdiff-bench\n\n`{command}`\n\n{table}")
+    (args.out / "results.json").write_text(
+        json.dumps(results, indent=1, allow_nan=False) + "\n")
+    if not args.no_plots:
+        from agents import bench_plots
+
+        bench_plots.plot_metrics(results, args.out / "metrics.png")
+        traces = {name: bench_plots.record_telemetry(telemetry[0], c, seeds[telemetry[1]])
+                  for name, c in controllers.items()}
+        bench_plots.plot_telemetry(traces, args.out / "telemetry.png",
+                                   title=f"{telemetry[0]}, seed {seeds[telemetry[1]]}")
+    print(table, end="")
+    log.info("%d episodes in %.1f s; wrote %s", len(episodes), time.perf_counter() - t0,
+             args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
