@@ -89,8 +89,9 @@ def run_episodes(env_id: str, controller: Controller, seeds: Sequence[int],
 
     Lane k of ``gym.make_vec(env_id, num_envs=len(seeds))`` is reset once with
     ``seeds[k]``; ``predict`` gets the whole batch each step with its state and
-    ``episode_start`` (True on a lane's first observation, including the autoreset one
-    after its episode ended). A lane's first episode is recorded; afterwards its action is
+    ``episode_start`` (True on a lane's first observation: at the reset, and with the
+    ``NEXT_STEP`` autoreset on the observation of the step after the episode ended). A
+    lane's first episode is recorded; afterwards its action is
     held at 0 (ignored) until the slowest lane finishes.
 
     Returns one record per seed (without ``env_id`` and ``controller``): ``seed``,
@@ -105,6 +106,7 @@ def run_episodes(env_id: str, controller: Controller, seeds: Sequence[int],
         heat0 = vehicle.S[:, S_ECLUTCH].copy()
         done = np.zeros(n, dtype=bool)
         episode_start = np.ones(n, dtype=bool)
+        just_ended = np.zeros(n, dtype=bool)
         ret, p_sum, steps = np.zeros(n), np.zeros(n), np.zeros(n)
         records: list[dict[str, Any] | None] = [None] * n
         state = None
@@ -130,8 +132,9 @@ def run_episodes(env_id: str, controller: Controller, seeds: Sequence[int],
                 if on_episode is not None:
                     on_episode()
             done |= ended
-            # NEXT_STEP autoreset: the lanes that ended now return a first observation next
-            episode_start = terminated | truncated
+            # NEXT_STEP autoreset: this step reset the lanes that ended at the previous one,
+            # so their observation now is a new episode's first
+            episode_start, just_ended = just_ended, terminated | truncated
     finally:
         venv.close()
     return [r for r in records if r is not None]

@@ -1,0 +1,263 @@
+"""``lsdiff-bench`` (agents.benchmark): the CLI end to end, results.json, statistics, errors."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from agents import benchmark
+from agents.base import OBS_INDEX, Controller, share_to_action
+from agents.bench_plots import record_telemetry
+from agents.suite import eval_seeds
+from lsdiff_env import episode_score
+
+ENVS = "LSDiffCorner-v0,LSDiffHairpin-v0"
+PNG = b"\x89PNG"
+
+
+class Constant(Controller):
+    """p / p_max fixed."""
+
+    def __init__(self, share: float = 0.0) -> None:
+        self.share = share
+
+    def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
+        return share_to_action(np.full(obs.shape[0], self.share)), state
+
+
+class ThrottleLock(Controller):
+    """Stateful: locks after the throttle has been above 0.3 for ``dwell`` steps; the test
+    exercises the state and ``episode_start`` passing."""
+
+    def __init__(self, dwell: int = 5) -> None:
+        self.dwell = dwell
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return np.zeros(n)
+
+    def reset_lanes(self, state: np.ndarray, lanes: np.ndarray) -> np.ndarray:
+        state = state.copy()
+        state[lanes] = 0.0
+        return state
+
+    def act(self, obs: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        on = obs[:, OBS_INDEX["throttle"]] > 0.3
+        state = np.where(on, state + 1.0, 0.0)
+        return share_to_action((state >= self.dwell).astype(float)), state
+
+
+FACTORIES = {"open": lambda: Constant(0.0), "locked": lambda: Constant(1.0),
+             "passive": Constant, "rule": ThrottleLock}
+
+
+@pytest.fixture(autouse=True)
+def local_registry(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The benchmark against local controllers (the baselines are tested on their own)."""
+    monkeypatch.setattr(benchmark, "_registry",
+                        lambda: (lambda: list(FACTORIES), lambda n, **kw: FACTORIES[n](**kw)))
+
+
+def _run(out: Path, *extra: str, controllers: str = "open,locked,rule", envs: str = ENVS,
+         episodes: int = 3) -> dict[str, Any]:
+    code = benchmark.main(["--controllers", controllers, "--episodes", str(episodes),
+                           "--envs", envs, "--out", str(out), "--no-progress", *extra])
+    assert code == 0
+    return json.loads((out / "results.json").read_text())
+
+
+def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    res = _run(tmp_path, "--seed", "7", "--reference", "open")
+    stdout = capsys.readouterr().out
+    names, env_ids, seeds = ["open", "locked", "rule"], ENVS.split(","), eval_seeds(7, 3)
+
+    # summary: exactly the documented schema
+    assert list(res["summary"]) == names
+    for s in res["summary"].values():
+        assert set(s) == {"success_rate", *benchmark.METRICS}
+        assert 0.0 <= s["success_rate"] <= 1.0
+        for m in benchmark.METRICS:
+            assert set(s[m]) == {"mean", "ci95"}
+            lo, hi = s[m]["ci95"]
+            assert lo <= s[m]["mean"] <= hi
+    # episodes: every controller on the same (id, seed) pairs, score from episode_score
+    eps = res["episodes"]
+    assert len(eps) == len(names) * len(env_ids) * len(seeds)
+    for name in names:
+        assert [(e["env_id"], e["seed"]) for e in eps if e["controller"] == name] == [
+            (env_id, seed) for env_id in env_ids for seed in seeds]
+    for e in eps:
+        assert e["score"] == episode_score(e)
+        assert 0.0 <= e["mean_p"] <= 1.0 and e["clutch_heat"] >= 0.0
+    locked = [e["mean_p"] for e in eps if e["controller"] == "locked"]
+    assert min(locked) > 0.9  # the actuator lag only: applied p, not the command
+    assert max(e["mean_p"] for e in eps if e["controller"] == "open") == 0.0
+    # the summary is the mean of the episodes
+    open_scores = [e["score"] for e in eps if e["controller"] == "open"]
+    assert res["summary"]["open"]["score"]["mean"] == pytest.approx(np.mean(open_scores))
+    # paired: the reference is not compared with itself; shares are shares
+    assert res["paired"]["reference"] == "open"
+    assert set(res["paired"]["suite"]) == {"locked", "rule"}
+    for p in res["paired"]["suite"].values():
+        assert p["score"]["n"] == len(env_ids) * len(seeds)
+        assert p["score"]["better"] + p["score"]["worse"] <= 1.0
+        assert p["mean_p"]["better"] is None
+    assert set(res["by_env"]) == set(env_ids)
+    assert res["config"]["seeds"] == seeds and res["config"]["controllers"] == names
+    # table on stdout and in summary.md; the plots are PNGs
+    assert "| rule |" in stdout and "(reference)" in stdout
+    assert stdout in (tmp_path / "summary.md").read_text()
+    for png in ("metrics.png", "telemetry.png"):
+        assert (tmp_path / png).read_bytes()[:4] == PNG
+
+
+def test_telemetry_replays_the_benchmark_episode(tmp_path: Path) -> None:
+    """The single env with a lane's seed plays that lane's episode: same outcome, same mean p."""
+    res = _run(tmp_path, "--no-plots", controllers="rule", envs="LSDiffHairpin-v0", episodes=2)
+    for e in res["episodes"]:
+        tr = record_telemetry(e["env_id"], ThrottleLock(), e["seed"])
+        assert tr["outcome"] == e["outcome"]
+        assert float(np.mean(tr["p"])) == pytest.approx(e["mean_p"], rel=1e-12)
+        assert np.all(np.diff(tr["s"]) >= -1e-9) and len(tr["speed"]) == len(tr["x"])
+
+
+class Recorder(Constant):
+    """Open, recording each call's ``episode_start`` and distance to the exit line."""
+
+    def __init__(self) -> None:
+        super().__init__(0.0)
+        self.calls: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        obs = np.asarray(observation)
+        self.calls.append((np.array(episode_start, dtype=bool),
+                           obs[:, OBS_INDEX["distance_to_exit"]].copy()))
+        return super().predict(observation, state, episode_start, deterministic)
+
+
+def test_episode_start_marks_first_observations() -> None:
+    rec = Recorder()
+    seeds = eval_seeds(0, 3)
+    records = benchmark.run_episodes("LSDiffHairpin-v0", rec, seeds)
+    assert [r["seed"] for r in records] == seeds
+    assert rec.calls[0][0].all()
+    restarts = 0
+    for (_, before), (start, now) in zip(rec.calls, rec.calls[1:], strict=False):
+        # a marked lane shows a new episode's first observation (back at the start); the
+        # others moved on towards the exit line
+        assert np.all(now[start] > before[start] + 0.1)
+        assert np.all(now[~start] <= before[~start] + 1e-6)
+        restarts += int(start.sum())
+    assert restarts >= 1  # lanes finish at different steps
+
+
+def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
+    seeds = eval_seeds(3, 2)
+    oracle = {"seeds": f"{seeds[0]}:{seeds[-1] + 1}",
+              "by_env": {"LSDiffCorner-v0": {"oracle_score": 40.0, "best_rule_score": 20.0,
+                                             "best_rule": "phase_rule"}}}
+    (tmp_path / "oracle.json").write_text("log line\n" + json.dumps(oracle) + "\n")
+    args = ("--seed", "3", "--no-plots", "--oracle", str(tmp_path / "oracle.json"))
+    kw = {"controllers": "open,passive", "envs": "LSDiffCorner-v0", "episodes": 2}
+    first = _run(tmp_path / "a", *args, "--controller-arg", "passive:share=0.3", **kw)
+    _run(tmp_path / "b", *args, "--controller-arg", "passive:share=0.3", **kw)
+    assert (tmp_path / "a" / "results.json").read_bytes() == (
+        tmp_path / "b" / "results.json").read_bytes()
+    other = _run(tmp_path / "c", "--seed", "4", "--no-plots", **kw)
+    assert other["episodes"] != first["episodes"]
+    # reference defaults to the first listed when state_machine is not run
+    assert first["paired"]["reference"] == "open"
+    assert first["config"]["controller_args"]["passive"] == {"share": 0.3}
+    h = first["headroom"]["controllers"]["passive"]["by_env"]["LSDiffCorner-v0"]
+    mean = first["by_env"]["LSDiffCorner-v0"]["passive"]["score"]["mean"]
+    assert h["share"] == pytest.approx((mean - 20.0) / 20.0)
+    assert first["headroom"]["controllers"]["passive"]["suite"]["share"] == pytest.approx(
+        h["share"])
+
+
+def test_paired_difference_by_hand() -> None:
+    x = [3.0, 5.0, 4.0, 6.0, math.nan]
+    ref = [1.0, 2.0, 4.0, 3.0, 1.0]
+    # d = 2, 3, 0, 3 (the NaN pair is dropped): mean 2, s = sqrt(6 / 3), t(0.975, 3) = 3.182446
+    half = 3.182446305284263 * math.sqrt(2.0) / 2.0
+    p = benchmark.paired_difference(x, ref, direction=1)
+    assert p["n"] == 4 and p["mean_diff"] == pytest.approx(2.0)
+    assert p["ci95"] == pytest.approx([2.0 - half, 2.0 + half])
+    assert (p["better"], p["worse"]) == (0.75, 0.0)
+    lower = benchmark.paired_difference(x, ref, direction=-1)
+    assert (lower["better"], lower["worse"]) == (0.0, 0.75)
+    assert benchmark.paired_difference(x, ref, direction=0)["better"] is None
+    assert benchmark.mean_ci([1.0]) == {"mean": 1.0, "ci95": None}
+    assert benchmark.mean_ci([math.nan]) == {"mean": None, "ci95": None}
+    with pytest.raises(ValueError, match="same episodes"):
+        benchmark.paired_difference([1.0, 2.0], [1.0], direction=1)
+
+
+def test_headroom_share_by_hand() -> None:
+    h = benchmark.headroom_share({"mean": 26.0, "ci95": [25.0, 27.0]}, oracle=28.0, rule=24.0)
+    assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0}
+    assert benchmark.headroom_share({"mean": 26.0, "ci95": None}, 24.0, 24.0)["share"] is None
+
+
+@pytest.mark.parametrize(("flags", "message"), [
+    (["--controllers", "open,nope"], "'nope'"),
+    (["--controllers", "open,open"], "twice"),
+    (["--envs", "LSDiffMoon-v0"], "LSDiffMoon-v0"),
+    (["--episodes", "0"], "--episodes 0"),
+    (["--seed", "-1"], "--seed -1"),
+    (["--reference", "locked"], "--reference 'locked'"),
+    (["--oracle", "missing.json"], "missing.json"),
+    (["--controller-arg", "open:oops"], "open:oops"),
+    (["--controller-arg", "locked:share=1"], "'locked' is not in --controllers"),
+    (["--telemetry", "LSDiffCorner-v0:9"], "episode index"),
+    (["--episodes", "many"], "many"),
+])
+def test_bad_flags_are_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                    flags: list[str], message: str) -> None:
+    argv = {"--controllers": "open,rule", "--episodes": "2", "--envs": "LSDiffCorner-v0",
+            "--out": str(tmp_path / "out")}
+    for flag, value in zip(flags[::2], flags[1::2], strict=True):
+        argv[flag] = value
+    with pytest.raises(SystemExit) as exc:
+        benchmark.main([item for pair in argv.items() for item in pair])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_out_must_be_a_folder_and_oracle_strict(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "file").write_text("")
+    with pytest.raises(SystemExit):
+        benchmark.main(["--controllers", "open", "--episodes", "2", "--out",
+                        str(tmp_path / "file")])
+    assert "is not a folder" in capsys.readouterr().err
+    seeds = eval_seeds(0, 2)
+    path = tmp_path / "oracle.json"
+    for data, message in [
+        ({"seeds": seeds}, "'by_env'"),
+        ({"seeds": eval_seeds(1, 2), "by_env": {}}, "same seeds"),
+        ({"seeds": seeds, "by_env": {}}, "no entry for 'LSDiffCorner-v0'"),
+        ({"seeds": seeds, "by_env": {"LSDiffCorner-v0": {"oracle_score": "40",
+                                                         "best_rule_score": 1.0}}},
+         "oracle_score"),
+    ]:
+        path.write_text(json.dumps(data))
+        with pytest.raises(ValueError, match=message):
+            benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)
+
+
+def test_help_documents_every_flag(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        benchmark.main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for action in benchmark.build_parser()._actions:
+        for flag in action.option_strings:
+            assert flag in out
+        assert action.help
