@@ -7,9 +7,9 @@ Usage::
 
 (or ``python -m agents.benchmark ...``). Every controller plays exactly the same episodes:
 episode k of each scenario id (default :data:`agents.suite.SUITE_IDS`) starts from seed
-``eval_seeds(S, N)[k]`` (:func:`agents.suite.eval_seeds`). The N episodes of one id are the
-lanes of one native vector env (lane k reset once with its seed); a lane's first episode
-is recorded and the lane is then held at action 0 until every lane has finished.
+``eval_seeds(S, N)[k]`` (:func:`agents.suite.eval_seeds`). The episodes of one id, every
+controller on every seed, are the lanes of one native vector env, each lane reset once with
+its seed and its first episode recorded (:func:`agents.rollout.run_episodes`).
 
 Per episode (SI units): ``outcome``, ``score`` (:func:`lsdiff_env.episode_score`),
 ``exit_speed`` (m/s), ``corner_time`` (s; NaN, written ``null``, when the episode ended
@@ -54,14 +54,12 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from scipy import stats
 
-from agents.base import OBS_INDEX, Controller
+from agents.base import Controller
+from agents.rollout import run_episodes
 from agents.suite import SUITE_IDS, eval_seeds
-from lsdiff_env import episode_score
-from lsdiff_env.vehicle.layout import P_PMAX, S_ECLUTCH, S_PACT
 
 log = logging.getLogger(__name__)
 
@@ -74,86 +72,32 @@ DIRECTION: dict[str, int] = {"score": 1, "exit_speed": 1, "corner_time": -1,
                              "clutch_heat": -1, "return": 1, "success": 1}
 #: metrics of the paired comparison (``success``: 1 if the episode ends at the exit line)
 PAIRED_METRICS: tuple[str, ...] = ("success", *METRICS)
-#: the env's final-info keys copied into each episode record
-FINAL_KEYS = ("exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 CONFIDENCE = 0.95
 DEFAULT_REFERENCE = "state_machine"
-I_P = OBS_INDEX["p"]
 
 
 # ----------------------------------------------------------------------------------------
 # running episodes
-def run_episodes(env_id: str, controller: Controller, seeds: Sequence[int],
-                 on_episode: Callable[[], None] | None = None) -> list[dict[str, Any]]:
-    """Play one episode per seed with ``controller`` on the native vector env.
-
-    Lane k of ``gym.make_vec(env_id, num_envs=len(seeds))`` is reset once with
-    ``seeds[k]``; ``predict`` gets the whole batch each step with its state and
-    ``episode_start`` (True on a lane's first observation: at the reset, and with the
-    ``NEXT_STEP`` autoreset on the observation of the step after the episode ended). A
-    lane's first episode is recorded; afterwards its action is
-    held at 0 (ignored) until the slowest lane finishes.
-
-    Returns one record per seed (without ``env_id`` and ``controller``): ``seed``,
-    ``outcome`` and the metrics of :data:`METRICS`.
-    """
-    n = len(seeds)
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
-    try:
-        obs, _ = venv.reset(seed=[int(s) for s in seeds])
-        vehicle = venv.unwrapped.batch.vehicle
-        p_max = vehicle.P[:, P_PMAX].copy()
-        heat0 = vehicle.S[:, S_ECLUTCH].copy()
-        done = np.zeros(n, dtype=bool)
-        episode_start = np.ones(n, dtype=bool)
-        just_ended = np.zeros(n, dtype=bool)
-        ret, p_sum, steps = np.zeros(n), np.zeros(n), np.zeros(n)
-        records: list[dict[str, Any] | None] = [None] * n
-        state = None
-        while not done.all():
-            action, state = controller.predict(obs, state=state, episode_start=episode_start,
-                                               deterministic=True)
-            action = np.where(done[:, None], 0.0, np.asarray(action, dtype=np.float32))
-            obs, reward, terminated, truncated, info = venv.step(action)
-            live = ~done
-            ret[live] += reward[live]
-            p_sum[live] += vehicle.S[live, S_PACT] / p_max[live]
-            steps[live] += 1
-            ended = (terminated | truncated) & live
-            for i in np.flatnonzero(ended):
-                final = {key: info[key][i] for key in ("outcome", *FINAL_KEYS)}
-                heat = (info["clutch_heat"][i] if "clutch_heat" in info
-                        else vehicle.S[i, S_ECLUTCH] - heat0[i])
-                records[i] = {"seed": int(seeds[i]), "outcome": str(final["outcome"]),
-                              "score": episode_score(final),
-                              **{key: float(final[key]) for key in FINAL_KEYS},
-                              "mean_p": float(p_sum[i] / steps[i]),
-                              "clutch_heat": float(heat), "return": float(ret[i])}
-                if on_episode is not None:
-                    on_episode()
-            done |= ended
-            # NEXT_STEP autoreset: this step reset the lanes that ended at the previous one,
-            # so their observation now is a new episode's first
-            episode_start, just_ended = just_ended, terminated | truncated
-    finally:
-        venv.close()
-    return [r for r in records if r is not None]
-
-
 def run_suite(controllers: Mapping[str, Controller], env_ids: Sequence[str], seeds: Sequence[int],
               progress: bool = True) -> list[dict[str, Any]]:
-    """Every controller on every id's episodes; records ordered by id, controller, seed."""
+    """Every controller on every id's episodes (:func:`agents.rollout.run_episodes`: the
+    controllers of one id are lanes of one native vector env).
+
+    Returns one record per episode, ordered by id, controller and seed: ``env_id``,
+    ``controller``, ``seed``, ``outcome`` and the metrics of :data:`METRICS`.
+    """
     from tqdm.auto import tqdm
 
     episodes: list[dict[str, Any]] = []
     with tqdm(total=len(env_ids) * len(controllers) * len(seeds), unit="episode",
               desc="lsdiff-bench", disable=not progress) as bar:
         for env_id in env_ids:
-            for name, controller in controllers.items():
-                bar.set_postfix_str(f"{env_id} {name}")
-                for rec in run_episodes(env_id, controller, seeds,
-                                        on_episode=lambda: bar.update(1)):
-                    episodes.append({"env_id": env_id, "controller": name, **rec})
+            bar.set_postfix_str(env_id)
+            infos = run_episodes(list(controllers.values()), env_id, seeds, progress=bar)
+            for name, runs in zip(controllers, infos, strict=True):
+                episodes += [{"env_id": env_id, "controller": name, "seed": fi["seed"],
+                              "outcome": str(fi["outcome"]),
+                              **{m: float(fi[m]) for m in METRICS}} for fi in runs]
     return episodes
 
 
@@ -559,7 +503,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         try:
             controllers[name] = make_controller(name, **kwargs[name])
-        except (TypeError, ValueError, OSError) as err:
+        except (TypeError, ValueError, OSError, ImportError) as err:
             ap.error(f"controller {name!r} with {kwargs[name]}: {err}")
 
     t0 = time.perf_counter()

@@ -16,6 +16,7 @@ import numpy as np
 
 import lsdiff_env
 from lsdiff_env.envs.vector import FINAL_INFO_KEYS
+from lsdiff_env.vehicle.layout import P_PMAX, S_ECLUTCH, S_PACT
 
 from .base import Controller
 
@@ -36,7 +37,14 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     Returns
     -------
     ``infos[g][k]``: the final info of controller g on ``seeds[k]`` (the keys of
-    ``FINAL_INFO_KEYS``) plus ``score`` (:func:`lsdiff_env.episode_score`) and ``seed``.
+    ``FINAL_INFO_KEYS``) plus ``score`` (:func:`lsdiff_env.episode_score`), ``seed``,
+    ``return`` (the sum of the rewards), ``mean_p`` (applied clutch force / p_max averaged
+    over the control steps) and ``clutch_heat`` (J, the clutch's slip energy over the
+    episode) where the final info does not carry the last two.
+
+    ``predict`` gets each controller's lanes with its state and ``episode_start`` (True on
+    a lane's first observation: at the reset and, with the ``NEXT_STEP`` autoreset, on the
+    step after its episode ended).
     """
     ctrls = [controllers] if isinstance(controllers, Controller) else list(controllers)
     seeds = [int(s) for s in seeds]
@@ -50,22 +58,35 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     try:
         obs, _ = venv.reset(seed=seeds * len(ctrls))
         states: list[Any] = [None] * len(ctrls)
+        vehicle = venv.unwrapped.batch.vehicle
+        p_max, heat0 = vehicle.P[:, P_PMAX].copy(), vehicle.S[:, S_ECLUTCH].copy()
+        ret, p_sum, steps = np.zeros(n), np.zeros(n), np.zeros(n)
+        start, just_ended = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
         done = np.zeros(n, dtype=bool)
         final: list[dict[str, Any] | None] = [None] * n
         action = np.empty((n, 1), dtype=np.float32)
         while not done.all():
             for g, ctrl in enumerate(ctrls):
                 lanes = slice(g * n_seeds, (g + 1) * n_seeds)
-                action[lanes], states[g] = ctrl.predict(obs[lanes], states[g])
-            obs, _, term, trunc, info = venv.step(action)
-            ended = (term | trunc) & ~done
+                action[lanes], states[g] = ctrl.predict(obs[lanes], states[g], start[lanes])
+            obs, reward, term, trunc, info = venv.step(action)
+            live = ~done
+            ret[live] += reward[live]
+            p_sum[live] += vehicle.S[live, S_PACT] / p_max[live]
+            steps[live] += 1
+            ended = (term | trunc) & live
             for i in np.flatnonzero(ended):
                 fi = {key: (info[key][i].item() if hasattr(info[key][i], "item")
                             else info[key][i]) for key in FINAL_INFO_KEYS}
                 fi["score"] = lsdiff_env.episode_score(fi)
                 fi["seed"] = seeds[i % n_seeds]
+                fi["return"] = float(ret[i])
+                fi.setdefault("mean_p", float(p_sum[i] / steps[i]))
+                fi.setdefault("clutch_heat", float(vehicle.S[i, S_ECLUTCH] - heat0[i]))
                 final[i] = fi
             done |= ended
+            # NEXT_STEP autoreset: this step reset the lanes that ended at the previous one
+            start, just_ended = just_ended, term | trunc
             if progress is not None and ended.any():
                 progress.update(int(ended.sum()))
     finally:

@@ -13,6 +13,7 @@ import pytest
 from agents import benchmark
 from agents.base import OBS_INDEX, Controller, share_to_action
 from agents.bench_plots import record_telemetry
+from agents.rollout import run_episodes
 from agents.suite import eval_seeds
 from lsdiff_env import episode_score
 
@@ -51,18 +52,19 @@ class ThrottleLock(Controller):
         return share_to_action((state >= self.dwell).astype(float)), state
 
 
-FACTORIES = {"open": lambda: Constant(0.0), "locked": lambda: Constant(1.0),
-             "passive": Constant, "rule": ThrottleLock}
-
-
 @pytest.fixture(autouse=True)
-def local_registry(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The benchmark against local controllers (the baselines are tested on their own)."""
+def with_stateful_controller(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The registry's controllers plus ``throttle_lock`` (stateful, local to this test)."""
+    names, make = benchmark._registry()
+
+    def make_any(name: str, **kwargs: Any) -> Controller:
+        return ThrottleLock(**kwargs) if name == "throttle_lock" else make(name, **kwargs)
+
     monkeypatch.setattr(benchmark, "_registry",
-                        lambda: (lambda: list(FACTORIES), lambda n, **kw: FACTORIES[n](**kw)))
+                        lambda: (lambda: [*names(), "throttle_lock"], make_any))
 
 
-def _run(out: Path, *extra: str, controllers: str = "open,locked,rule", envs: str = ENVS,
+def _run(out: Path, *extra: str, controllers: str = "open,locked,phase_rule", envs: str = ENVS,
          episodes: int = 3) -> dict[str, Any]:
     code = benchmark.main(["--controllers", controllers, "--episodes", str(episodes),
                            "--envs", envs, "--out", str(out), "--no-progress", *extra])
@@ -73,7 +75,7 @@ def _run(out: Path, *extra: str, controllers: str = "open,locked,rule", envs: st
 def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     res = _run(tmp_path, "--seed", "7", "--reference", "open")
     stdout = capsys.readouterr().out
-    names, env_ids, seeds = ["open", "locked", "rule"], ENVS.split(","), eval_seeds(7, 3)
+    names, env_ids, seeds = ["open", "locked", "phase_rule"], ENVS.split(","), eval_seeds(7, 3)
 
     # summary: exactly the documented schema
     assert list(res["summary"]) == names
@@ -101,7 +103,7 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert res["summary"]["open"]["score"]["mean"] == pytest.approx(np.mean(open_scores))
     # paired: the reference is not compared with itself; shares are shares
     assert res["paired"]["reference"] == "open"
-    assert set(res["paired"]["suite"]) == {"locked", "rule"}
+    assert set(res["paired"]["suite"]) == {"locked", "phase_rule"}
     for p in res["paired"]["suite"].values():
         assert p["score"]["n"] == len(env_ids) * len(seeds)
         assert p["score"]["better"] + p["score"]["worse"] <= 1.0
@@ -109,7 +111,7 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert set(res["by_env"]) == set(env_ids)
     assert res["config"]["seeds"] == seeds and res["config"]["controllers"] == names
     # table on stdout and in summary.md; the plots are PNGs
-    assert "| rule |" in stdout and "(reference)" in stdout
+    assert "| phase_rule |" in stdout and "(reference)" in stdout
     assert stdout in (tmp_path / "summary.md").read_text()
     for png in ("metrics.png", "telemetry.png"):
         assert (tmp_path / png).read_bytes()[:4] == PNG
@@ -117,7 +119,8 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 
 def test_telemetry_replays_the_benchmark_episode(tmp_path: Path) -> None:
     """The single env with a lane's seed plays that lane's episode: same outcome, same mean p."""
-    res = _run(tmp_path, "--no-plots", controllers="rule", envs="LSDiffHairpin-v0", episodes=2)
+    res = _run(tmp_path, "--no-plots", controllers="throttle_lock", envs="LSDiffHairpin-v0",
+               episodes=2)
     for e in res["episodes"]:
         tr = record_telemetry(e["env_id"], ThrottleLock(), e["seed"])
         assert tr["outcome"] == e["outcome"]
@@ -143,7 +146,7 @@ class Recorder(Constant):
 def test_episode_start_marks_first_observations() -> None:
     rec = Recorder()
     seeds = eval_seeds(0, 3)
-    records = benchmark.run_episodes("LSDiffHairpin-v0", rec, seeds)
+    [records] = run_episodes(rec, "LSDiffHairpin-v0", seeds)
     assert [r["seed"] for r in records] == seeds
     assert rec.calls[0][0].all()
     restarts = 0
@@ -219,7 +222,7 @@ def test_headroom_share_by_hand() -> None:
 ])
 def test_bad_flags_are_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                     flags: list[str], message: str) -> None:
-    argv = {"--controllers": "open,rule", "--episodes": "2", "--envs": "LSDiffCorner-v0",
+    argv = {"--controllers": "open,throttle_lock", "--episodes": "2", "--envs": "LSDiffCorner-v0",
             "--out": str(tmp_path / "out")}
     for flag, value in zip(flags[::2], flags[1::2], strict=True):
         argv[flag] = value
