@@ -30,8 +30,9 @@ Statistics (all deterministic):
   time, sideslip, yaw-rate error and clutch heat; ``mean_p`` has no direction);
 * with ``--oracle FILE`` (see :func:`read_oracle`), the share of the oracle's headroom a
   controller captures, ``(controller - best rule) / (oracle - best rule)`` on the mean
-  score, per id and over the suite (the mean over ids); its interval maps the
-  controller's score interval, taking the oracle's and the rule's means as fixed.
+  score, per id and over the suite (the mean over ids); its interval is that of the gain
+  ``controller - best rule`` (paired per episode when the best rule is one of the
+  controllers run, see :func:`headroom`) over the headroom taken as fixed.
 
 Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``
 ``{"summary": {controller: {"success_rate": float, METRIC: {"mean": float, "ci95":
@@ -250,38 +251,65 @@ def _seed_range(seeds: Sequence[int]) -> str:
     return str(seeds)
 
 
-def headroom_share(score: Mapping[str, Any], oracle: float, rule: float) -> dict[str, Any]:
-    """Share of the headroom ``oracle - rule`` that a mean ``score`` (``mean_ci`` dict)
-    captures, with its interval mapped from the score's; None where there is no headroom."""
-    room = oracle - rule
-    if not room > 0.0 or score["mean"] is None:
+def headroom_share(gain: Mapping[str, Any], room: float) -> dict[str, Any]:
+    """Share ``gain / room`` of the headroom ``room`` = oracle - best rule (m/s) that a
+    controller's ``gain`` over the rule (``{"mean", "ci95"}``, m/s) captures; the interval
+    maps the gain's. ``share`` and ``ci95`` are None where there is no headroom."""
+    if not room > 0.0 or gain["mean"] is None:
         return {"share": None, "ci95": None, "headroom": room}
-    ci = score["ci95"]
-    return {"share": (score["mean"] - rule) / room, "headroom": room,
-            "ci95": None if ci is None else [(ci[0] - rule) / room, (ci[1] - rule) / room]}
+    ci = gain["ci95"]
+    return {"share": gain["mean"] / room, "headroom": room,
+            "ci95": None if ci is None else [ci[0] / room, ci[1] / room]}
+
+
+def _scores(episodes: Sequence[Mapping[str, Any]], controller: str,
+            env_ids: Sequence[str]) -> np.ndarray:
+    return np.concatenate([_metric_values(_select(episodes, controller, e), "score")
+                           for e in env_ids])
 
 
 def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
-             env_ids: Sequence[str], oracle: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
-    """``{controller: {"suite": share, "by_env": {env_id: share}}}`` (:func:`headroom_share`);
-    the suite's share uses the means over ids of the controller's, oracle's and rule's
-    scores (the score interval is the suite's t-interval)."""
-    out: dict[str, Any] = {}
-    o_mean = float(np.mean([oracle[e]["oracle_score"] for e in env_ids]))
-    r_mean = float(np.mean([oracle[e]["best_rule_score"] for e in env_ids]))
-    for name in controllers:
-        by_env = {e: headroom_share(mean_ci(_metric_values(_select(episodes, name, e), "score")),
-                                    oracle[e]["oracle_score"], oracle[e]["best_rule_score"])
-                  for e in env_ids}
-        suite = headroom_share(mean_ci(_metric_values(_select(episodes, name), "score")),
-                               o_mean, r_mean)
-        out[name] = {"suite": suite, "by_env": by_env}
+             env_ids: Sequence[str], oracle: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """``{controller: {"suite": share, "by_env": {env_id: share}}}`` (:func:`headroom_share`).
+
+    The gain over the rule is the paired difference (:func:`paired_difference`) against
+    the best rule's own episodes when every id's ``best_rule`` is a controller of this
+    run (``"interval": "paired"``), else the controller's mean score minus the file's
+    ``best_rule_score`` with the controller's t-interval (``"unpaired"``). Over the suite,
+    gains and headroom are means over the ids' episodes (every id has the same count).
+    """
+    rule_run = {e: oracle[e]["best_rule"] in controllers for e in env_ids}
     for e in env_ids:
+        rule = oracle[e]["best_rule"]
+        if rule_run[e]:
+            mean = float(np.mean(_scores(episodes, rule, [e])))
+            if not math.isclose(mean, oracle[e]["best_rule_score"], rel_tol=1e-9, abs_tol=1e-9):
+                log.warning("%s: %s scores %.6f here but %.6f in the oracle file: is it the "
+                            "same rule on the same seeds?", e, rule, mean,
+                            oracle[e]["best_rule_score"])
         if not oracle[e]["oracle_score"] > oracle[e]["best_rule_score"]:
             log.warning("%s: the oracle (%.3f) does not beat the best rule (%.3f): no "
                         "headroom share", e, oracle[e]["oracle_score"],
                         oracle[e]["best_rule_score"])
-    return out
+
+    def share(name: str, ids: Sequence[str]) -> dict[str, Any]:
+        room = float(np.mean([oracle[e]["oracle_score"] - oracle[e]["best_rule_score"]
+                              for e in ids]))
+        mine = _scores(episodes, name, ids)
+        if all(rule_run[e] for e in ids):
+            rule = np.concatenate([_scores(episodes, oracle[e]["best_rule"], [e]) for e in ids])
+            d = paired_difference(mine, rule, DIRECTION["score"])
+            gain, interval = {"mean": d["mean_diff"], "ci95": d["ci95"]}, "paired"
+        else:
+            rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
+            ci = mean_ci(mine)
+            gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
+                    "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
+            interval = "unpaired"
+        return {**headroom_share(gain, room), "interval": interval}
+
+    return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}
+            for name in controllers}
 
 
 # ----------------------------------------------------------------------------------------
@@ -322,13 +350,16 @@ def _json_ready(value: Any) -> Any:
     return value
 
 
-def _fmt(stat: Mapping[str, Any] | None, digits: int = 3) -> str:
+def _num(x: float) -> str:
+    return f"{x:.0f}" if abs(x) >= 1000.0 else f"{x:.3g}"
+
+
+def _fmt(stat: Mapping[str, Any] | None) -> str:
     if stat is None or stat["mean"] is None:
         return "-"
-    text = f"{stat['mean']:.{digits}g}"
+    text = _num(stat["mean"])
     if stat["ci95"] is not None:
-        lo, hi = stat["ci95"]
-        text += f" [{lo:.{digits}g}, {hi:.{digits}g}]"
+        text += f" [{_num(stat['ci95'][0])}, {_num(stat['ci95'][1])}]"
     return text
 
 
@@ -374,6 +405,21 @@ def markdown_tables(results: Mapping[str, Any]) -> str:
     for c in names:
         lines.append(f"| {c} | " + " | ".join(_fmt(results["by_env"][e][c]["score"])
                                               for e in env_ids) + " |")
+    if head:
+        lines += ["", "Share of the oracle's headroom over the best simple rule captured, "
+                  "(controller - rule) / (oracle - rule) on the mean score [95 % CI; paired "
+                  "per episode where the best rule was run].", "",
+                  "| controller | " + " | ".join(env_ids) + " |",
+                  "|---" * (len(env_ids) + 1) + "|",
+                  "| (oracle - rule, m/s) | " + " | ".join(
+                      _num(head["oracle"][e]["oracle_score"] - head["oracle"][e]["best_rule_score"])
+                      for e in env_ids) + " |"]
+        for c in names:
+            shares = head["controllers"][c]["by_env"]
+            lines.append(f"| {c} | " + " | ".join(
+                _fmt({"mean": shares[e]["share"], "ci95": shares[e]["ci95"]}) for e in env_ids)
+                + " |")
+    lines += ["", "Intervals: Student t over episodes (paired: over per-episode differences)."]
     return "\n".join(lines) + "\n"
 
 

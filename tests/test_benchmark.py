@@ -163,7 +163,7 @@ def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     seeds = eval_seeds(3, 2)
     oracle = {"seeds": f"{seeds[0]}:{seeds[-1] + 1}",
               "by_env": {"LSDiffCorner-v0": {"oracle_score": 40.0, "best_rule_score": 20.0,
-                                             "best_rule": "phase_rule"}}}
+                                             "best_rule": "open"}}}
     (tmp_path / "oracle.json").write_text("log line\n" + json.dumps(oracle) + "\n")
     args = ("--seed", "3", "--no-plots", "--oracle", str(tmp_path / "oracle.json"))
     kw = {"controllers": "open,passive", "envs": "LSDiffCorner-v0", "episodes": 2}
@@ -176,11 +176,22 @@ def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     # reference defaults to the first listed when state_machine is not run
     assert first["paired"]["reference"] == "open"
     assert first["config"]["controller_args"]["passive"] == {"share": 0.3}
+    # the best rule ("open") was run: the gain is paired per episode
     h = first["headroom"]["controllers"]["passive"]["by_env"]["LSDiffCorner-v0"]
-    mean = first["by_env"]["LSDiffCorner-v0"]["passive"]["score"]["mean"]
-    assert h["share"] == pytest.approx((mean - 20.0) / 20.0)
+    env = first["by_env"]["LSDiffCorner-v0"]
+    gain = env["passive"]["score"]["mean"] - env["open"]["score"]["mean"]
+    assert h["interval"] == "paired" and h["headroom"] == 20.0
+    assert h["share"] == pytest.approx(gain / 20.0)
     assert first["headroom"]["controllers"]["passive"]["suite"]["share"] == pytest.approx(
         h["share"])
+    # a best rule that was not run: the controller's mean against the file's rule score
+    unpaired = benchmark.headroom(first["episodes"], ["passive"], ["LSDiffCorner-v0"],
+                                  {"LSDiffCorner-v0": {"oracle_score": 40.0,
+                                                       "best_rule_score": 20.0,
+                                                       "best_rule": "phase_rule"}})
+    h = unpaired["passive"]["by_env"]["LSDiffCorner-v0"]
+    assert h["interval"] == "unpaired"
+    assert h["share"] == pytest.approx((env["passive"]["score"]["mean"] - 20.0) / 20.0)
 
 
 def test_paired_difference_by_hand() -> None:
@@ -202,9 +213,9 @@ def test_paired_difference_by_hand() -> None:
 
 
 def test_headroom_share_by_hand() -> None:
-    h = benchmark.headroom_share({"mean": 26.0, "ci95": [25.0, 27.0]}, oracle=28.0, rule=24.0)
+    h = benchmark.headroom_share({"mean": 2.0, "ci95": [1.0, 3.0]}, room=4.0)
     assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0}
-    assert benchmark.headroom_share({"mean": 26.0, "ci95": None}, 24.0, 24.0)["share"] is None
+    assert benchmark.headroom_share({"mean": 2.0, "ci95": None}, room=0.0)["share"] is None
 
 
 @pytest.mark.parametrize(("flags", "message"), [
