@@ -431,16 +431,20 @@ def _registry() -> tuple[Callable[[], Sequence[str]], Callable[..., Controller]]
     return list_controllers, make_controller
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
+    """The argument parser; ``known`` (the registry's names) is listed in ``--help``."""
     ap = argparse.ArgumentParser(
         prog="lsdiff-bench", formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Benchmark eLSD controllers on the lsdiff-env suite: every controller "
                     "plays the same seeded episodes; table on stdout, summary.md, "
                     "results.json and plots in --out.",
         epilog="Seeds: episode k of each id uses agents.suite.eval_seeds(S, N)[k] = "
-               "EVAL_SEED_BASE + S + k, apart from every tuning and training seed.")
+               "EVAL_SEED_BASE + S + k, apart from every tuning and training seed. "
+               "The --oracle file's fields are documented in agents.benchmark.read_oracle; "
+               "the statistics in the agents.benchmark module docstring.")
     ap.add_argument("--controllers", required=True, metavar="NAME,NAME",
-                    help="comma-separated controller names (agents.list_controllers())")
+                    help="comma-separated controller names: "
+                         + (", ".join(known) or "agents.list_controllers()"))
     ap.add_argument("--episodes", type=int, required=True, metavar="N",
                     help="episodes per scenario id (>= 1; >= 2 for confidence intervals)")
     ap.add_argument("--seed", type=int, default=0, metavar="S",
@@ -461,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--controller-arg", action="append", default=[],
                     metavar="NAME:KEY=VALUE",
                     help="keyword argument for make_controller(NAME) (VALUE a Python "
-                         "literal or a string), repeatable; e.g. passive:preload=0.3 or "
+                         "literal or a string), repeatable; e.g. passive:share=0.3 or "
                          "ppo:path=runs/ppo/best_model.zip")
     ap.add_argument("--telemetry", default=None, metavar="ID[:K]",
                     help="scenario of the telemetry plot: id and episode index K (default: "
@@ -509,11 +513,11 @@ def _telemetry_choice(ap: argparse.ArgumentParser, text: str | None, env_ids: Se
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark CLI (see ``lsdiff-bench --help``); returns the exit status."""
-    ap = build_parser()
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     list_controllers, make_controller = _registry()
     known = list(list_controllers())
+    ap = build_parser(known)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     names = _split(args.controllers)
     bad = [n for n in names if n not in known]
     if not names or bad:
