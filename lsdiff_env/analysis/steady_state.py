@@ -97,18 +97,37 @@ REASONS: dict[int, str] = {
     REASON_OUTSIDE_DOMAIN: "outside the domain: needs ay > 0, s > 0, u > 0 (left turns)",
 }
 
-# --- packed parameters (one float row for the compiled kernel) ---------------------------
+# --- packed parameters: one float row for the compiled kernel (``I_X_Y`` is "x_y") -------
+#: chassis (as in :class:`~lsdiff_env.vehicle.params.Chassis`, with wheelbase l and the
+#: load-transfer coefficients B1, B2), static loads of one front and one rear tyre (N), the
+#: Magic Formula coefficients front and rear, aero drag and downforce 0.5 rho S c (N s^2/m^2),
+#: front downforce share, road friction, the linear tyres' C0 and k front and rear [1.30],
+#: and the model switches (1.0 = on)
+IN_NAMES = (
+    "m", "a1", "a2", "t1", "t2", "l", "b1", "b2", "d1", "d2", "f01", "f02",
+    "q1f", "q2f", "q3f", "q4f", "cf", "ef", "q1r", "q2r", "q3r", "q4r", "cr", "er",
+    "k_drag", "k_down", "balance", "mu", "c01", "k1", "c02", "k2",
+    "nonlinear_tyres", "exact_slips", "open_differential", "mz2_loads",
+)
 (I_M, I_A1, I_A2, I_T1, I_T2, I_L, I_B1, I_B2, I_D1, I_D2, I_F01, I_F02,
  I_Q1F, I_Q2F, I_Q3F, I_Q4F, I_CF, I_EF, I_Q1R, I_Q2R, I_Q3R, I_Q4R, I_CR, I_ER,
- I_KDRAG, I_KDOWN, I_BAL, I_MU, I_C01, I_K1, I_C02, I_K2,
- I_NONLIN, I_EXACT, I_OPEN, I_MZ2LOADS) = range(36)
-N_PACK = 36
+ I_K_DRAG, I_K_DOWN, I_BALANCE, I_MU, I_C01, I_K1, I_C02, I_K2,
+ I_NONLINEAR_TYRES, I_EXACT_SLIPS, I_OPEN_DIFFERENTIAL, I_MZ2_LOADS) = range(len(IN_NAMES))
+N_IN = len(IN_NAMES)
 
-# --- quantities computed by the kernel --------------------------------------------------
-(Q_U, Q_R, Q_AY, Q_S, Q_V, Q_DELTA, Q_CHI21, Q_CHI22, Q_DZ1, Q_DZ2,
- Q_FX21, Q_FX22, Q_FY11, Q_FY12, Q_FY21, Q_FY22, Q_FZ11, Q_FZ12, Q_FZ21, Q_FZ22,
- Q_FA, Q_PEAK, Q_BAD) = range(23)
-N_Q = 23
+# --- quantities computed by the kernel (``O_X_Y`` is "x_y") ------------------------------
+#: speed u, yaw rate r, ay, s = l/R, v, steer delta, rear slip ratios, lateral load
+#: transfers dFz1, dFz2, rear drive forces, lateral forces, vertical loads, aero drag, and
+#: two flags (1.0 = set): a tyre beyond its force peak, no valid state (e.g. a lifted wheel)
+OUT_NAMES = (
+    "u", "r", "ay", "s", "v", "delta", "chi21", "chi22", "dfz1", "dfz2",
+    "fx21", "fx22", "fy11", "fy12", "fy21", "fy22", "fz11", "fz12", "fz21", "fz22",
+    "aero_drag", "beyond_peak", "invalid",
+)
+(O_U, O_R, O_AY, O_S, O_V, O_DELTA, O_CHI21, O_CHI22, O_DFZ1, O_DFZ2,
+ O_FX21, O_FX22, O_FY11, O_FY12, O_FY21, O_FY22, O_FZ11, O_FZ12, O_FZ21, O_FZ22,
+ O_AERO_DRAG, O_BEYOND_PEAK, O_INVALID) = range(len(OUT_NAMES))
+N_OUT = len(OUT_NAMES)
 
 
 def linear_tyre_constants(q3: float, q4: float, f0: float) -> tuple[float, float]:
@@ -130,8 +149,8 @@ def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel
     b1, b2 = c.load_transfer
     c01, k1 = linear_tyre_constants(tf.q3, tf.q4, f01)
     c02, k2 = linear_tyre_constants(tr.q3, tr.q4, f02)
-    row = np.zeros(N_PACK)
-    row[:I_MZ2LOADS + 1] = (
+    row = np.zeros(N_IN)
+    row[:I_MZ2_LOADS + 1] = (
         c.m, c.a1, c.a2, c.t1, c.t2, c.l, b1, b2, c.d1, c.d2, f01, f02,
         tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E,
         0.5 * a.rho * a.S * a.cx, 0.5 * a.rho * a.S * a.cz, a.balance, mu, c01, k1, c02, k2,
@@ -143,7 +162,7 @@ def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel
 @jit
 def _secant(P: np.ndarray, s: float, fz: float, front: bool) -> float:
     """Ft/s of one tyre (N per unit slip): Magic Formula or linear [1.27, 1.30]."""
-    if P[I_NONLIN] > 0.5:
+    if P[I_NONLINEAR_TYRES] > 0.5:
         if front:
             return magic_formula(s, fz, P[I_MU], P[I_Q1F], P[I_Q2F], P[I_Q3F], P[I_Q4F],
                                  P[I_CF], P[I_EF])
@@ -159,7 +178,7 @@ def _secant(P: np.ndarray, s: float, fz: float, front: bool) -> float:
 @jit
 def _past_peak(P: np.ndarray, s: float, fz: float, front: bool) -> bool:
     """True when dFt/ds < 0 at slip ``s``: the falling branch of the force curve."""
-    if P[I_NONLIN] < 0.5 or s < 1e-6:
+    if P[I_NONLINEAR_TYRES] < 0.5 or s < 1e-6:
         return False
     s2 = s * (1.0 + 1e-5)
     return s2 * _secant(P, s2, fz, front) < s * _secant(P, s, fz, front)
@@ -169,14 +188,14 @@ def _past_peak(P: np.ndarray, s: float, fz: float, front: bool) -> bool:
 def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) -> np.ndarray:
     """Every steady-state quantity at the scaled unknowns ``x`` (see module docstring).
 
-    Returns an (N_Q,) array indexed by the ``Q_*`` constants.  ``Q_BAD`` is 1 where the
-    unknowns leave the domain (s <= 0, u <= 0, a rolling speed <= 0).
+    Returns an (N_OUT,) array indexed by the ``O_*`` constants (:data:`OUT_NAMES`);
+    ``O_INVALID`` is 1 where the unknowns leave the domain (s <= 0, u <= 0, a rolling speed <= 0).
     """
-    q = np.zeros(N_Q)
+    q = np.zeros(N_OUT)
     m, l = P[I_M], P[I_L]
     a1, a2, t1, t2 = P[I_A1], P[I_A2], P[I_T1], P[I_T2]
     mg = m * G_ACC
-    open_diff = P[I_OPEN] > 0.5
+    open_diff = P[I_OPEN_DIFFERENTIAL] > 0.5
     beta = x[0]
     if mode == MODE_AY_S:
         ay, s, delta = p1, p2, x[1]
@@ -194,7 +213,7 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     else:
         u = 0.0
     if u <= 0.0:
-        q[Q_BAD] = 1.0
+        q[O_INVALID] = 1.0
         return q
     r = s * u / l
     v = beta * u
@@ -203,17 +222,17 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     else:
         chi21, chi22, z1, z2 = x[2], x[2], x[3], x[4]
     dz1, dz2 = z1 * mg, z2 * mg
-    down = P[I_KDOWN] * u * u
-    f1 = P[I_F01] + 0.5 * P[I_BAL] * down
-    f2 = P[I_F02] + 0.5 * (1.0 - P[I_BAL]) * down
+    down = P[I_K_DOWN] * u * u
+    f1 = P[I_F01] + 0.5 * P[I_BALANCE] * down
+    f2 = P[I_F02] + 0.5 * (1.0 - P[I_BALANCE]) * down
     fz11, fz12, fz21, fz22 = f1 - dz1, f1 + dz1, f2 - dz2, f2 + dz2
     vf = v + r * a1
     w21, w22 = u * (1.0 + chi21), u * (1.0 + chi22)  # rear rolling speeds W2j R2
-    if P[I_EXACT] > 0.5:  # [1.20, 1.21], front wheels rolling freely (sx1j = 0)
+    if P[I_EXACT_SLIPS] > 0.5:  # [1.20, 1.21], front wheels rolling freely (sx1j = 0)
         v11 = (u - r * t1 / 2.0) + vf * delta
         v12 = (u + r * t1 / 2.0) + vf * delta
         if v11 <= 0.0 or v12 <= 0.0 or w21 <= 0.0 or w22 <= 0.0:
-            q[Q_BAD] = 1.0
+            q[O_INVALID] = 1.0
             return q
         sy11 = (-(u - r * t1 / 2.0) * delta + vf) / v11
         sy12 = (-(u + r * t1 / 2.0) * delta + vf) / v12
@@ -232,15 +251,15 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     k12 = _secant(P, abs(sy12), fz12, True)
     k21 = _secant(P, s21, fz21, False)
     k22 = _secant(P, s22, fz22, False)
-    q[Q_U], q[Q_R], q[Q_AY], q[Q_S], q[Q_V], q[Q_DELTA] = u, r, ay, s, v, delta
-    q[Q_CHI21], q[Q_CHI22], q[Q_DZ1], q[Q_DZ2] = chi21, chi22, dz1, dz2
-    q[Q_FX21], q[Q_FX22] = -k21 * sx21, -k22 * sx22
-    q[Q_FY11], q[Q_FY12], q[Q_FY21], q[Q_FY22] = -k11 * sy11, -k12 * sy12, -k21 * sy21, -k22 * sy22
-    q[Q_FZ11], q[Q_FZ12], q[Q_FZ21], q[Q_FZ22] = fz11, fz12, fz21, fz22
-    q[Q_FA] = P[I_KDRAG] * u * u
+    q[O_U], q[O_R], q[O_AY], q[O_S], q[O_V], q[O_DELTA] = u, r, ay, s, v, delta
+    q[O_CHI21], q[O_CHI22], q[O_DFZ1], q[O_DFZ2] = chi21, chi22, dz1, dz2
+    q[O_FX21], q[O_FX22] = -k21 * sx21, -k22 * sx22
+    q[O_FY11], q[O_FY12], q[O_FY21], q[O_FY22] = -k11 * sy11, -k12 * sy12, -k21 * sy21, -k22 * sy22
+    q[O_FZ11], q[O_FZ12], q[O_FZ21], q[O_FZ22] = fz11, fz12, fz21, fz22
+    q[O_AERO_DRAG] = P[I_K_DRAG] * u * u
     peak = (_past_peak(P, abs(sy11), fz11, True) or _past_peak(P, abs(sy12), fz12, True)
             or _past_peak(P, s21, fz21, False) or _past_peak(P, s22, fz22, False))
-    q[Q_PEAK] = 1.0 if peak else 0.0
+    q[O_BEYOND_PEAK] = 1.0 if peak else 0.0
     return q
 
 
@@ -250,21 +269,21 @@ def residual(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) -> n
     n = x.shape[0]
     out = np.empty(n)
     q = quantities(x, P, mode, p1, p2)
-    if q[Q_BAD] > 0.5:
+    if q[O_INVALID] > 0.5:
         out[:] = 1e3
         return out
     m, l, t1, t2 = P[I_M], P[I_L], P[I_T1], P[I_T2]
     mg = m * G_ACC
-    fx2 = q[Q_FX21] + q[Q_FX22]
-    fy1 = q[Q_FY11] + q[Q_FY12]
-    fy2 = q[Q_FY21] + q[Q_FY22]
-    dfx = q[Q_FX22] - q[Q_FX21]
-    mz = dfx if P[I_MZ2LOADS] > 0.5 else 0.0
-    out[0] = (m * q[Q_V] * q[Q_R] + fx2 - fy1 * q[Q_DELTA] - q[Q_FA]) / mg
-    out[1] = (-m * q[Q_AY] + fy1 + fy2) / mg
+    fx2 = q[O_FX21] + q[O_FX22]
+    fy1 = q[O_FY11] + q[O_FY12]
+    fy2 = q[O_FY21] + q[O_FY22]
+    dfx = q[O_FX22] - q[O_FX21]
+    mz = dfx if P[I_MZ2_LOADS] > 0.5 else 0.0
+    out[0] = (m * q[O_V] * q[O_R] + fx2 - fy1 * q[O_DELTA] - q[O_AERO_DRAG]) / mg
+    out[1] = (-m * q[O_AY] + fy1 + fy2) / mg
     out[2] = (fy1 * P[I_A1] - fy2 * P[I_A2] + dfx * t2 / 2.0) / (mg * l)
-    out[3] = (-q[Q_DZ1] + m * P[I_B1] * q[Q_AY] - mz * t2 * P[I_D1] / (2.0 * l * t1)) / mg
-    out[4] = (-q[Q_DZ2] + m * P[I_B2] * q[Q_AY] + mz * P[I_D2] / (2.0 * l)) / mg
+    out[3] = (-q[O_DFZ1] + m * P[I_B1] * q[O_AY] - mz * t2 * P[I_D1] / (2.0 * l * t1)) / mg
+    out[4] = (-q[O_DFZ2] + m * P[I_B2] * q[O_AY] + mz * P[I_D2] / (2.0 * l)) / mg
     if n == 6:
         out[5] = dfx / mg
     return out
@@ -336,7 +355,7 @@ def linear_coefficients(params: VehicleParams) -> dict[str, float]:
 # --- the solver --------------------------------------------------------------------------
 @dataclass
 class PointSolution:
-    """One solved (or rejected) steady state; ``q`` indexed by the ``Q_*`` constants."""
+    """One solved (or rejected) steady state; ``q`` indexed by the ``O_*`` constants."""
 
     x: np.ndarray
     q: np.ndarray
@@ -433,7 +452,7 @@ class SteadyStateSolver:
         """
         nan = np.full(self.n, np.nan)
         if not self._domain_ok(mode, p1, p2):
-            return PointSolution(nan, np.full(N_Q, np.nan), REASON_OUTSIDE_DOMAIN)
+            return PointSolution(nan, np.full(N_OUT, np.nan), REASON_OUTSIDE_DOMAIN)
         starts = [] if x0 is None or not np.all(np.isfinite(x0)) else [np.asarray(x0, float)]
         starts.append(self.guess(mode, p1, p2))
         reason = REASON_NO_CONVERGENCE
@@ -450,16 +469,16 @@ class SteadyStateSolver:
             reason = self._classify(x, q)
             if reason == REASON_OK:
                 return PointSolution(x, q, reason)
-        return PointSolution(nan, np.full(N_Q, np.nan), reason)
+        return PointSolution(nan, np.full(N_OUT, np.nan), reason)
 
     def _classify(self, x: np.ndarray, q: np.ndarray) -> int:
-        if q[Q_BAD] > 0.5:
+        if q[O_INVALID] > 0.5:
             return REASON_OUTSIDE_DOMAIN
-        if abs(x[0]) > 0.5 or abs(q[Q_CHI21]) > 0.5 or abs(q[Q_CHI22]) > 0.5:
+        if abs(x[0]) > 0.5 or abs(q[O_CHI21]) > 0.5 or abs(q[O_CHI22]) > 0.5:
             return REASON_SPIN
-        if min(q[Q_FZ11], q[Q_FZ12], q[Q_FZ21], q[Q_FZ22]) <= 0.0:
+        if min(q[O_FZ11], q[O_FZ12], q[O_FZ21], q[O_FZ22]) <= 0.0:
             return REASON_WHEEL_LIFT
-        if q[Q_PEAK] > 0.5:
+        if q[O_BEYOND_PEAK] > 0.5:
             return REASON_BEYOND_PEAK
         return REASON_OK
 
@@ -477,16 +496,16 @@ def outputs(q: np.ndarray, params: VehicleParams) -> dict[str, float]:
     ``chi`` the rear mean (W21 + W22) R2 / (2 u) - 1, ``Mz2 = (Fx22 - Fx21) t2/2`` [1.19].
     """
     c = params.chassis
-    u, r, v, delta = q[Q_U], q[Q_R], q[Q_V], q[Q_DELTA]
+    u, r, v, delta = q[O_U], q[O_R], q[O_V], q[O_DELTA]
     return {
-        "ay": q[Q_AY], "s": q[Q_S], "u": u, "r": r, "v": v, "beta": v / u if u else np.nan,
-        "delta": delta, "H": delta - q[Q_S],
+        "ay": q[O_AY], "s": q[O_S], "u": u, "r": r, "v": v, "beta": v / u if u else np.nan,
+        "delta": delta, "H": delta - q[O_S],
         "alpha1": delta - (v + c.a1 * r) / u if u else np.nan,
         "alpha2": -(v - c.a2 * r) / u if u else np.nan,
-        "chi": 0.5 * (q[Q_CHI21] + q[Q_CHI22]), "chi21": q[Q_CHI21], "chi22": q[Q_CHI22],
-        "dFz1": q[Q_DZ1], "dFz2": q[Q_DZ2],
-        "Fx2": q[Q_FX21] + q[Q_FX22], "Fy1": q[Q_FY11] + q[Q_FY12],
-        "Fy2": q[Q_FY21] + q[Q_FY22], "Mz2": (q[Q_FX22] - q[Q_FX21]) * c.t2 / 2.0,
+        "chi": 0.5 * (q[O_CHI21] + q[O_CHI22]), "chi21": q[O_CHI21], "chi22": q[O_CHI22],
+        "dFz1": q[O_DFZ1], "dFz2": q[O_DFZ2],
+        "Fx2": q[O_FX21] + q[O_FX22], "Fy1": q[O_FY11] + q[O_FY12],
+        "Fy2": q[O_FY21] + q[O_FY22], "Mz2": (q[O_FX22] - q[O_FX21]) * c.t2 / 2.0,
     }
 
 

@@ -7,27 +7,27 @@ import math
 import numpy as np
 
 from ..scenario.driver import (
-    D_IDX,
     D_PHASE,
+    D_TRACK_INDEX,
     ND,
     NQ,
     PHASES,
-    Q_DIR,
-    Q_HALFW,
+    Q_APEX_SPEED,
+    Q_DIRECTION,
+    Q_ENTRY_SPEED,
+    Q_GRIP_SPEED,
+    Q_HALF_WIDTH,
     Q_MU,
-    Q_MUE,
-    Q_QZM,
+    Q_MU_EFF,
+    Q_QZ_PER_MASS,
     Q_RADIUS,
     Q_S0,
     Q_S1,
     Q_S2,
     Q_S3,
-    Q_SAPEX,
-    Q_SEXIT,
-    Q_SPLIT,
-    Q_VAPEX,
-    Q_VENTRY,
-    Q_VGRIP,
+    Q_S_APEX,
+    Q_S_EXIT,
+    Q_SPLIT_MU,
     fill_speed_profile,
     write_driver_row,
 )
@@ -37,26 +37,26 @@ from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_T, S_U, S_V
 from ..vehicle.params import G_ACC
 from .config import CornerConfig, Scenario, draw_scenario
 from .kernel import (
+    A_CORNER_START_TIME,
     A_EXIT_SPEED,
     A_EXIT_TIME,
-    A_MAXBETA,
-    A_NYAW,
-    A_TC0,
-    A_YAWSQ,
-    E_BETA_SPIN,
-    E_BETA_TH,
-    E_CTRL_DT,
-    E_EPSI_SPIN,
-    E_HALFCAR,
-    E_NDRV,
-    E_USTALL,
-    E_WBETA,
-    E_WCLUTCH,
-    E_WEXIT,
-    E_WFAIL,
-    E_WPROG,
-    E_WRATE,
-    E_WYAW,
+    A_MAX_ABS_BETA,
+    A_YAW_ERROR_COUNT,
+    A_YAW_ERROR_SQ_SUM,
+    E_CONTROL_DT,
+    E_DRIVER_STEPS,
+    E_HALF_CAR_WIDTH,
+    E_SIDESLIP_THRESHOLD,
+    E_SPIN_HEADING,
+    E_SPIN_SIDESLIP,
+    E_STALL_SPEED,
+    E_W_ACTION_RATE,
+    E_W_CLUTCH_SLIP,
+    E_W_EXIT_SPEED,
+    E_W_FAILURE,
+    E_W_PROGRESS,
+    E_W_SIDESLIP,
+    E_W_YAW_RATE,
     NA,
     NE,
     NOBS,
@@ -68,9 +68,10 @@ from .kernel import (
     step_serial,
 )
 
-_WEIGHT_COLS = {"progress": E_WPROG, "exit_speed": E_WEXIT, "yaw_rate": E_WYAW,
-                "sideslip": E_WBETA, "clutch_slip": E_WCLUTCH, "action_rate": E_WRATE,
-                "failure": E_WFAIL}
+_WEIGHT_COLS = {"progress": E_W_PROGRESS, "exit_speed": E_W_EXIT_SPEED,
+                "yaw_rate": E_W_YAW_RATE, "sideslip": E_W_SIDESLIP,
+                "clutch_slip": E_W_CLUTCH_SLIP, "action_rate": E_W_ACTION_RATE,
+                "failure": E_W_FAILURE}
 
 
 class CornerBatch:
@@ -143,28 +144,30 @@ class CornerBatch:
 
         q = self.Q[i]
         q[:] = 0.0
-        q[Q_DIR] = geom.direction
-        q[Q_S0], q[Q_S1], q[Q_SAPEX] = st["s0"], st["s1"], st["s_apex"]
-        q[Q_S2], q[Q_S3], q[Q_SEXIT] = st["s2"], st["s3"], st["s_exit"]
-        q[Q_HALFW], q[Q_MU], q[Q_MUE], q[Q_QZM] = geom.half_width, sc.mu, sc.mu_eff, qzm
-        q[Q_VENTRY], q[Q_VAPEX], q[Q_VGRIP] = sc.entry_speed, sc.v_apex, sc.v_grip
-        q[Q_SPLIT], q[Q_RADIUS] = cfg.split_mu, geom.radius
+        q[Q_DIRECTION] = geom.direction
+        q[Q_S0], q[Q_S1], q[Q_S_APEX] = st["s0"], st["s1"], st["s_apex"]
+        q[Q_S2], q[Q_S3], q[Q_S_EXIT] = st["s2"], st["s3"], st["s_exit"]
+        q[Q_HALF_WIDTH], q[Q_MU], q[Q_MU_EFF] = geom.half_width, sc.mu, sc.mu_eff
+        q[Q_QZ_PER_MASS] = qzm
+        q[Q_ENTRY_SPEED], q[Q_APEX_SPEED] = sc.entry_speed, sc.v_apex
+        q[Q_GRIP_SPEED] = sc.v_grip
+        q[Q_SPLIT_MU], q[Q_RADIUS] = cfg.split_mu, geom.radius
         write_driver_row(q, drv)
 
         e = self.E[i]
         for name, w in cfg.weights.items():
             e[_WEIGHT_COLS[name]] = w
-        e[E_BETA_TH], e[E_BETA_SPIN] = cfg.sideslip_threshold, cfg.spin_sideslip
-        e[E_EPSI_SPIN], e[E_USTALL] = cfg.spin_heading, cfg.stall_speed
+        e[E_SIDESLIP_THRESHOLD], e[E_SPIN_SIDESLIP] = cfg.sideslip_threshold, cfg.spin_sideslip
+        e[E_SPIN_HEADING], e[E_STALL_SPEED] = cfg.spin_heading, cfg.stall_speed
         c = params.chassis
-        e[E_HALFCAR] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
-        e[E_CTRL_DT] = self.control_dt
-        e[E_NDRV] = max(1, int(round(drv.update_dt / cfg.physics_dt)))
+        e[E_HALF_CAR_WIDTH] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
+        e[E_CONTROL_DT] = self.control_dt
+        e[E_DRIVER_STEPS] = max(1, int(round(drv.update_dt / cfg.physics_dt)))
         assert prm_row[P_G] == G_ACC
 
         vb.reset_car(i, sc.entry_speed, sc.gear, p0)
         self.D[i] = 0.0
-        self.D[i, D_IDX] = 0
+        self.D[i, D_TRACK_INDEX] = 0
         self.noise_std[i] = sc.sensor_noise
         self._draw_noise(i, rng)
         reset_lane_kernel(i, vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q,
@@ -204,13 +207,14 @@ class CornerBatch:
     def final_info(self, i: int) -> dict[str, float | str]:
         """Episode summary of lane ``i`` (the final ``info`` keys of DESIGN.md)."""
         a = self.A[i]
-        tc0 = a[A_TC0]
+        tc0 = a[A_CORNER_START_TIME]
         return {
             "outcome": OUTCOMES[int(self.outcome[i])],
             "exit_speed": float(a[A_EXIT_SPEED]),
             "corner_time": float(a[A_EXIT_TIME] - tc0) if tc0 >= 0.0 else math.nan,
-            "max_abs_beta": float(a[A_MAXBETA]),
-            "yaw_rate_rms_error": float(math.sqrt(a[A_YAWSQ] / max(a[A_NYAW], 1.0))),
+            "max_abs_beta": float(a[A_MAX_ABS_BETA]),
+            "yaw_rate_rms_error": float(math.sqrt(
+                a[A_YAW_ERROR_SQ_SUM] / max(a[A_YAW_ERROR_COUNT], 1.0))),
         }
 
     def running_summary(self, i: int) -> None:

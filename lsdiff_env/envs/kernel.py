@@ -22,20 +22,20 @@ import math
 import numpy as np
 
 from ..scenario.driver import (
-    D_CNT,
+    D_COUNTDOWN,
     D_EPSI,
     D_EY,
-    D_IDX,
-    D_KAP,
+    D_KAPPA,
     D_PEDAL,
     D_S,
-    Q_HALFW,
+    D_TRACK_INDEX,
+    Q_GRIP_SPEED,
+    Q_HALF_WIDTH,
     Q_S0,
-    Q_SEXIT,
-    Q_VGRIP,
+    Q_S_EXIT,
     driver_update,
 )
-from ..scenario.track import TR_KAP, path_frame, sample
+from ..scenario.track import TR_KAPPA, path_frame, sample
 from ..vehicle._jit import jit, jit_parallel, prange
 from ..vehicle.driveline import overall_ratio
 from ..vehicle.dynamics import SLIP_21, SLIP_22, substep
@@ -90,23 +90,37 @@ PREVIEW = (0.0, 20.0, 40.0, 60.0)  # m, curvature preview distances
 TERM_NAMES: tuple[str, ...] = ("progress", "exit_speed", "yaw_rate", "sideslip",
                                "clutch_slip", "action_rate", "failure")
 NTERM = len(TERM_NAMES)
-NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACT
+NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACTION
 CLUTCH_ENERGY_SCALE = 1.0e5  # J of clutch slip energy per unit of the clutch_slip term
 
 # --- outcomes ---------------------------------------------------------------------------
 OUTCOMES: tuple[str, ...] = ("running", "exit", "spin", "off_track", "stalled", "timeout",
                              "non_finite")
-RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(7)
+RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(len(OUTCOMES))
 
-# --- env parameter row E ------------------------------------------------------------------
-(E_WPROG, E_WEXIT, E_WYAW, E_WBETA, E_WCLUTCH, E_WRATE, E_WFAIL, E_BETA_TH, E_BETA_SPIN,
- E_EPSI_SPIN, E_USTALL, E_HALFCAR, E_CTRL_DT, E_NDRV) = range(14)
-NE = 14
+# --- env parameter row E (the constant of "x_y" is ``E_X_Y``) ------------------------------
+#: reward weights (one per term, in :data:`TERM_NAMES` order), then the limits: sideslip
+#: where the sideslip term starts, sideslip and heading error that end an episode as a spin
+#: (rad), stall speed (m/s), half the car's width (m), control period (s) and the driver's
+#: period in physics steps
+E_NAMES = tuple(f"w_{name}" for name in TERM_NAMES) + (
+    "sideslip_threshold", "spin_sideslip", "spin_heading", "stall_speed", "half_car_width",
+    "control_dt", "driver_steps")
+(E_W_PROGRESS, E_W_EXIT_SPEED, E_W_YAW_RATE, E_W_SIDESLIP, E_W_CLUTCH_SLIP, E_W_ACTION_RATE,
+ E_W_FAILURE, E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED,
+ E_HALF_CAR_WIDTH, E_CONTROL_DT, E_DRIVER_STEPS) = range(len(E_NAMES))
+NE = len(E_NAMES)
 
-# --- episode accumulators A ---------------------------------------------------------------
-(A_PREV_ACT, A_S, A_SPEED, A_T, A_MAXBETA, A_YAWSQ, A_NYAW, A_TC0, A_ECL, A_EXIT_SPEED,
- A_EXIT_TIME) = range(11)
-NA = 11
+# --- episode accumulators A (the constant of "x_y" is ``A_X_Y``) ---------------------------
+#: previous action (:data:`NO_ACTION` before the first step), station (m), speed (m/s) and
+#: time (s) at the last control step, largest |sideslip| (rad), sum of squared yaw-rate
+#: errors ((rad/s)^2) and their count, time the corner started (s, -1 before), clutch slip
+#: energy at the last control step (J), exit speed (m/s) and time (s)
+A_NAMES = ("prev_action", "s", "speed", "t", "max_abs_beta", "yaw_error_sq_sum",
+           "yaw_error_count", "corner_start_time", "e_clutch", "exit_speed", "exit_time")
+(A_PREV_ACTION, A_S, A_SPEED, A_T, A_MAX_ABS_BETA, A_YAW_ERROR_SQ_SUM, A_YAW_ERROR_COUNT,
+ A_CORNER_START_TIME, A_E_CLUTCH, A_EXIT_SPEED, A_EXIT_TIME) = range(len(A_NAMES))
+NA = len(A_NAMES)
 
 
 @jit
@@ -139,16 +153,16 @@ def observe(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarra
         0.5 * (s_[S_W21] + s_[S_W22]) / tau / p[P_REVLIM], s_[S_PACT] / p[P_PMAX],
         (s_[S_W22] - s_[S_W21]) * r2 / DW_SCALE,
         1.0 if mode[i] == SLIP_21 else (-1.0 if mode[i] == SLIP_22 else 0.0),
-        beta / BETA_SCALE, D[i, D_EY] / Q[i, Q_HALFW], D[i, D_EPSI] / EPSI_SCALE,
+        beta / BETA_SCALE, D[i, D_EY] / Q[i, Q_HALF_WIDTH], D[i, D_EPSI] / EPSI_SCALE,
     )
     for k in range(len(vals)):
         o[k] = _clip(vals[k] + noise[i, k], -OBS_BOUND, OBS_BOUND)
     base = len(vals)
     for k in range(len(PREVIEW)):
-        kap = sample(table, n, s + PREVIEW[k], TR_KAP) * KAP_SCALE
+        kap = sample(table, n, s + PREVIEW[k], TR_KAPPA) * KAP_SCALE
         o[base + k] = _clip(kap + noise[i, base + k], -OBS_BOUND, OBS_BOUND)
     k = base + len(PREVIEW)
-    o[k] = _clip((Q[i, Q_SEXIT] - s) / DIST_SCALE + noise[i, k], -OBS_BOUND, OBS_BOUND)
+    o[k] = _clip((Q[i, Q_S_EXIT] - s) / DIST_SCALE + noise[i, k], -OBS_BOUND, OBS_BOUND)
     if not math.isfinite(u):
         for k in range(NOBS):
             o[k] = 0.0
@@ -161,10 +175,11 @@ def update_frame(i: int, S: np.ndarray, TR: np.ndarray, NPTS: np.ndarray,
     s_ = S[i]
     if not (math.isfinite(s_[S_X]) and math.isfinite(s_[S_Y])):
         return
-    j, s, e_y, e_psi = path_frame(TR[i], NPTS[i], s_[S_X], s_[S_Y], s_[S_PSI], int(D[i, D_IDX]))
-    D[i, D_IDX] = j
+    j, s, e_y, e_psi = path_frame(TR[i], NPTS[i], s_[S_X], s_[S_Y], s_[S_PSI],
+                                  int(D[i, D_TRACK_INDEX]))
+    D[i, D_TRACK_INDEX] = j
     D[i, D_S], D[i, D_EY], D[i, D_EPSI] = s, e_y, e_psi
-    D[i, D_KAP] = sample(TR[i], NPTS[i], s, TR_KAP)
+    D[i, D_KAPPA] = sample(TR[i], NPTS[i], s, TR_KAPPA)
 
 
 @jit
@@ -177,39 +192,39 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
     a = _clip(act[i], -1.0, 1.0)
     C[i, C_PCMD] = 0.5 * (a + 1.0) * P[i, P_PMAX]
     table, n = TR[i], NPTS[i]
-    n_drv = int(E[i, E_NDRV])
+    n_drv = int(E[i, E_DRIVER_STEPS])
     for _k in range(n_sub):
-        if D[i, D_CNT] <= 0.0:
+        if D[i, D_COUNTDOWN] <= 0.0:
             driver_update(P[i], S[i], C[i], gear, i, table, n, Q[i], D[i])
-            D[i, D_CNT] = n_drv
-        D[i, D_CNT] -= 1.0
+            D[i, D_COUNTDOWN] = n_drv
+        D[i, D_COUNTDOWN] -= 1.0
         substep(P[i], S[i], C[i], mode, gear, i, dt, tel, 0, False)
     update_frame(i, S, TR, NPTS, D)
 
     st = S[i]
     u, v, r = st[S_U], st[S_V], st[S_R]
-    s, e_y, e_psi, kap = D[i, D_S], D[i, D_EY], D[i, D_EPSI], D[i, D_KAP]
+    s, e_y, e_psi, kap = D[i, D_S], D[i, D_EY], D[i, D_EPSI], D[i, D_KAPPA]
     speed = math.sqrt(u * u + v * v)
     beta = math.atan2(v, max(abs(u), 1.0))
     t = st[S_T]
-    ctrl_dt = e[E_CTRL_DT]
+    ctrl_dt = e[E_CONTROL_DT]
 
     # episode statistics
-    a_[A_MAXBETA] = max(a_[A_MAXBETA], abs(beta))
+    a_[A_MAX_ABS_BETA] = max(a_[A_MAX_ABS_BETA], abs(beta))
     yerr = r - u * kap
-    a_[A_YAWSQ] += yerr * yerr
-    a_[A_NYAW] += 1.0
-    if a_[A_TC0] < 0.0 and s >= Q[i, Q_S0]:
-        a_[A_TC0] = t
+    a_[A_YAW_ERROR_SQ_SUM] += yerr * yerr
+    a_[A_YAW_ERROR_COUNT] += 1.0
+    if a_[A_CORNER_START_TIME] < 0.0 and s >= Q[i, Q_S0]:
+        a_[A_CORNER_START_TIME] = t
 
     # reward terms
     tm = terms[i]
-    tm[0] = e[E_WPROG] * (min(s, Q[i, Q_SEXIT]) - a_[A_S]) / Q[i, Q_SEXIT]
+    tm[0] = e[E_W_PROGRESS] * (min(s, Q[i, Q_S_EXIT]) - a_[A_S]) / Q[i, Q_S_EXIT]
     tm[1] = 0.0
-    tm[2] = -e[E_WYAW] * yerr * yerr * ctrl_dt
-    tm[3] = -e[E_WBETA] * max(abs(beta) - e[E_BETA_TH], 0.0) * ctrl_dt
-    tm[4] = -e[E_WCLUTCH] * (st[S_ECLUTCH] - a_[A_ECL]) / CLUTCH_ENERGY_SCALE
-    tm[5] = -e[E_WRATE] * (a - a_[A_PREV_ACT]) ** 2 if a_[A_PREV_ACT] <= 1.0 else 0.0
+    tm[2] = -e[E_W_YAW_RATE] * yerr * yerr * ctrl_dt
+    tm[3] = -e[E_W_SIDESLIP] * max(abs(beta) - e[E_SIDESLIP_THRESHOLD], 0.0) * ctrl_dt
+    tm[4] = -e[E_W_CLUTCH_SLIP] * (st[S_ECLUTCH] - a_[A_E_CLUTCH]) / CLUTCH_ENERGY_SCALE
+    tm[5] = -e[E_W_ACTION_RATE] * (a - a_[A_PREV_ACTION]) ** 2 if a_[A_PREV_ACTION] <= 1.0 else 0.0
     tm[6] = 0.0
 
     # termination
@@ -219,21 +234,21 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         out = NON_FINITE
         for k in range(NTERM):
             tm[k] = 0.0
-    elif s >= Q[i, Q_SEXIT]:
+    elif s >= Q[i, Q_S_EXIT]:
         out = EXIT
-        w = (Q[i, Q_SEXIT] - a_[A_S]) / max(s - a_[A_S], 1e-9)
+        w = (Q[i, Q_S_EXIT] - a_[A_S]) / max(s - a_[A_S], 1e-9)
         v_exit = a_[A_SPEED] + w * (speed - a_[A_SPEED])
         a_[A_EXIT_SPEED] = v_exit
         a_[A_EXIT_TIME] = a_[A_T] + w * (t - a_[A_T])
-        tm[1] = e[E_WEXIT] * v_exit / Q[i, Q_VGRIP]
-    elif abs(beta) > e[E_BETA_SPIN] or abs(e_psi) > e[E_EPSI_SPIN]:
+        tm[1] = e[E_W_EXIT_SPEED] * v_exit / Q[i, Q_GRIP_SPEED]
+    elif abs(beta) > e[E_SPIN_SIDESLIP] or abs(e_psi) > e[E_SPIN_HEADING]:
         out = SPIN
-    elif abs(e_y) + e[E_HALFCAR] > Q[i, Q_HALFW]:
+    elif abs(e_y) + e[E_HALF_CAR_WIDTH] > Q[i, Q_HALF_WIDTH]:
         out = OFF_TRACK
-    elif u < e[E_USTALL]:
+    elif u < e[E_STALL_SPEED]:
         out = STALLED
     if SPIN <= out <= STALLED:
-        tm[6] = -e[E_WFAIL]
+        tm[6] = -e[E_W_FAILURE]
         a_[A_EXIT_SPEED] = speed if finite else 0.0
         a_[A_EXIT_TIME] = t
     outcome[i] = out
@@ -242,11 +257,11 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         total += tm[k]
     rew[i] = total
 
-    a_[A_PREV_ACT] = a
+    a_[A_PREV_ACTION] = a
     a_[A_S] = s
     a_[A_SPEED] = speed
     a_[A_T] = t
-    a_[A_ECL] = st[S_ECLUTCH]
+    a_[A_E_CLUTCH] = st[S_ECLUTCH]
     observe(i, P, S, C, mode, gear, TR, NPTS, Q, D, noise, obs)
 
 
@@ -285,18 +300,18 @@ def reset_lane_kernel(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode:
                       obs: np.ndarray) -> None:
     """After a car reset: path frame, accumulators, first observation."""
     update_frame(i, S, TR, NPTS, D)
-    D[i, D_CNT] = 0.0  # the driver's first update comes with the first physics step
+    D[i, D_COUNTDOWN] = 0.0  # the driver's first update comes with the first physics step
     st = S[i]
     a_ = A[i]
-    a_[A_PREV_ACT] = NO_ACTION  # the first step has no previous command to compare with
+    a_[A_PREV_ACTION] = NO_ACTION  # the first step has no previous command to compare with
     a_[A_S] = D[i, D_S]
     a_[A_SPEED] = math.sqrt(st[S_U] ** 2 + st[S_V] ** 2)
     a_[A_T] = st[S_T]
-    a_[A_MAXBETA] = 0.0
-    a_[A_YAWSQ] = 0.0
-    a_[A_NYAW] = 0.0
-    a_[A_TC0] = -1.0
-    a_[A_ECL] = st[S_ECLUTCH]
+    a_[A_MAX_ABS_BETA] = 0.0
+    a_[A_YAW_ERROR_SQ_SUM] = 0.0
+    a_[A_YAW_ERROR_COUNT] = 0.0
+    a_[A_CORNER_START_TIME] = -1.0
+    a_[A_E_CLUTCH] = st[S_ECLUTCH]
     a_[A_EXIT_SPEED] = 0.0
     a_[A_EXIT_TIME] = 0.0
     observe(i, P, S, C, mode, gear, TR, NPTS, Q, D, noise, obs)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario.driver import D_PEDAL
-from ..scenario.track import DS, TR_HDG, TR_X, TR_Y
+from ..scenario.track import DS, TR_HEADING, TR_X, TR_Y
 from ..vehicle.dynamics import combined_slips
 from ..vehicle.layout import (
     C_STEER,
@@ -40,7 +40,7 @@ def track_drawing(batch: CornerBatch, lane: int) -> TrackDrawing:
     n = int(batch.NPTS[lane])
     tab = batch.TR[lane, :n]
     j = min(int(sc.geometry.stations()["s_exit"] / DS), n - 1)
-    x, y, h = tab[j, TR_X], tab[j, TR_Y], tab[j, TR_HDG]
+    x, y, h = tab[j, TR_X], tab[j, TR_Y], tab[j, TR_HEADING]
     hw = sc.geometry.half_width
     nx, ny = -math.sin(h) * hw, math.cos(h) * hw
     return TrackDrawing(centre_xy=tab[:, [TR_X, TR_Y]].copy(), half_width=hw,

@@ -102,19 +102,7 @@ from ..vehicle.layout import (
     S_Y,
 )
 from ..vehicle.params import G_ACC, VehicleParams
-from .track import DS, TR_KAP, TR_VREF, TR_X, TR_Y, path_frame, sample
-
-# --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
-(Q_DIR, Q_S0, Q_S1, Q_SAPEX, Q_S2, Q_S3, Q_SEXIT, Q_HALFW, Q_MU, Q_MUE, Q_QZM, Q_VENTRY,
- Q_VAPEX, Q_VGRIP, Q_SPLIT, Q_RADIUS,
- Q_TPREV, Q_LPMIN, Q_KR, Q_DMAX, Q_DRATE, Q_OVERASK, Q_BETA0, Q_KBETA, Q_KYAW, Q_TLIFT,
- Q_THRATE, Q_UP, Q_DOWN, Q_TGEAR, Q_KV, Q_BSHARE, Q_DDT, Q_YAW0, Q_KCS, Q_BCS) = range(36)
-NQ = 36
-
-# --- driver state row D -----------------------------------------------------------------
-(D_IDX, D_STEER, D_THR, D_PEDAL, D_LIFT, D_TGEAR, D_PHASE, D_CNT, D_S, D_EY, D_EPSI,
- D_KAP) = range(12)
-ND = 12
+from .track import DS, TR_KAPPA, TR_V_REF, TR_X, TR_Y, path_frame, sample
 
 PHASES = ("braking", "end_of_braking", "mid_corner", "traction")
 
@@ -187,16 +175,44 @@ class DriverParams:
                              f"{self.downshift}: expected 0 <= downshift < upshift <= 1")
 
 
+# --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
+#: the scenario columns of Q (the constant of "x_y" is ``Q_X_Y``): turn direction (+1 left,
+#: -1 right), stations (m) of the corner's start, the arc's start, the apex, the arc's end,
+#: the corner's end and the exit line, half the road width (m), road friction scale, the
+#: driver's effective lateral friction, downforce per unit mass and speed squared
+#: 0.5 rho S cz / m (1/m), entry, apex-target and grip-limit speeds (m/s), split-friction
+#: scale and arc radius (m)
+SCENARIO_NAMES = (
+    "direction", "s0", "s1", "s_apex", "s2", "s3", "s_exit", "half_width", "mu", "mu_eff",
+    "qz_per_mass", "entry_speed", "apex_speed", "grip_speed", "split_mu", "radius",
+)
+#: every column of Q: the scenario columns, then one per :class:`DriverParams` field
+Q_NAMES = SCENARIO_NAMES + tuple(f.name for f in fields(DriverParams))
+(Q_DIRECTION, Q_S0, Q_S1, Q_S_APEX, Q_S2, Q_S3, Q_S_EXIT, Q_HALF_WIDTH, Q_MU, Q_MU_EFF,
+ Q_QZ_PER_MASS, Q_ENTRY_SPEED, Q_APEX_SPEED, Q_GRIP_SPEED, Q_SPLIT_MU, Q_RADIUS,
+ Q_PREVIEW_TIME, Q_PREVIEW_MIN, Q_YAW_DAMPING, Q_MAX_STEER, Q_STEER_RATE, Q_COUNTERSTEER,
+ Q_COUNTERSTEER_BETA, Q_OVERASK, Q_BETA_LIFT, Q_LIFT_GAIN_BETA, Q_YAW_LIFT, Q_LIFT_GAIN_YAW,
+ Q_LIFT_LAG, Q_THROTTLE_RATE, Q_UPSHIFT, Q_DOWNSHIFT, Q_MIN_GEAR_TIME, Q_SPEED_GAIN,
+ Q_BRAKE_SHARE, Q_UPDATE_DT) = range(len(Q_NAMES))
+NQ = len(Q_NAMES)
+FIRST_DRIVER_COLUMN = len(SCENARIO_NAMES)  # first driver column
+
+# --- driver state row D -----------------------------------------------------------------
+#: the driver's state: row of the centreline table it last projected on, road-wheel steer
+#: (rad), throttle, brake pedal, slide-reflex lift, time in gear (s), phase (index into
+#: :data:`PHASES`), physics steps to its next update, path frame (station s, lateral
+#: offset e_y, heading error e_psi, road curvature under the car)
+D_NAMES = ("track_index", "steer", "throttle", "pedal", "lift", "time_in_gear", "phase",
+           "countdown", "s", "e_y", "e_psi", "kappa")
+(D_TRACK_INDEX, D_STEER, D_THROTTLE, D_PEDAL, D_LIFT, D_TIME_IN_GEAR, D_PHASE, D_COUNTDOWN,
+ D_S, D_EY, D_EPSI, D_KAPPA) = range(len(D_NAMES))
+ND = len(D_NAMES)
+
+
 def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
-    """Copy ``d`` into the driver columns of the scenario row ``q``."""
-    q[Q_TPREV], q[Q_LPMIN], q[Q_KR] = d.preview_time, d.preview_min, d.yaw_damping
-    q[Q_DMAX], q[Q_DRATE], q[Q_OVERASK] = d.max_steer, d.steer_rate, d.overask
-    q[Q_BETA0], q[Q_KBETA], q[Q_KYAW] = d.beta_lift, d.lift_gain_beta, d.lift_gain_yaw
-    q[Q_TLIFT], q[Q_THRATE] = d.lift_lag, d.throttle_rate
-    q[Q_UP], q[Q_DOWN], q[Q_TGEAR] = d.upshift, d.downshift, d.min_gear_time
-    q[Q_KV], q[Q_BSHARE], q[Q_DDT] = d.speed_gain, d.brake_share, d.update_dt
-    q[Q_YAW0] = d.yaw_lift
-    q[Q_KCS], q[Q_BCS] = d.countersteer, d.countersteer_beta
+    """Copy ``d`` into the driver columns of the scenario row ``q`` (one per field)."""
+    for k, f in enumerate(fields(DriverParams)):
+        q[FIRST_DRIVER_COLUMN + k] = getattr(d, f.name)
 
 
 def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, float]:
@@ -256,7 +272,7 @@ def corner_speed(kappa: float, mu_eff: float, qzm: float, g: float, v_cap: float
 def fill_speed_profile(table: np.ndarray, n: int, mu_eff: float, qzm: float, g: float,
                        aggressiveness: float, brake_share: float, v_entry: float,
                        s_apex: float) -> None:
-    """The driver's target speed (column TR_VREF) up to the apex.
+    """The driver's target speed (column TR_V_REF) up to the apex.
 
     ``aggressiveness * corner_speed(kappa)`` where the road curves, reached by braking
     backwards at ``brake_share`` of the friction circle left over by the lateral
@@ -266,17 +282,17 @@ def fill_speed_profile(table: np.ndarray, n: int, mu_eff: float, qzm: float, g: 
     j_apex = min(int(s_apex / DS), n - 1)
     v_next = 1e9
     for j in range(n - 1, -1, -1):
-        vc = aggressiveness * corner_speed(table[j, TR_KAP], mu_eff, qzm, g, 1e3)
+        vc = aggressiveness * corner_speed(table[j, TR_KAPPA], mu_eff, qzm, g, 1e3)
         if j >= j_apex:
             v_next = min(v_next, vc)
-            table[j, TR_VREF] = v_next
+            table[j, TR_V_REF] = v_next
             continue
         a_tot = mu_eff * (g + qzm * v_next * v_next)
-        a_lat = v_next * v_next * abs(table[j, TR_KAP])
+        a_lat = v_next * v_next * abs(table[j, TR_KAPPA])
         a_lon = brake_share * math.sqrt(max(a_tot * a_tot - a_lat * a_lat, 0.0))
         v = min(math.sqrt(v_next * v_next + 2.0 * a_lon * DS), vc)
         v_next = v
-        table[j, TR_VREF] = min(v, v_entry)
+        table[j, TR_V_REF] = min(v, v_entry)
 
 
 @jit
@@ -296,19 +312,19 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     ``P``, ``S``, ``C`` are the car's rows of the core's arrays, ``table`` its centreline
     (``n`` rows), ``Q`` its scenario row and ``D`` its driver-state row.
     """
-    ddt = Q[Q_DDT]
+    ddt = Q[Q_UPDATE_DT]
     u, v, r = S[S_U], S[S_V], S[S_R]
     x, y, psi = S[S_X], S[S_Y], S[S_PSI]
-    j, s, e_y, e_psi = path_frame(table, n, x, y, psi, int(D[D_IDX]))
-    D[D_IDX] = j
-    kap = sample(table, n, s, TR_KAP)
-    D[D_S], D[D_EY], D[D_EPSI], D[D_KAP] = s, e_y, e_psi, kap
+    j, s, e_y, e_psi = path_frame(table, n, x, y, psi, int(D[D_TRACK_INDEX]))
+    D[D_TRACK_INDEX] = j
+    kap = sample(table, n, s, TR_KAPPA)
+    D[D_S], D[D_EY], D[D_EPSI], D[D_KAPPA] = s, e_y, e_psi, kap
     uu = max(u, 1.0)
-    dirn = Q[Q_DIR]
+    dirn = Q[Q_DIRECTION]
     m, l = P[P_M], P[P_L]
 
     # --- steering: preview point, pure pursuit, yaw-rate damping, authority and rate limits
-    lp = max(Q[Q_LPMIN], Q[Q_TPREV] * uu)
+    lp = max(Q[Q_PREVIEW_MIN], Q[Q_PREVIEW_TIME] * uu)
     dx = sample(table, n, s + lp, TR_X) - x
     dy = sample(table, n, s + lp, TR_Y) - y
     c, sn = math.cos(psi), math.sin(psi)
@@ -316,12 +332,12 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     yv = -sn * dx + c * dy
     k_cmd = 2.0 * yv / max(xv * xv + yv * yv, 1.0)
     beta = math.atan2(v, uu)
-    delta = l * k_cmd + Q[Q_KR] * (uu * k_cmd - r)
+    delta = l * k_cmd + Q[Q_YAW_DAMPING] * (uu * k_cmd - r)
     # counter-steer: front wheels turned towards the direction of travel in a slide
-    b_cs = Q[Q_BCS]
-    delta += Q[Q_KCS] * (beta - min(max(beta, -b_cs), b_cs))
-    delta = min(max(delta, -Q[Q_DMAX]), Q[Q_DMAX])
-    step = Q[Q_DRATE] * ddt
+    b_cs = Q[Q_COUNTERSTEER_BETA]
+    delta += Q[Q_COUNTERSTEER] * (beta - min(max(beta, -b_cs), b_cs))
+    delta = min(max(delta, -Q[Q_MAX_STEER]), Q[Q_MAX_STEER])
+    step = Q[Q_STEER_RATE] * ddt
     delta = D[D_STEER] + min(max(delta - D[D_STEER], -step), step)
     D[D_STEER] = delta
 
@@ -333,41 +349,41 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     drag_force = qa * P[P_CX] * u * abs(u)
     thr_target = 0.0
     a_brake = 0.0
-    if s < Q[Q_SAPEX]:
+    if s < Q[Q_S_APEX]:
         s_look = s + 0.3 * uu
-        v_ref = sample(table, n, s_look, TR_VREF)
-        v_a = sample(table, n, s_look + DS, TR_VREF)
+        v_ref = sample(table, n, s_look, TR_V_REF)
+        v_a = sample(table, n, s_look + DS, TR_V_REF)
         a_ff = max((v_ref * v_ref - v_a * v_a) / (2.0 * DS), 0.0)
         err = u - v_ref
         if err > 0.0 and (a_ff > 0.0 or err > 0.5):
-            a_brake = a_ff + Q[Q_KV] * err
+            a_brake = a_ff + Q[Q_SPEED_GAIN] * err
         else:
-            force = drag_force + m * Q[Q_KV] * (v_ref - u)
+            force = drag_force + m * Q[Q_SPEED_GAIN] * (v_ref - u)
             thr_target = _drive_force_throttle(P, we, tau, force)
         phase = 0.0 if s < Q[Q_S0] else (1.0 if s < Q[Q_S1] else 2.0)
     else:
         phase = 3.0
-        fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZM] * m * u * u
+        fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
         fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
-        cap = math.sqrt(max((Q[Q_MUE] * fz2) ** 2 - fy2 * fy2, 0.0))
+        cap = math.sqrt(max((Q[Q_MU_EFF] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
     D[D_PHASE] = phase
 
     # --- slide reflex: lift on sideslip beyond beta_lift and on yaw-rate excess, with a lag
-    b_ex = max(abs(beta) - Q[Q_BETA0], 0.0)
-    r_ex = max(dirn * (r - u * kap) - Q[Q_YAW0], 0.0)
-    z = Q[Q_KBETA] * b_ex + Q[Q_KYAW] * r_ex
-    D[D_LIFT] += (z - D[D_LIFT]) * min(ddt / Q[Q_TLIFT], 1.0)
+    b_ex = max(abs(beta) - Q[Q_BETA_LIFT], 0.0)
+    r_ex = max(dirn * (r - u * kap) - Q[Q_YAW_LIFT], 0.0)
+    z = Q[Q_LIFT_GAIN_BETA] * b_ex + Q[Q_LIFT_GAIN_YAW] * r_ex
+    D[D_LIFT] += (z - D[D_LIFT]) * min(ddt / Q[Q_LIFT_LAG], 1.0)
     thr_target *= max(1.0 - D[D_LIFT], 0.0)
-    thr = D[D_THR]
-    thr = min(thr_target, thr + Q[Q_THRATE] * ddt)
-    D[D_THR] = thr
+    thr = D[D_THROTTLE]
+    thr = min(thr_target, thr + Q[Q_THROTTLE_RATE] * ddt)
+    D[D_THROTTLE] = thr
 
     # --- brakes: a deceleration request turned into pedal and wheel torques
     pedal = 0.0
     if a_brake > 0.0:
         g = P[P_G]
-        a_cap = Q[Q_MUE] * (g + Q[Q_QZM] * u * u)
+        a_cap = Q[Q_MU_EFF] * (g + Q[Q_QZ_PER_MASS] * u * u)
         a_brake = min(a_brake, a_cap)
         r_mean = 0.5 * (P[P_R1] + P[P_R2])
         pedal = min(max((m * a_brake - drag_force) * r_mean / P[P_BMAX], 0.0), 1.0)
@@ -385,10 +401,10 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     # --- road friction per wheel: split friction on the inner half of the road after the apex
     mu = Q[Q_MU]
     mu11 = mu12 = mu21 = mu22 = mu
-    if Q[Q_SPLIT] < 1.0 and s > Q[Q_SAPEX]:
+    if Q[Q_SPLIT_MU] < 1.0 and s > Q[Q_S_APEX]:
         ce, se = math.cos(e_psi), math.sin(e_psi)
         t1, t2, a1, a2 = P[P_T1], P[P_T2], P[P_A1], P[P_A2]
-        low = mu * Q[Q_SPLIT]
+        low = mu * Q[Q_SPLIT_MU]
         if dirn * (e_y + 0.5 * t1 * ce + a1 * se) > 0.0:
             mu11 = low
         if dirn * (e_y - 0.5 * t1 * ce + a1 * se) > 0.0:
@@ -400,13 +416,13 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     C[C_MU11], C[C_MU12], C[C_MU21], C[C_MU22] = mu11, mu12, mu21, mu22
 
     # --- gears on engine speed, with a minimum time in gear
-    D[D_TGEAR] += ddt
-    if D[D_TGEAR] >= Q[Q_TGEAR]:
+    D[D_TIME_IN_GEAR] += ddt
+    if D[D_TIME_IN_GEAR] >= Q[Q_MIN_GEAR_TIME]:
         rev = P[P_REVLIM]
-        if we > Q[Q_UP] * rev and gear < int(P[P_NGEAR]):
+        if we > Q[Q_UPSHIFT] * rev and gear < int(P[P_NGEAR]):
             gear_arr[i] = gear + 1
-            D[D_TGEAR] = 0.0
+            D[D_TIME_IN_GEAR] = 0.0
         elif gear > 1 and (we < 0.3 * rev or (phase < 3.0 and we * tau / overall_ratio(
-                P, gear - 1) < Q[Q_DOWN] * rev)):
+                P, gear - 1) < Q[Q_DOWNSHIFT] * rev)):
             gear_arr[i] = gear - 1
-            D[D_TGEAR] = 0.0
+            D[D_TIME_IN_GEAR] = 0.0

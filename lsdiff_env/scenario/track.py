@@ -28,8 +28,10 @@ import numpy as np
 from ..vehicle._jit import jit
 
 DS = 0.5  # m, spacing of the centreline table
-TR_X, TR_Y, TR_HDG, TR_KAP, TR_VREF = range(5)
-NTR = 5
+#: columns of the centreline table: position, heading, curvature, driver's target speed
+TR_NAMES = ("x", "y", "heading", "kappa", "v_ref")
+TR_X, TR_Y, TR_HEADING, TR_KAPPA, TR_V_REF = range(len(TR_NAMES))
+NTR = len(TR_NAMES)
 TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs road ahead)
 
 
@@ -118,7 +120,7 @@ def _curvature(s: float, s0: float, lc: float, la: float, k0: float) -> float:
 @jit
 def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
                      k0: float) -> None:
-    """Fill rows 0..n-1 of ``table`` (columns TR_X..TR_KAP) for the corner.
+    """Fill rows 0..n-1 of ``table`` (columns TR_X..TR_KAPPA) for the corner.
 
     ``k0`` = direction / R (1/m).  Heading is exact; positions integrate cos/sin of the
     heading by Simpson's rule over each DS interval (error far below a millimetre).
@@ -136,8 +138,8 @@ def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
             y += DS * (math.sin(ha) + 4.0 * math.sin(hm) + math.sin(hb)) / 6.0
         table[j, TR_X] = x
         table[j, TR_Y] = y
-        table[j, TR_HDG] = _heading(s, s0, lc, la, k0)
-        table[j, TR_KAP] = _curvature(s, s0, lc, la, k0)
+        table[j, TR_HEADING] = _heading(s, s0, lc, la, k0)
+        table[j, TR_KAPPA] = _curvature(s, s0, lc, la, k0)
 
 
 @jit
@@ -178,7 +180,7 @@ def path_frame(table: np.ndarray, n: int, x: float, y: float, psi: float,
         j -= 1
         d = dp
     # chord j -> j+1; step back one chord if the car is behind row j
-    h = table[j, TR_HDG]
+    h = table[j, TR_HEADING]
     c, sn = math.cos(h), math.sin(h)
     along = (x - table[j, TR_X]) * c + (y - table[j, TR_Y]) * sn
     if along < 0.0 and j > 0:
@@ -191,7 +193,7 @@ def path_frame(table: np.ndarray, n: int, x: float, y: float, psi: float,
     along = (x - x0) * tx + (y - y0) * ty
     e_y = tx * (y - y0) - ty * (x - x0)
     t = min(max(along / DS, 0.0), 1.0)
-    hdg = table[j, TR_HDG] + t * (table[j + 1, TR_HDG] - table[j, TR_HDG])
+    hdg = table[j, TR_HEADING] + t * (table[j + 1, TR_HEADING] - table[j, TR_HEADING])
     s = j * DS + along
     return j, s, e_y, wrap_angle(psi - hdg)
 

@@ -102,7 +102,7 @@ from .layout import (
     S_EAERO,
     S_EBRAKE,
     S_ECLUTCH,
-    S_EENG,
+    S_EENGINE,
     S_ESHIFT,
     S_ETYRE,
     S_GEARPREV,
@@ -431,7 +431,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
                 p, throttle, steer, gear, te, we, b11, b12, b21, b22)
 
     # energy bookkeeping (powers at the start of the step)
-    S[S_EENG] += dt * te * we
+    S[S_EENGINE] += dt * te * we
     S[S_ETYRE] -= dt * (fx11 * (vx11 - w11 * r1) + fy11 * vy11 + fx12 * (vx12 - w12 * r1)
                         + fy12 * vy12 + fx21 * (vx21 - w21 * r2) + fy21 * vy2
                         + fx22 * (vx22 - w22 * r2) + fy22 * vy2)

@@ -21,18 +21,42 @@ from .params import G_ACC, VehicleParams
 MAP_N = 16  # engine map points (Driveline.MAX_MAP_POINTS)
 GEAR_N = 8  # gears (Driveline.MAX_GEARS)
 
-P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2 = range(10)
-P_R1, P_Q1F, P_Q2F, P_Q3F, P_Q4F, P_CF, P_EF = range(10, 17)
-P_R2, P_Q1R, P_Q2R, P_Q3R, P_Q4R, P_CR, P_ER = range(17, 24)
-P_RHO, P_S, P_CX, P_CZ, P_BAL, P_HDRAG = range(24, 30)
-P_DRAG0, P_DRAGC, P_IDLE, P_REVLIM, P_NMAP, P_NGEAR, P_FINAL = range(30, 37)
-P_JE, P_JC, P_JA, P_JW = range(37, 41)
-P_LD, P_HD, P_KS, P_KC, P_PMAX, P_EPS, P_ACT_TAU, P_ACT_RATE, P_ACT_ON = range(41, 50)
-P_BMAX, P_BFRONT, P_G, P_V0 = range(50, 54)
-P_MAP_W = 54
+#: scalar columns of P, in order (the constant of "x_y" is ``P_XY``); the engine map and
+#: the gear ratios follow as the blocks of :data:`P_BLOCKS`
+PARAM_NAMES = (
+    # chassis [4.1-4.3]: mass, yaw inertia, axle distances, tracks, height of G, wheelbase,
+    # lateral load-transfer coefficients B1, B2 [4.12, 4.13]
+    "m", "J", "a1", "a2", "t1", "t2", "h", "l", "b1", "b2",
+    # front and rear tyres: rolling radius and Magic Formula coefficients [1.25-1.29]
+    "r1", "q1f", "q2f", "q3f", "q4f", "cf", "ef",
+    "r2", "q1r", "q2r", "q3r", "q4r", "cr", "er",
+    # aero: air density, frontal area, drag and downforce coefficients, front downforce
+    # share, drag-line height
+    "rho", "s", "cx", "cz", "bal", "hdrag",
+    # engine and gearbox: closed-throttle drag T0 + c We, idle and rev limit, map points,
+    # gears, final drive; inertias
+    "drag0", "dragc", "idle", "revlim", "nmap", "ngear", "final",
+    "je", "jc", "ja", "jw",
+    # differential [4.21-4.35] and its actuator (on = 1.0 when the lag is simulated)
+    "ld", "hd", "ks", "kc", "pmax", "eps", "act_tau", "act_rate", "act_on",
+    # brakes, gravity, slip regularisation speed
+    "bmax", "bfront", "g", "v0",
+)
+(P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2,
+ P_R1, P_Q1F, P_Q2F, P_Q3F, P_Q4F, P_CF, P_EF,
+ P_R2, P_Q1R, P_Q2R, P_Q3R, P_Q4R, P_CR, P_ER,
+ P_RHO, P_S, P_CX, P_CZ, P_BAL, P_HDRAG,
+ P_DRAG0, P_DRAGC, P_IDLE, P_REVLIM, P_NMAP, P_NGEAR, P_FINAL,
+ P_JE, P_JC, P_JA, P_JW,
+ P_LD, P_HD, P_KS, P_KC, P_PMAX, P_EPS, P_ACT_TAU, P_ACT_RATE, P_ACT_ON,
+ P_BMAX, P_BFRONT, P_G, P_V0) = range(len(PARAM_NAMES))
+#: array blocks after the scalars: (name, length); engine speeds (rad/s), full-throttle
+#: torques (N m) and gear ratios
+P_BLOCKS = (("map_w", MAP_N), ("map_t", MAP_N), ("gear", GEAR_N))
+P_MAP_W = len(PARAM_NAMES)
 P_MAP_T = P_MAP_W + MAP_N
 P_GEAR = P_MAP_T + MAP_N
-NP = P_GEAR + GEAR_N
+NP = len(PARAM_NAMES) + sum(n for _, n in P_BLOCKS)
 
 V_REG = 1.0  # m/s, slip-denominator regularisation sqrt((W R)^2 + V_REG^2), see tyre.py
 
@@ -43,7 +67,7 @@ STATE_NAMES = (
     "t",
 )
 (S_U, S_V, S_R, S_W11, S_W12, S_W21, S_W22, S_X, S_Y, S_PSI, S_AX, S_AY, S_PACT, S_TF,
- S_EENG, S_ETYRE, S_ECLUTCH, S_EBRAKE, S_EAERO, S_ESHIFT, S_NSWITCH, S_GEARPREV,
+ S_EENGINE, S_ETYRE, S_ECLUTCH, S_EBRAKE, S_EAERO, S_ESHIFT, S_NSWITCH, S_GEARPREV,
  S_T) = range(len(STATE_NAMES))
 NS = len(STATE_NAMES)
 

@@ -23,7 +23,7 @@ from .layout import (
     S_EAERO,
     S_EBRAKE,
     S_ECLUTCH,
-    S_EENG,
+    S_EENGINE,
     S_ESHIFT,
     S_ETYRE,
     S_NSWITCH,
@@ -202,7 +202,7 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
                 f"the simulation became non-finite at t = {t + control_dt:.3f} s; "
                 "check the parameters (or report a bug with them)")
     s = car.S[0]
-    energy = {"engine": s[S_EENG], "tyre": s[S_ETYRE], "clutch": s[S_ECLUTCH],
+    energy = {"engine": s[S_EENGINE], "tyre": s[S_ETYRE], "clutch": s[S_ECLUTCH],
               "brake": s[S_EBRAKE], "aero": s[S_EAERO], "shift": s[S_ESHIFT],
               "kinetic_start": ke0,
               "kinetic_end": kinetic_energy(params, s, int(car.gear[0]))}
