@@ -50,28 +50,17 @@ from .kernel import (
     E_SPIN_HEADING,
     E_SPIN_SIDESLIP,
     E_STALL_SPEED,
-    E_W_ACTION_RATE,
-    E_W_CLUTCH_SLIP,
-    E_W_EXIT_SPEED,
-    E_W_FAILURE,
-    E_W_PROGRESS,
-    E_W_SIDESLIP,
-    E_W_YAW_RATE,
     NA,
     NE,
     NOBS,
     NON_FINITE,
-    NTERM,
     OUTCOMES,
+    WEIGHT_COLUMNS,
     reset_lane_kernel,
     step_parallel,
     step_serial,
 )
-
-_WEIGHT_COLS = {"progress": E_W_PROGRESS, "exit_speed": E_W_EXIT_SPEED,
-                "yaw_rate": E_W_YAW_RATE, "sideslip": E_W_SIDESLIP,
-                "clutch_slip": E_W_CLUTCH_SLIP, "action_rate": E_W_ACTION_RATE,
-                "failure": E_W_FAILURE}
+from .reward import NTERM
 
 
 class CornerBatch:
@@ -156,7 +145,7 @@ class CornerBatch:
 
         e = self.E[i]
         for name, w in cfg.weights.items():
-            e[_WEIGHT_COLS[name]] = w
+            e[WEIGHT_COLUMNS[name]] = w
         e[E_SIDESLIP_THRESHOLD], e[E_SPIN_SIDESLIP] = cfg.sideslip_threshold, cfg.spin_sideslip
         e[E_SPIN_HEADING], e[E_STALL_SPEED] = cfg.spin_heading, cfg.stall_speed
         c = params.chassis

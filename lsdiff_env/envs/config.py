@@ -21,19 +21,9 @@ from ..scenario.driver import DriverParams, grip_limit
 from ..scenario.track import CornerGeometry
 from ..vehicle import VehicleParams, get_preset
 from ..vehicle.presets import PRESETS
+from .reward import DEFAULT_WEIGHTS
 
 Range = float | tuple[float, float]
-
-#: default reward weights (names of the reward terms in ``info["reward_terms"]``)
-REWARD_WEIGHTS: dict[str, float] = {
-    "progress": 1.0,      # sum over a finished episode: weight x 1
-    "exit_speed": 10.0,   # x exit speed / grip-limit speed of the arc, at the exit line
-    "yaw_rate": 1.0,      # x (r - u kappa)^2 dt, (rad/s)^2 s
-    "sideslip": 1.0,      # x max(|beta| - sideslip_threshold, 0) dt, rad s
-    "clutch_slip": 1.0,   # x clutch slip energy / 100 kJ
-    "action_rate": 0.01,  # x (a_k - a_{k-1})^2
-    "failure": 5.0,       # once, on spin, off_track or stalled
-}
 
 #: options that fix array shapes or the time step: constructor only, not reset(options)
 CONSTRUCTOR_ONLY = ("control_hz", "physics_dt")
@@ -218,15 +208,15 @@ class CornerConfig:
             raise ValueError(f"option sideslip_threshold = {self.sideslip_threshold} must be "
                              f"below spin_sideslip = {self.spin_sideslip} (rad)")
         # reward weights
-        weights = dict(REWARD_WEIGHTS)
+        weights = dict(DEFAULT_WEIGHTS)
         if self.reward_weights is not None:
             if not isinstance(self.reward_weights, Mapping):
                 raise ValueError(f"option reward_weights = {self.reward_weights!r} is invalid:"
-                                 f" expected a dict with keys in {list(REWARD_WEIGHTS)}")
-            bad = sorted(set(self.reward_weights) - set(REWARD_WEIGHTS))
+                                 f" expected a dict with keys in {list(DEFAULT_WEIGHTS)}")
+            bad = sorted(set(self.reward_weights) - set(DEFAULT_WEIGHTS))
             if bad:
                 raise ValueError(f"option reward_weights has unknown keys {bad}: the reward "
-                                 f"terms are {list(REWARD_WEIGHTS)}")
+                                 f"terms are {list(DEFAULT_WEIGHTS)}")
             for k, w in self.reward_weights.items():
                 weights[k] = _check_number(f"reward_weights[{k!r}]", w, 0.0, 1e6, "")
         put(self, "_weights", tuple(weights.items()))

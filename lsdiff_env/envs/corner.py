@@ -21,7 +21,8 @@ from ..vehicle.layout import (
 from . import scene
 from .batch import CornerBatch
 from .config import CornerConfig, Range
-from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TERM_NAMES, TIMEOUT
+from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TIMEOUT
+from .reward import TERM_NAMES, rewards_doc
 
 
 def observation_space() -> spaces.Box:
@@ -123,16 +124,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     The reward is the sum of named terms, each in ``info["reward_terms"]`` every step, with
     weights from ``reward_weights`` (defaults in brackets):
 
-    - ``progress`` [1]: weight x (distance travelled along the road) / (distance from the
-      start to the exit line): a finished episode collects the weight once.
-    - ``exit_speed`` [10]: at the exit line only, weight x exit speed / grip-limit speed of
-      the arc (the corner's natural speed scale).
-    - ``yaw_rate`` [1]: -weight x (r - u kappa)^2 dt, kappa the road's curvature under the
-      car (yaw stability against the path's yaw rate; (rad/s)^2 s).
-    - ``sideslip`` [1]: -weight x max(|beta| - ``sideslip_threshold``, 0) dt (rad s).
-    - ``clutch_slip`` [1]: -weight x clutch slip energy of the step / 100 kJ.
-    - ``action_rate`` [0.01]: -weight x (a_k - a_{k-1})^2 (zero at the first step).
-    - ``failure`` [5]: -weight once, when the episode ends by spin, off_track or stalled.
+    {reward_terms}
 
     Over fixed-p policies on fixed seeds the return ranks finished episodes like their exit
     speed does (``tests/test_env_physics.py`` states the rank correlation).
@@ -347,6 +339,25 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     def episode_info(self) -> dict[str, Any]:
         """The final-info keys for the episode so far (outcome "running" while it runs)."""
         return self._batch.final_info(0)
+
+
+def _fill_docstring(doc: str) -> str:
+    """Put the generated tables (rewards, observations, options) into a docstring
+    template: each ``{marker}`` line becomes the table, indented like the marker."""
+    tables = {"reward_terms": rewards_doc()}
+    lines = []
+    for line in doc.splitlines():
+        key = line.strip()
+        if key.startswith("{") and key.endswith("}") and key[1:-1] in tables:
+            indent = line[:len(line) - len(line.lstrip())]
+            lines.extend(indent + row if row else row
+                         for row in tables[key[1:-1]].splitlines())
+        else:
+            lines.append(line)
+    return "\n".join(lines)
+
+
+LSDiffCornerEnv.__doc__ = _fill_docstring(LSDiffCornerEnv.__doc__ or "")
 
 
 def _registered_max_steps(spec: Any) -> int | None:

@@ -12,7 +12,8 @@ environments can never disagree.  Array layouts (all float64 unless stated):
 * ``E`` (N, NE) reward weights and limits, ``A`` (N, NA) episode accumulators (below);
 * ``act`` (N,) actions in [-1, 1], ``active`` (N,) uint8 lanes to step, ``noise``
   (N, NOBS) sensor noise, ``obs`` (N, NOBS) float32, ``rew`` (N,), ``terms`` (N, NTERM),
-  ``outcome`` (N,) int64.
+  ``outcome`` (N,) int64; the reward terms' names, weights and indices come from
+  :mod:`.reward`.
 """
 
 from __future__ import annotations
@@ -65,6 +66,18 @@ from ..vehicle.layout import (
     S_X,
     S_Y,
 )
+from .reward import (
+    CLUTCH_ENERGY_SCALE,
+    NTERM,
+    TERM_ACTION_RATE,
+    TERM_CLUTCH_SLIP,
+    TERM_EXIT_SPEED,
+    TERM_FAILURE,
+    TERM_NAMES,
+    TERM_PROGRESS,
+    TERM_SIDESLIP,
+    TERM_YAW_RATE,
+)
 
 # --- observation ----------------------------------------------------------------------------
 OBS_NAMES: tuple[str, ...] = (
@@ -86,12 +99,7 @@ KAP_SCALE = 20.0  # m: curvature times this
 DIST_SCALE = 200.0  # m
 PREVIEW = (0.0, 20.0, 40.0, 60.0)  # m, curvature preview distances
 
-# --- reward terms -----------------------------------------------------------------------
-TERM_NAMES: tuple[str, ...] = ("progress", "exit_speed", "yaw_rate", "sideslip",
-                               "clutch_slip", "action_rate", "failure")
-NTERM = len(TERM_NAMES)
 NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACTION
-CLUTCH_ENERGY_SCALE = 1.0e5  # J of clutch slip energy per unit of the clutch_slip term
 
 # --- outcomes ---------------------------------------------------------------------------
 OUTCOMES: tuple[str, ...] = ("running", "exit", "spin", "off_track", "stalled", "timeout",
@@ -110,6 +118,8 @@ E_NAMES = tuple(f"w_{name}" for name in TERM_NAMES) + (
  E_W_FAILURE, E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED,
  E_HALF_CAR_WIDTH, E_CONTROL_DT, E_DRIVER_STEPS) = range(len(E_NAMES))
 NE = len(E_NAMES)
+#: E column of each reward term's weight, by term name
+WEIGHT_COLUMNS: dict[str, int] = {name: E_NAMES.index(f"w_{name}") for name in TERM_NAMES}
 
 # --- episode accumulators A (the constant of "x_y" is ``A_X_Y``) ---------------------------
 #: previous action (:data:`NO_ACTION` before the first step), station (m), speed (m/s) and
@@ -219,13 +229,17 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
 
     # reward terms
     tm = terms[i]
-    tm[0] = e[E_W_PROGRESS] * (min(s, Q[i, Q_S_EXIT]) - a_[A_S]) / Q[i, Q_S_EXIT]
-    tm[1] = 0.0
-    tm[2] = -e[E_W_YAW_RATE] * yerr * yerr * ctrl_dt
-    tm[3] = -e[E_W_SIDESLIP] * max(abs(beta) - e[E_SIDESLIP_THRESHOLD], 0.0) * ctrl_dt
-    tm[4] = -e[E_W_CLUTCH_SLIP] * (st[S_ECLUTCH] - a_[A_E_CLUTCH]) / CLUTCH_ENERGY_SCALE
-    tm[5] = -e[E_W_ACTION_RATE] * (a - a_[A_PREV_ACTION]) ** 2 if a_[A_PREV_ACTION] <= 1.0 else 0.0
-    tm[6] = 0.0
+    tm[TERM_PROGRESS] = (e[E_W_PROGRESS] * (min(s, Q[i, Q_S_EXIT]) - a_[A_S])
+                         / Q[i, Q_S_EXIT])
+    tm[TERM_EXIT_SPEED] = 0.0
+    tm[TERM_YAW_RATE] = -e[E_W_YAW_RATE] * yerr * yerr * ctrl_dt
+    tm[TERM_SIDESLIP] = (-e[E_W_SIDESLIP] * max(abs(beta) - e[E_SIDESLIP_THRESHOLD], 0.0)
+                         * ctrl_dt)
+    tm[TERM_CLUTCH_SLIP] = (-e[E_W_CLUTCH_SLIP] * (st[S_ECLUTCH] - a_[A_E_CLUTCH])
+                            / CLUTCH_ENERGY_SCALE)
+    tm[TERM_ACTION_RATE] = (-e[E_W_ACTION_RATE] * (a - a_[A_PREV_ACTION]) ** 2
+                            if a_[A_PREV_ACTION] <= 1.0 else 0.0)
+    tm[TERM_FAILURE] = 0.0
 
     # termination
     out = RUNNING
@@ -240,7 +254,7 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         v_exit = a_[A_SPEED] + w * (speed - a_[A_SPEED])
         a_[A_EXIT_SPEED] = v_exit
         a_[A_EXIT_TIME] = a_[A_T] + w * (t - a_[A_T])
-        tm[1] = e[E_W_EXIT_SPEED] * v_exit / Q[i, Q_GRIP_SPEED]
+        tm[TERM_EXIT_SPEED] = e[E_W_EXIT_SPEED] * v_exit / Q[i, Q_GRIP_SPEED]
     elif abs(beta) > e[E_SPIN_SIDESLIP] or abs(e_psi) > e[E_SPIN_HEADING]:
         out = SPIN
     elif abs(e_y) + e[E_HALF_CAR_WIDTH] > Q[i, Q_HALF_WIDTH]:
@@ -248,7 +262,7 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
     elif u < e[E_STALL_SPEED]:
         out = STALLED
     if SPIN <= out <= STALLED:
-        tm[6] = -e[E_W_FAILURE]
+        tm[TERM_FAILURE] = -e[E_W_FAILURE]
         a_[A_EXIT_SPEED] = speed if finite else 0.0
         a_[A_EXIT_TIME] = t
     outcome[i] = out

@@ -29,7 +29,8 @@ from . import scene
 from .batch import CornerBatch
 from .config import config_from_kwargs
 from .corner import action_space, check_action, observation_space
-from .kernel import OBS_NAMES, TERM_NAMES, TIMEOUT
+from .kernel import OBS_NAMES, TIMEOUT
+from .reward import TERM_NAMES
 
 FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 

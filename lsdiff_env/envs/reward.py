@@ -1,0 +1,64 @@
+"""The reward terms of the cornering environment: one table, everything else derived.
+
+Each :class:`RewardTerm` gives a term's name (the key in ``info["reward_terms"]`` and in the
+``reward_weights`` option), its default weight and what it measures.  From :data:`TERMS`
+come :data:`TERM_NAMES`, :data:`DEFAULT_WEIGHTS`, the term indices ``TERM_*`` the compiled
+kernel writes, the weight columns of the kernel's E row and the Rewards section of the
+environment's docstring (:func:`rewards_doc`).  The formula of each term lives in
+:func:`lsdiff_env.envs.kernel._lane_step`, next to its index.
+
+Adding a term: a row here, its ``TERM_*`` constant below, its ``E_W_*`` column constant in
+:mod:`.kernel` (the import fails until both exist) and its formula in the kernel.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from dataclasses import dataclass
+
+CLUTCH_ENERGY_SCALE = 1.0e5  # J of clutch slip energy per unit of the clutch_slip term
+
+
+@dataclass(frozen=True)
+class RewardTerm:
+    """One reward term: ``name``, default ``weight`` and ``doc``, what the term adds to the
+    reward each control step (in words and units, the weight included)."""
+
+    name: str
+    weight: float
+    doc: str
+
+
+TERMS: tuple[RewardTerm, ...] = (
+    RewardTerm("progress", 1.0,
+               "weight x (distance travelled along the road) / (distance from the start to "
+               "the exit line): a finished episode collects the weight once."),
+    RewardTerm("exit_speed", 10.0,
+               "at the exit line only, weight x exit speed / grip-limit speed of the arc "
+               "(the corner's natural speed scale)."),
+    RewardTerm("yaw_rate", 1.0,
+               "-weight x (r - u kappa)^2 dt, kappa the road's curvature under the car (yaw "
+               "stability against the path's yaw rate; (rad/s)^2 s)."),
+    RewardTerm("sideslip", 1.0,
+               "-weight x max(|beta| - ``sideslip_threshold``, 0) dt (rad s)."),
+    RewardTerm("clutch_slip", 1.0,
+               f"-weight x clutch slip energy of the step / {CLUTCH_ENERGY_SCALE / 1e3:g} kJ."),
+    RewardTerm("action_rate", 0.01,
+               "-weight x (a_k - a_{k-1})^2 (zero at the first step)."),
+    RewardTerm("failure", 5.0,
+               "-weight once, when the episode ends by spin, off_track or stalled."),
+)
+
+TERM_NAMES: tuple[str, ...] = tuple(t.name for t in TERMS)
+(TERM_PROGRESS, TERM_EXIT_SPEED, TERM_YAW_RATE, TERM_SIDESLIP, TERM_CLUTCH_SLIP,
+ TERM_ACTION_RATE, TERM_FAILURE) = range(len(TERM_NAMES))
+NTERM = len(TERM_NAMES)
+
+#: default weight of every term, by name
+DEFAULT_WEIGHTS: dict[str, float] = {t.name: t.weight for t in TERMS}
+
+
+def rewards_doc() -> str:
+    """The docstring's list of reward terms: one Markdown bullet per term."""
+    return "\n".join(textwrap.fill(f"- ``{t.name}`` [{t.weight:g}]: {t.doc}", width=88,
+                                   subsequent_indent="  ") for t in TERMS)
