@@ -20,7 +20,7 @@ import numpy as np
 from agents.base import Controller
 from lsdiff_env.analysis.plots import save_figure
 from lsdiff_env.envs import scene
-from lsdiff_env.scenario.driver import D_KAP, D_S
+from lsdiff_env.scenario.driver import D_KAPPA, D_S
 from lsdiff_env.vehicle.layout import P_PMAX, P_R2, S_PACT, S_R, S_U, S_V, S_W21, S_W22, S_X, S_Y
 
 #: telemetry channels recorded per control step
@@ -57,7 +57,7 @@ def record_telemetry(env_id: str, controller: Controller, seed: int) -> dict[str
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
             rows.append((d[D_S], math.hypot(st[S_U], st[S_V]), st[S_PACT] / prm[P_PMAX],
-                         (st[S_W22] - st[S_W21]) * prm[P_R2], st[S_R], st[S_U] * d[D_KAP],
+                         (st[S_W22] - st[S_W21]) * prm[P_R2], st[S_R], st[S_U] * d[D_KAPPA],
                          st[S_X], st[S_Y]))
     finally:
         env.close()
