@@ -69,6 +69,7 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
             for g, ctrl in enumerate(ctrls):
                 lanes = slice(g * n_seeds, (g + 1) * n_seeds)
                 action[lanes], states[g] = ctrl.predict(obs[lanes], states[g], start[lanes])
+            action[done] = 0.0  # a finished lane's later episodes are not recorded
             obs, reward, term, trunc, info = venv.step(action)
             live = ~done
             ret[live] += reward[live]

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -16,6 +17,7 @@ from agents.bench_plots import record_telemetry
 from agents.rollout import run_episodes
 from agents.suite import eval_seeds
 from lsdiff_env import episode_score
+from lsdiff_env.vehicle.layout import P_PMAX, S_ECLUTCH, S_PACT
 
 ENVS = "LSDiffCorner-v0,LSDiffHairpin-v0"
 PNG = b"\x89PNG"
@@ -117,15 +119,39 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
         assert (tmp_path / png).read_bytes()[:4] == PNG
 
 
-def test_telemetry_replays_the_benchmark_episode(tmp_path: Path) -> None:
-    """The single env with a lane's seed plays that lane's episode: same outcome, same mean p."""
-    res = _run(tmp_path, "--no-plots", controllers="throttle_lock", envs="LSDiffHairpin-v0",
-               episodes=2)
+def _single_env_episode(env_id: str, controller: Controller, seed: int) -> dict[str, Any]:
+    """Return, mean applied p / p_max and clutch heat of one single-env episode."""
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=seed)
+    vehicle = env.unwrapped.batch.vehicle
+    heat0, ret, p, state, done = vehicle.S[0, S_ECLUTCH], 0.0, [], None, False
+    while not done:
+        action, state = controller.predict(obs, state, np.array([not p]))
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += reward
+        p.append(vehicle.S[0, S_PACT] / vehicle.P[0, P_PMAX])
+        done = terminated or truncated
+    env.close()
+    return {"outcome": info["outcome"], "return": ret, "mean_p": float(np.mean(p)),
+            "clutch_heat": vehicle.S[0, S_ECLUTCH] - heat0}
+
+
+def test_vector_episodes_equal_single_env_episodes(tmp_path: Path) -> None:
+    """A lane plays the single env's episode of its seed: same outcome, return, mean p
+    and clutch heat; the telemetry replays it too."""
+    res = _run(tmp_path, "--no-plots", "--controller-arg", "passive:share=0.3",
+               controllers="throttle_lock,passive", envs="LSDiffHairpin-v0", episodes=2)
+    _, registry = benchmark._registry()
+    make = {"throttle_lock": ThrottleLock, "passive": lambda: registry("passive", share=0.3)}
     for e in res["episodes"]:
-        tr = record_telemetry(e["env_id"], ThrottleLock(), e["seed"])
-        assert tr["outcome"] == e["outcome"]
-        assert float(np.mean(tr["p"])) == pytest.approx(e["mean_p"], rel=1e-12)
+        single = _single_env_episode(e["env_id"], make[e["controller"]](), e["seed"])
+        assert single["outcome"] == e["outcome"]
+        for key in ("return", "mean_p", "clutch_heat"):
+            assert e[key] == pytest.approx(single[key], rel=1e-9, abs=1e-12), key
+        tr = record_telemetry(e["env_id"], make[e["controller"]](), e["seed"])
+        assert tr["outcome"] == e["outcome"] and np.mean(tr["p"]) == pytest.approx(e["mean_p"])
         assert np.all(np.diff(tr["s"]) >= -1e-9) and len(tr["speed"]) == len(tr["x"])
+    assert max(e["clutch_heat"] for e in res["episodes"] if e["controller"] == "passive") > 0
 
 
 class Recorder(Constant):
