@@ -556,6 +556,11 @@ def main(argv: list[str] | None = None) -> int:
         except (TypeError, ValueError, OSError, ImportError) as err:
             ap.error(f"controller {name!r} with {kwargs[name]}: {err}")
 
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        ap.error(f"--out {args.out}: cannot create the folder ({err.strerror})")
+
     t0 = time.perf_counter()
     episodes = run_suite(controllers, env_ids, seeds, progress=not args.no_progress)
     config = {"controllers": names, "controller_args": kwargs, "env_ids": env_ids,
@@ -565,7 +570,6 @@ def main(argv: list[str] | None = None) -> int:
               "telemetry": {"env_id": telemetry[0], "seed": seeds[telemetry[1]]}}
     results = build_results(episodes, names, env_ids, reference, oracle, config)
     table = markdown_tables(results)
-    args.out.mkdir(parents=True, exist_ok=True)
     command = "lsdiff-bench " + " ".join(sys.argv[1:] if argv is None else argv)
     (args.out / "summary.md").write_text(f"# lsdiff-bench\n\n`{command}`\n\n{table}")
     (args.out / "results.json").write_text(

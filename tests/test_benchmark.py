@@ -277,6 +277,10 @@ def test_out_must_be_a_folder_and_oracle_strict(tmp_path: Path,
         benchmark.main(["--controllers", "open", "--episodes", "2", "--out",
                         str(tmp_path / "file")])
     assert "is not a folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        benchmark.main(["--controllers", "open", "--episodes", "2", "--out",
+                        str(tmp_path / "file" / "below")])
+    assert "cannot create the folder" in capsys.readouterr().err
     seeds = eval_seeds(0, 2)
     path = tmp_path / "oracle.json"
     for data, message in [
