@@ -17,7 +17,7 @@ before the corner), ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s), ``me
 (applied clutch force / p_max averaged over the control steps), ``clutch_heat`` (J, the
 clutch's slip energy over the episode) and ``return``.
 
-Statistics (all deterministic):
+Statistics (all deterministic, :mod:`agents.bench_stats`):
 
 * mean and 95 % confidence interval of every metric: Student t-interval
   ``mean +- t(0.975, n - 1) s / sqrt(n)`` over the episodes where the metric is defined
@@ -32,12 +32,26 @@ Statistics (all deterministic):
   controller captures, ``(controller - best rule) / (oracle - best rule)`` on the mean
   score, per id and over the suite (the mean over ids); its interval is that of the gain
   ``controller - best rule`` (paired per episode when the best rule is one of the
-  controllers run, see :func:`headroom`) over the headroom taken as fixed.
+  controllers run, see :func:`agents.bench_stats.headroom`) over the headroom taken as fixed.
 
-Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``
-``{"summary": {controller: {"success_rate": float, METRIC: {"mean": float, "ci95":
-[low, high]}}}, "by_env": {env_id: {controller: ...}}, "paired": {...}, "headroom": {...},
-"episodes": [...], "config": {...}}``, identical for the same arguments; and, unless
+Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``,
+identical for the same arguments (NaN written as ``null``)::
+
+    {"summary": {controller: {"success_rate": float,
+                              METRIC: {"mean": float, "ci95": [low, high]}, ...}},
+     "by_env": {env_id: {controller: (as in summary)}},
+     "paired": {"reference": name,
+                "suite": {controller: {METRIC or "success": {"mean_diff": float,
+                          "ci95": [low, high], "better": float, "worse": float, "n": int}}},
+                "by_env": {env_id: {controller: (as in suite)}}},
+     "headroom": {"oracle": {env_id: (read_oracle's entry)},          # with --oracle only
+                  "controllers": {controller: {"suite": SHARE, "by_env": {env_id: SHARE}}}},
+     "episodes": [{"env_id", "controller", "seed", "outcome", METRIC: float, ...}, ...],
+     "config": {"controllers", "controller_args", "env_ids", "episodes", "seed", "seeds",
+                "reference", "oracle", "confidence", "interval", "telemetry"}}
+
+with SHARE ``{"share": float, "ci95": [low, high], "headroom": m/s, "interval": "paired" |
+"unpaired"}``; and, unless
 ``--no-plots``, ``OUT/metrics.png`` (bars with intervals) and ``OUT/telemetry.png`` (one
 scenario driven by every controller, see :mod:`agents.bench_plots`).
 """
@@ -56,24 +70,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from agents.base import Controller
+from agents.bench_stats import (
+    CONFIDENCE,
+    METRICS,
+    compare,
+    headroom,
+    select,
+    summarise,
+)
 from agents.rollout import run_episodes
 from agents.suite import SUITE_IDS, eval_seeds
 
 log = logging.getLogger(__name__)
 
-#: per-episode metrics, in table order
-METRICS: tuple[str, ...] = ("score", "exit_speed", "corner_time", "max_abs_beta",
-                            "yaw_rate_rms_error", "mean_p", "clutch_heat", "return")
-#: +1 higher is better, -1 lower is better, 0 no direction (paired better/worse shares)
-DIRECTION: dict[str, int] = {"score": 1, "exit_speed": 1, "corner_time": -1,
-                             "max_abs_beta": -1, "yaw_rate_rms_error": -1, "mean_p": 0,
-                             "clutch_heat": -1, "return": 1, "success": 1}
-#: metrics of the paired comparison (``success``: 1 if the episode ends at the exit line)
-PAIRED_METRICS: tuple[str, ...] = ("success", *METRICS)
-CONFIDENCE = 0.95
 DEFAULT_REFERENCE = "state_machine"
 
 
@@ -100,80 +111,6 @@ def run_suite(controllers: Mapping[str, Controller], env_ids: Sequence[str], see
                               "outcome": str(fi["outcome"]),
                               **{m: float(fi[m]) for m in METRICS}} for fi in runs]
     return episodes
-
-
-# ----------------------------------------------------------------------------------------
-# statistics
-def mean_ci(values: Sequence[float], confidence: float = CONFIDENCE) -> dict[str, Any]:
-    """Mean and Student t-interval of the finite ``values``.
-
-    Returns ``{"mean": float | None, "ci95": [low, high] | None}``: the mean is None
-    without finite values, the interval None with fewer than two.
-    """
-    x = np.asarray(values, dtype=float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"mean": None, "ci95": None}
-    mean = float(x.mean())
-    if x.size < 2:
-        return {"mean": mean, "ci95": None}
-    half = float(stats.t.ppf(0.5 + confidence / 2, x.size - 1) * x.std(ddof=1)
-                 / math.sqrt(x.size))
-    return {"mean": mean, "ci95": [mean - half, mean + half]}
-
-
-def paired_difference(values: Sequence[float], reference: Sequence[float], direction: int,
-                      confidence: float = CONFIDENCE) -> dict[str, Any]:
-    """Paired comparison of ``values`` against ``reference`` (same episodes, same order).
-
-    Over the pairs where both are finite, ``d = values - reference``: ``mean_diff`` and
-    its t-interval ``ci95`` (:func:`mean_ci`), ``better`` and ``worse`` (shares of pairs
-    with ``direction * d`` above and below 0; None when ``direction`` is 0) and ``n``.
-    """
-    x, r = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
-    if x.shape != r.shape:
-        raise ValueError(f"paired_difference: {x.shape[0]} values against {r.shape[0]} "
-                         f"reference values; the pairs must be the same episodes")
-    both = np.isfinite(x) & np.isfinite(r)
-    d = x[both] - r[both]
-    ci = mean_ci(d, confidence)
-    out: dict[str, Any] = {"mean_diff": ci["mean"], "ci95": ci["ci95"], "better": None,
-                           "worse": None, "n": int(d.size)}
-    if direction and d.size:
-        out["better"] = float(np.mean(direction * d > 0))
-        out["worse"] = float(np.mean(direction * d < 0))
-    return out
-
-
-def _metric_values(records: Sequence[Mapping[str, Any]], metric: str) -> np.ndarray:
-    if metric == "success":
-        return np.array([float(r["outcome"] == "exit") for r in records])
-    return np.array([np.nan if r[metric] is None else r[metric] for r in records], dtype=float)
-
-
-def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """``{"success_rate": float, METRIC: mean_ci(...)}`` over ``records``."""
-    out: dict[str, Any] = {"success_rate": float(_metric_values(records, "success").mean())}
-    for metric in METRICS:
-        out[metric] = mean_ci(_metric_values(records, metric))
-    return out
-
-
-def _select(episodes: Sequence[Mapping[str, Any]], controller: str,
-            env_id: str | None = None) -> list[Mapping[str, Any]]:
-    return [e for e in episodes
-            if e["controller"] == controller and (env_id is None or e["env_id"] == env_id)]
-
-
-def compare(episodes: Sequence[Mapping[str, Any]], controller: str,
-            reference: str, env_id: str | None = None) -> dict[str, Any]:
-    """:func:`paired_difference` of every metric of ``controller`` against ``reference``."""
-    mine, ref = _select(episodes, controller, env_id), _select(episodes, reference, env_id)
-    keys = [(e["env_id"], e["seed"]) for e in mine]
-    if keys != [(e["env_id"], e["seed"]) for e in ref]:
-        raise ValueError(f"{controller!r} and {reference!r} did not play the same episodes")
-    return {m: paired_difference(_metric_values(mine, m), _metric_values(ref, m), DIRECTION[m])
-            for m in PAIRED_METRICS}
 
 
 # ----------------------------------------------------------------------------------------
@@ -251,67 +188,6 @@ def _seed_range(seeds: Sequence[int]) -> str:
     return str(seeds)
 
 
-def headroom_share(gain: Mapping[str, Any], room: float) -> dict[str, Any]:
-    """Share ``gain / room`` of the headroom ``room`` = oracle - best rule (m/s) that a
-    controller's ``gain`` over the rule (``{"mean", "ci95"}``, m/s) captures; the interval
-    maps the gain's. ``share`` and ``ci95`` are None where there is no headroom."""
-    if not room > 0.0 or gain["mean"] is None:
-        return {"share": None, "ci95": None, "headroom": room}
-    ci = gain["ci95"]
-    return {"share": gain["mean"] / room, "headroom": room,
-            "ci95": None if ci is None else [ci[0] / room, ci[1] / room]}
-
-
-def _scores(episodes: Sequence[Mapping[str, Any]], controller: str,
-            env_ids: Sequence[str]) -> np.ndarray:
-    return np.concatenate([_metric_values(_select(episodes, controller, e), "score")
-                           for e in env_ids])
-
-
-def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
-             env_ids: Sequence[str], oracle: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
-    """``{controller: {"suite": share, "by_env": {env_id: share}}}`` (:func:`headroom_share`).
-
-    The gain over the rule is the paired difference (:func:`paired_difference`) against
-    the best rule's own episodes when every id's ``best_rule`` is a controller of this
-    run (``"interval": "paired"``), else the controller's mean score minus the file's
-    ``best_rule_score`` with the controller's t-interval (``"unpaired"``). Over the suite,
-    gains and headroom are means over the ids' episodes (every id has the same count).
-    """
-    rule_run = {e: oracle[e]["best_rule"] in controllers for e in env_ids}
-    for e in env_ids:
-        rule = oracle[e]["best_rule"]
-        if rule_run[e]:
-            mean = float(np.mean(_scores(episodes, rule, [e])))
-            if not math.isclose(mean, oracle[e]["best_rule_score"], rel_tol=1e-9, abs_tol=1e-9):
-                log.warning("%s: %s scores %.6f here but %.6f in the oracle file: is it the "
-                            "same rule on the same seeds?", e, rule, mean,
-                            oracle[e]["best_rule_score"])
-        if not oracle[e]["oracle_score"] > oracle[e]["best_rule_score"]:
-            log.warning("%s: the oracle (%.3f) does not beat the best rule (%.3f): no "
-                        "headroom share", e, oracle[e]["oracle_score"],
-                        oracle[e]["best_rule_score"])
-
-    def share(name: str, ids: Sequence[str]) -> dict[str, Any]:
-        room = float(np.mean([oracle[e]["oracle_score"] - oracle[e]["best_rule_score"]
-                              for e in ids]))
-        mine = _scores(episodes, name, ids)
-        if all(rule_run[e] for e in ids):
-            rule = np.concatenate([_scores(episodes, oracle[e]["best_rule"], [e]) for e in ids])
-            d = paired_difference(mine, rule, DIRECTION["score"])
-            gain, interval = {"mean": d["mean_diff"], "ci95": d["ci95"]}, "paired"
-        else:
-            rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
-            ci = mean_ci(mine)
-            gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
-                    "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
-            interval = "unpaired"
-        return {**headroom_share(gain, room), "interval": interval}
-
-    return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}
-            for name in controllers}
-
-
 # ----------------------------------------------------------------------------------------
 # results
 def build_results(episodes: list[dict[str, Any]], controllers: Sequence[str],
@@ -320,8 +196,8 @@ def build_results(episodes: list[dict[str, Any]], controllers: Sequence[str],
                   config: dict[str, Any]) -> dict[str, Any]:
     """The ``results.json`` object (see the module docstring)."""
     results: dict[str, Any] = {
-        "summary": {c: summarise(_select(episodes, c)) for c in controllers},
-        "by_env": {e: {c: summarise(_select(episodes, c, e)) for c in controllers}
+        "summary": {c: summarise(select(episodes, c)) for c in controllers},
+        "by_env": {e: {c: summarise(select(episodes, c, e)) for c in controllers}
                    for e in env_ids},
         "paired": {"reference": reference,
                    "suite": {c: compare(episodes, c, reference) for c in controllers

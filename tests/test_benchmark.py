@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents import benchmark
+from agents import bench_stats, benchmark
 from agents.base import OBS_INDEX, Controller, share_to_action
 from agents.bench_plots import record_telemetry
 from agents.rollout import run_episodes
@@ -82,9 +82,9 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     # summary: exactly the documented schema
     assert list(res["summary"]) == names
     for s in res["summary"].values():
-        assert set(s) == {"success_rate", *benchmark.METRICS}
+        assert set(s) == {"success_rate", *bench_stats.METRICS}
         assert 0.0 <= s["success_rate"] <= 1.0
-        for m in benchmark.METRICS:
+        for m in bench_stats.METRICS:
             assert set(s[m]) == {"mean", "ci95"}
             lo, hi = s[m]["ci95"]
             assert lo <= s[m]["mean"] <= hi
@@ -211,7 +211,7 @@ def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     assert first["headroom"]["controllers"]["passive"]["suite"]["share"] == pytest.approx(
         h["share"])
     # a best rule that was not run: the controller's mean against the file's rule score
-    unpaired = benchmark.headroom(first["episodes"], ["passive"], ["LSDiffCorner-v0"],
+    unpaired = bench_stats.headroom(first["episodes"], ["passive"], ["LSDiffCorner-v0"],
                                   {"LSDiffCorner-v0": {"oracle_score": 40.0,
                                                        "best_rule_score": 20.0,
                                                        "best_rule": "phase_rule"}})
@@ -225,23 +225,23 @@ def test_paired_difference_by_hand() -> None:
     ref = [1.0, 2.0, 4.0, 3.0, 1.0]
     # d = 2, 3, 0, 3 (the NaN pair is dropped): mean 2, s = sqrt(6 / 3), t(0.975, 3) = 3.182446
     half = 3.182446305284263 * math.sqrt(2.0) / 2.0
-    p = benchmark.paired_difference(x, ref, direction=1)
+    p = bench_stats.paired_difference(x, ref, direction=1)
     assert p["n"] == 4 and p["mean_diff"] == pytest.approx(2.0)
     assert p["ci95"] == pytest.approx([2.0 - half, 2.0 + half])
     assert (p["better"], p["worse"]) == (0.75, 0.0)
-    lower = benchmark.paired_difference(x, ref, direction=-1)
+    lower = bench_stats.paired_difference(x, ref, direction=-1)
     assert (lower["better"], lower["worse"]) == (0.0, 0.75)
-    assert benchmark.paired_difference(x, ref, direction=0)["better"] is None
-    assert benchmark.mean_ci([1.0]) == {"mean": 1.0, "ci95": None}
-    assert benchmark.mean_ci([math.nan]) == {"mean": None, "ci95": None}
+    assert bench_stats.paired_difference(x, ref, direction=0)["better"] is None
+    assert bench_stats.mean_ci([1.0]) == {"mean": 1.0, "ci95": None}
+    assert bench_stats.mean_ci([math.nan]) == {"mean": None, "ci95": None}
     with pytest.raises(ValueError, match="same episodes"):
-        benchmark.paired_difference([1.0, 2.0], [1.0], direction=1)
+        bench_stats.paired_difference([1.0, 2.0], [1.0], direction=1)
 
 
 def test_headroom_share_by_hand() -> None:
-    h = benchmark.headroom_share({"mean": 2.0, "ci95": [1.0, 3.0]}, room=4.0)
+    h = bench_stats.headroom_share({"mean": 2.0, "ci95": [1.0, 3.0]}, room=4.0)
     assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0}
-    assert benchmark.headroom_share({"mean": 2.0, "ci95": None}, room=0.0)["share"] is None
+    assert bench_stats.headroom_share({"mean": 2.0, "ci95": None}, room=0.0)["share"] is None
 
 
 @pytest.mark.parametrize(("flags", "message"), [

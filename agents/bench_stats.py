@@ -1,0 +1,164 @@
+"""Statistics of ``lsdiff-bench``: means with t-intervals, paired differences, headroom.
+
+Every function works on episode records (dicts with ``env_id``, ``controller``, ``seed``,
+``outcome`` and the metrics of :data:`METRICS`) and is deterministic: intervals are Student
+t-intervals ``mean +- t(0.975, n - 1) s / sqrt(n)``, no resampling.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+log = logging.getLogger(__name__)
+
+#: per-episode metrics, in table order
+METRICS: tuple[str, ...] = ("score", "exit_speed", "corner_time", "max_abs_beta",
+                            "yaw_rate_rms_error", "mean_p", "clutch_heat", "return")
+#: +1 higher is better, -1 lower is better, 0 no direction (paired better/worse shares)
+DIRECTION: dict[str, int] = {"score": 1, "exit_speed": 1, "corner_time": -1,
+                             "max_abs_beta": -1, "yaw_rate_rms_error": -1, "mean_p": 0,
+                             "clutch_heat": -1, "return": 1, "success": 1}
+#: metrics of the paired comparison (``success``: 1 if the episode ends at the exit line)
+PAIRED_METRICS: tuple[str, ...] = ("success", *METRICS)
+CONFIDENCE = 0.95
+# ----------------------------------------------------------------------------------------
+# statistics
+def mean_ci(values: Sequence[float], confidence: float = CONFIDENCE) -> dict[str, Any]:
+    """Mean and Student t-interval of the finite ``values``.
+
+    Returns ``{"mean": float | None, "ci95": [low, high] | None}``: the mean is None
+    without finite values, the interval None with fewer than two.
+    """
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"mean": None, "ci95": None}
+    mean = float(x.mean())
+    if x.size < 2:
+        return {"mean": mean, "ci95": None}
+    half = float(stats.t.ppf(0.5 + confidence / 2, x.size - 1) * x.std(ddof=1)
+                 / math.sqrt(x.size))
+    return {"mean": mean, "ci95": [mean - half, mean + half]}
+
+
+def paired_difference(values: Sequence[float], reference: Sequence[float], direction: int,
+                      confidence: float = CONFIDENCE) -> dict[str, Any]:
+    """Paired comparison of ``values`` against ``reference`` (same episodes, same order).
+
+    Over the pairs where both are finite, ``d = values - reference``: ``mean_diff`` and
+    its t-interval ``ci95`` (:func:`mean_ci`), ``better`` and ``worse`` (shares of pairs
+    with ``direction * d`` above and below 0; None when ``direction`` is 0) and ``n``.
+    """
+    x, r = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if x.shape != r.shape:
+        raise ValueError(f"paired_difference: {x.shape[0]} values against {r.shape[0]} "
+                         f"reference values; the pairs must be the same episodes")
+    both = np.isfinite(x) & np.isfinite(r)
+    d = x[both] - r[both]
+    ci = mean_ci(d, confidence)
+    out: dict[str, Any] = {"mean_diff": ci["mean"], "ci95": ci["ci95"], "better": None,
+                           "worse": None, "n": int(d.size)}
+    if direction and d.size:
+        out["better"] = float(np.mean(direction * d > 0))
+        out["worse"] = float(np.mean(direction * d < 0))
+    return out
+
+
+def metric_values(records: Sequence[Mapping[str, Any]], metric: str) -> np.ndarray:
+    """``metric`` of each record as floats (None -> NaN; ``success``: 1.0 at the exit)."""
+    if metric == "success":
+        return np.array([float(r["outcome"] == "exit") for r in records])
+    return np.array([np.nan if r[metric] is None else r[metric] for r in records], dtype=float)
+
+
+def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """``{"success_rate": float, METRIC: mean_ci(...)}`` over ``records``."""
+    out: dict[str, Any] = {"success_rate": float(metric_values(records, "success").mean())}
+    for metric in METRICS:
+        out[metric] = mean_ci(metric_values(records, metric))
+    return out
+
+
+def select(episodes: Sequence[Mapping[str, Any]], controller: str,
+           env_id: str | None = None) -> list[Mapping[str, Any]]:
+    """The records of ``controller`` (on ``env_id`` only, if given), in their order."""
+    return [e for e in episodes
+            if e["controller"] == controller and (env_id is None or e["env_id"] == env_id)]
+
+
+def compare(episodes: Sequence[Mapping[str, Any]], controller: str,
+            reference: str, env_id: str | None = None) -> dict[str, Any]:
+    """:func:`paired_difference` of every metric of ``controller`` against ``reference``."""
+    mine, ref = select(episodes, controller, env_id), select(episodes, reference, env_id)
+    keys = [(e["env_id"], e["seed"]) for e in mine]
+    if keys != [(e["env_id"], e["seed"]) for e in ref]:
+        raise ValueError(f"{controller!r} and {reference!r} did not play the same episodes")
+    return {m: paired_difference(metric_values(mine, m), metric_values(ref, m), DIRECTION[m])
+            for m in PAIRED_METRICS}
+
+
+def headroom_share(gain: Mapping[str, Any], room: float) -> dict[str, Any]:
+    """Share ``gain / room`` of the headroom ``room`` = oracle - best rule (m/s) that a
+    controller's ``gain`` over the rule (``{"mean", "ci95"}``, m/s) captures; the interval
+    maps the gain's. ``share`` and ``ci95`` are None where there is no headroom."""
+    if not room > 0.0 or gain["mean"] is None:
+        return {"share": None, "ci95": None, "headroom": room}
+    ci = gain["ci95"]
+    return {"share": gain["mean"] / room, "headroom": room,
+            "ci95": None if ci is None else [ci[0] / room, ci[1] / room]}
+
+
+def _scores(episodes: Sequence[Mapping[str, Any]], controller: str,
+            env_ids: Sequence[str]) -> np.ndarray:
+    return np.concatenate([metric_values(select(episodes, controller, e), "score")
+                           for e in env_ids])
+
+
+def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
+             env_ids: Sequence[str], oracle: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """``{controller: {"suite": share, "by_env": {env_id: share}}}`` (:func:`headroom_share`).
+
+    The gain over the rule is the paired difference (:func:`paired_difference`) against
+    the best rule's own episodes when every id's ``best_rule`` is a controller of this
+    run (``"interval": "paired"``), else the controller's mean score minus the file's
+    ``best_rule_score`` with the controller's t-interval (``"unpaired"``). Over the suite,
+    gains and headroom are means over the ids' episodes (every id has the same count).
+    """
+    rule_run = {e: oracle[e]["best_rule"] in controllers for e in env_ids}
+    for e in env_ids:
+        rule = oracle[e]["best_rule"]
+        if rule_run[e]:
+            mean = float(np.mean(_scores(episodes, rule, [e])))
+            if not math.isclose(mean, oracle[e]["best_rule_score"], rel_tol=1e-9, abs_tol=1e-9):
+                log.warning("%s: %s scores %.6f here but %.6f in the oracle file: is it the "
+                            "same rule on the same seeds?", e, rule, mean,
+                            oracle[e]["best_rule_score"])
+        if not oracle[e]["oracle_score"] > oracle[e]["best_rule_score"]:
+            log.warning("%s: the oracle (%.3f) does not beat the best rule (%.3f): no "
+                        "headroom share", e, oracle[e]["oracle_score"],
+                        oracle[e]["best_rule_score"])
+
+    def share(name: str, ids: Sequence[str]) -> dict[str, Any]:
+        room = float(np.mean([oracle[e]["oracle_score"] - oracle[e]["best_rule_score"]
+                              for e in ids]))
+        mine = _scores(episodes, name, ids)
+        if all(rule_run[e] for e in ids):
+            rule = np.concatenate([_scores(episodes, oracle[e]["best_rule"], [e]) for e in ids])
+            d = paired_difference(mine, rule, DIRECTION["score"])
+            gain, interval = {"mean": d["mean_diff"], "ci95": d["ci95"]}, "paired"
+        else:
+            rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
+            ci = mean_ci(mine)
+            gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
+                    "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
+            interval = "unpaired"
+        return {**headroom_share(gain, room), "interval": interval}
+
+    return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}
+            for name in controllers}
