@@ -63,6 +63,7 @@ import ast
 import json
 import logging
 import math
+import shlex
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -446,7 +447,7 @@ def main(argv: list[str] | None = None) -> int:
               "telemetry": {"env_id": telemetry[0], "seed": seeds[telemetry[1]]}}
     results = build_results(episodes, names, env_ids, reference, oracle, config)
     table = markdown_tables(results)
-    command = "lsdiff-bench " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = shlex.join(["lsdiff-bench", *(sys.argv[1:] if argv is None else argv)])
     (args.out / "summary.md").write_text(f"# lsdiff-bench\n\n`{command}`\n\n{table}")
     (args.out / "results.json").write_text(
         json.dumps(results, indent=1, allow_nan=False) + "\n")
