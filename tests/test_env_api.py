@@ -206,20 +206,6 @@ def test_rgb_array_frames_record_with_gymnasium_record_video(tmp_path):
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
-def test_constructor_defaults_equal_the_option_defaults():
-    # the env's keyword defaults (its manual) and CornerConfig's (what runs) must not drift
-    import dataclasses
-    import inspect
-
-    from lsdiff_env.envs.config import CornerConfig
-
-    sig = inspect.signature(LSDiffCornerEnv.__init__).parameters
-    public = [f for f in dataclasses.fields(CornerConfig) if not f.name.startswith("_")]
-    assert public and all(f.name in sig for f in public)
-    for f in public:
-        assert sig[f.name].default == f.default, f.name
-
-
 def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
     from lsdiff_env.envs.config import CornerConfig, draw_scenario
 

@@ -1,6 +1,9 @@
 """Options of the cornering environment: validation, defaults and the per-episode draw.
 
-:class:`CornerConfig` holds every option of :class:`~lsdiff_env.envs.corner.LSDiffCornerEnv`
+:class:`CornerConfig` is the one options table: each field carries an :class:`Option`
+(type, bounds, unit, doc) from which validation, the environments' signatures
+(:func:`options_signature`) and the docs table (:func:`options_doc`) are derived.  It holds
+every option of :class:`~lsdiff_env.envs.corner.LSDiffCornerEnv`
 (the same names are the ``gym.make`` keyword arguments and the ``reset(options=...)`` keys).
 Randomized options accept a number (fixed) or a ``(low, high)`` pair (drawn uniformly at
 every reset from the environment's ``np_random``).  :func:`draw_scenario` does the drawing;
@@ -10,9 +13,10 @@ the same episode.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import Field, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -24,12 +28,6 @@ from ..vehicle.presets import PRESETS
 from .reward import DEFAULT_WEIGHTS
 
 Range = float | tuple[float, float]
-
-#: options that fix array shapes or the time step: constructor only, not reset(options)
-CONSTRUCTOR_ONLY = ("control_hz", "physics_dt")
-
-_RANGED = ("radius", "turn_angle", "mu", "entry_speed", "aggressiveness", "track_width")
-
 
 def _is_number(x: object) -> bool:
     return isinstance(x, int | float | np.floating | np.integer) and not isinstance(x, bool)
@@ -75,32 +73,101 @@ def _draw(rng: np.random.Generator, value: Range) -> float:
 
 
 @dataclass(frozen=True)
-class CornerConfig:
-    """Every option of the cornering environment (see the env's docstring for the table)."""
+class Option:
+    """What the options table says about one option of :class:`CornerConfig`.
 
-    vehicle: str | VehicleParams = "sports"
-    radius: Range = (30.0, 70.0)
-    turn_angle: Range = math.pi / 2
-    direction: str = "random"
-    mu: Range = (0.7, 1.0)
-    entry_speed: Range | None = None
-    entry_speed_factor: Range = (1.25, 1.5)
-    aggressiveness: Range = (0.92, 0.98)
-    track_width: Range = 9.0
-    clothoid_share: float = 0.3
-    exit_distance: float = 40.0
-    split_mu: float = 1.0
-    driver: Mapping[str, Range] | DriverParams | None = None
-    control_hz: float = 50.0
-    physics_dt: float = 1e-3
-    actuator_tau: Range | None = None
-    actuator_rate: Range | None = None
-    sensor_noise: Range = 0.0
-    reward_weights: Mapping[str, float] | None = None
-    sideslip_threshold: float = math.radians(5.0)
-    spin_sideslip: float = math.radians(30.0)
-    spin_heading: float = math.radians(60.0)
-    stall_speed: float = 2.0
+    ``kind`` is ``"range"`` (a number or a ``(low, high)`` pair, drawn per episode; None
+    allowed when it is the default), ``"number"`` (one number) or ``"other"`` (validated by
+    :class:`CornerConfig` itself); ``low``, ``high`` the accepted bounds (``low`` excluded
+    when ``low_open``) in ``unit``; ``type_name`` and ``default_text`` the Type and Default
+    columns of the docs table (``default_text`` None: the default's value) and
+    ``bounds_text`` the bounds as the table shows them (None: ``low..high unit``);
+    ``constructor_only`` options fix array shapes or the time step and cannot be given to
+    ``reset(options=...)``.
+    """
+
+    kind: str
+    type_name: str
+    doc: str
+    low: float = -math.inf
+    high: float = math.inf
+    unit: str = ""
+    low_open: bool = False
+    default_text: str | None = None
+    bounds_text: str | None = None
+    constructor_only: bool = False
+
+
+def _option(default: Any, kind: str, type_name: str, doc: str, **meta: Any) -> Any:
+    return field(default=default, metadata={"option": Option(kind, type_name, doc, **meta)})
+
+
+@dataclass(frozen=True)
+class CornerConfig:
+    """Every option of the cornering environment, each field carrying its :class:`Option`
+    (type, bounds, unit, doc): the env's signature and its Arguments table come from here.
+    """
+
+    vehicle: str | VehicleParams = _option(
+        "sports", "other", "str/params", f"preset ({', '.join(PRESETS)}) or a VehicleParams")
+    radius: Range = _option((30.0, 70.0), "range", "range", "arc radius R",
+                            low=5.0, high=1000.0, unit="m")
+    turn_angle: Range = _option(math.pi / 2, "range", "range", "corner angle theta",
+                                low=0.05, high=math.pi, unit="rad", default_text="pi/2",
+                                bounds_text="0.05..pi rad")
+    direction: str = _option("random", "other", "str", '"left", "right" or "random"')
+    mu: Range = _option((0.7, 1.0), "range", "range", "road friction scale (all wheels)",
+                        low=0.1, high=1.5)
+    entry_speed: Range | None = _option(
+        None, "range", "range/None", "entry speed (None: from entry_speed_factor; at most 0.9 "
+        "x top speed)", low=3.0, high=120.0, unit="m/s")
+    entry_speed_factor: Range = _option((1.25, 1.5), "range", "range",
+                                        "entry speed / the driver's apex speed",
+                                        low=1.0, high=3.0)
+    aggressiveness: Range = _option((0.92, 0.98), "range", "range",
+                                    "the driver's apex speed / grip-limit speed",
+                                    low=0.3, high=1.2)
+    track_width: Range = _option(9.0, "range", "range", "road width", low=4.0, high=40.0,
+                                 unit="m")
+    clothoid_share: float = _option(0.3, "number", "float", "share of theta turned in the "
+                                    "clothoids", low=0.0, high=1.0)
+    exit_distance: float = _option(40.0, "number", "float", "exit line after the corner's end",
+                                   low=5.0, high=500.0, unit="m")
+    split_mu: float = _option(1.0, "number", "float", "friction scale of the road's inner "
+                              "half after the apex", low=0.0, high=1.0, low_open=True)
+    driver: Mapping[str, Range] | DriverParams | None = _option(
+        None, "other", "dict/params", "DriverParams fields, each a number or a range (None: "
+        "the defaults)")
+    control_hz: float = _option(50.0, "number", "float", "control rate", low=1.0, high=1000.0,
+                                unit="Hz", constructor_only=True)
+    physics_dt: float = _option(1e-3, "number", "float", "physics step", low=1e-4, high=1e-2,
+                                unit="s", constructor_only=True)
+    actuator_tau: Range | None = _option(None, "range", "range/None",
+                                         "actuator lag (None: the vehicle's)",
+                                         low=1e-3, high=2.0, unit="s")
+    actuator_rate: Range | None = _option(None, "range", "range/None",
+                                          "actuator rate limit (None: the vehicle's)",
+                                          low=1.0, high=1e9, unit="N/s")
+    sensor_noise: Range = _option(0.0, "range", "range", "observation noise std "
+                                  "(normalised units)", low=0.0, high=1.0)
+    reward_weights: Mapping[str, float] | None = _option(
+        None, "other", "dict/None", "weights of the reward terms by name (None: the defaults "
+        "under Rewards)")
+    sideslip_threshold: float = _option(math.radians(5.0), "number", "float",
+                                        "sideslip where the sideslip term starts",
+                                        low=0.0, high=0.5, unit="rad", default_text="5 deg",
+                                        bounds_text="0..0.5 rad")
+    spin_sideslip: float = _option(math.radians(30.0), "number", "float",
+                                   "sideslip that ends the episode (spin)",
+                                   low=math.radians(25.0), high=math.pi / 2, unit="rad",
+                                   default_text="30 deg", bounds_text="25..90 deg")
+    spin_heading: float = _option(math.radians(60.0), "number", "float",
+                                  "heading error that ends the episode (spin)",
+                                  low=math.radians(25.0), high=math.radians(170.0),
+                                  unit="rad", default_text="60 deg",
+                                  bounds_text="25..170 deg")
+    stall_speed: float = _option(2.0, "number", "float", "speed below which the car has "
+                                 "stalled", low=0.5, high=20.0, unit="m/s")
     _driver: DriverParams = field(default_factory=DriverParams, repr=False)
     _driver_ranges: tuple[tuple[str, tuple[float, float]], ...] = field(default=(), repr=False)
     _weights: tuple[tuple[str, float], ...] = field(default=(), repr=False)
@@ -113,52 +180,24 @@ class CornerConfig:
         elif not isinstance(self.vehicle, VehicleParams):
             raise ValueError(f"option vehicle = {self.vehicle!r} is invalid: expected a preset "
                              f"name ({', '.join(PRESETS)}) or a VehicleParams")
-        put = object.__setattr__
-        put(self, "radius", _check_range("radius", self.radius, 5.0, 1000.0, "m"))
-        put(self, "turn_angle", _check_range("turn_angle", self.turn_angle, 0.05, math.pi,
-                                             "rad"))
         if self.direction not in ("left", "right", "random"):
             raise ValueError(f"option direction = {self.direction!r} is invalid: expected "
                              f"'left', 'right' or 'random'")
-        put(self, "mu", _check_range("mu", self.mu, 0.1, 1.5, ""))
-        put(self, "entry_speed", _check_range("entry_speed", self.entry_speed, 3.0, 120.0,
-                                              "m/s", allow_none=True))
-        put(self, "entry_speed_factor", _check_range("entry_speed_factor",
-                                                     self.entry_speed_factor, 1.0, 3.0, ""))
-        put(self, "aggressiveness", _check_range("aggressiveness", self.aggressiveness,
-                                                 0.3, 1.2, ""))
-        put(self, "track_width", _check_range("track_width", self.track_width, 4.0, 40.0,
-                                              "m"))
-        put(self, "clothoid_share", _check_number("clothoid_share", self.clothoid_share,
-                                                  0.0, 1.0, ""))
-        put(self, "exit_distance", _check_number("exit_distance", self.exit_distance,
-                                                 5.0, 500.0, "m"))
-        put(self, "split_mu", _check_number("split_mu", self.split_mu, 0.0, 1.0, "",
-                                            lo_open=True))
-        put(self, "control_hz", _check_number("control_hz", self.control_hz, 1.0, 1000.0,
-                                              "Hz"))
-        put(self, "physics_dt", _check_number("physics_dt", self.physics_dt, 1e-4, 1e-2,
-                                              "s"))
+        put = object.__setattr__
+        for f in option_fields():
+            opt = f.metadata["option"]
+            value = getattr(self, f.name)
+            if opt.kind == "range":
+                put(self, f.name, _check_range(f.name, value, opt.low, opt.high, opt.unit,
+                                               allow_none=f.default is None))
+            elif opt.kind == "number":
+                put(self, f.name, _check_number(f.name, value, opt.low, opt.high, opt.unit,
+                                                lo_open=opt.low_open))
         n_sub = 1.0 / (self.control_hz * self.physics_dt)
         if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
             raise ValueError(f"options control_hz = {self.control_hz} and physics_dt = "
                              f"{self.physics_dt} are incompatible: the control period must "
                              f"be a whole number of physics steps (e.g. 50 Hz with 1e-3 s)")
-        put(self, "actuator_tau", _check_range("actuator_tau", self.actuator_tau, 1e-3, 2.0,
-                                               "s", allow_none=True))
-        put(self, "actuator_rate", _check_range("actuator_rate", self.actuator_rate, 1.0, 1e9,
-                                                "N/s", allow_none=True))
-        put(self, "sensor_noise", _check_range("sensor_noise", self.sensor_noise, 0.0, 1.0,
-                                               "(std of the normalised observation)"))
-        put(self, "sideslip_threshold", _check_number(
-            "sideslip_threshold", self.sideslip_threshold, 0.0, 0.5, "rad"))
-        put(self, "spin_sideslip", _check_number("spin_sideslip", self.spin_sideslip,
-                                                 math.radians(25.0), math.pi / 2, "rad"))
-        put(self, "spin_heading", _check_number("spin_heading", self.spin_heading,
-                                                math.radians(25.0), math.radians(170.0),
-                                                "rad"))
-        put(self, "stall_speed", _check_number("stall_speed", self.stall_speed, 0.5, 20.0,
-                                               "m/s"))
         # driver
         put(self, "_driver_ranges", ())
         if isinstance(self.driver, DriverParams):
@@ -249,7 +288,7 @@ class CornerConfig:
             return self
         if not isinstance(options, Mapping):
             raise ValueError(f"options = {options!r} is invalid: expected a dict")
-        known = {f.name for f in fields(self) if not f.name.startswith("_")}
+        known = {f.name for f in option_fields()}
         bad = sorted(set(options) - known)
         if bad:
             raise ValueError(f"unknown option(s) {bad}: the options are {sorted(known)}")
@@ -263,9 +302,67 @@ class CornerConfig:
 _PRESET_CACHE: dict[str, VehicleParams] = {}
 
 
+def option_fields() -> tuple[Field[Any], ...]:
+    """The fields of :class:`CornerConfig` that are options (each with its :class:`Option`
+    under ``metadata["option"]``), in declaration order."""
+    return tuple(f for f in fields(CornerConfig) if "option" in f.metadata)
+
+
+#: options that fix array shapes or the time step: constructor only, not reset(options)
+CONSTRUCTOR_ONLY: tuple[str, ...] = tuple(
+    f.name for f in option_fields() if f.metadata["option"].constructor_only)
+
+
+def _default_text(f: Field[Any]) -> str:
+    opt, value = f.metadata["option"], f.default
+    if opt.default_text is not None:
+        return opt.default_text
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "(" + ", ".join(f"{x:g}" for x in value) + ")"
+    return "None" if value is None else f"{value:g}"
+
+
+def _description(opt: Option) -> str:
+    text = opt.doc
+    if opt.bounds_text is not None:
+        text += f", {opt.bounds_text}"
+    elif opt.kind != "other":
+        low = f"> {opt.low:g}" if opt.low_open else f"{opt.low:g}"
+        text += f", {low}..{opt.high:g}" + (f" {opt.unit}" if opt.unit else "")
+    if opt.constructor_only:
+        text += " (constructor only)"
+    return text
+
+
+def options_doc(extra: tuple[tuple[str, str, str, str], ...] = ()) -> str:
+    """The Markdown table of every option (Parameter, Type, Default, Description), built
+    from :class:`CornerConfig`'s fields; ``extra`` rows (e.g. ``render_mode``) follow."""
+    rows = [(f.name, f.metadata["option"].type_name, _default_text(f),
+             _description(f.metadata["option"])) for f in option_fields()]
+    rows += list(extra)
+    head = ("Parameter", "Type", "Default", "Description")
+    widths = [max(len(r[k]) for r in [head, *rows]) for k in range(4)]
+
+    def line(cells: tuple[str, ...]) -> str:
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)) + " |"
+
+    return "\n".join([line(head), "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+                      *(line(r) for r in rows)])
+
+
+def options_signature(leading: tuple[inspect.Parameter, ...]) -> inspect.Signature:
+    """``__init__`` signature: ``leading`` parameters (``self`` first), then every option
+    as a keyword-only parameter with its default and type."""
+    opts = tuple(inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default,
+                                   annotation=f.type) for f in option_fields())
+    return inspect.Signature((*leading, *opts), return_annotation=None)
+
+
 def config_from_kwargs(kwargs: Mapping[str, Any]) -> CornerConfig:
     """Build a :class:`CornerConfig`, naming unknown keyword arguments."""
-    known = {f.name for f in fields(CornerConfig) if not f.name.startswith("_")}
+    known = {f.name for f in option_fields()}
     bad = sorted(set(kwargs) - known)
     if bad:
         raise ValueError(f"unknown option(s) {bad}: the options are {sorted(known)}")

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import math
+import inspect
 from collections import deque
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -12,16 +11,14 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..scenario.driver import DriverParams
-from ..vehicle import VehicleParams
 from ..vehicle.layout import (
     S_X,
     S_Y,
 )
 from . import scene
 from .batch import CornerBatch
-from .config import CornerConfig, Range
-from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TIMEOUT
+from .config import config_from_kwargs, options_doc, options_signature
+from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TIMEOUT, observations_doc
 from .reward import TERM_NAMES, rewards_doc
 
 
@@ -94,28 +91,11 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     [-1, 1] are clipped; NaN, inf or a wrong shape raise ``ValueError``.
 
     ## Observation Space
-    ``Box(-10, 10, (23,), float32)``, every entry clipped to the bounds, names in
-    ``env.unwrapped.obs_names``.  What an eLSD control unit measures, plus the path ahead:
+    ``Box(-{obs_bound}, {obs_bound}, ({n_obs},), float32)``, every entry clipped to the
+    bounds, names in ``env.unwrapped.obs_names``.  What an eLSD control unit measures,
+    plus the path ahead:
 
-    | idx | name                  | meaning (scale)                                         |
-    |-----|-----------------------|---------------------------------------------------------|
-    | 0-3 | wheel_speed_11..22    | wheel rim speed W R of FL, FR, RL, RR (/ 50 m/s)        |
-    | 4   | yaw_rate              | r (/ 1 rad/s, + = left)                                 |
-    | 5   | accel_x               | longitudinal acceleration of G (/ g)                    |
-    | 6   | accel_y               | lateral acceleration of G (/ g, + = left)               |
-    | 7   | steer                 | road-wheel steer (/ 0.3 rad)                            |
-    | 8   | throttle              | 0..1                                                    |
-    | 9   | brake                 | brake pedal 0..1                                        |
-    | 10  | gear                  | gear / number of gears                                  |
-    | 11  | engine_speed          | We / rev limit                                          |
-    | 12  | p                     | applied clutch force / p_max                            |
-    | 13  | rear_speed_difference | (W22 - W21) R2 (/ 2 m/s)                                |
-    | 14  | diff_mode             | 0 LOCKED, +1 SLIP_21 (W21 > W22), -1 SLIP_22            |
-    | 15  | sideslip_estimate     | atan(v / u) (/ 0.3 rad)                                 |
-    | 16  | lateral_offset        | offset from the centreline (/ half road width, + = left)|
-    | 17  | heading_error         | car heading minus road heading (/ 0.5 rad)              |
-    | 18-21 | curvature_0m..60m   | road curvature 0, 20, 40, 60 m ahead (x 20 m, + = left) |
-    | 22  | distance_to_exit      | distance to the exit line along the road (/ 200 m)      |
+    {observations}
 
     With ``sensor_noise`` > 0 each entry gets Gaussian noise of that standard deviation
     (in the normalised units above) from ``np_random``.
@@ -163,33 +143,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     Options of type "range" take a number (fixed) or a ``(low, high)`` pair (drawn
     uniformly at each reset).
 
-    | Parameter          | Type        | Default      | Description                            |
-    |--------------------|-------------|--------------|----------------------------------------|
-    | vehicle            | str/params  | "sports"     | preset (compact, sports, f1) or params |
-    | radius             | range       | (30, 70)     | arc radius R, m                        |
-    | turn_angle         | range       | pi/2         | corner angle theta, rad (0.05..pi)     |
-    | direction          | str         | "random"     | "left", "right" or "random"            |
-    | mu                 | range       | (0.7, 1.0)   | road friction scale (all wheels)       |
-    | entry_speed        | range/None  | None         | entry speed, m/s (None: factor below); |
-    |                    |             |              | capped at 0.9 of the car's top speed   |
-    | entry_speed_factor | range       | (1.25, 1.5)  | entry speed / driver's apex speed      |
-    | aggressiveness     | range       | (0.92, 0.98) | apex speed / grip-limit speed          |
-    | track_width        | range       | 9            | road width, m                          |
-    | clothoid_share     | float       | 0.3          | share of theta turned in clothoids     |
-    | exit_distance      | float       | 40           | exit line after the corner's end, m    |
-    | split_mu           | float       | 1.0          | mu scale, inner road half after apex   |
-    | driver             | dict/params | None         | DriverParams fields: number or range   |
-    | control_hz         | float       | 50           | control rate, Hz (constructor only)    |
-    | physics_dt         | float       | 1e-3         | physics step, s (constructor only)     |
-    | actuator_tau       | range/None  | None         | actuator lag, s (None: vehicle's)      |
-    | actuator_rate      | range/None  | None         | actuator rate limit, N/s (None: idem)  |
-    | sensor_noise       | range       | 0.0          | observation noise std (normalised)     |
-    | reward_weights     | dict/None   | None         | weights of the reward terms            |
-    | sideslip_threshold | float       | 5 deg        | start of the sideslip term, rad        |
-    | spin_sideslip      | float       | 30 deg       | sideslip that ends the episode, rad    |
-    | spin_heading       | float       | 60 deg       | heading error that ends it, rad        |
-    | stall_speed        | float       | 2.0          | speed below which it stalled, m/s      |
-    | render_mode        | str/None    | None         | None, "rgb_array" or "human"           |
+    {options}
 
     Bad values raise ``ValueError`` naming the option and the accepted range.
 
@@ -204,47 +158,12 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
 
-    def __init__(
-        self,
-        vehicle: str | VehicleParams = "sports",
-        radius: Range = (30.0, 70.0),
-        turn_angle: Range = math.pi / 2,
-        direction: str = "random",
-        mu: Range = (0.7, 1.0),
-        entry_speed: Range | None = None,
-        entry_speed_factor: Range = (1.25, 1.5),
-        aggressiveness: Range = (0.92, 0.98),
-        track_width: Range = 9.0,
-        clothoid_share: float = 0.3,
-        exit_distance: float = 40.0,
-        split_mu: float = 1.0,
-        driver: Mapping[str, Range] | DriverParams | None = None,
-        control_hz: float = 50.0,
-        physics_dt: float = 1e-3,
-        actuator_tau: Range | None = None,
-        actuator_rate: Range | None = None,
-        sensor_noise: Range = 0.0,
-        reward_weights: Mapping[str, float] | None = None,
-        sideslip_threshold: float = math.radians(5.0),
-        spin_sideslip: float = math.radians(30.0),
-        spin_heading: float = math.radians(60.0),
-        stall_speed: float = 2.0,
-        render_mode: str | None = None,
-    ) -> None:
-        options = dict(
-            vehicle=vehicle, radius=radius, turn_angle=turn_angle, direction=direction, mu=mu,
-            entry_speed=entry_speed, entry_speed_factor=entry_speed_factor,
-            aggressiveness=aggressiveness, track_width=track_width,
-            clothoid_share=clothoid_share, exit_distance=exit_distance, split_mu=split_mu,
-            driver=driver, control_hz=control_hz, physics_dt=physics_dt,
-            actuator_tau=actuator_tau, actuator_rate=actuator_rate, sensor_noise=sensor_noise,
-            reward_weights=reward_weights, sideslip_threshold=sideslip_threshold,
-            spin_sideslip=spin_sideslip, spin_heading=spin_heading, stall_speed=stall_speed)
+    def __init__(self, render_mode: str | None = None, **options: Any) -> None:
         EzPickle.__init__(self, render_mode=render_mode, **options)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is invalid: expected None, "
                              f"'rgb_array' or 'human'")
-        self.config = CornerConfig(**options)
+        self.config = config_from_kwargs(options)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": self.config.control_hz}
         self.action_space = action_space()
@@ -341,10 +260,15 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return self._batch.final_info(0)
 
 
+RENDER_MODE_ROW = ("render_mode", "str/None", "None", 'None, "rgb_array" or "human"')
+
+
 def _fill_docstring(doc: str) -> str:
     """Put the generated tables (rewards, observations, options) into a docstring
     template: each ``{marker}`` line becomes the table, indented like the marker."""
-    tables = {"reward_terms": rewards_doc()}
+    tables = {"reward_terms": rewards_doc(), "observations": observations_doc(),
+              "options": options_doc((RENDER_MODE_ROW,))}
+    doc = doc.replace("{obs_bound}", f"{OBS_BOUND:g}").replace("{n_obs}", str(NOBS))
     lines = []
     for line in doc.splitlines():
         key = line.strip()
@@ -358,6 +282,10 @@ def _fill_docstring(doc: str) -> str:
 
 
 LSDiffCornerEnv.__doc__ = _fill_docstring(LSDiffCornerEnv.__doc__ or "")
+LSDiffCornerEnv.__init__.__signature__ = options_signature((  # type: ignore[attr-defined]
+    inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+    inspect.Parameter("render_mode", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None,
+                      annotation="str | None")))
 
 
 def _registered_max_steps(spec: Any) -> int | None:

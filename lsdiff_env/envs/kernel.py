@@ -19,6 +19,7 @@ environments can never disagree.  Array layouts (all float64 unless stated):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -80,14 +81,6 @@ from .reward import (
 )
 
 # --- observation ----------------------------------------------------------------------------
-OBS_NAMES: tuple[str, ...] = (
-    "wheel_speed_11", "wheel_speed_12", "wheel_speed_21", "wheel_speed_22",
-    "yaw_rate", "accel_x", "accel_y", "steer", "throttle", "brake", "gear", "engine_speed",
-    "p", "rear_speed_difference", "diff_mode", "sideslip_estimate",
-    "lateral_offset", "heading_error",
-    "curvature_0m", "curvature_20m", "curvature_40m", "curvature_60m", "distance_to_exit",
-)
-NOBS = len(OBS_NAMES)
 OBS_BOUND = 10.0  # every entry is clipped to [-OBS_BOUND, OBS_BOUND]
 V_SCALE = 50.0  # m/s: wheel rim speeds W R are divided by this
 R_SCALE = 1.0  # rad/s: yaw rate scale
@@ -98,6 +91,57 @@ STEER_SCALE = 0.3  # rad
 KAP_SCALE = 20.0  # m: curvature times this
 DIST_SCALE = 200.0  # m
 PREVIEW = (0.0, 20.0, 40.0, 60.0)  # m, curvature preview distances
+
+
+@dataclass(frozen=True)
+class ObsEntry:
+    """One observation entry: its name, how it is normalised and what it measures."""
+
+    name: str
+    scale: str
+    meaning: str
+
+
+#: the observation, in order (:func:`observe` writes the entries in this order)
+OBS: tuple[ObsEntry, ...] = (
+    *(ObsEntry(f"wheel_speed_{w}", f"W R / {V_SCALE:g} m/s", f"rim speed of wheel {w} ({n})")
+      for w, n in (("11", "front left"), ("12", "front right"), ("21", "rear left"),
+                   ("22", "rear right"))),
+    ObsEntry("yaw_rate", f"/ {R_SCALE:g} rad/s", "yaw rate r (+ = left)"),
+    ObsEntry("accel_x", "/ g", "longitudinal acceleration of G"),
+    ObsEntry("accel_y", "/ g", "lateral acceleration of G (+ = left)"),
+    ObsEntry("steer", f"/ {STEER_SCALE:g} rad", "road-wheel steer"),
+    ObsEntry("throttle", "0..1", "throttle"),
+    ObsEntry("brake", "0..1", "brake pedal"),
+    ObsEntry("gear", "/ number of gears", "gear"),
+    ObsEntry("engine_speed", "/ rev limit", "engine speed We"),
+    ObsEntry("p", "/ p_max", "applied clutch force"),
+    ObsEntry("rear_speed_difference", f"/ {DW_SCALE:g} m/s", "(W22 - W21) R2"),
+    ObsEntry("diff_mode", "-1, 0, +1", "0 LOCKED, +1 SLIP_21 (W21 > W22), -1 SLIP_22"),
+    ObsEntry("sideslip_estimate", f"/ {BETA_SCALE:g} rad", "atan(v / max(abs(u), 1 m/s))"),
+    ObsEntry("lateral_offset", "/ half road width", "offset from the centreline (+ = left)"),
+    ObsEntry("heading_error", f"/ {EPSI_SCALE:g} rad", "car heading minus road heading"),
+    *(ObsEntry(f"curvature_{d:g}m", f"x {KAP_SCALE:g} m", f"road curvature {d:g} m ahead "
+               "(+ = left)") for d in PREVIEW),
+    ObsEntry("distance_to_exit", f"/ {DIST_SCALE:g} m",
+             "distance to the exit line along the road"),
+)
+OBS_NAMES: tuple[str, ...] = tuple(o.name for o in OBS)
+NOBS = len(OBS)
+
+
+def observations_doc() -> str:
+    """The Markdown table of the observation (index, name, scale, meaning) from :data:`OBS`."""
+    rows = [(str(k), o.name, o.scale, o.meaning) for k, o in enumerate(OBS)]
+    head = ("idx", "name", "scale", "meaning")
+    widths = [max(len(r[c]) for r in [head, *rows]) for c in range(4)]
+
+    def line(cells: tuple[str, ...]) -> str:
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)) + " |"
+
+    return "\n".join([line(head), "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+                      *(line(r) for r in rows)])
+
 
 NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACTION
 

@@ -13,6 +13,7 @@ stable-baselines3 adapter uses.
 
 from __future__ import annotations
 
+import inspect
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -27,7 +28,7 @@ from ..scenario.driver import D_PHASE
 from ..vehicle.layout import S_X, S_Y
 from . import scene
 from .batch import CornerBatch
-from .config import config_from_kwargs
+from .config import config_from_kwargs, options_signature
 from .corner import action_space, check_action, observation_space
 from .kernel import OBS_NAMES, TIMEOUT
 from .reward import TERM_NAMES
@@ -242,5 +243,14 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._renderer.close()
             self._renderer = None
 
+
+_P = inspect.Parameter
+LSDiffCornerVectorEnv.__init__.__signature__ = options_signature((  # type: ignore[attr-defined]
+    _P("self", _P.POSITIONAL_OR_KEYWORD),
+    _P("num_envs", _P.POSITIONAL_OR_KEYWORD, default=1, annotation="int"),
+    _P("max_episode_steps", _P.POSITIONAL_OR_KEYWORD, default=None, annotation="int | None"),
+    _P("autoreset_mode", _P.POSITIONAL_OR_KEYWORD, default=AutoresetMode.NEXT_STEP,
+       annotation="AutoresetMode | str"),
+    _P("render_mode", _P.POSITIONAL_OR_KEYWORD, default=None, annotation="str | None")))
 
 __all__ = ["LSDiffCornerVectorEnv"]
