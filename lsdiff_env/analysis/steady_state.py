@@ -153,7 +153,7 @@ def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel
     row[:I_MZ2_LOADS + 1] = (
         c.m, c.a1, c.a2, c.t1, c.t2, c.l, b1, b2, c.d1, c.d2, f01, f02,
         tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E,
-        0.5 * a.rho * a.S * a.cx, 0.5 * a.rho * a.S * a.cz, a.balance, mu, c01, k1, c02, k2,
+        a.half_rho_s * a.cx, a.half_rho_s * a.cz, a.balance, mu, c01, k1, c02, k2,
         float(tyres == "nonlinear"), float(slips == "exact"), float(differential == "open"),
         float(mz2_loads))
     return row
@@ -430,7 +430,7 @@ class SteadyStateSolver:
         r = ay / u if u > 0 else 0.0
         alpha2 = c.m * ay * c.a1 / (l * 2.0 * k["C2"])
         beta = r * c.a2 / u - alpha2 if u > 0 else 0.0
-        chi = self.params.aero.cx * 0.5 * self.params.aero.rho * self.params.aero.S * u * u
+        chi = self.params.aero.half_rho_s * self.params.aero.cx * u * u  # aero drag, N
         chi /= 2.0 * k["C2"]
         z1, z2 = k["B1"] * ay / G_ACC, k["B2"] * ay / G_ACC
         if self.n == 6:

@@ -125,7 +125,7 @@ class CornerBatch:
         table = self.TR[i]
         build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
         a = params.aero
-        qzm = 0.5 * a.rho * a.S * a.cz / params.chassis.m
+        qzm = a.half_rho_s * a.cz / params.chassis.m
         drv = sc.driver
         fill_speed_profile(table, n_pts, sc.mu_eff, qzm, G_ACC, sc.aggressiveness,
                            drv.brake_share, sc.entry_speed, st["s_apex"])

@@ -24,6 +24,7 @@ import numpy as np
 from ..scenario.driver import DriverParams, grip_limit
 from ..scenario.track import CornerGeometry
 from ..vehicle import VehicleParams, get_preset
+from ..vehicle.params import G_ACC
 from ..vehicle.presets import PRESETS
 from .reward import DEFAULT_WEIGHTS
 
@@ -434,7 +435,7 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
                 else _draw(rng, cfg.actuator_rate))
     noise = _draw(rng, cfg.sensor_noise)
     # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
-    a_brake = 0.7 * drv.brake_share * mu_eff * 9.81
+    a_brake = 0.7 * drv.brake_share * mu_eff * G_ACC
     brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
     entry_length = brake_dist + 1.5 * v_entry + 20.0
     geom = CornerGeometry(radius=radius, turn_angle=theta, direction=direction,

@@ -63,6 +63,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ..vehicle._jit import jit
+from ..vehicle.brakes import wheel_brake_torques
 from ..vehicle.driveline import engine_torque, overall_ratio
 from ..vehicle.layout import (
     C_MB11,
@@ -81,15 +82,15 @@ from ..vehicle.layout import (
     P_BFRONT,
     P_BMAX,
     P_CX,
+    P_FZ2_STATIC,
     P_G,
+    P_HALF_RHO_S,
     P_L,
     P_M,
     P_NGEAR,
     P_R1,
     P_R2,
     P_REVLIM,
-    P_RHO,
-    P_S,
     P_T1,
     P_T2,
     S_PSI,
@@ -230,17 +231,17 @@ def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, 
         qz = 0.5 rho S cz: the driver's grip estimate for any other curvature.
     """
     c, a = params.chassis, params.aero
-    qz = 0.5 * a.rho * a.S * a.cz
+    qz = a.half_rho_s * a.cz
+    f01, f02 = params.static_loads()
 
     def margin(v: float) -> float:
         need = c.m * v * v / radius
         worst = math.inf
-        for tyre, share_load, share_need, bal in (
-                (params.tyres.front, c.a2, c.a2, a.balance),
-                (params.tyres.rear, c.a1, c.a1, 1.0 - a.balance)):
-            fz = 0.5 * (c.m * G_ACC * share_load / c.l + bal * qz * v * v)
-            fric = max(tyre.friction(fz), 0.1 * tyre.q2)
-            worst = min(worst, mu * 2.0 * fric * fz - need * share_need / c.l)
+        for tyre, f0, share_need, bal in (
+                (params.tyres.front, f01, c.a2, a.balance),
+                (params.tyres.rear, f02, c.a1, 1.0 - a.balance)):
+            fz = 0.5 * (2.0 * f0 + bal * qz * v * v)
+            worst = min(worst, mu * 2.0 * tyre.friction(fz) * fz - need * share_need / c.l)
         return worst
 
     lo, hi = 0.0, 150.0
@@ -345,8 +346,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     gear = gear_arr[i]
     tau = overall_ratio(P, gear)
     we = 0.5 * (S[S_W21] + S[S_W22]) / tau
-    qa = 0.5 * P[P_RHO] * P[P_S]
-    drag_force = qa * P[P_CX] * u * abs(u)
+    drag_force = P[P_HALF_RHO_S] * P[P_CX] * u * abs(u)
     thr_target = 0.0
     a_brake = 0.0
     if s < Q[Q_S_APEX]:
@@ -363,7 +363,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
         phase = 0.0 if s < Q[Q_S0] else (1.0 if s < Q[Q_S1] else 2.0)
     else:
         phase = 3.0
-        fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
+        fz2 = 2.0 * P[P_FZ2_STATIC] + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
         fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
         cap = math.sqrt(max((Q[Q_MU_EFF] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
@@ -388,8 +388,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
         r_mean = 0.5 * (P[P_R1] + P[P_R2])
         pedal = min(max((m * a_brake - drag_force) * r_mean / P[P_BMAX], 0.0), 1.0)
     D[D_PEDAL] = pedal
-    front = 0.5 * pedal * P[P_BMAX] * P[P_BFRONT]
-    rear = 0.5 * pedal * P[P_BMAX] * (1.0 - P[P_BFRONT])
+    front, rear = wheel_brake_torques(pedal, P[P_BMAX], P[P_BFRONT])
 
     C[C_STEER] = delta
     C[C_THROTTLE] = thr

@@ -67,8 +67,10 @@ from .layout import (
     P_EF,
     P_EPS,
     P_ER,
-    P_G,
+    P_FZ1_STATIC,
+    P_FZ2_STATIC,
     P_H,
+    P_HALF_RHO_S,
     P_HD,
     P_HDRAG,
     P_J,
@@ -92,8 +94,6 @@ from .layout import (
     P_Q4R,
     P_R1,
     P_R2,
-    P_RHO,
-    P_S,
     P_T1,
     P_T2,
     P_V0,
@@ -322,14 +322,14 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     te = engine_torque(P, we, throttle)
 
     # vertical loads [4.11-4.15] with the true accelerations of G
-    m, l, h, g = P[P_M], P[P_L], P[P_H], P[P_G]
+    m, l, h = P[P_M], P[P_L], P[P_H]
     a1, a2, t1, t2 = P[P_A1], P[P_A2], P[P_T1], P[P_T2]
-    qa = 0.5 * P[P_RHO] * P[P_S]
+    qa = P[P_HALF_RHO_S]
     fa = qa * P[P_CX] * u * abs(u)
     down = qa * P[P_CZ] * u * u
     pitch = (m * h * S[S_AX] + fa * P[P_HDRAG]) / (2.0 * l)
-    fz_f = m * g * a2 / (2.0 * l) - pitch + 0.5 * P[P_BAL] * down
-    fz_r = m * g * a1 / (2.0 * l) + pitch + 0.5 * (1.0 - P[P_BAL]) * down
+    fz_f = P[P_FZ1_STATIC] - pitch + 0.5 * P[P_BAL] * down
+    fz_r = P[P_FZ2_STATIC] + pitch + 0.5 * (1.0 - P[P_BAL]) * down
     dfz1 = m * P[P_B1] * S[S_AY]
     dfz2 = m * P[P_B2] * S[S_AY]
     fz11, fz12 = max(fz_f - dfz1, 0.0), max(fz_f + dfz1, 0.0)

@@ -15,24 +15,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import G_ACC, VehicleParams
+from .params import G_ACC, Driveline, VehicleParams
 
 # --- parameters -------------------------------------------------------------------------
-MAP_N = 16  # engine map points (Driveline.MAX_MAP_POINTS)
-GEAR_N = 8  # gears (Driveline.MAX_GEARS)
+MAP_N = Driveline.MAX_MAP_POINTS  # engine map points
+GEAR_N = Driveline.MAX_GEARS  # gears
 
 #: scalar columns of P, in order (the constant of "x_y" is ``P_XY``); the engine map and
 #: the gear ratios follow as the blocks of :data:`P_BLOCKS`
 PARAM_NAMES = (
     # chassis [4.1-4.3]: mass, yaw inertia, axle distances, tracks, height of G, wheelbase,
-    # lateral load-transfer coefficients B1, B2 [4.12, 4.13]
-    "m", "J", "a1", "a2", "t1", "t2", "h", "l", "b1", "b2",
+    # lateral load-transfer coefficients B1, B2 [4.12, 4.13], static load of one front and
+    # one rear tyre [1.38]
+    "m", "J", "a1", "a2", "t1", "t2", "h", "l", "b1", "b2", "fz1_static", "fz2_static",
     # front and rear tyres: rolling radius and Magic Formula coefficients [1.25-1.29]
     "r1", "q1f", "q2f", "q3f", "q4f", "cf", "ef",
     "r2", "q1r", "q2r", "q3r", "q4r", "cr", "er",
-    # aero: air density, frontal area, drag and downforce coefficients, front downforce
-    # share, drag-line height
-    "rho", "s", "cx", "cz", "bal", "hdrag",
+    # aero: 0.5 rho S, drag and downforce coefficients, front downforce share, drag-line
+    # height
+    "half_rho_s", "cx", "cz", "bal", "hdrag",
     # engine and gearbox: closed-throttle drag T0 + c We, idle and rev limit, map points,
     # gears, final drive; inertias
     "drag0", "dragc", "idle", "revlim", "nmap", "ngear", "final",
@@ -42,10 +43,10 @@ PARAM_NAMES = (
     # brakes, gravity, slip regularisation speed
     "bmax", "bfront", "g", "v0",
 )
-(P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2,
+(P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2, P_FZ1_STATIC, P_FZ2_STATIC,
  P_R1, P_Q1F, P_Q2F, P_Q3F, P_Q4F, P_CF, P_EF,
  P_R2, P_Q1R, P_Q2R, P_Q3R, P_Q4R, P_CR, P_ER,
- P_RHO, P_S, P_CX, P_CZ, P_BAL, P_HDRAG,
+ P_HALF_RHO_S, P_CX, P_CZ, P_BAL, P_HDRAG,
  P_DRAG0, P_DRAGC, P_IDLE, P_REVLIM, P_NMAP, P_NGEAR, P_FINAL,
  P_JE, P_JC, P_JA, P_JW,
  P_LD, P_HD, P_KS, P_KC, P_PMAX, P_EPS, P_ACT_TAU, P_ACT_RATE, P_ACT_ON,
@@ -97,8 +98,9 @@ NT = len(TEL_NAMES)
 def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
     """Flatten ``params`` into the core's parameter row (shape (NP,)).
 
-    Derived constants are computed here once: wheelbase l and the load-transfer
-    coefficients B1, B2 [4.11-4.13].  ``actuator`` switches on the hydraulic lag between
+    Derived constants are computed here once, by the parameters' own properties: wheelbase
+    l, the load-transfer coefficients B1, B2 [4.11-4.13], the static tyre loads [1.38] and
+    0.5 rho S.  ``actuator`` switches on the hydraulic lag between
     the commanded and the applied clutch force.
     """
     c, tf, tr, a, d, df, b = (params.chassis, params.tyres.front, params.tyres.rear,
@@ -106,11 +108,11 @@ def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
     row = np.zeros(NP)
     l = c.l  # noqa: E741 - thesis symbol
     b1, b2 = c.load_transfer
-    row[[P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2]] = (
-        c.m, c.J, c.a1, c.a2, c.t1, c.t2, c.h, l, b1, b2)
+    row[P_M:P_FZ2_STATIC + 1] = (c.m, c.J, c.a1, c.a2, c.t1, c.t2, c.h, l, b1, b2,
+                                  *params.static_loads())
     row[P_R1:P_EF + 1] = (tf.radius, tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E)
     row[P_R2:P_ER + 1] = (tr.radius, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E)
-    row[P_RHO:P_HDRAG + 1] = (a.rho, a.S, a.cx, a.cz, a.balance, a.drag_height)
+    row[P_HALF_RHO_S:P_HDRAG + 1] = (a.half_rho_s, a.cx, a.cz, a.balance, a.drag_height)
     row[P_DRAG0:P_FINAL + 1] = (d.drag_torque0, d.drag_coeff, d.idle_speed, d.rev_limit,
                                 len(d.engine_speed), d.n_gears, d.final_drive)
     row[P_JE:P_JW + 1] = (d.Je, d.Jc, d.Ja, d.Jw)

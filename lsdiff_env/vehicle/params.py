@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from .brakes import wheel_brake_torques
+from .tyre import peak_friction, slip_stiffness
+
 G_ACC = 9.81  # m/s^2, gravitational acceleration used throughout
 
 
@@ -121,12 +124,13 @@ class TyreParams:
         return -self.q2 / self.q1
 
     def friction(self, fz: float) -> float:
-        """Peak friction coefficient q1 Fz + q2 at load ``fz`` (N) [1.26]."""
-        return self.q1 * fz + self.q2
+        """Peak friction coefficient q1 Fz + q2 at load ``fz`` (N) [1.26], clipped beyond
+        the load range as the tyre model clips it (:func:`~.tyre.peak_friction`)."""
+        return peak_friction(fz, self.q1, self.q2)
 
     def slip_stiffness(self, fz: float) -> float:
-        """BCD = q3 sin(2 atan(Fz/q4)), N per unit slip [1.27]."""
-        return self.q3 * math.sin(2.0 * math.atan(fz / self.q4))
+        """BCD = q3 sin(2 atan(Fz/q4)), N per unit slip [1.27] (:func:`~.tyre.slip_stiffness`)."""
+        return slip_stiffness(fz, self.q3, self.q4)
 
 
 @dataclass(frozen=True)
@@ -161,6 +165,11 @@ class Aero:
         _check(self, "balance", 0 <= self.balance <= 1, "0 <= balance <= 1")
         _check(self, "rho", self.rho > 0, "rho > 0, kg/m^3")
         _check(self, "drag_height", self.drag_height >= 0, "drag_height >= 0, m")
+
+    @property
+    def half_rho_s(self) -> float:
+        """0.5 rho S, N per (m/s)^2 and unit coefficient: drag = half_rho_s cx u|u| [4.1]."""
+        return 0.5 * self.rho * self.S
 
 
 @dataclass(frozen=True)
@@ -283,8 +292,7 @@ class Brakes:
         """Brake torques (N m) on wheels 11, 12, 21, 22 at pedal position 0..1."""
         if not 0.0 <= pedal <= 1.0:
             raise ValueError(f"brake pedal = {pedal!r} is invalid: expected 0 <= pedal <= 1")
-        front = 0.5 * pedal * self.max_torque * self.front_bias
-        rear = 0.5 * pedal * self.max_torque * (1.0 - self.front_bias)
+        front, rear = wheel_brake_torques(pedal, self.max_torque, self.front_bias)
         return (front, front, rear, rear)
 
 
@@ -301,10 +309,9 @@ class VehicleParams:
     name: str = field(default="custom")
 
     def __post_init__(self) -> None:
-        c = self.chassis
-        axles = (("front", self.tyres.front, c.a2), ("rear", self.tyres.rear, c.a1))
-        for axle, tyre, share in axles:
-            static = c.m * G_ACC * share / (2 * c.l)
+        axles = zip(("front", "rear"), (self.tyres.front, self.tyres.rear),
+                    self.static_loads(), strict=True)
+        for axle, tyre, static in axles:
             if static >= tyre.max_load:
                 raise ValueError(
                     f"tyres.{axle}: static load {static:.0f} N exceeds the load "

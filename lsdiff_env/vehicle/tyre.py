@@ -22,6 +22,19 @@ MIN_FRICTION_SHARE = 0.1  # q1 Fz + q2 is clipped at this share of q2 beyond the
 
 
 @jit
+def peak_friction(fz: float, q1: float, q2: float) -> float:
+    """Peak friction coefficient mu = q1 Fz + q2 at load ``fz`` (N) [1.26], clipped at
+    :data:`MIN_FRICTION_SHARE` q2 beyond the tyre's load range (q1 Fz + q2 would reach 0)."""
+    return max(q1 * fz + q2, MIN_FRICTION_SHARE * q2)
+
+
+@jit
+def slip_stiffness(fz: float, q3: float, q4: float) -> float:
+    """Slip stiffness BCD = q3 sin(2 atan(Fz / q4)), N per unit slip [1.27]."""
+    return q3 * math.sin(2.0 * math.atan(fz / q4))
+
+
+@jit
 def magic_formula(s: float, fz: float, mu_road: float, q1: float, q2: float, q3: float,
                   q4: float, c: float, e: float) -> float:
     """Secant stiffness Ft(s)/s in N per unit slip, for slip magnitude ``s`` >= 0.
@@ -33,9 +46,8 @@ def magic_formula(s: float, fz: float, mu_road: float, q1: float, q2: float, q3:
     """
     if fz <= 0.0 or mu_road <= 0.0:
         return 0.0
-    mu = max(q1 * fz + q2, MIN_FRICTION_SHARE * q2)
-    d = mu_road * mu * fz
-    bcd = q3 * math.sin(2.0 * math.atan(fz / q4))
+    d = mu_road * peak_friction(fz, q1, q2) * fz
+    bcd = slip_stiffness(fz, q3, q4)
     if s < 1e-9:
         return bcd
     b = bcd / (c * d)
