@@ -33,15 +33,17 @@ from ..scenario.driver import (
 )
 from ..scenario.track import NTR, build_centreline
 from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
-from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_T, S_U, S_V
+from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_ECLUTCH, S_T, S_U, S_V
 from ..vehicle.params import G_ACC
 from .config import CornerConfig, Scenario, draw_scenario
 from .kernel import (
+    A_CONTROL_STEPS,
     A_CORNER_START_TIME,
+    A_E_CLUTCH_START,
     A_EXIT_SPEED,
     A_EXIT_TIME,
     A_MAX_ABS_BETA,
-    A_YAW_ERROR_COUNT,
+    A_P_SHARE_SUM,
     A_YAW_ERROR_SQ_SUM,
     E_CONTROL_DT,
     E_DRIVER_STEPS,
@@ -61,6 +63,10 @@ from .kernel import (
     step_serial,
 )
 from .reward import NTERM
+
+#: keys of :meth:`CornerBatch.final_info`, in order
+FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error",
+                   "clutch_heat", "mean_p")
 
 
 class CornerBatch:
@@ -194,16 +200,18 @@ class CornerBatch:
 
     # ------------------------------------------------------------------------------------
     def final_info(self, i: int) -> dict[str, float | str]:
-        """Episode summary of lane ``i`` (the final ``info`` keys of DESIGN.md)."""
+        """Episode summary of lane ``i``: the keys :data:`FINAL_INFO_KEYS`."""
         a = self.A[i]
         tc0 = a[A_CORNER_START_TIME]
+        steps = max(a[A_CONTROL_STEPS], 1.0)
         return {
             "outcome": OUTCOMES[int(self.outcome[i])],
             "exit_speed": float(a[A_EXIT_SPEED]),
             "corner_time": float(a[A_EXIT_TIME] - tc0) if tc0 >= 0.0 else math.nan,
             "max_abs_beta": float(a[A_MAX_ABS_BETA]),
-            "yaw_rate_rms_error": float(math.sqrt(
-                a[A_YAW_ERROR_SQ_SUM] / max(a[A_YAW_ERROR_COUNT], 1.0))),
+            "yaw_rate_rms_error": float(math.sqrt(a[A_YAW_ERROR_SQ_SUM] / steps)),
+            "clutch_heat": float(self.vehicle.S[i, S_ECLUTCH] - a[A_E_CLUTCH_START]),
+            "mean_p": float(a[A_P_SHARE_SUM] / steps),
         }
 
     def running_summary(self, i: int) -> None:

@@ -132,7 +132,9 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     ``outcome``, ``exit_speed`` (m/s: at the exit line, interpolated between control
     steps; for any other outcome the speed when the episode ended), ``corner_time`` (s,
     from the corner's start to the end; NaN if the episode ended before the corner),
-    ``max_abs_beta`` (rad) and ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode).
+    ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode),
+    ``clutch_heat`` (J, the clutch's slip energy over the episode) and ``mean_p`` (the
+    applied clutch force over p_max, averaged over the episode's control steps).
     With a time limit other than the registered one (``gym.make(...,
     max_episode_steps=N)``) the environment cannot know the last step: call
     ``env.unwrapped.episode_info()`` on truncation for the same keys.

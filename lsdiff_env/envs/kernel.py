@@ -168,12 +168,15 @@ WEIGHT_COLUMNS: dict[str, int] = {name: E_NAMES.index(f"w_{name}") for name in T
 # --- episode accumulators A (the constant of "x_y" is ``A_X_Y``) ---------------------------
 #: previous action (:data:`NO_ACTION` before the first step), station (m), speed (m/s) and
 #: time (s) at the last control step, largest |sideslip| (rad), sum of squared yaw-rate
-#: errors ((rad/s)^2) and their count, time the corner started (s, -1 before), clutch slip
-#: energy at the last control step (J), exit speed (m/s) and time (s)
+#: errors ((rad/s)^2), control steps taken, time the corner started (s, -1 before), clutch
+#: slip energy at the last control step and at the start (J), exit speed (m/s) and time
+#: (s), sum of the applied p / p_max after each control step
 A_NAMES = ("prev_action", "s", "speed", "t", "max_abs_beta", "yaw_error_sq_sum",
-           "yaw_error_count", "corner_start_time", "e_clutch", "exit_speed", "exit_time")
-(A_PREV_ACTION, A_S, A_SPEED, A_T, A_MAX_ABS_BETA, A_YAW_ERROR_SQ_SUM, A_YAW_ERROR_COUNT,
- A_CORNER_START_TIME, A_E_CLUTCH, A_EXIT_SPEED, A_EXIT_TIME) = range(len(A_NAMES))
+           "control_steps", "corner_start_time", "e_clutch", "e_clutch_start", "exit_speed",
+           "exit_time", "p_share_sum")
+(A_PREV_ACTION, A_S, A_SPEED, A_T, A_MAX_ABS_BETA, A_YAW_ERROR_SQ_SUM, A_CONTROL_STEPS,
+ A_CORNER_START_TIME, A_E_CLUTCH, A_E_CLUTCH_START, A_EXIT_SPEED, A_EXIT_TIME,
+ A_P_SHARE_SUM) = range(len(A_NAMES))
 NA = len(A_NAMES)
 
 
@@ -267,7 +270,8 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
     a_[A_MAX_ABS_BETA] = max(a_[A_MAX_ABS_BETA], abs(beta))
     yerr = r - u * kap
     a_[A_YAW_ERROR_SQ_SUM] += yerr * yerr
-    a_[A_YAW_ERROR_COUNT] += 1.0
+    a_[A_CONTROL_STEPS] += 1.0
+    a_[A_P_SHARE_SUM] += st[S_PACT] / P[i, P_PMAX]
     if a_[A_CORNER_START_TIME] < 0.0 and s >= Q[i, Q_S0]:
         a_[A_CORNER_START_TIME] = t
 
@@ -367,10 +371,12 @@ def reset_lane_kernel(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode:
     a_[A_T] = st[S_T]
     a_[A_MAX_ABS_BETA] = 0.0
     a_[A_YAW_ERROR_SQ_SUM] = 0.0
-    a_[A_YAW_ERROR_COUNT] = 0.0
+    a_[A_CONTROL_STEPS] = 0.0
     a_[A_CORNER_START_TIME] = -1.0
     a_[A_E_CLUTCH] = st[S_ECLUTCH]
+    a_[A_E_CLUTCH_START] = st[S_ECLUTCH]
     a_[A_EXIT_SPEED] = 0.0
     a_[A_EXIT_TIME] = 0.0
+    a_[A_P_SHARE_SUM] = 0.0
     observe(i, P, S, C, mode, gear, TR, NPTS, Q, D, noise, obs)
 

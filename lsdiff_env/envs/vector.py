@@ -27,13 +27,11 @@ from gymnasium.vector.utils import batch_space
 from ..scenario.driver import D_PHASE
 from ..vehicle.layout import S_X, S_Y
 from . import scene
-from .batch import CornerBatch
+from .batch import FINAL_INFO_KEYS, CornerBatch
 from .config import config_from_kwargs, options_signature
 from .corner import action_space, check_action, observation_space
 from .kernel import OBS_NAMES, TIMEOUT
 from .reward import TERM_NAMES
-
-FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 
 
 class LSDiffCornerVectorEnv(VectorEnv):
@@ -51,8 +49,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
 
     ``info`` of :meth:`step` holds ``reward_terms`` (a dict of (N,) arrays) and
     ``phase`` (N,) driver phase indices, each with a ``_key`` mask of the lanes that were
-    stepped; lanes whose episode ended carry the final keys (``outcome``, ``exit_speed``,
-    ``corner_time``, ``max_abs_beta``, ``yaw_rate_rms_error``) with their ``_key`` masks.
+    stepped; lanes whose episode ended carry the final keys
+    (:data:`~lsdiff_env.envs.batch.FINAL_INFO_KEYS`) with their ``_key`` masks.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50,

@@ -1,0 +1,57 @@
+"""The episode-end keys clutch_heat and mean_p: what they measure, in both envs."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lsdiff_env  # noqa: F401 - registers the ids
+from lsdiff_env.envs.batch import FINAL_INFO_KEYS
+from lsdiff_env.envs.corner import LSDiffCornerEnv
+
+
+def _episode(action: float, seed: int = 0) -> dict:
+    env = gym.make("LSDiffCorner-v0")
+    env.reset(seed=seed)
+    heat = 0.0
+    while True:
+        _, _, term, trunc, info = env.step(np.array([action], np.float32))
+        heat += -info["reward_terms"]["clutch_slip"]  # weight 1: energy / 100 kJ
+        if term or trunc:
+            env.close()
+            return {**info, "heat_from_terms": heat * 1e5}
+
+
+def test_open_differential_has_no_clutch_heat_and_zero_p() -> None:
+    info = _episode(-1.0)
+    assert info["mean_p"] == 0.0
+    assert info["clutch_heat"] == 0.0
+
+
+def test_locked_clutch_has_no_heat_and_p_near_one() -> None:
+    info = _episode(1.0)
+    assert 0.9 < info["mean_p"] <= 1.0  # the actuator starts at 0 and lags
+    assert info["clutch_heat"] == 0.0  # held locked all the way: no slip
+
+
+def test_slipping_clutch_heat_is_the_sum_of_the_clutch_term() -> None:
+    info = _episode(-0.9)  # p = 5 % of p_max: the clutch slips when the inner wheel spins
+    assert info["mean_p"] == pytest.approx(0.05, abs=0.005)
+    assert info["clutch_heat"] > 100.0
+    assert info["clutch_heat"] == pytest.approx(info["heat_from_terms"], rel=1e-9)
+
+
+def test_keys_documented_and_in_the_vector_env() -> None:
+    for key in FINAL_INFO_KEYS:
+        assert f"``{key}``" in LSDiffCornerEnv.__doc__
+    single = _episode(0.2, seed=5)
+    venv = gym.make_vec("LSDiffCorner-v0", num_envs=1)
+    venv.reset(seed=5)
+    while True:
+        _, _, term, trunc, info = venv.step(np.full((1, 1), 0.2, np.float32))
+        if term[0] or trunc[0]:
+            break
+    venv.close()
+    for key in ("clutch_heat", "mean_p"):
+        assert info[key][0] == single[key]
