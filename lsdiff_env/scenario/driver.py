@@ -58,7 +58,7 @@ Gears
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -101,7 +101,7 @@ from ..vehicle.layout import (
     S_X,
     S_Y,
 )
-from ..vehicle.params import G_ACC, VehicleParams
+from ..vehicle.params import G_ACC, Range, VehicleParams, check_in_range
 from .track import DS, TR_KAP, TR_VREF, TR_X, TR_Y, path_frame, sample
 
 # --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
@@ -172,19 +172,42 @@ class DriverParams:
     update_dt: float = 0.01
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"DriverParams.{f.name} = {value!r} is invalid: expected a "
-                                 f"finite number >= 0")
-        for name in ("preview_time", "max_steer", "steer_rate", "lift_lag", "throttle_rate",
-                     "update_dt", "speed_gain", "brake_share"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"DriverParams.{name} = {getattr(self, name)!r} is invalid: "
-                                 f"expected a positive number")
+        for name, rng in _DRIVER_RANGES.items():
+            check_in_range("DriverParams", name, getattr(self, name), rng)
         if not self.downshift < self.upshift <= 1.0:
             raise ValueError(f"DriverParams.upshift = {self.upshift}, downshift = "
                              f"{self.downshift}: expected 0 <= downshift < upshift <= 1")
+
+
+# Physical ranges of the driver's parameters: each admits the defaults with a wide margin
+# and refuses a value in a usual wrong unit (degrees for radians, ms for s).
+_DRIVER_RANGES: dict[str, Range] = {
+    "preview_time": Range(0.0, 5.0, "s", "look-ahead time in s", open_lo=True),
+    "preview_min": Range(0.0, 100.0, "m", "shortest look-ahead distance in m"),
+    "yaw_damping": Range(0.0, 5.0, "s", "steer per yaw-rate error, rad/(rad/s)"),
+    # road-wheel steer: 1 rad (57 deg) is beyond any steering lock; degrees are refused
+    "max_steer": Range(0.0, 1.0, "rad", "road-wheel steer in rad: is it in degrees?",
+                       open_lo=True),
+    "steer_rate": Range(0.0, 20.0, "rad/s", "road-wheel steer rate in rad/s: in deg/s?",
+                        open_lo=True),
+    "countersteer": Range(0.0, 10.0, "rad/rad", "counter-steer gain"),
+    "countersteer_beta": Range(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
+    "overask": Range(0.0, 10.0, "", "drive-force request over the rear axle's capacity"),
+    "beta_lift": Range(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
+    "lift_gain_beta": Range(0.0, 1e3, "1/rad", "throttle lifted per rad of sideslip"),
+    "yaw_lift": Range(0.0, 10.0, "rad/s", "yaw-rate excess in rad/s: is it in deg/s?"),
+    "lift_gain_yaw": Range(0.0, 1e3, "s/rad", "throttle lifted per rad/s of yaw-rate excess"),
+    "lift_lag": Range(0.0, 10.0, "s", "reflex time constant in s: is it in ms?",
+                      open_lo=True),
+    "throttle_rate": Range(0.0, 1e3, "1/s", "throttle rise rate", open_lo=True),
+    "upshift": Range(0.0, 1.0, "", "share of the rev limit"),
+    "downshift": Range(0.0, 1.0, "", "share of the rev limit"),
+    "min_gear_time": Range(0.0, 60.0, "s", "time between shifts in s: is it in ms?"),
+    "speed_gain": Range(0.0, 1e3, "1/s", "speed-error gain", open_lo=True),
+    "brake_share": Range(0.0, 1.0, "", "share of the friction circle", open_lo=True),
+    "update_dt": Range(0.0, 1.0, "s", "driver update period in s: is it in ms?",
+                       open_lo=True),
+}
 
 
 def write_driver_row(q: np.ndarray, d: DriverParams) -> None:

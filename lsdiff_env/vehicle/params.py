@@ -8,9 +8,67 @@ field, the value it got and the range it accepts.  Presets live in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 G_ACC = 9.81  # m/s^2, gravitational acceleration used throughout
+
+
+class Range(NamedTuple):
+    """Physical range of one parameter: ``lo <= value <= hi`` in ``unit``.
+
+    ``open_lo`` / ``open_hi`` make the bound strict; ``why`` says what a value outside the
+    range usually is (a value in the wrong unit, most often), shown in the error message.
+    """
+
+    lo: float
+    hi: float
+    unit: str
+    why: str = ""
+    open_lo: bool = False
+    open_hi: bool = False
+
+    def describe(self, name: str) -> str:
+        lo_op = "<" if self.open_lo else "<="
+        hi_op = "<" if self.open_hi else "<="
+        text = f"{self.lo:g} {lo_op} {name} {hi_op} {self.hi:g}"
+        return f"{text} {self.unit}".rstrip()
+
+    def contains(self, x: float) -> bool:
+        above = x > self.lo if self.open_lo else x >= self.lo
+        below = x < self.hi if self.open_hi else x <= self.hi
+        return above and below
+
+
+def check_number(owner: str, name: str, value: object, unit: str = "") -> float:
+    """Return ``value`` as a float if it is a finite real number, else raise ``ValueError``.
+
+    Booleans, strings and ``None`` are refused by name: ``m = true`` in a TOML file would
+    otherwise be a 1 kg car.
+    """
+    where = f"{owner}.{name} = {value!r}"
+    in_unit = f" in {unit}" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        kind = type(value).__name__
+        raise ValueError(f"{where} is invalid: expected a number{in_unit}, got {kind}")
+    if not math.isfinite(value):
+        raise ValueError(f"{where} is invalid: expected a finite number{in_unit}")
+    return float(value)
+
+
+def check_in_range(owner: str, name: str, value: object, rng: Range) -> float:
+    """Check that ``value`` is a finite number inside ``rng``; return it as a float.
+
+    The ``ValueError`` names ``owner.name``, the value, its unit and the range, and says
+    what a value outside it usually is (``rng.why``).
+    """
+    x = check_number(owner, name, value, rng.unit)
+    if not rng.contains(x):
+        unit = f" {rng.unit}" if rng.unit else ""
+        hint = f" ({rng.why})" if rng.why else ""
+        raise ValueError(f"{owner}.{name} = {value!r}{unit} is invalid: expected "
+                         f"{rng.describe(name)}{hint}")
+    return x
 
 
 def _check(obj: object, name: str, ok: bool, allowed: str) -> None:
@@ -21,15 +79,130 @@ def _check(obj: object, name: str, ok: bool, allowed: str) -> None:
         )
 
 
-def _check_finite(obj: object) -> None:
-    for f in fields(obj):  # type: ignore[arg-type]
-        value = getattr(obj, f.name)
-        values = value if isinstance(value, tuple) else (value,)
-        for x in values:
-            if isinstance(x, float | int) and not math.isfinite(x):
-                raise ValueError(
-                    f"{type(obj).__name__}.{f.name} = {value!r} is invalid: expected finite numbers"
-                )
+def _check_ranges(obj: object, ranges: dict[str, Range]) -> None:
+    """Check every scalar field of ``obj`` against its entry in ``ranges``."""
+    owner = type(obj).__name__
+    for name, rng in ranges.items():
+        check_in_range(owner, name, getattr(obj, name), rng)
+
+
+def _as_float_tuple(obj: object, name: str, unit: str) -> tuple[float, ...]:
+    """Field ``name`` of ``obj`` as a tuple of checked numbers (a list or tuple of them)."""
+    owner = type(obj).__name__
+    value = getattr(obj, name)
+    if not isinstance(value, list | tuple):
+        in_unit = f" in {unit}" if unit else ""
+        raise ValueError(f"{owner}.{name} = {value!r} is invalid: expected a list of "
+                         f"numbers{in_unit}, got {type(value).__name__}")
+    return tuple(check_number(owner, f"{name}[{k}]", x, unit) for k, x in enumerate(value))
+
+
+def _check_range_each(obj: object, name: str, rng: Range) -> None:
+    owner = type(obj).__name__
+    for k, x in enumerate(getattr(obj, name)):
+        check_in_range(owner, f"{name}[{k}]", x, rng)
+
+
+# --- physical ranges --------------------------------------------------------------------
+# Each range admits every preset (compact, sports, f1) with a wide margin and anything from
+# a kart to a heavy truck, and refuses the same number in a usual wrong unit (mm or cm
+# instead of m, tonnes instead of kg, rpm instead of rad/s, kN instead of N).
+
+_CHASSIS_RANGES = {
+    # presets 660-1500 kg; 50 kg is below any car with its driver (1.25 is tonnes),
+    # 50 t a loaded truck (a mass in grams is far above)
+    "m": Range(50.0, 5e4, "kg", "a car's mass in kg: is it in tonnes?"),
+    # presets 450-2400 kg m^2; a kart about 20, a truck about 5e5
+    "J": Range(10.0, 1e6, "kg m^2", "yaw inertia in kg m^2: is it in t m^2?"),
+    # presets 1.22-1.8 m; a value in mm or cm is 100-1000 times larger
+    "a1": Range(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
+    "a2": Range(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
+    # presets 1.46-1.58 m; karts about 1 m, trucks 2.5 m
+    "t1": Range(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
+    "t2": Range(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
+    # presets 0.30-0.55 m; a truck's G is below 3 m
+    "h": Range(0.05, 3.0, "m", "height of G in m: is it in mm or cm?"),
+    # presets 3.2e4-1.5e5 N m/rad; a value in kN m/rad or per degree is far smaller
+    "k_phi1": Range(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
+    "k_phi2": Range(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
+}
+
+_TYRE_RANGES = {
+    # presets 0.30-0.33 m; kart tyres about 0.13 m, tractor tyres below 1.5 m
+    "radius": Range(0.1, 1.5, "m", "rolling radius in m: is it in mm or cm, or a diameter?"),
+    # presets -6e-5 to -2.5e-5 1/N; at -1e-3 the friction is gone at about 1 kN (per kN: -0.025)
+    "q1": Range(-1e-3, 0.0, "1/N", "friction falls with load: q1 < 0, per N (not per kN)",
+                open_hi=True),
+    # presets 1.10-1.85; a road or racing tyre's peak friction stays below 4
+    "q2": Range(0.0, 4.0, "", "the peak friction coefficient at zero load", open_lo=True),
+    # presets 4.0e4-8.0e4 N; a value in kN is 1000 times smaller
+    "q3": Range(1e3, 1e7, "N", "slip stiffness scale in N: is it in kN?"),
+    # presets 4000-5500 N
+    "q4": Range(100.0, 1e6, "N", "slip stiffness knee load in N: is it in kN?"),
+    # Magic Formula shape factor: 0 < C < 2 (lateral tyres about 1.3-1.6)
+    "C": Range(0.0, 2.0, "", "the Magic Formula shape factor", open_lo=True, open_hi=True),
+    # curvature factor: above 1 the force reverses at large slip; fitted tyres stay above -10
+    "E": Range(-10.0, 1.0, "", "the Magic Formula curvature factor"),
+}
+
+_AERO_RANGES = {
+    # presets 1.5-2.0 m^2; a truck about 10 m^2 (a value in cm^2 is 1e4 times larger)
+    "S": Range(0.1, 20.0, "m^2", "frontal area in m^2: is it in cm^2?"),
+    # presets 0.32-0.9; a bluff truck about 1
+    "cx": Range(0.0, 3.0, "", "the drag coefficient"),
+    # presets 0-3.0 (f1); the highest-downforce racing cars stay below 6
+    "cz": Range(0.0, 6.0, "", "the downforce coefficient (downforce positive)"),
+    "balance": Range(0.0, 1.0, "", "the front share of the downforce"),
+    # presets 1.2 kg/m^3; air at altitude or in the cold stays within 0.3-2
+    "rho": Range(0.3, 2.0, "kg/m^3", "air density in kg/m^3"),
+    "drag_height": Range(0.0, 3.0, "m", "height of the drag line in m: is it in mm or cm?"),
+}
+
+_DRIVELINE_RANGES = {
+    # closed-throttle drag: presets 10-20 N m and 0.02-0.06 N m s/rad
+    "drag_torque0": Range(0.0, 1e3, "N m", "engine drag torque in N m"),
+    "drag_coeff": Range(0.0, 10.0, "N m s/rad", "engine drag per rad/s: is it per rpm?"),
+    # presets 89-419 rad/s (850-4000 rpm); 850 rpm written as 850 is refused
+    "idle_speed": Range(20.0, 700.0, "rad/s", "idle speed in rad/s: is it in rpm?"),
+    # presets 712-1990 rad/s (6800-19000 rpm); 2600 rad/s is about 25000 rpm
+    "rev_limit": Range(50.0, 2600.0, "rad/s", "rev limit in rad/s: is it in rpm?"),
+    # presets 3.15-6.0
+    "final_drive": Range(1.0, 15.0, "", "the final-drive ratio"),
+    # inertias, presets: Je 0.04-0.25, Jc 0.05-0.08, Ja 0.9-1.3, Jw 0.7-1.2 kg m^2
+    "Je": Range(0.005, 5.0, "kg m^2", "flywheel inertia in kg m^2: is it in g m^2?"),
+    "Jc": Range(0.005, 5.0, "kg m^2", "differential case inertia in kg m^2"),
+    "Ja": Range(0.05, 20.0, "kg m^2", "half-axle and wheel inertia in kg m^2"),
+    "Jw": Range(0.05, 20.0, "kg m^2", "wheel inertia in kg m^2"),
+}
+# engine map speeds: presets 105-1990 rad/s; 6800 (rpm) is refused
+_ENGINE_SPEED = Range(0.0, 2600.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
+# full-throttle torques: presets up to 420 N m; a truck engine about 3000 N m
+_ENGINE_TORQUE = Range(0.0, 1e4, "N m", "full-throttle torque in N m")
+# gear ratios: presets 0.8-4.06; a truck's crawler gear is below 20
+_GEAR_RATIO = Range(0.2, 20.0, "", "gearbox ratios (engine speed over output speed)")
+
+_DIFFERENTIAL_RANGES = {
+    # pinion geometry: presets 0.08 / 0.04 m; a value in mm is 1000 times larger
+    "ld": Range(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
+    "hd": Range(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
+    # clutch capacity k = n mu r: presets 0.03-0.044 m; 20 plates, mu 0.2, r 0.15 m give 0.6
+    "kc": Range(0.0, 1.0, "m", "kinetic capacity (torque per N of clamp force) in m",
+                open_lo=True),
+    # presets 15-20 kN; a value in kN is refused; the top admits a spool (a huge p_max)
+    "p_max": Range(100.0, 1e9, "N", "largest clamp force in N: is it in kN?"),
+    # lock threshold: presets 0.05 rad/s
+    "eps": Range(0.0, 10.0, "rad/s", "lock threshold in rad/s", open_lo=True),
+    # hydraulic lag: presets 0.03 s; a value in ms is 1000 times larger
+    "actuator_tau": Range(1e-4, 10.0, "s", "actuator time constant in s: is it in ms?"),
+    # rate limit: presets 2e5 N/s
+    "actuator_rate": Range(1.0, 1e12, "N/s", "actuator rate limit in N/s"),
+}
+
+_BRAKE_RANGES = {
+    # presets 5-10 kN m at full pedal; a truck about 1e5 N m; a value in kN m is refused
+    "max_torque": Range(100.0, 1e5, "N m", "total brake torque in N m: is it in kN m?"),
+    "front_bias": Range(0.0, 1.0, "", "the front share of the brake torque"),
+}
 
 
 @dataclass(frozen=True)
@@ -60,9 +233,9 @@ class Chassis:
     k_phi2: float
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        for name in ("m", "J", "a1", "a2", "t1", "t2", "h", "k_phi1", "k_phi2"):
-            _check(self, name, getattr(self, name) > 0, "a positive number")
+        _check_ranges(self, _CHASSIS_RANGES)
+        check_number("Chassis", "d1", self.d1, "m")
+        check_number("Chassis", "d2", self.d2, "m")
         _check(self, "d1", 0 <= self.d1 < self.h, f"0 <= d1 < h = {self.h}")
         _check(self, "d2", 0 <= self.d2 < self.h, f"0 <= d2 < h = {self.h}")
 
@@ -106,14 +279,7 @@ class TyreParams:
     E: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        _check(self, "radius", self.radius > 0, "a positive rolling radius in m")
-        _check(self, "q1", self.q1 < 0, "q1 < 0 (friction falls with load)")
-        _check(self, "q2", self.q2 > 0, "q2 > 0 (friction at zero load)")
-        _check(self, "q3", self.q3 > 0, "q3 > 0, N")
-        _check(self, "q4", self.q4 > 0, "q4 > 0, N")
-        _check(self, "C", 0 < self.C < 2, "0 < C < 2")
-        _check(self, "E", self.E <= 1, "E <= 1 (else the force reverses at large slip)")
+        _check_ranges(self, _TYRE_RANGES)
 
     @property
     def max_load(self) -> float:
@@ -136,6 +302,12 @@ class Tyres:
     front: TyreParams
     rear: TyreParams
 
+    def __post_init__(self) -> None:
+        for axle in ("front", "rear"):
+            value = getattr(self, axle)
+            if not isinstance(value, TyreParams):
+                raise ValueError(f"Tyres.{axle} = {value!r} is invalid: expected a TyreParams")
+
 
 @dataclass(frozen=True)
 class Aero:
@@ -154,13 +326,7 @@ class Aero:
     drag_height: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        _check(self, "S", self.S > 0, "a positive frontal area in m^2")
-        _check(self, "cx", self.cx >= 0, "cx >= 0")
-        _check(self, "cz", self.cz >= 0, "cz >= 0 (downforce positive)")
-        _check(self, "balance", 0 <= self.balance <= 1, "0 <= balance <= 1")
-        _check(self, "rho", self.rho > 0, "rho > 0, kg/m^3")
-        _check(self, "drag_height", self.drag_height >= 0, "drag_height >= 0, m")
+        _check_ranges(self, _AERO_RANGES)
 
 
 @dataclass(frozen=True)
@@ -195,10 +361,10 @@ class Driveline:
     MAX_GEARS = 8
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "engine_speed", tuple(float(x) for x in self.engine_speed))
-        object.__setattr__(self, "engine_torque", tuple(float(x) for x in self.engine_torque))
-        object.__setattr__(self, "gear_ratios", tuple(float(x) for x in self.gear_ratios))
-        _check_finite(self)
+        for name, unit in (("engine_speed", "rad/s"), ("engine_torque", "N m"),
+                           ("gear_ratios", "")):
+            object.__setattr__(self, name, _as_float_tuple(self, name, unit))
+        _check_ranges(self, _DRIVELINE_RANGES)
         n = len(self.engine_speed)
         _check(self, "engine_speed", 2 <= n <= self.MAX_MAP_POINTS,
                f"between 2 and {self.MAX_MAP_POINTS} points")
@@ -207,21 +373,16 @@ class Driveline:
         _check(self, "engine_speed",
                all(b > a for a, b in zip(self.engine_speed, self.engine_speed[1:], strict=False)),
                "strictly increasing speeds in rad/s")
-        _check(self, "engine_torque", all(t >= 0 for t in self.engine_torque),
-               "non-negative full-throttle torques in N m")
-        _check(self, "drag_torque0", self.drag_torque0 >= 0, ">= 0, N m")
-        _check(self, "drag_coeff", self.drag_coeff >= 0, ">= 0, N m s/rad")
-        _check(self, "idle_speed", self.idle_speed > 0, "> 0, rad/s")
+        _check_range_each(self, "engine_speed", _ENGINE_SPEED)
+        _check_range_each(self, "engine_torque", _ENGINE_TORQUE)
         _check(self, "rev_limit", self.rev_limit > self.idle_speed,
                f"> idle_speed = {self.idle_speed} rad/s")
-        _check(self, "gear_ratios", 1 <= len(self.gear_ratios) <= self.MAX_GEARS
-               and all(g > 0 for g in self.gear_ratios),
-               f"1 to {self.MAX_GEARS} positive ratios")
+        _check(self, "gear_ratios", 1 <= len(self.gear_ratios) <= self.MAX_GEARS,
+               f"1 to {self.MAX_GEARS} ratios")
+        _check_range_each(self, "gear_ratios", _GEAR_RATIO)
         _check(self, "gear_ratios",
                all(b < a for a, b in zip(self.gear_ratios, self.gear_ratios[1:], strict=False)),
                "ratios falling from first gear to top gear")
-        for name in ("final_drive", "Je", "Jc", "Ja", "Jw"):
-            _check(self, name, getattr(self, name) > 0, "a positive number")
 
     @property
     def n_gears(self) -> int:
@@ -256,10 +417,9 @@ class Differential:
     actuator_rate: float = 2.0e5
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        for name in ("ld", "hd", "kc", "p_max", "eps", "actuator_tau", "actuator_rate"):
-            _check(self, name, getattr(self, name) > 0, "a positive number")
-        _check(self, "ks", self.ks >= self.kc, f"ks >= kc = {self.kc} (static >= kinetic)")
+        _check_ranges(self, _DIFFERENTIAL_RANGES)
+        check_in_range("Differential", "ks", self.ks,
+                       Range(self.kc, 1.0, "m", f"static capacity >= kinetic kc = {self.kc}"))
 
     @property
     def max_torque_difference(self) -> float:
@@ -275,9 +435,7 @@ class Brakes:
     front_bias: float
 
     def __post_init__(self) -> None:
-        _check_finite(self)
-        _check(self, "max_torque", self.max_torque > 0, "a positive torque in N m")
-        _check(self, "front_bias", 0 <= self.front_bias <= 1, "0 <= front_bias <= 1")
+        _check_ranges(self, _BRAKE_RANGES)
 
     def wheel_torques(self, pedal: float) -> tuple[float, float, float, float]:
         """Brake torques (N m) on wheels 11, 12, 21, 22 at pedal position 0..1."""
@@ -301,6 +459,15 @@ class VehicleParams:
     name: str = field(default="custom")
 
     def __post_init__(self) -> None:
+        groups = {"chassis": Chassis, "tyres": Tyres, "aero": Aero, "driveline": Driveline,
+                  "differential": Differential, "brakes": Brakes}
+        for name, cls in groups.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls):
+                raise ValueError(f"VehicleParams.{name} = {value!r} is invalid: expected a "
+                                 f"{cls.__name__}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"VehicleParams.name = {self.name!r} is invalid: expected a string")
         c = self.chassis
         axles = (("front", self.tyres.front, c.a2), ("rear", self.tyres.rear, c.a1))
         for axle, tyre, share in axles:
