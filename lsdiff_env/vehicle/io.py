@@ -32,31 +32,54 @@ def params_to_dict(params: VehicleParams) -> dict[str, Any]:
     return plain(params)
 
 
-def _build(cls: type, table: Any, where: str) -> Any:
+def _build(cls: type, table: Any, where: str, source: str) -> Any:
     if not isinstance(table, dict):
-        raise ValueError(f"[{where}] must be a TOML table")
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(table) - known
+        raise ValueError(f"{source}: [{where}] must be a TOML table, got {table!r}")
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(table) - set(names))
     if unknown:
-        raise ValueError(f"[{where}] has unknown keys {sorted(unknown)}; allowed: {sorted(known)}")
+        raise ValueError(f"{source}: [{where}] has unknown keys {unknown}; allowed: {names} "
+                         "(check the spelling)")
+    missing = [f.name for f in dataclasses.fields(cls)
+               if f.name not in table and f.default is dataclasses.MISSING]
+    if missing:
+        raise ValueError(f"{source}: [{where}] lacks the keys {missing}; add them (a complete "
+                         "file is written by lsdiff_env.vehicle.io.save_params)")
     try:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
-    except TypeError as exc:
-        raise ValueError(f"[{where}]: {exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"{source}: [{where}] {exc}") from None
 
 
-def params_from_dict(data: dict[str, Any]) -> VehicleParams:
-    """Inverse of :func:`params_to_dict`, validating every group."""
-    missing = [g for g in (*_GROUPS, "tyres") if g not in data]
+def params_from_dict(data: dict[str, Any], source: str = "vehicle description") -> VehicleParams:
+    """Inverse of :func:`params_to_dict`, validating every group.
+
+    ``source`` (a file name, say) starts every error message.
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a table of parameter groups, got {data!r}")
+    tables = [*_GROUPS, "tyres"]
+    unknown = sorted(set(data) - {*tables, "name"})
+    if unknown:
+        raise ValueError(f"{source}: unknown tables or keys {unknown}; allowed: "
+                         f"{['name', *tables]} (check the spelling)")
+    missing = [g for g in tables if g not in data]
     if missing:
-        raise ValueError(f"vehicle description lacks the tables {missing}")
-    groups = {name: _build(cls, data[name], name) for name, cls in _GROUPS.items()}
+        raise ValueError(f"{source}: the vehicle description lacks the tables {missing}; "
+                         "add them (a complete file is written by save_params)")
+    groups = {name: _build(cls, data[name], name, source) for name, cls in _GROUPS.items()}
     tyres = data["tyres"]
     if not isinstance(tyres, dict) or set(tyres) != {"front", "rear"}:
-        raise ValueError("[tyres] must hold exactly the tables [tyres.front] and [tyres.rear]")
-    groups["tyres"] = Tyres(front=_build(TyreParams, tyres["front"], "tyres.front"),
-                            rear=_build(TyreParams, tyres["rear"], "tyres.rear"))
-    return VehicleParams(name=str(data.get("name", "custom")), **groups)
+        got = sorted(tyres) if isinstance(tyres, dict) else repr(tyres)
+        raise ValueError(f"{source}: [tyres] must hold exactly the tables [tyres.front] and "
+                         f"[tyres.rear], got {got}")
+    groups["tyres"] = Tyres(front=_build(TyreParams, tyres["front"], "tyres.front", source),
+                            rear=_build(TyreParams, tyres["rear"], "tyres.rear", source))
+    name = data.get("name", "custom")
+    if not isinstance(name, str):
+        raise ValueError(f"{source}: name = {name!r} is invalid: expected a string, e.g. "
+                         'name = "my_car"')
+    return VehicleParams(name=name, **groups)
 
 
 def save_params(params: VehicleParams, path: str | Path) -> None:
@@ -65,10 +88,27 @@ def save_params(params: VehicleParams, path: str | Path) -> None:
 
 
 def load_params(path: str | Path) -> VehicleParams:
-    """Read a vehicle from the TOML file ``path`` (as written by :func:`save_params`)."""
-    with open(path, "rb") as fh:
-        try:
-            data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML ({exc})") from None
-    return params_from_dict(data)
+    """Read a vehicle from the TOML file ``path`` (as written by :func:`save_params`).
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist (the message names it).
+    ValueError
+        The file cannot be read, is not valid TOML or does not describe a valid vehicle; the
+        message names the file, the table and key, and what is expected.
+    """
+    path = Path(path)
+    if not path.is_file():
+        what = "is a folder, not a file" if path.is_dir() else "does not exist"
+        raise FileNotFoundError(f"vehicle file {str(path)!r} {what}: give the path of a TOML "
+                                "file written by save_params, or use a preset")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the vehicle file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file (expected UTF-8 TOML)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    return params_from_dict(data, source=str(path))

@@ -31,7 +31,10 @@ class Range(NamedTuple):
     def describe(self, name: str) -> str:
         lo_op = "<" if self.open_lo else "<="
         hi_op = "<" if self.open_hi else "<="
-        text = f"{self.lo:g} {lo_op} {name} {hi_op} {self.hi:g}"
+        if math.isinf(self.hi):
+            text = f"{name} {'>' if self.open_lo else '>='} {self.lo:g}"
+        else:
+            text = f"{self.lo:g} {lo_op} {name} {hi_op} {self.hi:g}"
         return f"{text} {self.unit}".rstrip()
 
     def contains(self, x: float) -> bool:

@@ -35,16 +35,16 @@ from .layout import (
     T_WE,
     TEL_NAMES,
 )
-from .params import VehicleParams
+from .params import Range, VehicleParams, check_in_range, check_number
 
 
 class Inputs(NamedTuple):
     """Driver and controller inputs held over one control interval.
 
-    steer : road-wheel steer angle delta, rad (+ = left).
+    steer : road-wheel steer angle delta, rad (+ = left), |steer| <= 1.
     throttle : 0..1.
-    brake : brake torques on wheels 11, 12, 21, 22, N m (>= 0).
-    p : clutch normal force, N (>= 0).
+    brake : brake torques on wheels 11, 12, 21, 22, N m (0..``brakes.max_torque``).
+    p : clutch normal force, N (>= 0, finite).
     gear : gear to engage (1-based), or None to keep the gear / shift automatically.
     """
 
@@ -131,19 +131,74 @@ def kinetic_energy(params: VehicleParams, state: np.ndarray, gear: int) -> float
             + 0.5 * jt * wc * wc)
 
 
-def _check_inputs(inp: Inputs, t: float, params: VehicleParams) -> None:
-    values = {"steer": inp.steer, "throttle": inp.throttle, "p": inp.p}
-    values.update({f"brake[{j}]": b for j, b in enumerate(inp.brake)})
-    for name, value in values.items():
-        if not math.isfinite(value):
-            raise ValueError(f"inputs({t:.3f}).{name} = {value!r}: inputs must be finite")
-    if len(inp.brake) != 4:
-        raise ValueError(f"inputs({t:.3f}).brake needs 4 wheel torques, got {len(inp.brake)}")
-    if inp.p < 0 or any(b < 0 for b in inp.brake):
-        raise ValueError(f"inputs({t:.3f}): p and brake torques must be >= 0, got {inp}")
-    if inp.gear is not None and not 1 <= inp.gear <= params.driveline.n_gears:
+# Physical ranges of the inputs and options (see :class:`Inputs` and :func:`simulate`).
+STEER_RANGE = Range(-1.0, 1.0, "rad", "road-wheel steer in rad (57 deg): is it in degrees?")
+THROTTLE_RANGE = Range(0.0, 1.0, "", "throttle position, 0 = closed, 1 = full")
+CLUTCH_RANGE = Range(0.0, math.inf, "N", "clutch normal force in N")
+DT_RANGE = Range(1e-4, 1e-2, "s", "physics step in s: the explicit step needs 0.1-10 ms")
+CONTROL_DT_RANGE = Range(1e-4, 1.0, "s", "input hold interval in s: is it in ms?")
+# 150 m/s is 540 km/h, beyond any road or racing car; a speed in km/h is often refused
+SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
+MAX_TELEMETRY_BYTES = 2**30  # 1 GiB of telemetry rows: about 30 min at dt = 1 ms
+
+
+def _check_inputs(inp: object, t: float, params: VehicleParams) -> None:
+    """Check one :class:`Inputs` returned by ``inputs(t)``; errors name t, field and value."""
+    if not isinstance(inp, Inputs):
+        raise ValueError(f"inputs(t) at t = {t:.3f} s returned {inp!r}: expected an "
+                         "Inputs(steer=..., throttle=..., brake=..., p=..., gear=...)")
+    brake_range = Range(0.0, params.brakes.max_torque, "N m",
+                        "brake torque of one wheel, at most the car's full-pedal total "
+                        "brakes.max_torque")
+    try:
+        check_in_range("Inputs", "steer", inp.steer, STEER_RANGE)
+        check_in_range("Inputs", "throttle", inp.throttle, THROTTLE_RANGE)
+        check_in_range("Inputs", "p", inp.p, CLUTCH_RANGE)
+        if not isinstance(inp.brake, tuple | list | np.ndarray) or len(inp.brake) != 4:
+            raise ValueError(f"Inputs.brake = {inp.brake!r} is invalid: expected 4 wheel "
+                             "torques in N m (wheels 11, 12, 21, 22)")
+        for j, b in enumerate(inp.brake):
+            check_in_range("Inputs", f"brake[{j}]", b, brake_range)
         n = params.driveline.n_gears
-        raise ValueError(f"inputs({t:.3f}).gear = {inp.gear}: expected 1..{n}")
+        if inp.gear is not None and (isinstance(inp.gear, bool)
+                                     or not isinstance(inp.gear, int | np.integer)
+                                     or not 1 <= inp.gear <= n):
+            raise ValueError(f"Inputs.gear = {inp.gear!r} is invalid: expected None or an "
+                             f"integer 1..{n}")
+    except ValueError as exc:
+        raise ValueError(f"inputs(t) at t = {t:.3f} s: {exc}") from None
+
+
+def _check_options(params: VehicleParams, t_end: float, dt: float, control_dt: float,
+                   initial_speed: float, initial_gear: int | None) -> int:
+    """Validate :func:`simulate`'s options; return the physics steps per control interval."""
+    if not isinstance(params, VehicleParams):
+        raise ValueError(f"params = {params!r} is invalid: expected a VehicleParams "
+                         "(e.g. lsdiff_env.get_preset('compact'))")
+    check_in_range("simulate", "dt", dt, DT_RANGE)
+    check_in_range("simulate", "control_dt", control_dt, CONTROL_DT_RANGE)
+    n_sub = round(control_dt / dt)
+    if n_sub < 1 or not math.isclose(n_sub * dt, control_dt, rel_tol=1e-9):
+        raise ValueError(f"simulate.control_dt = {control_dt} s must be a whole multiple of "
+                         f"dt = {dt} s (e.g. control_dt = {max(n_sub, 1) * dt:g} s)")
+    t_end = check_number("simulate", "t_end", t_end, "s")
+    if t_end <= 0:
+        raise ValueError(f"simulate.t_end = {t_end!r} s is invalid: expected a positive time "
+                         "in s")
+    n_bytes = math.ceil(t_end / dt) * NT * 8
+    if n_bytes > MAX_TELEMETRY_BYTES:
+        raise ValueError(f"simulate.t_end = {t_end!r} s is invalid: at dt = {dt} s its telemetry "
+                         f"would take {n_bytes / 2**30:.1f} GiB (cap "
+                         f"{MAX_TELEMETRY_BYTES / 2**30:.0f} GiB): shorten t_end, raise dt, "
+                         "or split the run")
+    check_in_range("simulate", "initial_speed", initial_speed, SPEED_RANGE)
+    n = params.driveline.n_gears
+    if initial_gear is not None and (isinstance(initial_gear, bool)
+                                     or not isinstance(initial_gear, int | np.integer)
+                                     or not 1 <= initial_gear <= n):
+        raise ValueError(f"simulate.initial_gear = {initial_gear!r} is invalid: expected None "
+                         f"or an integer 1..{n}")
+    return n_sub
 
 
 def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: float,
@@ -156,27 +211,34 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
     ----------
     params : the vehicle.
     inputs : ``inputs(t) -> Inputs``, called once per control interval (zero-order hold).
-    t_end : simulated time, s.
-    dt : physics step, s.
-    control_dt : input hold interval, s (a whole number of physics steps).
-    initial_speed : straight-line start speed, m/s (wheels rolling, differential locked).
-    initial_gear : starting gear; default the lowest gear below 70 % of the rev limit.
+    t_end : simulated time, s (its telemetry must fit in :data:`MAX_TELEMETRY_BYTES`).
+    dt : physics step, s, 1e-4..1e-2.
+    control_dt : input hold interval, s (a whole number of physics steps, at most 1 s).
+    initial_speed : straight-line start speed, m/s, 0..150 (wheels rolling, differential
+        locked).
+    initial_gear : starting gear 1..n_gears; default the lowest gear below 70 % of the rev
+        limit.
     mu : road friction scale, one value or one per wheel.
     auto_shift : when ``Inputs.gear`` is None, shift automatically
         (:func:`automatic_gear`); else keep the gear.
     actuator : pass p through the hydraulic actuator lag (default: p acts directly, as
         in the thesis' simulations).
+
+    Raises
+    ------
+    ValueError
+        An option, or a field of the :class:`Inputs` that ``inputs(t)`` returns, is outside
+        its physical range (|steer| <= 1 rad, 0 <= throttle <= 1, p >= 0, 0 <= brake torque
+        <= ``brakes.max_torque``); the message names the field, its value, t and the range.
     """
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end = {t_end!r} is invalid: expected a positive time in s")
-    n_sub = round(control_dt / dt)
-    if n_sub < 1 or not math.isclose(n_sub * dt, control_dt, rel_tol=1e-9):
-        raise ValueError(f"control_dt = {control_dt} must be a whole multiple of dt = {dt}")
-    if not (math.isfinite(initial_speed) and initial_speed >= 0):
-        raise ValueError(f"initial_speed = {initial_speed!r}: expected a speed >= 0 m/s")
-    mu_wheels = np.broadcast_to(np.asarray(mu, dtype=float), (4,))
+    n_sub = _check_options(params, t_end, dt, control_dt, initial_speed, initial_gear)
+    try:
+        mu_wheels = np.broadcast_to(np.asarray(mu, dtype=float), (4,))
+    except (TypeError, ValueError):
+        mu_wheels = np.full(4, np.nan)
     if not (np.isfinite(mu_wheels).all() and (mu_wheels >= 0).all()):
-        raise ValueError(f"mu = {mu!r} is invalid: expected finite road friction scales >= 0")
+        raise ValueError(f"simulate.mu = {mu!r} is invalid: expected one finite road friction "
+                         "scale >= 0 or one per wheel (4 values)")
     car = VehicleBatch(params, 1, dt=dt, actuator=actuator)
     gear = gear_for_speed(params, initial_speed) if initial_gear is None else initial_gear
     car.reset_car(0, initial_speed, gear)
