@@ -27,6 +27,7 @@ cornering stiffness over load, per rad).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
@@ -69,7 +70,11 @@ def solve() -> tuple[float, float, float]:
     return tuple(float(v) for v in np.exp(sol.x))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
+    argparse.ArgumentParser(
+        description="Re-derive the compact preset's tyre coefficients from the thesis' "
+                    "K0, G, F; prints the solution and a plausibility table (writes no "
+                    "file).").parse_args(argv)
     exact = solve()
     rounded = tuple(round(v, -1) for v in exact)
     print("solved  q3f, q3r, q4r (N):", ", ".join(f"{v:.1f}" for v in exact))
@@ -98,7 +103,8 @@ def main() -> None:
                           abs(100 * (coef_preset[k] / TARGETS[k] - 1)) for k in TARGETS)}))
     if not math.isclose(coef_preset["K0"], TARGETS["K0"], rel_tol=0.02):
         print("note: the preset is not calibrated to these targets (edit presets.compact)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -2,12 +2,13 @@
 manoeuvre families (linear tyres dashed, Figs. 1.13-1.15), the handling surface H(ay, s)
 with its w arrows (Figs. 2.1, 2.2) and the A, Y maps (Fig. 3.2).
 
-Usage: ``python examples/handling_surface.py [OUT_DIR]`` (default ``handling_figures``).
+Usage: ``python examples/handling_surface.py [OUT_DIR]`` (default ``out/handling_figures``,
+a folder git ignores).
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import matplotlib
@@ -32,7 +33,13 @@ from lsdiff_env.analysis.plots import (  # noqa: E402
 from lsdiff_env.vehicle.params import G_ACC  # noqa: E402
 
 
-def main(out: Path) -> None:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", nargs="?", type=Path, default=Path("out/handling_figures"),
+                    help="folder for the PNG figures (default: out/handling_figures)")
+    out = ap.parse_args(argv).out
+    if out.exists() and not out.is_dir():
+        ap.error(f"OUT_DIR {str(out)!r} exists and is not a folder")
     params = get_preset("compact")
     coef = linear_coefficients(params)
     print(f"compact: K0 = {coef['K0']:.5f} s^2/m, G = {coef['G']:.4f} s^2/m, F = {coef['F']:.3f} m")
@@ -52,7 +59,8 @@ def main(out: Path) -> None:
         uv = handling_surfaces_uv(params, np.linspace(8.0, 40.0, 40),
                                   np.radians(np.linspace(0.2, 6.0, 40)), differential=diff)
         print(f"wrote {save_figure(plot_uv_surfaces(uv), out / f'uv_{diff}.png')}")
+    return 0
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("handling_figures"))
+    raise SystemExit(main())

@@ -1,6 +1,8 @@
-"""Render one frame of LSDiffCorner-v0 on corner exit to docs/frame.png.
+"""Render one frame of LSDiffCorner-v0 on corner exit to a PNG (default out/frame.png).
 
-    python examples/render_frame.py [--seed 3] [--p 1.0] [--out docs/frame.png]
+    python examples/render_frame.py [--seed 3] [--p 1.0] [--out out/frame.png]
+
+``--out docs/frame.png`` regenerates README's picture.
 
 Drives one seeded episode at a constant clutch command until the driver is in the traction
 phase (after the apex), then saves the top-down picture: road, trace, car with the wheels
@@ -20,13 +22,19 @@ import lsdiff_env  # noqa: F401 - registers the ids
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=3, help="episode seed (default 3)")
     ap.add_argument("--p", type=float, default=0.0, help="clutch command p / p_max, 0..1")
-    ap.add_argument("--after-apex", type=float, default=0.6, help="seconds after the apex")
-    ap.add_argument("--out", type=Path, default=Path("docs/frame.png"))
+    ap.add_argument("--after-apex", type=float, default=0.6,
+                    help="seconds after the apex, >= 0 (default 0.6)")
+    ap.add_argument("--out", type=Path, default=Path("out/frame.png"),
+                    help="PNG to write (default out/frame.png, ignored by git)")
     args = ap.parse_args(argv)
     if not 0.0 <= args.p <= 1.0:
         ap.error(f"--p {args.p}: expected 0..1")
+    if not 0.0 <= args.after_apex < 60.0:
+        ap.error(f"--after-apex {args.after_apex}: expected 0 <= seconds < 60")
+    if args.out.suffix.lower() != ".png":
+        ap.error(f"--out {args.out}: expected a .png file name")
     env = gym.make("LSDiffCorner-v0", render_mode="rgb_array")
     env.reset(seed=args.seed)
     action = np.array([2.0 * args.p - 1.0], np.float32)

@@ -5,13 +5,15 @@ straight, 8 m wide road) with the car mid-corner, drifting with the rear wheels 
 
 Usage::
 
-    python examples/render_sample.py [OUTPUT.png]   # default docs/render_sample.png
+    python examples/render_sample.py [OUTPUT.png]   # default out/render_sample.png
+
+(``out/`` is ignored by git; ``docs/render_sample.png`` is the committed copy.)
 """
 
 from __future__ import annotations
 
+import argparse
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -69,7 +71,7 @@ def sample_frame() -> dict:
     }
 
 
-def main(out: str = "docs/render_sample.png") -> None:
+def render(out: str) -> None:
     """Render the sample frame, time draw() and save the PNG to ``out``."""
     centre = corner_centreline()
     top = (STRAIGHT + RADIUS, RADIUS + STRAIGHT)
@@ -95,5 +97,16 @@ def main(out: str = "docs/render_sample.png") -> None:
     print(f"wrote {out} ({w} x {h} px); draw() {ms:.2f} ms per frame (mean of {n})")
 
 
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", nargs="?", default="out/render_sample.png",
+                    help="PNG to write (default out/render_sample.png, ignored by git)")
+    args = ap.parse_args(argv)
+    if not args.out.lower().endswith(".png"):
+        ap.error(f"OUTPUT {args.out!r}: expected a .png file name")
+    render(args.out)
+    return 0
+
+
 if __name__ == "__main__":
-    main(*sys.argv[1:2])
+    raise SystemExit(main())

@@ -12,7 +12,8 @@ scheduled so that the differential goes locked -> slipping -> open -> locked:
 The thesis' figures carry no numbers, so the steering-wheel angle (0.2 rad, steering ratio
 10), the throttle (0.3) and the start speed (30 m/s) are ours.
 
-Run ``python examples/step_steer.py --out figures`` to write the four figures as PNG.
+Run ``python examples/step_steer.py`` to write the four figures as PNG to ``out/step_steer``
+(``--out docs/step_steer`` regenerates the committed copies).
 """
 
 from __future__ import annotations
@@ -90,18 +91,22 @@ def plot(tel: Telemetry, out: Path) -> list[Path]:
     return paths
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("figures"),
-                        help="folder for the PNG figures (default: figures)")
+    parser.add_argument("--out", type=Path, default=Path("out/step_steer"),
+                        help="folder for the PNG figures (default: out/step_steer, ignored "
+                             "by git)")
     parser.add_argument("--preset", default="f1", choices=lsdiff_env.PRESETS,
                         help="vehicle preset (default: f1, the thesis' car)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)!r} exists and is not a folder")
     tel = run(lsdiff_env.get_preset(args.preset))
     for path in plot(tel, args.out):
         print(path)
     print(f"differential mode switches: {tel.mode_switches}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -55,7 +55,8 @@ def test_surface_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert main(["surface", "--preset", "compact", "--n-ay", "8", "--n-s", "6", "--out",
                  str(out), "--csv", str(csv_path), "--json", str(js)]) == 0
     assert out.read_bytes()[:4] == PNG
-    rows = list(csv.DictReader(csv_path.open()))
+    with csv_path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
     assert len(rows) == 48 and {"ay_m_s2", "s", "H_rad", "w_ay_s2_m", "w_s"} <= set(rows[0])
     data = json.loads(js.read_text())
     assert len(data["H"]) == 8 and len(data["H"][0]) == 6
@@ -68,7 +69,8 @@ def test_curves_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
                  "10,20,30,40", "--n", "10", "--out", str(out), "--csv", str(csv_path),
                  "--compare-linear"]) == 0
     assert out.read_bytes()[:4] == PNG
-    rows = list(csv.DictReader(csv_path.open()))
+    with csv_path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
     assert len(rows) == 40 and {r["manoeuvre"] for r in rows} == {"speed"}
     assert "constant speed" in capsys.readouterr().out
 
@@ -102,10 +104,12 @@ def test_bad_flags_are_named(argv: list[str], msg: str,
 
 
 def test_bad_values_are_named(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit, match="speed value = -5.0"):
-        main(["curves", "--manoeuvre", "speed", "--values", "-5"])
-    with pytest.raises(SystemExit, match="--u"):
-        main(["uv", "--u", "30,10"])
+    for argv, msg in ((["curves", "--manoeuvre", "speed", "--values", "-5"], "speed value = -5.0"),
+                      (["uv", "--u", "30,10"], "--u")):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2
+        assert msg in capsys.readouterr().err
 
 
 def test_plots_write_pngs(tmp_path: Path) -> None:

@@ -121,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _check_range(name: str, values: Sequence[float], low: float) -> tuple[float, float]:
     if len(values) != 2 or not low < values[0] < values[1]:
-        raise SystemExit(f"lsdiff-handling: error: {name} = {','.join(map(str, values))}: "
+        raise ValueError(f"{name} = {','.join(map(str, values))}: "
                          f"expected min,max with {low} < min < max")
     return values[0], values[1]
 
@@ -156,22 +156,19 @@ def _cmd_coefficients(args: argparse.Namespace) -> int:
 def _cmd_curves(args: argparse.Namespace) -> int:
     params = _load_params(args)
     if not 0 < args.ay_max < 3:
-        raise SystemExit(f"lsdiff-handling: error: --ay-max {args.ay_max}: expected (0, 3) g")
+        raise ValueError(f"--ay-max {args.ay_max}: expected (0, 3) g")
     ay = np.linspace(args.ay_max / args.n, args.ay_max, args.n) * G_ACC
     scale = math.pi / 180.0 if args.manoeuvre == "steer" else 1.0
     curves, refs = [], []
     for v in progress_bar(args.values, len(args.values), not args.no_progress, "curves",
                           unit="curve"):
-        try:
-            curves.append(handling_curve(params, args.manoeuvre, v * scale, ay,
-                                         differential=args.diff, tyres=args.tyres,
-                                         slips=args.slips, mu=args.mu))
-            if args.compare_linear:
-                refs.append(handling_curve(params, args.manoeuvre, v * scale, ay,
-                                           differential=args.diff, tyres="linear",
-                                           slips=args.slips, mu=args.mu))
-        except ValueError as exc:
-            raise SystemExit(f"lsdiff-handling: error: {exc}") from None
+        curves.append(handling_curve(params, args.manoeuvre, v * scale, ay,
+                                     differential=args.diff, tyres=args.tyres,
+                                     slips=args.slips, mu=args.mu))
+        if args.compare_linear:
+            refs.append(handling_curve(params, args.manoeuvre, v * scale, ay,
+                                       differential=args.diff, tyres="linear",
+                                       slips=args.slips, mu=args.mu))
     unit = {"speed": "m/s", "steer": "deg", "radius": "m"}[args.manoeuvre]
     print(f"constant {args.manoeuvre}, {args.diff} differential, {args.tyres} tyres, "
           f"{curves[0].slips} slips")
@@ -207,7 +204,7 @@ def _cmd_curves(args: argparse.Namespace) -> int:
 def _cmd_surface(args: argparse.Namespace) -> int:
     params = _load_params(args)
     if not (0 < args.ay_max < 3 and 0 < args.s_max < 2):
-        raise SystemExit(f"lsdiff-handling: error: --ay-max {args.ay_max} g / --s-max "
+        raise ValueError(f"--ay-max {args.ay_max} g / --s-max "
                          f"{args.s_max}: expected 0 < ay-max < 3 and 0 < s-max < 2")
     ay = np.linspace(args.ay_max / args.n_ay, args.ay_max, args.n_ay) * G_ACC
     s = np.linspace(args.s_max / args.n_s, args.s_max, args.n_s)
@@ -281,7 +278,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "surface": _cmd_surface, "uv": _cmd_uv}
     try:
         return commands[args.command](args)
-    except ValueError as exc:  # bad option values found by the library: no traceback
+    except (ValueError, OSError) as exc:  # bad values or files: a usage error, no traceback
         parser.error(str(exc))
 
 
