@@ -41,6 +41,8 @@ def check_action(action: Any, n: int | None = None) -> np.ndarray:
     shape raise ``ValueError``.
     """
     try:
+        if action is None or isinstance(action, str | bytes):  # asarray makes None a NaN
+            raise TypeError
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"action {action!r} is invalid: expected a float array of shape "
