@@ -25,6 +25,7 @@ from lsdiff_env.analysis import (
     handling_curve,
     handling_surface,
     handling_surfaces_uv,
+    linear_coefficients,
     steady_state,
     understeer_gradient,
 )
@@ -314,6 +315,14 @@ ANALYSIS = [
     (lambda: handling_surfaces_uv(SPORTS, [INF], [0.01]), ("u", "non-finite")),
     (lambda: steady_state(SPORTS, ay=3.0), ("exactly two of ay, s, u, delta, R",)),
     (lambda: steady_state(SPORTS, ay=3.0, R=-5.0), ("R = -5.0", "turning radius > 0 m")),
+    (lambda: handling_curve("sports", "speed", 20.0, AY), ("params = 'sports'", "VehicleParams")),
+    (lambda: handling_curve(SPORTS, "speed", "fast", AY), ("speed value = 'fast'", "number")),
+    (lambda: handling_curve(SPORTS, "speed", True, AY), ("speed value = True", "bool")),
+    (lambda: handling_curve(SPORTS, "speed", 20.0, "x"), ("ay = 'x'", "sequence of numbers")),
+    (lambda: handling_surface(SPORTS, AY, [0.1], mu="wet"), ("mu = 'wet'", "number")),
+    (lambda: linear_coefficients("compact"), ("params = 'compact'", "get_preset")),
+    (lambda: steady_state(SPORTS, ay=3.0, u="x"), ("steady_state.u = 'x'", "number")),
+    (lambda: simulate(SPORTS, 5, 0.1), ("simulate.inputs = 5", "inputs(t) -> Inputs")),
     (lambda: understeer_gradient(np.zeros(3), "radius"), ("w", "length 2")),
     (lambda: understeer_gradient(np.zeros(2), "drift"), ("manoeuvre = 'drift'",)),
 ]

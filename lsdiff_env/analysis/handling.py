@@ -24,7 +24,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..vehicle.params import VehicleParams
+from ..vehicle.params import VehicleParams, check_number
 from .steady_state import (
     MODE_AY_DELTA,
     MODE_AY_S,
@@ -60,7 +60,11 @@ def progress_bar(iterable: Iterable[Any], total: int, enabled: bool, desc: str,
 
 
 def _as_1d(name: str, values: float | Sequence[float] | np.ndarray) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(values, dtype=float))
+    try:
+        arr = np.atleast_1d(np.asarray(values, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {values!r} is invalid: expected a number or a 1-D "
+                         "sequence of numbers") from None
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D sequence, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -198,7 +202,8 @@ def handling_curve(params: VehicleParams, manoeuvre: Manoeuvre, value: float,
     """
     ay_arr = _as_1d("ay", ay)
     solver = SteadyStateSolver(params, differential, tyres, slips, mu, mz2_loads)
-    mode, p1, p2 = _manoeuvre_pairs(params, manoeuvre, float(value), ay_arr)
+    value = check_number("handling_curve", f"{manoeuvre} value", value)
+    mode, p1, p2 = _manoeuvre_pairs(params, manoeuvre, value, ay_arr)
     order = np.argsort(p1, kind="stable")
     sols, _ = _solve_path(solver, mode, p1[order], p2[order])
     n = ay_arr.size

@@ -69,7 +69,7 @@ import numpy as np
 from scipy.optimize import root
 
 from ..vehicle._jit import jit
-from ..vehicle.params import G_ACC, VehicleParams
+from ..vehicle.params import G_ACC, VehicleParams, check_number
 from ..vehicle.tyre import magic_formula
 
 log = logging.getLogger(__name__)
@@ -109,6 +109,14 @@ N_PACK = 36
  Q_FX21, Q_FX22, Q_FY11, Q_FY12, Q_FY21, Q_FY22, Q_FZ11, Q_FZ12, Q_FZ21, Q_FZ22,
  Q_FA, Q_PEAK, Q_BAD) = range(23)
 N_Q = 23
+
+
+def check_vehicle(params: object) -> VehicleParams:
+    """Return ``params`` if it is a :class:`VehicleParams`, else raise a ``ValueError``."""
+    if not isinstance(params, VehicleParams):
+        raise ValueError(f"params = {params!r} is invalid: expected a VehicleParams (e.g. "
+                         "lsdiff_env.get_preset('compact') or vehicle.io.load_params(path))")
+    return params
 
 
 def linear_tyre_constants(q3: float, q4: float, f0: float) -> tuple[float, float]:
@@ -315,7 +323,7 @@ def linear_coefficients(params: VehicleParams) -> dict[str, float]:
     (kg m) of Mz2 ~ A/R + Cm chi ay [1.46], ``B1, B2`` [1.37] and the static loads
     ``F01, F02`` (N) [1.39].
     """
-    c = params.chassis
+    c = check_vehicle(params).chassis
     f01, f02 = params.static_loads()
     c1, k1 = linear_tyre_constants(params.tyres.front.q3, params.tyres.front.q4, f01)
     c2, k2 = linear_tyre_constants(params.tyres.rear.q3, params.tyres.rear.q4, f02)
@@ -373,7 +381,8 @@ class SteadyStateSolver:
             slips = "linearised" if tyres == "linear" else "exact"
         if slips not in ("exact", "linearised"):
             raise ValueError(f"slips = {slips!r}: expected 'exact' or 'linearised'")
-        if not (math.isfinite(mu) and mu > 0):
+        check_vehicle(params)
+        if not check_number("analysis", "mu", mu) > 0:
             raise ValueError(f"mu = {mu!r}: expected a positive road friction scale")
         self.params = params
         self.differential, self.tyres, self.slips = differential, tyres, slips
@@ -514,7 +523,9 @@ def steady_state(params: VehicleParams, *, ay: float | None = None, s: float | N
     if len(given) != 2 or set(given) == {"s", "R"}:
         raise ValueError(f"steady_state needs exactly two of ay, s, u, delta, R (not s and R "
                          f"together), got {given}")
-    l = params.chassis.l  # noqa: E741
+    for name, value in given.items():
+        check_number("steady_state", name, value)
+    l = check_vehicle(params).chassis.l  # noqa: E741
     if "R" in given:
         if not given["R"] > 0:
             raise ValueError(f"R = {given['R']!r}: expected a turning radius > 0 m")

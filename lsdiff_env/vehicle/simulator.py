@@ -232,6 +232,9 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
         <= ``brakes.max_torque``); the message names the field, its value, t and the range.
     """
     n_sub = _check_options(params, t_end, dt, control_dt, initial_speed, initial_gear)
+    if not callable(inputs):
+        raise ValueError(f"simulate.inputs = {inputs!r} is invalid: expected a function "
+                         "inputs(t) -> Inputs, e.g. lambda t: Inputs(throttle=0.5)")
     try:
         mu_wheels = np.broadcast_to(np.asarray(mu, dtype=float), (4,))
     except (TypeError, ValueError):
