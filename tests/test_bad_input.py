@@ -349,6 +349,20 @@ MAKE = [
     ({"driver": {"gain": 1.0}}, ("driver", "gain")),
     ({"driver": {"max_steer": 17.0}}, ("DriverParams.max_steer = 17.0", "rad")),
     ({"stall_speed": 100.0}, ("stall_speed", "m/s")),
+    ({"vehicle": None}, ("option vehicle = None", "VehicleParams")),
+    ({"driver": 5}, ("option driver = 5", "DriverParams")),
+    ({"control_hz": "50"}, ("option control_hz = '50'", "Hz")),
+    ({"split_mu": 0.0}, ("option split_mu = 0.0", "0.0 < value <= 1.0")),
+    ({"reward_weights": {"exit_speed": "big"}}, ("reward_weights['exit_speed'] = 'big'",
+                                                 "number")),
+    ({"reward_weights": {"speed": 1.0}}, ("reward_weights", "unknown keys ['speed']")),
+    ({"driver": {"overask": (1.0, 1e300)}}, ("driver['overask']", "out of range")),
+    pytest.param({"wheels": 4}, ("unknown option(s) ['wheels']",), marks=pytest.mark.xfail(
+        strict=True, raises=TypeError, reason="LSDiffCornerEnv.__init__ has no **kwargs: "
+        "Python's 'unexpected keyword argument' (envs/corner.py)")),
+    pytest.param({"stall_speed": 15.0, "entry_speed": 10.0}, ("stall_speed", "entry_speed"),
+                 marks=pytest.mark.xfail(strict=True, reason="no cross-option check yet: "
+                                         "every episode stalls on step 1 (envs/config.py)")),
 ]
 
 
@@ -395,15 +409,21 @@ def test_actions(env: gym.Env, action: Any, words: tuple[str, ...]) -> None:
     expect(lambda: env.step(action), words)
 
 
-def test_vector_actions() -> None:
-    expect(lambda: check_action(np.zeros((3, 1)), 4), ("shape (3, 1)", "expected (4, 1)"))
-    expect(lambda: check_action(np.full((4, 1), NAN), 4), ("not finite",))
+@pytest.mark.parametrize(("action", "words"), [
+    (np.zeros((3, 1)), ("shape (3, 1)", "expected (4, 1)")),
+    (np.zeros((4, 2)), ("shape (4, 2)", "expected (4, 1)")),
+    (np.full((4, 1), NAN), ("not finite", "[-1, 1]")),
+    (None, ("action None", "shape (4, 1)")),
+])
+def test_vector_actions(action: Any, words: tuple[str, ...]) -> None:
+    expect(lambda: check_action(action, 4), words)
 
 
 VECTOR = [
     ({"num_envs": 0}, ("num_envs = 0", "integer >= 1")),
     ({"num_envs": 2.5}, ("num_envs = 2.5", "integer >= 1")),
     ({"num_envs": True}, ("num_envs = True", "integer >= 1")),
+    ({"num_envs": "4"}, ("num_envs = '4'", "integer >= 1")),
     ({"num_envs": 2, "autoreset_mode": "sometimes"}, ("autoreset_mode = 'sometimes'",
                                                       "NEXT_STEP")),
     ({"num_envs": 2, "max_episode_steps": 0}, ("max_episode_steps = 0", "integer >= 1")),

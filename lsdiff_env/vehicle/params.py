@@ -1,7 +1,10 @@
 """Vehicle parameters: frozen, validated dataclasses (thesis symbols, SI units).
 
 Every group validates itself on construction and raises a ``ValueError`` that names the
-field, the value it got and the range it accepts.  Presets live in
+field, the value it got, its unit and the range it accepts.  The ranges are physical (from a
+kart to a heavy truck, each preset well inside), so a number in the wrong unit (mm for m,
+tonnes for kg, rpm for rad/s, kN for N) is refused rather than simulated; booleans, strings
+and ``None`` are refused where a number is expected.  Presets live in
 :mod:`lsdiff_env.vehicle.presets`; TOML load/save in :mod:`lsdiff_env.vehicle.io`.
 """
 
