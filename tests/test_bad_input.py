@@ -76,7 +76,7 @@ PARAMS = [
     ("driveline", "rev_limit", 8000.0, ("Driveline.rev_limit = 8000.0", "rad/s", "rpm")),
     ("driveline", "idle_speed", 900.0, ("Driveline.idle_speed", "rad/s", "rpm")),
     ("driveline", "engine_speed", tuple(1000.0 * k for k in range(1, 9)),  # the map in rpm
-     ("Driveline.engine_speed[2] = 3000.0", "rad/s", "rpm")),
+     ("Driveline.engine_speed[3] = 4000.0", "rad/s", "rpm")),
     ("driveline", "engine_speed", 500.0, ("Driveline.engine_speed", "list of numbers")),
     ("driveline", "engine_speed", (100.0, "x"), ("engine_speed[1]", "number in rad/s")),
     ("driveline", "engine_torque", (1.0, 2.0), ("engine_torque", "as many points")),

@@ -170,8 +170,9 @@ _DRIVELINE_RANGES = {
     "drag_coeff": Range(0.0, 10.0, "N m s/rad", "engine drag per rad/s: is it per rpm?"),
     # presets 89-419 rad/s (850-4000 rpm); 850 rpm written as 850 is refused
     "idle_speed": Range(20.0, 700.0, "rad/s", "idle speed in rad/s: is it in rpm?"),
-    # presets 712-1990 rad/s (6800-19000 rpm); 2600 rad/s is about 25000 rpm
-    "rev_limit": Range(50.0, 2600.0, "rad/s", "rev limit in rad/s: is it in rpm?"),
+    # presets 712-1990 rad/s (6800-19000 rpm); 3000 rad/s is about 28600 rpm, beyond any
+    # car engine, and below any rev limit written in rpm
+    "rev_limit": Range(50.0, 3000.0, "rad/s", "rev limit in rad/s: is it in rpm?"),
     # presets 3.15-6.0
     "final_drive": Range(1.0, 15.0, "", "the final-drive ratio"),
     # inertias, presets: Je 0.04-0.25, Jc 0.05-0.08, Ja 0.9-1.3, Jw 0.7-1.2 kg m^2
@@ -180,8 +181,8 @@ _DRIVELINE_RANGES = {
     "Ja": Range(0.05, 20.0, "kg m^2", "half-axle and wheel inertia in kg m^2"),
     "Jw": Range(0.05, 20.0, "kg m^2", "wheel inertia in kg m^2"),
 }
-# engine map speeds: presets 105-1990 rad/s; 6800 (rpm) is refused
-_ENGINE_SPEED = Range(0.0, 2600.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
+# engine map speeds: presets 105-1990 rad/s; a map in rpm (up to 6800, say) is refused
+_ENGINE_SPEED = Range(0.0, 3000.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
 # full-throttle torques: presets up to 420 N m; a truck engine about 3000 N m
 _ENGINE_TORQUE = Range(0.0, 1e4, "N m", "full-throttle torque in N m")
 # gear ratios: presets 0.8-4.06; a truck's crawler gear is below 20
