@@ -137,6 +137,15 @@ def test_vehicle_groups(change: dict[str, Any], words: tuple[str, ...]) -> None:
     expect(lambda: dataclasses.replace(SPORTS, **change), words)
 
 
+def test_numpy_numbers_are_numbers() -> None:
+    chassis = dataclasses.replace(SPORTS.chassis, m=np.float32(1500.0), J=np.int64(2400))
+    assert chassis.m == 1500.0
+    tel = simulate(SPORTS, lambda t: Inputs(steer=np.float32(0.01), throttle=np.float64(0.2),
+                                            gear=np.int64(2)), 0.02, initial_gear=np.int32(2))
+    assert tel.gear[-1] == 2
+    expect(lambda: dataclasses.replace(SPORTS.chassis, m=np.bool_(True)), ("Chassis.m", "bool"))
+
+
 def test_presets_validate_and_wrong_axle_type_is_named() -> None:
     for name in lsdiff_env.PRESETS:
         assert lsdiff_env.get_preset(name).name == name

@@ -11,6 +11,7 @@ and ``None`` are refused where a number is expected.  Presets live in
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -49,12 +50,13 @@ class Range(NamedTuple):
 def check_number(owner: str, name: str, value: object, unit: str = "") -> float:
     """Return ``value`` as a float if it is a finite real number, else raise ``ValueError``.
 
-    Booleans, strings and ``None`` are refused by name: ``m = true`` in a TOML file would
-    otherwise be a 1 kg car.
+    Any real number is accepted (Python or NumPy, float or integer).  Booleans, strings
+    and ``None`` are refused by name: ``m = true`` in a TOML file would otherwise be a 1 kg
+    car.
     """
     where = f"{owner}.{name} = {value!r}"
     in_unit = f" in {unit}" if unit else ""
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         kind = type(value).__name__
         raise ValueError(f"{where} is invalid: expected a number{in_unit}, got {kind}")
     if not math.isfinite(value):
