@@ -105,7 +105,7 @@ def test_make_with_module_prefix_in_spawn_subprocess():
 @pytest.mark.parametrize("env_id", list(VARIANTS))
 def test_every_variant_registered_and_runs(env_id):
     env = gym.make(env_id)
-    assert env.spec.max_episode_steps is not None and env.spec.vector_entry_point
+    assert env.spec.vector_entry_point
     _, info = env.reset(seed=0)
     for _ in range(20):
         obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))

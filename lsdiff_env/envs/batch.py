@@ -35,6 +35,7 @@ from ..scenario.track import NTR, build_centreline
 from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
 from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_T, S_U, S_V
 from ..vehicle.params import G_ACC
+from ..vehicle.threads import KernelChooser
 from .config import CornerConfig, Scenario, draw_scenario
 from .kernel import (
     A_EXIT_SPEED,
@@ -105,7 +106,7 @@ class CornerBatch:
         self.noise_std = np.zeros(self.n)
         self.scenarios: list[Scenario | None] = [None] * self.n
         self._tel = np.zeros((1, 1, NT))
-        self._kernel = step_parallel if self.n >= PARALLEL_MIN_CARS else step_serial
+        self._kernel = KernelChooser(step_serial, step_parallel, self.n, PARALLEL_MIN_CARS)
 
     # ------------------------------------------------------------------------------------
     def reset_lane(self, i: int, rng: np.random.Generator, cfg: CornerConfig | None = None,

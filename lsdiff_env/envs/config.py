@@ -230,6 +230,12 @@ class CornerConfig:
             for k, w in self.reward_weights.items():
                 weights[k] = _check_number(f"reward_weights[{k!r}]", w, 0.0, 1e6, "")
         put(self, "_weights", tuple(weights.items()))
+        lowest_entry = self.entry_speed if not isinstance(self.entry_speed, tuple) else (
+            self.entry_speed[0])
+        if lowest_entry is not None and lowest_entry <= self.stall_speed:
+            raise ValueError(f"options entry_speed = {self.entry_speed} and stall_speed = "
+                             f"{self.stall_speed} are incompatible: the entry speed must stay "
+                             f"above stall_speed (m/s), else every episode ends 'stalled'")
 
     # ------------------------------------------------------------------------------------
     @property
@@ -336,6 +342,11 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     else:
         v_entry = _draw(rng, cfg.entry_speed)
     v_entry = min(v_entry, top_speed_estimate(params))
+    if min(v_entry, v_apex) <= cfg.stall_speed:
+        raise ValueError(f"option stall_speed = {cfg.stall_speed} m/s is not below this "
+                         f"scenario's entry speed {v_entry:.3g} m/s and apex speed "
+                         f"{v_apex:.3g} m/s: every episode would end 'stalled'; lower "
+                         f"stall_speed or raise entry_speed / radius / mu")
     width = _draw(rng, cfg.track_width)
     # drawn after the corner so that fixed values here leave every earlier draw unchanged
     drv = cfg.driver_params

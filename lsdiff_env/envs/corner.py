@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from collections.abc import Mapping
@@ -22,6 +23,7 @@ from . import scene
 from .batch import CornerBatch
 from .config import CornerConfig, Range
 from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TERM_NAMES, TIMEOUT
+from .registration import episode_steps
 
 
 def observation_space() -> spaces.Box:
@@ -279,7 +281,8 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         self._episode_cfg = self.config.with_options(options)
         sc = self._batch.reset_lane(0, self.np_random, self._episode_cfg)
         self._steps = 0
-        self._max_steps = _registered_max_steps(self.spec)
+        self._episode_over = False
+        self._max_steps = _episode_limit(self.spec, self.config.control_hz)
         self._trace.clear()
         if self._renderer is not None:
             self._renderer.close()
@@ -290,12 +293,15 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return self._batch.obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if getattr(self, "_episode_over", True):
+            raise gym.error.ResetNeeded(self._reset_needed_message())
         b = self._batch
         b.act[0] = check_action(action)[0]
         b.step([self.np_random] if b.noise_std[0] > 0.0 else None)
         self._steps += 1
         out = int(b.outcome[0])
         terminated = out != 0
+        truncated = False
         info: dict[str, Any] = {
             "reward_terms": dict(zip(TERM_NAMES, b.terms[0].tolist(), strict=True)),
             "phase": b.phase(0),
@@ -303,17 +309,35 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         max_steps = self._max_steps
         if terminated:
             info.update(b.final_info(0))
+            self._episode_over = True
         elif max_steps is not None and self._steps == max_steps:
             b.running_summary(0)
             b.outcome[0] = TIMEOUT
             info.update(b.final_info(0))
             b.outcome[0] = 0
+            self._episode_over = truncated = True
         if self.render_mode is not None:
             st = b.vehicle.S[0]
             self._trace.append((st[S_X], st[S_Y]))
             if self.render_mode == "human":
                 self.render()
-        return b.obs[0].copy(), float(b.rew[0]), terminated, False, info
+        return b.obs[0].copy(), float(b.rew[0]), terminated, truncated, info
+
+    def _reset_needed_message(self) -> str:
+        if self._batch.scenarios[0] is None:
+            return ("call reset() before step(): this environment has not been reset (a "
+                    "new or unpickled one starts without an episode)")
+        return (f"call reset() before step(): the episode ended "
+                f"(outcome {self.episode_info()['outcome']!r} after {self._steps} steps)")
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> LSDiffCornerEnv:
+        """A copy that continues the episode exactly as this one would (same state,
+        same random generator); the renderer is not copied (the copy opens its own)."""
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        for key, value in self.__dict__.items():
+            new.__dict__[key] = None if key == "_renderer" else copy.deepcopy(value, memo)
+        return new
 
     # ------------------------------------------------------------------------------------
     def frame(self) -> dict[str, Any]:
@@ -349,15 +373,16 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return self._batch.final_info(0)
 
 
-def _registered_max_steps(spec: Any) -> int | None:
-    """``max_episode_steps`` of the registered id (gym.make gives the unwrapped env a spec
-    without it), so the env can say ``outcome = "timeout"`` on the TimeLimit's last step."""
-    if spec is None:
-        return None
-    if spec.max_episode_steps is not None:
-        return int(spec.max_episode_steps)
-    registered = gym.envs.registration.registry.get(spec.id)
-    return None if registered is None else registered.max_episode_steps
+def _episode_limit(spec: Any, control_hz: float) -> int:
+    """The step after which the episode is truncated: :data:`MAX_EPISODE_SECONDS` at
+    ``control_hz``, or the ``max_episode_steps`` an id was registered with if shorter
+    (gym.make gives the unwrapped env a spec without it), so the env can say
+    ``outcome = "timeout"`` on that TimeLimit's last step."""
+    limit = episode_steps(control_hz)
+    registered = None if spec is None else (
+        spec.max_episode_steps or getattr(gym.envs.registration.registry.get(spec.id),
+                                          "max_episode_steps", None))
+    return limit if registered is None else min(limit, int(registered))
 
 
 __all__ = ["LSDiffCornerEnv", "OBS_NAMES", "OUTCOMES", "TERM_NAMES", "check_action"]

@@ -14,7 +14,13 @@ from gymnasium.envs.registration import register, registry
 
 ENTRY_POINT = "lsdiff_env.envs.corner:LSDiffCornerEnv"
 VECTOR_ENTRY_POINT = "lsdiff_env.envs.vector:LSDiffCornerVectorEnv"
-MAX_EPISODE_STEPS = 1500  # 30 s at the default 50 Hz: every scenario ends well before
+MAX_EPISODE_SECONDS = 30.0  # simulated time before a timeout: every scenario ends well before
+
+
+def episode_steps(control_hz: float) -> int:
+    """The episode limit :data:`MAX_EPISODE_SECONDS` in control steps at ``control_hz`` Hz
+    (1500 at the default 50 Hz)."""
+    return max(1, round(MAX_EPISODE_SECONDS * control_hz))
 
 #: id -> keyword arguments that make the variant (on top of the defaults)
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -41,10 +47,16 @@ VARIANTS: dict[str, dict[str, Any]] = {
 
 
 def register_envs() -> None:
-    """Register every id of :data:`VARIANTS` (idempotent) with ``max_episode_steps`` and
-    the native ``vector_entry_point``."""
+    """Register every id of :data:`VARIANTS` (idempotent) with the native
+    ``vector_entry_point``.
+
+    No ``max_episode_steps`` is registered: a step count would mean a different time at
+    each ``control_hz``.  The environments truncate themselves after
+    :data:`MAX_EPISODE_SECONDS` of simulated time (:func:`episode_steps`); a
+    ``max_episode_steps`` given to ``gym.make`` adds Gymnasium's ``TimeLimit`` on top.
+    """
     for env_id, kwargs in VARIANTS.items():
         if env_id in registry:
             continue
         register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
-                 max_episode_steps=MAX_EPISODE_STEPS, kwargs=dict(kwargs))
+                 kwargs=dict(kwargs))

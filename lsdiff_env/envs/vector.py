@@ -30,6 +30,7 @@ from .batch import CornerBatch
 from .config import config_from_kwargs
 from .corner import action_space, check_action, observation_space
 from .kernel import OBS_NAMES, TERM_NAMES, TIMEOUT
+from .registration import episode_steps
 
 FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 
@@ -40,8 +41,9 @@ class LSDiffCornerVectorEnv(VectorEnv):
     Parameters
     ----------
     num_envs : number of lanes.
-    max_episode_steps : truncate a lane's episode after this many steps (the registration
-        passes its own); None never truncates.
+    max_episode_steps : truncate a lane's episode after this many steps; None (default):
+        after ``MAX_EPISODE_SECONDS`` (30 s) of simulated time at ``control_hz``, as the
+        single env.
     autoreset_mode : ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (or their
         string values).
     render_mode : None or "rgb_array" (draws lane 0).
@@ -82,7 +84,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "render_fps": self.config.control_hz,
                          "autoreset_mode": mode}
-        self.max_episode_steps = max_episode_steps
+        self.max_episode_steps = (episode_steps(self.config.control_hz)
+                                  if max_episode_steps is None else int(max_episode_steps))
         self.single_action_space = action_space()
         self.single_observation_space = observation_space()
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -173,10 +176,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._trace0.append((b.vehicle.S[0, S_X], b.vehicle.S[0, S_Y]))
         rewards = np.where(restarting, 0.0, b.rew)
         terminated = (b.outcome != 0) & ~restarting
-        truncated = np.zeros(n, dtype=bool)
-        if self.max_episode_steps is not None:
-            # as gymnasium's TimeLimit: truncated at the limit even if also terminated
-            truncated = (self._steps >= self.max_episode_steps) & ~restarting
+        # as gymnasium's TimeLimit: truncated at the limit even if also terminated
+        truncated = (self._steps >= self.max_episode_steps) & ~restarting
         stepped = ~restarting
         info: dict[str, Any] = {
             "reward_terms": {k: np.where(stepped, b.terms[:, j], 0.0)

@@ -1,7 +1,8 @@
 """The batched vehicle core: N cars as arrays, advanced by compiled kernels.
 
 :class:`VehicleBatch` owns the arrays (layouts in :mod:`layout`) and calls
-:func:`advance` (one thread) or :func:`advance_parallel` (all cores, for large N).
+:func:`advance` (one thread) or :func:`advance_parallel` (several, for large N), whichever
+is faster on the machine's load right now (:mod:`.threads`).
 The single environment is the N = 1 case of the same code, so the two can never disagree.
 """
 
@@ -11,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._jit import jit, jit_parallel, prange
+from ._jit import announce_compile, jit, jit_parallel, prange
 from .dynamics import LOCKED, substep
 from .layout import (
     C_MU11,
@@ -30,6 +31,7 @@ from .layout import (
     pack_params,
 )
 from .params import VehicleParams
+from .threads import KernelChooser
 
 PARALLEL_MIN_CARS = 32  # below this many cars, thread start-up costs more than it saves
 
@@ -76,6 +78,8 @@ class VehicleBatch:
         self.n = int(n)
         self.dt = float(dt)
         self.actuator = actuator
+        announce_compile()
+        self._advance = KernelChooser(advance, advance_parallel, self.n, PARALLEL_MIN_CARS)
         self.P = np.zeros((self.n, NP))
         self.S = np.zeros((self.n, NS))
         self.C = np.zeros((self.n, NC))
@@ -121,8 +125,8 @@ class VehicleBatch:
         """
         record = telemetry is not None
         tel = telemetry if record else _NO_TELEMETRY
-        kernel = advance_parallel if self.n >= PARALLEL_MIN_CARS else advance
-        kernel(self.P, self.S, self.C, self.mode, self.gear, int(n_sub), self.dt, tel, record)
+        self._advance(self.P, self.S, self.C, self.mode, self.gear, int(n_sub), self.dt, tel,
+                      record)
 
     def state_is_finite(self) -> np.ndarray:
         """Boolean (N,) mask of cars whose state holds no NaN or inf."""

@@ -1,0 +1,63 @@
+"""Compile every kernel ahead of use and cache it: ``python -m lsdiff_env.precompile``.
+
+For container images and CI: run once after installing (and after any edit of the
+package), so that the first ``simulate``, ``steady_state`` or environment step of a later
+process loads cached machine code instead of compiling (see README's Speed section).
+Prints the cache folder and the time taken.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+
+def precompile() -> float:
+    """Compile (or load from the cache) every kernel the package calls; return seconds."""
+    t0 = time.perf_counter()
+    from .analysis.steady_state import steady_state
+    from .envs.batch import CornerBatch
+    from .envs.config import CornerConfig
+    from .vehicle import Inputs, get_preset, simulate
+    from .vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
+    from .vehicle.threads import ENV_VAR
+
+    params = get_preset("sports")
+    simulate(params, lambda t: Inputs(throttle=0.2), t_end=0.01, actuator=True)
+    steady_state(params, ay=3.0, u=20.0)
+    saved = os.environ.get(ENV_VAR)
+    try:
+        for threads in ("1", "2"):  # the serial and the parallel kernels
+            os.environ[ENV_VAR] = threads
+            cars = VehicleBatch(params, PARALLEL_MIN_CARS)
+            for i in range(cars.n):
+                cars.reset_car(i, 20.0, 2)
+            cars.advance(2)
+            lanes = CornerBatch(PARALLEL_MIN_CARS, CornerConfig())
+            for i in range(lanes.n):
+                lanes.reset_lane(i, np.random.default_rng(i))
+            lanes.step()
+    finally:
+        if saved is None:
+            os.environ.pop(ENV_VAR, None)
+        else:
+            os.environ[ENV_VAR] = saved
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line entry point."""
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
+    from .vehicle._jit import CACHE_DIR
+
+    seconds = precompile()
+    where = CACHE_DIR if CACHE_DIR else "memory only (no writable cache folder)"
+    print(f"lsdiff_env kernels ready in {seconds:.1f} s; cache: {where}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,174 @@
+"""How many threads a batched kernel call uses: measured, not guessed.
+
+A parallel kernel on a machine that is busy with other CPU-bound work (torch training
+beside the environment, a second benchmark) can be many times slower than the serial one:
+each call waits for its slowest thread, and a descheduled thread stalls them all.  So a
+:class:`KernelChooser` times the calls it makes and keeps using the fastest of "serial"
+and "parallel with k threads" (k up to the cores this process may run on), probing the
+others now and then (every 16 calls at first, backing off to every 1024 while they keep
+losing), so a change of load is picked up within a few hundred calls.  A probe of a
+losing setting costs at most one slow call in a thousand.
+
+``LSDIFF_NUM_THREADS`` fixes the choice instead: ``1`` always runs the serial kernel,
+``k`` > 1 the parallel one with k threads (capped at ``NUMBA_NUM_THREADS``); unset or
+``auto`` measures.  It is read when a batch is built.
+
+The parallel kernels run on numba's ``workqueue`` threading layer (unless
+``NUMBA_THREADING_LAYER`` says otherwise, see :mod:`._jit`): its idle threads sleep instead
+of spinning (OpenMP's spin-wait steals the cores from torch), it is fork-safe, and it
+ships with numba.  It does not allow two parallel launches at once, so a call made while
+another thread is inside a parallel kernel runs the serial kernel instead.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from ._jit import max_threads, set_num_threads
+
+log = logging.getLogger(__name__)
+
+ENV_VAR = "LSDIFF_NUM_THREADS"
+PROBE_FIRST = 16  # calls between probes of the other settings, at first and after a switch
+PROBE_MAX = 1024  # longest gap between probes while the others keep losing
+EMA = 0.1  # weight of the newest call in the running mean cost of the setting in use
+
+_PARALLEL_LOCK = threading.Lock()  # one parallel launch at a time (workqueue's rule)
+
+
+def available_threads() -> int:
+    """Threads a parallel kernel may use: the cores this process may run on, capped at
+    ``NUMBA_NUM_THREADS``."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, max_threads()))
+
+
+def requested_threads() -> int | None:
+    """``LSDIFF_NUM_THREADS`` as an int (None: unset or ``auto``, measure)."""
+    raw = os.environ.get(ENV_VAR, "").strip().lower()
+    if raw in ("", "auto"):
+        return None
+    try:
+        k = int(raw)
+    except ValueError:
+        k = 0
+    if k < 1:
+        raise ValueError(f"{ENV_VAR} = {raw!r} is invalid: expected 'auto' or a thread count "
+                         f">= 1 (1 runs the serial kernel)")
+    return min(k, max_threads())
+
+
+def _candidates(n_threads: int) -> list[int]:
+    """Thread counts worth trying: 1 (serial), powers of two below ``n_threads``, and it."""
+    ks, k = [1], 2
+    while k < n_threads:
+        ks.append(k)
+        k *= 2
+    if n_threads > 1:
+        ks.append(n_threads)
+    return ks
+
+
+class KernelChooser:
+    """Call ``serial`` or ``parallel`` (same signature) with the thread count that is
+    fastest now.
+
+    Parameters
+    ----------
+    serial, parallel : compiled kernels doing the same work on one and on many threads.
+    n_items : number of independent items (cars, lanes) a call handles; below
+        ``min_items`` the serial kernel always runs (thread start-up costs more).
+    min_items : see ``n_items``.
+    """
+
+    def __init__(self, serial: Callable[..., None], parallel: Callable[..., None],
+                 n_items: int, min_items: int) -> None:
+        self.serial = serial
+        self.parallel = parallel
+        fixed = requested_threads()
+        if n_items < min_items:
+            fixed = 1
+        self.candidates = [fixed] if fixed is not None else _candidates(available_threads())
+        self.cost = [float("inf")] * len(self.candidates)  # s per call, running mean
+        self.samples = [0] * len(self.candidates)
+        self.best = 0
+        self._gap = PROBE_FIRST
+        self._until_probe = 0
+        self._probe = 0
+
+    @property
+    def threads(self) -> int:
+        """The thread count in use now (1: the serial kernel)."""
+        return self.candidates[self.best]
+
+    def __call__(self, *args: Any) -> None:
+        if len(self.candidates) == 1:
+            self._run(self.candidates[0], args)
+            return
+        j = self._pick()
+        t0 = time.perf_counter()
+        ran = self._run(self.candidates[j], args)
+        if ran == self.candidates[j]:
+            self._record(j, time.perf_counter() - t0)
+
+    def _run(self, k: int, args: tuple[Any, ...]) -> int:
+        """Run with ``k`` threads; return the count actually used."""
+        if k > 1 and _PARALLEL_LOCK.acquire(blocking=False):
+            try:
+                set_num_threads(k)
+                self.parallel(*args)
+            finally:
+                _PARALLEL_LOCK.release()
+            return k
+        self.serial(*args)
+        return 1
+
+    def _pick(self) -> int:
+        untried = [j for j, s in enumerate(self.samples) if s < 2]
+        if untried:  # the first call of each setting warms it up, the second measures it
+            return untried[0]
+        self._until_probe -= 1
+        if self._until_probe > 0:
+            return self.best
+        self._probe = (self._probe + 1) % len(self.candidates)
+        if self._probe == self.best:
+            self._probe = (self._probe + 1) % len(self.candidates)
+        return self._probe
+
+    def _record(self, j: int, seconds: float) -> None:
+        self.samples[j] += 1
+        if self.samples[j] == 1:
+            return  # warm-up call (cache load, thread pool start)
+        if self.samples[j] == 2 or j != self.best:
+            self.cost[j] = seconds  # a probe: the setting's cost now
+        else:
+            self.cost[j] += EMA * (seconds - self.cost[j])
+        if j == self.best and self._until_probe > 0:
+            return
+        best = min(range(len(self.cost)), key=self.cost.__getitem__)
+        if best != self.best:
+            log.debug("threads: %d -> %d (%.3g s vs %.3g s per call)",
+                      self.candidates[self.best], self.candidates[best],
+                      self.cost[self.best], self.cost[best])
+            self.best = best
+            self._gap = PROBE_FIRST
+        elif j != self.best:
+            self._gap = min(2 * self._gap, PROBE_MAX)
+        self._until_probe = self._gap
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> KernelChooser:
+        """The same kernels (compiled code is shared, never copied) and a copy of the
+        measurements."""
+        new = copy.copy(self)
+        new.cost, new.samples, new.candidates = list(self.cost), list(self.samples), list(
+            self.candidates)
+        return new
