@@ -297,11 +297,15 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     mb11, mb12 = max(C[C_MB11], 0.0), max(C[C_MB12], 0.0)
     mb21, mb22 = max(C[C_MB21], 0.0), max(C[C_MB22], 0.0)
 
-    # hydraulic actuator: first-order lag with a rate limit (or p applied directly)
+    # hydraulic actuator: first-order lag with a rate limit (or p applied directly).  The
+    # lag is integrated exactly over the step with the command held (p moves the share
+    # 1 - exp(-dt / tau) of the way to p_cmd), so any dt gives a p between the old p and
+    # p_cmd, inside [0, p_max]; the rate limit only shortens that move.
     p_cmd = _clip(C[C_PCMD], 0.0, P[P_PMAX])
     if P[P_ACT_ON] > 0.5:
         lim = P[P_ACT_RATE] * dt
-        p = S[S_PACT] + _clip((p_cmd - S[S_PACT]) * dt / P[P_ACT_TAU], -lim, lim)
+        share = -math.expm1(-dt / P[P_ACT_TAU])
+        p = _clip(S[S_PACT] + _clip((p_cmd - S[S_PACT]) * share, -lim, lim), 0.0, P[P_PMAX])
     else:
         p = p_cmd
     S[S_PACT] = p

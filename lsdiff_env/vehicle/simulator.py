@@ -164,8 +164,9 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
     mu : road friction scale, one value or one per wheel.
     auto_shift : when ``Inputs.gear`` is None, shift automatically
         (:func:`automatic_gear`); else keep the gear.
-    actuator : pass p through the hydraulic actuator lag (default: p acts directly, as
-        in the thesis' simulations).
+    actuator : pass p through the hydraulic actuator (first-order lag integrated exactly
+        over each step and rate limit: p stays in [0, p_max] for any ``dt``; default: p
+        acts directly, as in the thesis' simulations).
     """
     if not (math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end = {t_end!r} is invalid: expected a positive time in s")
