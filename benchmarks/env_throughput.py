@@ -3,6 +3,12 @@
 ``env_throughput()`` is the function ``benchmarks/throughput.py`` calls; run alone::
 
     python benchmarks/env_throughput.py [--steps 20000] [--sizes 64,1024]
+    python benchmarks/env_throughput.py --contended [--load torch|python]
+
+``--contended`` measures the single env and the N = 64 vector env idle, then again beside a
+CPU-bound load process (a torch matmul loop using torch's default threads, as training
+beside the env does; or a pure-Python loop per core), and prints the ratios of that one
+run: contended / idle and vector / single env.
 
 Everything runs as in training: 50 Hz control, 20 physics substeps of 1 ms, the driver
 model, observation, reward and termination inside the compiled kernel, autoreset on.
@@ -14,6 +20,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
 from collections.abc import Sequence
 
@@ -76,10 +84,56 @@ def env_throughput(steps: int = 20_000, sizes: Sequence[int] = (64, 1024)) -> di
     return res
 
 
+LOADS = {
+    "torch": "import torch\na = torch.randn(384, 384)\nwhile True:\n    a = torch.tanh(a @ a)",
+    "python": "import multiprocessing as mp, os\n"
+              "def spin():\n    while True:\n        pass\n"
+              "if __name__ == '__main__':\n"
+              "    ps = [mp.Process(target=spin) for _ in range(len(os.sched_getaffinity(0)))]\n"
+              "    [p.start() for p in ps]; [p.join() for p in ps]",
+}
+
+
+def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64) -> dict[str, float]:
+    """Single env and ``num_envs`` vector env, idle and beside the CPU-bound ``load``."""
+    res = {"idle_single": single_env_steps_per_s(steps),
+           "idle_vector": vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))}
+    proc = subprocess.Popen([sys.executable, "-c", LOADS[load]], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        time.sleep(2.0)  # let the load start (torch's import) and take the cores
+        if proc.poll() is not None:
+            raise RuntimeError(f"the {load!r} load process exited with {proc.returncode}")
+        res["contended_single"] = single_env_steps_per_s(steps)
+        res["contended_vector"] = vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))
+    finally:
+        os.killpg(proc.pid, 15)
+        proc.wait()
+    res["vector_contended_over_idle"] = res["contended_vector"] / res["idle_vector"]
+    res["vector_over_single_contended"] = res["contended_vector"] / res["contended_single"]
+    res["vector_over_single_idle"] = res["idle_vector"] / res["idle_single"]
+    print(f"contended throughput: N = {num_envs} vector env and the single env, idle and "
+          f"beside a {load!r} load ({len(os.sched_getaffinity(0))} cores)")
+    print("| environment | idle steps/s | contended steps/s | contended / idle |")
+    print("|---|---|---|---|")
+    for name, key in (("gym.make single env", "single"),
+                      (f"native vector env, N = {num_envs}", "vector")):
+        idle, busy = res[f"idle_{key}"], res[f"contended_{key}"]
+        print(f"| {name} | {idle:.3g} | {busy:.3g} | {busy / idle:.2f} |")
+    print(f"vector / single env: idle {res['vector_over_single_idle']:.1f}x, contended "
+          f"{res['vector_over_single_contended']:.1f}x")
+    print(json.dumps({"env_contended": {k: round(v, 3) for k, v in res.items()}}))
+    return res
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=20_000, help="steps per measurement")
     ap.add_argument("--sizes", default="64,1024", help="vector sizes, comma-separated")
+    ap.add_argument("--contended", action="store_true",
+                    help="measure N = 64 idle and beside a CPU-bound load (see above)")
+    ap.add_argument("--load", choices=sorted(LOADS), default="torch",
+                    help="the CPU-bound load of --contended (default: torch matmul loop)")
     args = ap.parse_args(argv)
     try:
         sizes = [int(x) for x in args.sizes.split(",") if x]
@@ -87,7 +141,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--sizes {args.sizes!r}: expected comma-separated integers")
     if args.steps < 1 or any(n < 1 for n in sizes):
         ap.error("--steps and --sizes must be positive")
-    env_throughput(args.steps, sizes)
+    if args.contended:
+        contended(args.steps, args.load)
+    else:
+        env_throughput(args.steps, sizes)
     return 0
 
 

@@ -1,9 +1,11 @@
 """Throughput of the vehicle core (and, when present, of the environments).
 
 Prints physics substeps per second for one car and for a batch of cars (all cores), the
-time a fresh process needs from ``import lsdiff_env`` to its first physics step with a warm
-compile cache, and one JSON line with every number.  Ratios measured in one run are what
-to compare; the machines are noisy.
+time a fresh process needs to its first environment step (``gym.make`` + ``reset`` +
+``step``) with a warm compile cache, next to a fresh process that imports gymnasium, numpy
+and scipy and steps ``CartPole-v1`` (medians of alternating runs, and their ratio), and
+one JSON line with every number.  Ratios measured in one run are what to compare; the
+machines are noisy.
 
     python benchmarks/throughput.py            # N = 1 and N = 1024
     python benchmarks/throughput.py --batch 4096 --seconds 3
@@ -13,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import subprocess
 import sys
 import time
@@ -29,8 +33,23 @@ SUBSTEPS_PER_CALL = 20  # one 50 Hz control step of 1 ms physics steps
 FIRST_STEP_SCRIPT = """
 import time
 t0 = time.perf_counter()
+import gymnasium as gym
+import numpy as np
 import lsdiff_env
-lsdiff_env.simulate(lsdiff_env.get_preset("sports"), lambda t: lsdiff_env.Inputs(), 0.001)
+env = gym.make("LSDiffCorner-v0")
+env.reset(seed=0)
+env.step(np.zeros(1, np.float32))
+print(time.perf_counter() - t0)
+"""
+CARTPOLE_SCRIPT = """
+import time
+t0 = time.perf_counter()
+import gymnasium as gym
+import numpy as np
+import scipy
+env = gym.make("CartPole-v1")
+env.reset(seed=0)
+env.step(0)
 print(time.perf_counter() - t0)
 """
 
@@ -56,12 +75,23 @@ def substeps_per_second(n: int, seconds: float, preset: str) -> float:
     return calls * n * SUBSTEPS_PER_CALL / elapsed
 
 
-def first_step_seconds() -> float:
-    """Seconds from a fresh interpreter's ``import lsdiff_env`` to its first physics step."""
-    subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True, capture_output=True)
-    out = subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True,
-                         capture_output=True, text=True)
-    return float(out.stdout.strip())
+def _fresh_process_seconds(script: str) -> float:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True,
+                         text=True, env=env)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def first_step_seconds(repeats: int = 5) -> tuple[float, float]:
+    """Median seconds from a fresh interpreter's start to its first ``LSDiffCorner-v0``
+    step (warm cache) and to its first ``CartPole-v1`` step, runs alternating."""
+    _fresh_process_seconds(FIRST_STEP_SCRIPT)  # fills the compile cache if it is cold
+    ours, cartpole = [], []
+    for _ in range(repeats):
+        ours.append(_fresh_process_seconds(FIRST_STEP_SCRIPT))
+        cartpole.append(_fresh_process_seconds(CARTPOLE_SCRIPT))
+    return statistics.median(ours), statistics.median(cartpole)
 
 
 def main() -> None:
@@ -81,12 +111,17 @@ def main() -> None:
         args.batch, args.seconds, args.preset)
     results["batch_over_single"] = (results[f"core_substeps_per_s_n{args.batch}"]
                                     / results["core_substeps_per_s_n1"])
-    results["first_step_s_warm_cache"] = first_step_seconds()
+    results["first_step_s_warm_cache"], results["cartpole_first_step_s"] = first_step_seconds()
+    results["first_step_over_cartpole"] = (results["first_step_s_warm_cache"]
+                                           / results["cartpole_first_step_s"])
     print(f"vehicle core, N = 1        : {results['core_substeps_per_s_n1']:12.3e} substeps/s")
     print(f"vehicle core, N = {args.batch:<8} : "
           f"{results[f'core_substeps_per_s_n{args.batch}']:12.3e} substeps/s "
           f"({results['batch_over_single']:.2f}x the single car)")
-    print(f"fresh process to first step: {results['first_step_s_warm_cache']:.2f} s (warm cache)")
+    print(f"fresh process to first env step: {results['first_step_s_warm_cache']:.2f} s "
+          f"(warm cache; CartPole-v1 with gymnasium, numpy, scipy: "
+          f"{results['cartpole_first_step_s']:.2f} s, ratio "
+          f"{results['first_step_over_cartpole']:.1f})")
 
     env_benchmark = Path(__file__).with_name("env_throughput.py")
     if not args.skip_env and env_benchmark.exists():
