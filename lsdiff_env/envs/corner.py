@@ -327,8 +327,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         if self._batch.scenarios[0] is None:
             return ("call reset() before step(): this environment has not been reset (a "
                     "new or unpickled one starts without an episode)")
-        return (f"call reset() before step(): the episode ended "
-                f"(outcome {self.episode_info()['outcome']!r} after {self._steps} steps)")
+        outcome = self.episode_info()["outcome"]
+        outcome = "timeout" if outcome == "running" else outcome
+        return (f"call reset() before step(): the episode ended (outcome {outcome!r} after "
+                f"{self._steps} steps)")
 
     def __deepcopy__(self, memo: dict[int, Any]) -> LSDiffCornerEnv:
         """A copy that continues the episode exactly as this one would (same state,

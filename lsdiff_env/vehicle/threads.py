@@ -150,8 +150,8 @@ class KernelChooser:
             return  # warm-up call (cache load, thread pool start)
         if self.samples[j] == 2 or j != self.best:
             self.cost[j] = seconds  # a probe: the setting's cost now
-        else:
-            self.cost[j] += EMA * (seconds - self.cost[j])
+        else:  # a call delayed by the scheduler moves the mean by 10 % at most
+            self.cost[j] += EMA * (min(seconds, 2.0 * self.cost[j]) - self.cost[j])
         if j == self.best and self._until_probe > 0:
             return
         best = min(range(len(self.cost)), key=self.cost.__getitem__)

@@ -1,0 +1,182 @@
+"""Runtime behaviour: the episode contract, copies, the episode limit, the actuator bound,
+the compile-cache folder and the measured choice of threads."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pickle
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import lsdiff_env
+from lsdiff_env.envs.corner import LSDiffCornerEnv
+from lsdiff_env.envs.registration import MAX_EPISODE_SECONDS, episode_steps
+from lsdiff_env.envs.vector import LSDiffCornerVectorEnv
+from lsdiff_env.vehicle import threads
+from lsdiff_env.vehicle.threads import KernelChooser
+
+ROOT = Path(__file__).resolve().parents[1]
+ZERO = np.zeros(1, np.float32)
+
+
+def _run_to_end(env: gym.Env) -> dict:
+    for _ in range(5000):
+        *_, term, trunc, info = env.step(ZERO)
+        if term or trunc:
+            return info
+    raise AssertionError("the episode did not end")
+
+
+# --- episode contract ---------------------------------------------------------------------
+def test_step_before_reset_raises_reset_needed_on_the_raw_class():
+    env = LSDiffCornerEnv()
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        env.step(ZERO)
+
+
+@pytest.mark.parametrize("raw", [True, False], ids=["raw class", "gym.make"])
+def test_step_after_the_end_raises_until_reset(raw):
+    env = LSDiffCornerEnv() if raw else gym.make("LSDiffCorner-v0")
+    env.reset(seed=3)
+    info = _run_to_end(env)
+    for _ in range(2):
+        with pytest.raises(gym.error.ResetNeeded, match=info["outcome"]):
+            env.step(ZERO)
+    env.reset()
+    env.step(ZERO)
+
+
+def test_step_after_truncation_raises():
+    env = LSDiffCornerEnv(control_hz=1.0, physics_dt=0.01)  # 30 steps of one second
+    env.reset(seed=0)
+    env.unwrapped._max_steps = 3  # the same path as the 30 s limit, sooner
+    for _ in range(3):
+        *_, term, trunc, info = env.step(ZERO)
+    assert trunc and not term and info["outcome"] == "timeout"
+    with pytest.raises(gym.error.ResetNeeded, match="timeout"):
+        env.step(ZERO)
+
+
+# --- copies -------------------------------------------------------------------------------
+def test_pickled_env_comes_back_fresh_and_asks_for_reset():
+    env = gym.make("LSDiffCorner-v0", radius=40.0)
+    env.reset(seed=0)
+    env.step(ZERO)
+    back = pickle.loads(pickle.dumps(env))
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        back.step(ZERO)
+    obs, _ = back.reset(seed=0)
+    assert np.array_equal(obs, env.reset(seed=0)[0])
+    assert back.unwrapped.config.radius == 40.0
+
+
+# --- episode limit --------------------------------------------------------------------------
+def test_episode_limit_is_a_time_converted_with_control_hz():
+    assert episode_steps(50.0) == 1500 and episode_steps(1000.0) == 30_000
+    for hz in (10.0, 200.0):
+        venv = LSDiffCornerVectorEnv(num_envs=1, control_hz=hz)
+        assert venv.max_episode_steps * venv.dt == pytest.approx(MAX_EPISODE_SECONDS)
+        env = gym.make("LSDiffCorner-v0", control_hz=hz)
+        env.reset(seed=0)
+        assert env.unwrapped._max_steps * env.unwrapped.dt == pytest.approx(MAX_EPISODE_SECONDS)
+
+
+def test_stall_speed_must_stay_below_entry_and_apex_speed():
+    with pytest.raises(ValueError, match="stall_speed"):
+        LSDiffCornerEnv(entry_speed=8.0, stall_speed=9.0)
+    env = LSDiffCornerEnv(radius=12.0, mu=0.4, stall_speed=12.0)
+    with pytest.raises(ValueError, match="stall_speed = 12.0"):
+        env.reset(seed=0)
+
+
+# --- actuator -----------------------------------------------------------------------------
+def test_actuator_lag_is_exact_and_bounded_for_any_dt():
+    base = lsdiff_env.get_preset("sports")
+    p_max = base.differential.p_max
+    for tau, dt in ((0.03, 1e-3), (0.002, 0.01)):  # dt / tau = 1/30 and 5 (explicit: -4x)
+        params = dataclasses.replace(base, differential=dataclasses.replace(
+            base.differential, actuator_tau=tau, actuator_rate=1e12))
+        tel = lsdiff_env.simulate(params, lambda t: lsdiff_env.Inputs(throttle=0.2, p=p_max),
+                                  t_end=0.1, dt=dt, control_dt=0.01, actuator=True)
+        p = np.asarray(tel.p)
+        assert np.all((p >= 0.0) & (p <= p_max))
+        k = np.arange(1, len(p) + 1)
+        np.testing.assert_allclose(p, p_max * -np.expm1(-k * dt / tau), rtol=1e-9, atol=1e-6)
+
+
+# --- compile cache folder -----------------------------------------------------------------
+def _cache_dir_in_subprocess(tmp_path: Path, **env: str) -> str:
+    full = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    full.update(env, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", "from lsdiff_env.vehicle import _jit; "
+                          "print(_jit.CACHE_DIR)"], cwd=tmp_path, env=full, check=True,
+                         capture_output=True, text=True)
+    return out.stdout.strip() + "\n" + out.stderr
+
+
+def test_empty_xdg_cache_home_never_caches_in_the_working_directory(tmp_path):
+    out = _cache_dir_in_subprocess(tmp_path, XDG_CACHE_HOME="")
+    assert os.path.isabs(out.splitlines()[0]) and not list(tmp_path.iterdir())
+
+
+def test_unwritable_cache_folder_falls_back_with_one_warning(tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where the cache folder should be")
+    out = _cache_dir_in_subprocess(tmp_path, XDG_CACHE_HOME=str(blocker))
+    where, log = out.split("\n", 1)
+    assert where.startswith(os.path.realpath("/tmp")) or "lsdiff_env-" in where
+    assert log.count("cannot write the compile cache folder") == 1
+
+
+# --- threads ------------------------------------------------------------------------------
+def _sleeper(seconds: float, calls: list[str], name: str):
+    def kernel(*args):  # busy, as a kernel is: a sleep would hand the core to others
+        calls.append(name)
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            pass
+    return kernel
+
+
+@pytest.mark.skipif(threads.available_threads() < 2, reason="needs two cores")
+@pytest.mark.parametrize("slow", ["parallel", "serial"])
+def test_chooser_settles_on_the_faster_kernel_and_rarely_probes_the_other(slow, monkeypatch):
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    calls: list[str] = []
+    fast_s, slow_s = 0.0, 0.002
+    chooser = KernelChooser(_sleeper(slow_s if slow == "serial" else fast_s, calls, "serial"),
+                            _sleeper(slow_s if slow == "parallel" else fast_s, calls,
+                                     "parallel"), n_items=64, min_items=32)
+    for _ in range(400):
+        chooser()
+    fast = "serial" if slow == "parallel" else "parallel"
+    assert chooser.threads == (1 if fast == "serial" else chooser.candidates[-1])
+    assert calls[-200:].count(slow) <= 5
+
+
+def test_thread_count_override_and_its_errors(monkeypatch):
+    calls: list[str] = []
+    monkeypatch.setenv(threads.ENV_VAR, "1")
+    chooser = KernelChooser(_sleeper(0, calls, "serial"), _sleeper(0, calls, "parallel"), 64, 32)
+    for _ in range(50):
+        chooser()
+    assert set(calls) == {"serial"}
+    monkeypatch.setenv(threads.ENV_VAR, "many")
+    with pytest.raises(ValueError, match="LSDIFF_NUM_THREADS"):
+        KernelChooser(_sleeper(0, calls, "serial"), _sleeper(0, calls, "parallel"), 64, 32)
+
+
+def test_small_batches_always_run_serial(monkeypatch):
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    calls: list[str] = []
+    chooser = KernelChooser(_sleeper(0, calls, "serial"), _sleeper(0, calls, "parallel"), 4, 32)
+    for _ in range(20):
+        chooser()
+    assert set(calls) == {"serial"}
