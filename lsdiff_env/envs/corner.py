@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import math
+import copy
+import inspect
 from collections import deque
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -12,16 +12,15 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..scenario.driver import DriverParams
-from ..vehicle import VehicleParams
 from ..vehicle.layout import (
     S_X,
     S_Y,
 )
 from . import scene
 from .batch import CornerBatch
-from .config import CornerConfig, Range
-from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TIMEOUT
+from .config import config_from_kwargs, options_doc, options_signature
+from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TIMEOUT, observations_doc
+from .registration import episode_steps
 from .reward import TERM_NAMES, rewards_doc
 
 
@@ -42,6 +41,8 @@ def check_action(action: Any, n: int | None = None) -> np.ndarray:
     shape raise ``ValueError``.
     """
     try:
+        if action is None or isinstance(action, str | bytes):  # asarray makes None a NaN
+            raise TypeError
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"action {action!r} is invalid: expected a float array of shape "
@@ -94,28 +95,11 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     [-1, 1] are clipped; NaN, inf or a wrong shape raise ``ValueError``.
 
     ## Observation Space
-    ``Box(-10, 10, (23,), float32)``, every entry clipped to the bounds, names in
-    ``env.unwrapped.obs_names``.  What an eLSD control unit measures, plus the path ahead:
+    ``Box(-{obs_bound}, {obs_bound}, ({n_obs},), float32)``, every entry clipped to the
+    bounds, names in ``env.unwrapped.obs_names``.  What an eLSD control unit measures,
+    plus the path ahead:
 
-    | idx | name                  | meaning (scale)                                         |
-    |-----|-----------------------|---------------------------------------------------------|
-    | 0-3 | wheel_speed_11..22    | wheel rim speed W R of FL, FR, RL, RR (/ 50 m/s)        |
-    | 4   | yaw_rate              | r (/ 1 rad/s, + = left)                                 |
-    | 5   | accel_x               | longitudinal acceleration of G (/ g)                    |
-    | 6   | accel_y               | lateral acceleration of G (/ g, + = left)               |
-    | 7   | steer                 | road-wheel steer (/ 0.3 rad)                            |
-    | 8   | throttle              | 0..1                                                    |
-    | 9   | brake                 | brake pedal 0..1                                        |
-    | 10  | gear                  | gear / number of gears                                  |
-    | 11  | engine_speed          | We / rev limit                                          |
-    | 12  | p                     | applied clutch force / p_max                            |
-    | 13  | rear_speed_difference | (W22 - W21) R2 (/ 2 m/s)                                |
-    | 14  | diff_mode             | 0 LOCKED, +1 SLIP_21 (W21 > W22), -1 SLIP_22            |
-    | 15  | sideslip_estimate     | atan(v / u) (/ 0.3 rad)                                 |
-    | 16  | lateral_offset        | offset from the centreline (/ half road width, + = left)|
-    | 17  | heading_error         | car heading minus road heading (/ 0.5 rad)              |
-    | 18-21 | curvature_0m..60m   | road curvature 0, 20, 40, 60 m ahead (x 20 m, + = left) |
-    | 22  | distance_to_exit      | distance to the exit line along the road (/ 200 m)      |
+    {observations}
 
     With ``sensor_noise`` > 0 each entry gets Gaussian noise of that standard deviation
     (in the normalised units above) from ``np_random``.
@@ -152,7 +136,9 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     ``outcome``, ``exit_speed`` (m/s: at the exit line, interpolated between control
     steps; for any other outcome the speed when the episode ended), ``corner_time`` (s,
     from the corner's start to the end; NaN if the episode ended before the corner),
-    ``max_abs_beta`` (rad) and ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode).
+    ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode),
+    ``clutch_heat`` (J, the clutch's slip energy over the episode) and ``mean_p`` (the
+    applied clutch force over p_max, averaged over the episode's control steps).
     With a time limit other than the registered one (``gym.make(...,
     max_episode_steps=N)``) the environment cannot know the last step: call
     ``env.unwrapped.episode_info()`` on truncation for the same keys.
@@ -163,33 +149,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     Options of type "range" take a number (fixed) or a ``(low, high)`` pair (drawn
     uniformly at each reset).
 
-    | Parameter          | Type        | Default      | Description                            |
-    |--------------------|-------------|--------------|----------------------------------------|
-    | vehicle            | str/params  | "sports"     | preset (compact, sports, f1) or params |
-    | radius             | range       | (30, 70)     | arc radius R, m                        |
-    | turn_angle         | range       | pi/2         | corner angle theta, rad (0.05..pi)     |
-    | direction          | str         | "random"     | "left", "right" or "random"            |
-    | mu                 | range       | (0.7, 1.0)   | road friction scale (all wheels)       |
-    | entry_speed        | range/None  | None         | entry speed, m/s (None: factor below); |
-    |                    |             |              | capped at 0.9 of the car's top speed   |
-    | entry_speed_factor | range       | (1.25, 1.5)  | entry speed / driver's apex speed      |
-    | aggressiveness     | range       | (0.92, 0.98) | apex speed / grip-limit speed          |
-    | track_width        | range       | 9            | road width, m                          |
-    | clothoid_share     | float       | 0.3          | share of theta turned in clothoids     |
-    | exit_distance      | float       | 40           | exit line after the corner's end, m    |
-    | split_mu           | float       | 1.0          | mu scale, inner road half after apex   |
-    | driver             | dict/params | None         | DriverParams fields: number or range   |
-    | control_hz         | float       | 50           | control rate, Hz (constructor only)    |
-    | physics_dt         | float       | 1e-3         | physics step, s (constructor only)     |
-    | actuator_tau       | range/None  | None         | actuator lag, s (None: vehicle's)      |
-    | actuator_rate      | range/None  | None         | actuator rate limit, N/s (None: idem)  |
-    | sensor_noise       | range       | 0.0          | observation noise std (normalised)     |
-    | reward_weights     | dict/None   | None         | weights of the reward terms            |
-    | sideslip_threshold | float       | 5 deg        | start of the sideslip term, rad        |
-    | spin_sideslip      | float       | 30 deg       | sideslip that ends the episode, rad    |
-    | spin_heading       | float       | 60 deg       | heading error that ends it, rad        |
-    | stall_speed        | float       | 2.0          | speed below which it stalled, m/s      |
-    | render_mode        | str/None    | None         | None, "rgb_array" or "human"           |
+    {options}
 
     Bad values raise ``ValueError`` naming the option and the accepted range.
 
@@ -204,47 +164,12 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
 
-    def __init__(
-        self,
-        vehicle: str | VehicleParams = "sports",
-        radius: Range = (30.0, 70.0),
-        turn_angle: Range = math.pi / 2,
-        direction: str = "random",
-        mu: Range = (0.7, 1.0),
-        entry_speed: Range | None = None,
-        entry_speed_factor: Range = (1.25, 1.5),
-        aggressiveness: Range = (0.92, 0.98),
-        track_width: Range = 9.0,
-        clothoid_share: float = 0.3,
-        exit_distance: float = 40.0,
-        split_mu: float = 1.0,
-        driver: Mapping[str, Range] | DriverParams | None = None,
-        control_hz: float = 50.0,
-        physics_dt: float = 1e-3,
-        actuator_tau: Range | None = None,
-        actuator_rate: Range | None = None,
-        sensor_noise: Range = 0.0,
-        reward_weights: Mapping[str, float] | None = None,
-        sideslip_threshold: float = math.radians(5.0),
-        spin_sideslip: float = math.radians(30.0),
-        spin_heading: float = math.radians(60.0),
-        stall_speed: float = 2.0,
-        render_mode: str | None = None,
-    ) -> None:
-        options = dict(
-            vehicle=vehicle, radius=radius, turn_angle=turn_angle, direction=direction, mu=mu,
-            entry_speed=entry_speed, entry_speed_factor=entry_speed_factor,
-            aggressiveness=aggressiveness, track_width=track_width,
-            clothoid_share=clothoid_share, exit_distance=exit_distance, split_mu=split_mu,
-            driver=driver, control_hz=control_hz, physics_dt=physics_dt,
-            actuator_tau=actuator_tau, actuator_rate=actuator_rate, sensor_noise=sensor_noise,
-            reward_weights=reward_weights, sideslip_threshold=sideslip_threshold,
-            spin_sideslip=spin_sideslip, spin_heading=spin_heading, stall_speed=stall_speed)
+    def __init__(self, render_mode: str | None = None, **options: Any) -> None:
         EzPickle.__init__(self, render_mode=render_mode, **options)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is invalid: expected None, "
                              f"'rgb_array' or 'human'")
-        self.config = CornerConfig(**options)
+        self.config = config_from_kwargs(options)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": self.config.control_hz}
         self.action_space = action_space()
@@ -271,7 +196,8 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         self._episode_cfg = self.config.with_options(options)
         sc = self._batch.reset_lane(0, self.np_random, self._episode_cfg)
         self._steps = 0
-        self._max_steps = _registered_max_steps(self.spec)
+        self._episode_over = False
+        self._max_steps = _episode_limit(self.spec, self.config.control_hz)
         self._trace.clear()
         if self._renderer is not None:
             self._renderer.close()
@@ -282,12 +208,15 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return self._batch.obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if getattr(self, "_episode_over", True):
+            raise gym.error.ResetNeeded(self._reset_needed_message())
         b = self._batch
         b.act[0] = check_action(action)[0]
         b.step([self.np_random] if b.noise_std[0] > 0.0 else None)
         self._steps += 1
         out = int(b.outcome[0])
         terminated = out != 0
+        truncated = False
         info: dict[str, Any] = {
             "reward_terms": dict(zip(TERM_NAMES, b.terms[0].tolist(), strict=True)),
             "phase": b.phase(0),
@@ -295,17 +224,37 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         max_steps = self._max_steps
         if terminated:
             info.update(b.final_info(0))
+            self._episode_over = True
         elif max_steps is not None and self._steps == max_steps:
             b.running_summary(0)
             b.outcome[0] = TIMEOUT
             info.update(b.final_info(0))
             b.outcome[0] = 0
+            self._episode_over = truncated = True
         if self.render_mode is not None:
             st = b.vehicle.S[0]
             self._trace.append((st[S_X], st[S_Y]))
             if self.render_mode == "human":
                 self.render()
-        return b.obs[0].copy(), float(b.rew[0]), terminated, False, info
+        return b.obs[0].copy(), float(b.rew[0]), terminated, truncated, info
+
+    def _reset_needed_message(self) -> str:
+        if self._batch.scenarios[0] is None:
+            return ("call reset() before step(): this environment has not been reset (a "
+                    "new or unpickled one starts without an episode)")
+        outcome = self.episode_info()["outcome"]
+        outcome = "timeout" if outcome == "running" else outcome
+        return (f"call reset() before step(): the episode ended (outcome {outcome!r} after "
+                f"{self._steps} steps)")
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> LSDiffCornerEnv:
+        """A copy that continues the episode exactly as this one would (same state,
+        same random generator); the renderer is not copied (the copy opens its own)."""
+        new = type(self).__new__(type(self))
+        memo[id(self)] = new
+        for key, value in self.__dict__.items():
+            new.__dict__[key] = None if key == "_renderer" else copy.deepcopy(value, memo)
+        return new
 
     # ------------------------------------------------------------------------------------
     def frame(self) -> dict[str, Any]:
@@ -341,10 +290,15 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return self._batch.final_info(0)
 
 
+RENDER_MODE_ROW = ("render_mode", "str/None", "None", 'None, "rgb_array" or "human"')
+
+
 def _fill_docstring(doc: str) -> str:
     """Put the generated tables (rewards, observations, options) into a docstring
     template: each ``{marker}`` line becomes the table, indented like the marker."""
-    tables = {"reward_terms": rewards_doc()}
+    tables = {"reward_terms": rewards_doc(), "observations": observations_doc(),
+              "options": options_doc((RENDER_MODE_ROW,))}
+    doc = doc.replace("{obs_bound}", f"{OBS_BOUND:g}").replace("{n_obs}", str(NOBS))
     lines = []
     for line in doc.splitlines():
         key = line.strip()
@@ -358,17 +312,22 @@ def _fill_docstring(doc: str) -> str:
 
 
 LSDiffCornerEnv.__doc__ = _fill_docstring(LSDiffCornerEnv.__doc__ or "")
+LSDiffCornerEnv.__init__.__signature__ = options_signature((  # type: ignore[attr-defined]
+    inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+    inspect.Parameter("render_mode", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None,
+                      annotation="str | None")))
 
 
-def _registered_max_steps(spec: Any) -> int | None:
-    """``max_episode_steps`` of the registered id (gym.make gives the unwrapped env a spec
-    without it), so the env can say ``outcome = "timeout"`` on the TimeLimit's last step."""
-    if spec is None:
-        return None
-    if spec.max_episode_steps is not None:
-        return int(spec.max_episode_steps)
-    registered = gym.envs.registration.registry.get(spec.id)
-    return None if registered is None else registered.max_episode_steps
+def _episode_limit(spec: Any, control_hz: float) -> int:
+    """The step after which the episode is truncated: :data:`MAX_EPISODE_SECONDS` at
+    ``control_hz``, or the ``max_episode_steps`` an id was registered with if shorter
+    (gym.make gives the unwrapped env a spec without it), so the env can say
+    ``outcome = "timeout"`` on that TimeLimit's last step."""
+    limit = episode_steps(control_hz)
+    registered = None if spec is None else (
+        spec.max_episode_steps or getattr(gym.envs.registration.registry.get(spec.id),
+                                          "max_episode_steps", None))
+    return limit if registered is None else min(limit, int(registered))
 
 
 __all__ = ["LSDiffCornerEnv", "OBS_NAMES", "OUTCOMES", "TERM_NAMES", "check_action"]

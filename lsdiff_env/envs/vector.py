@@ -13,6 +13,7 @@ stable-baselines3 adapter uses.
 
 from __future__ import annotations
 
+import inspect
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -26,13 +27,12 @@ from gymnasium.vector.utils import batch_space
 from ..scenario.driver import D_PHASE
 from ..vehicle.layout import S_X, S_Y
 from . import scene
-from .batch import CornerBatch
-from .config import config_from_kwargs
+from .batch import FINAL_INFO_KEYS, CornerBatch
+from .config import config_from_kwargs, options_signature
 from .corner import action_space, check_action, observation_space
 from .kernel import OBS_NAMES, TIMEOUT
+from .registration import episode_steps
 from .reward import TERM_NAMES
-
-FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error")
 
 
 class LSDiffCornerVectorEnv(VectorEnv):
@@ -41,8 +41,9 @@ class LSDiffCornerVectorEnv(VectorEnv):
     Parameters
     ----------
     num_envs : number of lanes.
-    max_episode_steps : truncate a lane's episode after this many steps (the registration
-        passes its own); None never truncates.
+    max_episode_steps : truncate a lane's episode after this many steps; None (default):
+        after ``MAX_EPISODE_SECONDS`` (30 s) of simulated time at ``control_hz``, as the
+        single env.
     autoreset_mode : ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (or their
         string values).
     render_mode : None or "rgb_array" (draws lane 0).
@@ -50,8 +51,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
 
     ``info`` of :meth:`step` holds ``reward_terms`` (a dict of (N,) arrays) and
     ``phase`` (N,) driver phase indices, each with a ``_key`` mask of the lanes that were
-    stepped; lanes whose episode ended carry the final keys (``outcome``, ``exit_speed``,
-    ``corner_time``, ``max_abs_beta``, ``yaw_rate_rms_error``) with their ``_key`` masks.
+    stepped; lanes whose episode ended carry the final keys
+    (:data:`~lsdiff_env.envs.batch.FINAL_INFO_KEYS`) with their ``_key`` masks.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50,
@@ -60,10 +61,11 @@ class LSDiffCornerVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, **options: Any) -> None:
-        if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
+        if isinstance(num_envs, bool) or not (isinstance(num_envs, int | np.integer)
+                                              and num_envs >= 1):
             raise ValueError(f"num_envs = {num_envs!r} is invalid: expected an integer >= 1")
-        if max_episode_steps is not None and not (
-                isinstance(max_episode_steps, int | np.integer) and max_episode_steps >= 1):
+        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not (
+                isinstance(max_episode_steps, int | np.integer) and max_episode_steps >= 1)):
             raise ValueError(f"max_episode_steps = {max_episode_steps!r} is invalid: expected "
                              f"None or an integer >= 1")
         try:
@@ -83,7 +85,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "render_fps": self.config.control_hz,
                          "autoreset_mode": mode}
-        self.max_episode_steps = max_episode_steps
+        self.max_episode_steps = (episode_steps(self.config.control_hz)
+                                  if max_episode_steps is None else int(max_episode_steps))
         self.single_action_space = action_space()
         self.single_observation_space = observation_space()
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -174,10 +177,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._trace0.append((b.vehicle.S[0, S_X], b.vehicle.S[0, S_Y]))
         rewards = np.where(restarting, 0.0, b.rew)
         terminated = (b.outcome != 0) & ~restarting
-        truncated = np.zeros(n, dtype=bool)
-        if self.max_episode_steps is not None:
-            # as gymnasium's TimeLimit: truncated at the limit even if also terminated
-            truncated = (self._steps >= self.max_episode_steps) & ~restarting
+        # as gymnasium's TimeLimit: truncated at the limit even if also terminated
+        truncated = (self._steps >= self.max_episode_steps) & ~restarting
         stepped = ~restarting
         info: dict[str, Any] = {
             "reward_terms": {k: np.where(stepped, b.terms[:, j], 0.0)
@@ -242,5 +243,14 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._renderer.close()
             self._renderer = None
 
+
+_P = inspect.Parameter
+LSDiffCornerVectorEnv.__init__.__signature__ = options_signature((  # type: ignore[attr-defined]
+    _P("self", _P.POSITIONAL_OR_KEYWORD),
+    _P("num_envs", _P.POSITIONAL_OR_KEYWORD, default=1, annotation="int"),
+    _P("max_episode_steps", _P.POSITIONAL_OR_KEYWORD, default=None, annotation="int | None"),
+    _P("autoreset_mode", _P.POSITIONAL_OR_KEYWORD, default=AutoresetMode.NEXT_STEP,
+       annotation="AutoresetMode | str"),
+    _P("render_mode", _P.POSITIONAL_OR_KEYWORD, default=None, annotation="str | None")))
 
 __all__ = ["LSDiffCornerVectorEnv"]

@@ -63,6 +63,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ..vehicle._jit import jit
+from ..vehicle.brakes import wheel_brake_torques
 from ..vehicle.driveline import engine_torque, overall_ratio
 from ..vehicle.layout import (
     C_MB11,
@@ -81,15 +82,15 @@ from ..vehicle.layout import (
     P_BFRONT,
     P_BMAX,
     P_CX,
+    P_FZ2_STATIC,
     P_G,
+    P_HALF_RHO_S,
     P_L,
     P_M,
     P_NGEAR,
     P_R1,
     P_R2,
     P_REVLIM,
-    P_RHO,
-    P_S,
     P_T1,
     P_T2,
     S_PSI,
@@ -101,7 +102,7 @@ from ..vehicle.layout import (
     S_X,
     S_Y,
 )
-from ..vehicle.params import G_ACC, VehicleParams
+from ..vehicle.params import G_ACC, Range, VehicleParams, check_in_range
 from .track import DS, TR_KAPPA, TR_V_REF, TR_X, TR_Y, path_frame, sample
 
 PHASES = ("braking", "end_of_braking", "mid_corner", "traction")
@@ -160,19 +161,42 @@ class DriverParams:
     update_dt: float = 0.01
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, float | int) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"DriverParams.{f.name} = {value!r} is invalid: expected a "
-                                 f"finite number >= 0")
-        for name in ("preview_time", "max_steer", "steer_rate", "lift_lag", "throttle_rate",
-                     "update_dt", "speed_gain", "brake_share"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"DriverParams.{name} = {getattr(self, name)!r} is invalid: "
-                                 f"expected a positive number")
+        for name, rng in _DRIVER_RANGES.items():
+            check_in_range("DriverParams", name, getattr(self, name), rng)
         if not self.downshift < self.upshift <= 1.0:
             raise ValueError(f"DriverParams.upshift = {self.upshift}, downshift = "
                              f"{self.downshift}: expected 0 <= downshift < upshift <= 1")
+
+
+# Physical ranges of the driver's parameters: each admits the defaults with a wide margin
+# and refuses a value in a usual wrong unit (degrees for radians, ms for s).
+_DRIVER_RANGES: dict[str, Range] = {
+    "preview_time": Range(0.0, 5.0, "s", "look-ahead time in s", open_lo=True),
+    "preview_min": Range(0.0, 100.0, "m", "shortest look-ahead distance in m"),
+    "yaw_damping": Range(0.0, 5.0, "s", "steer per yaw-rate error, rad/(rad/s)"),
+    # road-wheel steer: 1 rad (57 deg) is beyond any steering lock; degrees are refused
+    "max_steer": Range(0.0, 1.0, "rad", "road-wheel steer in rad: is it in degrees?",
+                       open_lo=True),
+    "steer_rate": Range(0.0, 20.0, "rad/s", "road-wheel steer rate in rad/s: in deg/s?",
+                        open_lo=True),
+    "countersteer": Range(0.0, 10.0, "rad/rad", "counter-steer gain"),
+    "countersteer_beta": Range(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
+    "overask": Range(0.0, 10.0, "", "drive-force request over the rear axle's capacity"),
+    "beta_lift": Range(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
+    "lift_gain_beta": Range(0.0, 1e3, "1/rad", "throttle lifted per rad of sideslip"),
+    "yaw_lift": Range(0.0, 10.0, "rad/s", "yaw-rate excess in rad/s: is it in deg/s?"),
+    "lift_gain_yaw": Range(0.0, 1e3, "s/rad", "throttle lifted per rad/s of yaw-rate excess"),
+    "lift_lag": Range(0.0, 10.0, "s", "reflex time constant in s: is it in ms?",
+                      open_lo=True),
+    "throttle_rate": Range(0.0, 1e3, "1/s", "throttle rise rate", open_lo=True),
+    "upshift": Range(0.0, 1.0, "", "share of the rev limit"),
+    "downshift": Range(0.0, 1.0, "", "share of the rev limit"),
+    "min_gear_time": Range(0.0, 60.0, "s", "time between shifts in s: is it in ms?"),
+    "speed_gain": Range(0.0, 1e3, "1/s", "speed-error gain", open_lo=True),
+    "brake_share": Range(0.0, 1.0, "", "share of the friction circle", open_lo=True),
+    "update_dt": Range(0.0, 1.0, "s", "driver update period in s: is it in ms?",
+                       open_lo=True),
+}
 
 
 # --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
@@ -230,17 +254,17 @@ def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, 
         qz = 0.5 rho S cz: the driver's grip estimate for any other curvature.
     """
     c, a = params.chassis, params.aero
-    qz = 0.5 * a.rho * a.S * a.cz
+    qz = a.half_rho_s * a.cz
+    f01, f02 = params.static_loads()
 
     def margin(v: float) -> float:
         need = c.m * v * v / radius
         worst = math.inf
-        for tyre, share_load, share_need, bal in (
-                (params.tyres.front, c.a2, c.a2, a.balance),
-                (params.tyres.rear, c.a1, c.a1, 1.0 - a.balance)):
-            fz = 0.5 * (c.m * G_ACC * share_load / c.l + bal * qz * v * v)
-            fric = max(tyre.friction(fz), 0.1 * tyre.q2)
-            worst = min(worst, mu * 2.0 * fric * fz - need * share_need / c.l)
+        for tyre, f0, share_need, bal in (
+                (params.tyres.front, f01, c.a2, a.balance),
+                (params.tyres.rear, f02, c.a1, 1.0 - a.balance)):
+            fz = 0.5 * (2.0 * f0 + bal * qz * v * v)
+            worst = min(worst, mu * 2.0 * tyre.friction(fz) * fz - need * share_need / c.l)
         return worst
 
     lo, hi = 0.0, 150.0
@@ -345,8 +369,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     gear = gear_arr[i]
     tau = overall_ratio(P, gear)
     we = 0.5 * (S[S_W21] + S[S_W22]) / tau
-    qa = 0.5 * P[P_RHO] * P[P_S]
-    drag_force = qa * P[P_CX] * u * abs(u)
+    drag_force = P[P_HALF_RHO_S] * P[P_CX] * u * abs(u)
     thr_target = 0.0
     a_brake = 0.0
     if s < Q[Q_S_APEX]:
@@ -363,7 +386,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
         phase = 0.0 if s < Q[Q_S0] else (1.0 if s < Q[Q_S1] else 2.0)
     else:
         phase = 3.0
-        fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
+        fz2 = 2.0 * P[P_FZ2_STATIC] + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
         fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
         cap = math.sqrt(max((Q[Q_MU_EFF] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
@@ -388,8 +411,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
         r_mean = 0.5 * (P[P_R1] + P[P_R2])
         pedal = min(max((m * a_brake - drag_force) * r_mean / P[P_BMAX], 0.0), 1.0)
     D[D_PEDAL] = pedal
-    front = 0.5 * pedal * P[P_BMAX] * P[P_BFRONT]
-    rear = 0.5 * pedal * P[P_BMAX] * (1.0 - P[P_BFRONT])
+    front, rear = wheel_brake_torques(pedal, P[P_BMAX], P[P_BFRONT])
 
     C[C_STEER] = delta
     C[C_THROTTLE] = thr
