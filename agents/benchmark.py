@@ -12,10 +12,10 @@ controller on every seed, are the lanes of one native vector env, each lane rese
 its seed and its first episode recorded (:func:`agents.rollout.run_episodes`).
 
 Per episode (SI units): ``outcome``, ``score`` (:func:`lsdiff_env.episode_score`),
-``exit_speed`` (m/s), ``corner_time`` (s; NaN, written ``null``, when the episode ended
-before the corner), ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s), ``mean_p``
-(applied clutch force / p_max averaged over the control steps), ``clutch_heat`` (J, the
-clutch's slip energy over the episode) and ``return``.
+and the environment's final info: ``exit_speed`` (m/s), ``corner_time`` (s; NaN, written
+``null``, when the episode ended before the corner), ``max_abs_beta`` (rad),
+``yaw_rate_rms_error`` (rad/s), ``mean_p`` (applied clutch force / p_max over the control
+steps), ``clutch_heat`` (J, the clutch's slip energy); and ``return``.
 
 Statistics (all deterministic, :mod:`agents.bench_stats`):
 

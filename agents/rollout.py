@@ -16,7 +16,6 @@ import numpy as np
 
 import lsdiff_env
 from lsdiff_env.envs.vector import FINAL_INFO_KEYS
-from lsdiff_env.vehicle.layout import P_PMAX, S_ECLUTCH, S_PACT
 
 from .base import Controller
 
@@ -37,10 +36,8 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     Returns
     -------
     ``infos[g][k]``: the final info of controller g on ``seeds[k]`` (the keys of
-    ``FINAL_INFO_KEYS``) plus ``score`` (:func:`lsdiff_env.episode_score`), ``seed``,
-    ``return`` (the sum of the rewards), ``mean_p`` (applied clutch force / p_max averaged
-    over the control steps) and ``clutch_heat`` (J, the clutch's slip energy over the
-    episode) where the final info does not carry the last two.
+    ``FINAL_INFO_KEYS``) plus ``score`` (:func:`lsdiff_env.episode_score`), ``seed`` and
+    ``return`` (the sum of the episode's rewards).
 
     ``predict`` gets each controller's lanes with its state and ``episode_start`` (True on
     a lane's first observation: at the reset and, with the ``NEXT_STEP`` autoreset, on the
@@ -58,9 +55,7 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     try:
         obs, _ = venv.reset(seed=seeds * len(ctrls))
         states: list[Any] = [None] * len(ctrls)
-        vehicle = venv.unwrapped.batch.vehicle
-        p_max, heat0 = vehicle.P[:, P_PMAX].copy(), vehicle.S[:, S_ECLUTCH].copy()
-        ret, p_sum, steps = np.zeros(n), np.zeros(n), np.zeros(n)
+        ret = np.zeros(n)
         start, just_ended = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
         done = np.zeros(n, dtype=bool)
         final: list[dict[str, Any] | None] = [None] * n
@@ -73,8 +68,6 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
             obs, reward, term, trunc, info = venv.step(action)
             live = ~done
             ret[live] += reward[live]
-            p_sum[live] += vehicle.S[live, S_PACT] / p_max[live]
-            steps[live] += 1
             ended = (term | trunc) & live
             for i in np.flatnonzero(ended):
                 fi = {key: (info[key][i].item() if hasattr(info[key][i], "item")
@@ -82,8 +75,6 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
                 fi["score"] = lsdiff_env.episode_score(fi)
                 fi["seed"] = seeds[i % n_seeds]
                 fi["return"] = float(ret[i])
-                fi.setdefault("mean_p", float(p_sum[i] / steps[i]))
-                fi.setdefault("clutch_heat", float(vehicle.S[i, S_ECLUTCH] - heat0[i]))
                 final[i] = fi
             done |= ended
             # NEXT_STEP autoreset: this step reset the lanes that ended at the previous one

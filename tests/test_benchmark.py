@@ -17,7 +17,6 @@ from agents.bench_plots import record_telemetry
 from agents.rollout import run_episodes
 from agents.suite import eval_seeds
 from lsdiff_env import episode_score
-from lsdiff_env.vehicle.layout import P_PMAX, S_ECLUTCH, S_PACT
 
 ENVS = "LSDiffCorner-v0,LSDiffHairpin-v0"
 PNG = b"\x89PNG"
@@ -120,20 +119,16 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 
 
 def _single_env_episode(env_id: str, controller: Controller, seed: int) -> dict[str, Any]:
-    """Return, mean applied p / p_max and clutch heat of one single-env episode."""
+    """Final info and return of one single-env episode."""
     env = gym.make(env_id)
     obs, _ = env.reset(seed=seed)
-    vehicle = env.unwrapped.batch.vehicle
-    heat0, ret, p, state, done = vehicle.S[0, S_ECLUTCH], 0.0, [], None, False
+    ret, state, start, done = 0.0, None, True, False
     while not done:
-        action, state = controller.predict(obs, state, np.array([not p]))
+        action, state = controller.predict(obs, state, np.array([start]))
         obs, reward, terminated, truncated, info = env.step(action)
-        ret += reward
-        p.append(vehicle.S[0, S_PACT] / vehicle.P[0, P_PMAX])
-        done = terminated or truncated
+        ret, start, done = ret + reward, False, terminated or truncated
     env.close()
-    return {"outcome": info["outcome"], "return": ret, "mean_p": float(np.mean(p)),
-            "clutch_heat": vehicle.S[0, S_ECLUTCH] - heat0}
+    return {**info, "return": ret}
 
 
 def test_vector_episodes_equal_single_env_episodes(tmp_path: Path) -> None:
