@@ -366,12 +366,8 @@ MAKE = [
                                                  "number")),
     ({"reward_weights": {"speed": 1.0}}, ("reward_weights", "unknown keys ['speed']")),
     ({"driver": {"overask": (1.0, 1e300)}}, ("driver['overask']", "out of range")),
-    pytest.param({"wheels": 4}, ("unknown option(s) ['wheels']",), marks=pytest.mark.xfail(
-        strict=True, raises=TypeError, reason="LSDiffCornerEnv.__init__ has no **kwargs: "
-        "Python's 'unexpected keyword argument' (envs/corner.py)")),
-    pytest.param({"stall_speed": 15.0, "entry_speed": 10.0}, ("stall_speed", "entry_speed"),
-                 marks=pytest.mark.xfail(strict=True, reason="no cross-option check yet: "
-                                         "every episode stalls on step 1 (envs/config.py)")),
+    ({"wheels": 4}, ("unknown option(s) ['wheels']",)),
+    ({"stall_speed": 15.0, "entry_speed": 10.0}, ("stall_speed", "entry_speed")),
 ]
 
 
