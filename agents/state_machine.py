@@ -123,7 +123,8 @@ class StateMachineParams:
         override_gain [-]: locking demand per unit of override severity (the larger of
             excess / yaw_excess_on and |beta| / sideslip_on, >= 1 on entry).
         lock_margin [-]: p over the estimated lock torque's clamp force, when locking.
-        lock_floor [-]: share added to the lock estimate (its error allowance).
+        lock_floor [-]: share added to the lock estimate: its error allowance, and what
+            the estimate cannot know (a wheel on a lower-friction patch than mu_road).
     Calibration:
         dt [s]: the unit's loop period (the environment's control step).
         mu_road [-]: road friction scale the tyre-force estimate assumes.
@@ -139,10 +140,10 @@ class StateMachineParams:
     lateral_accel_off: float = 0.15
     turn_in_settle: float = 0.85
     turn_in_max: float = 1.0
-    yaw_excess_on: float = 0.10
-    yaw_excess_off: float = 0.05
-    sideslip_on: float = 0.10
-    sideslip_off: float = 0.06
+    yaw_excess_on: float = 0.20
+    yaw_excess_off: float = 0.10
+    sideslip_on: float = 0.20
+    sideslip_off: float = 0.12
     dwell: float = 0.10
     override_dwell: float = 0.20
     straight_share: float = 0.1
@@ -156,7 +157,7 @@ class StateMachineParams:
     traction_start: float = 1.0
     override_gain: float = 1.0
     lock_margin: float = 1.2
-    lock_floor: float = 0.1
+    lock_floor: float = 0.2
     dt: float = 0.02
     mu_road: float = 1.0
 

@@ -46,6 +46,7 @@ SM_SPACE: dict[str, tuple[float, float]] = {
     "spin_target": (0.0, 2.0),
     "spin_target_throttle": (0.0, 3.0),
     "lock_margin": (0.3, 2.0),
+    "lock_floor": (0.0, 0.6),
     "braking_share": (0.0, 1.0),
     "mid_corner_share": (0.0, 0.4),
     "yaw_excess_on": (0.03, 0.4),
