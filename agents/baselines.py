@@ -169,7 +169,7 @@ class SlipFeedback(Controller):
     name = "slip_feedback"
 
     def __init__(self, gain: float = 2.0, light: float = 0.0, throttle_on: float = 0.3,
-                 yaw_margin: float = 0.05) -> None:
+                 yaw_margin: float = 0.2) -> None:
         self.gain = _check_positive("gain", gain, "1/(m/s)")
         self.light = _check_unit("light", light)
         self.throttle_on = _check_unit("throttle_on", throttle_on)
@@ -210,7 +210,7 @@ class YawFeedback(Controller):
     ----------
     k_over : share per rad/s of oversteer error.
     k_under : share per rad/s of understeer error.
-    lock_throttle : share per unit throttle (traction lock).
+    lock_throttle : share per unit throttle (traction lock), >= 0.
     u_full : speed (m/s) from which the yaw gains act fully.
     reference : ``"path"`` or ``"bicycle"``.
     vehicle : preset name or VehicleParams (the bicycle reference's calibration).
@@ -219,12 +219,13 @@ class YawFeedback(Controller):
     name = "yaw_feedback"
     REFERENCES = ("path", "bicycle")
 
-    def __init__(self, k_over: float = 5.0, k_under: float = 5.0, lock_throttle: float = 1.0,
+    def __init__(self, k_over: float = 0.5, k_under: float = 2.0, lock_throttle: float = 1.0,
                  u_full: float = 15.0, reference: str = "path",
                  vehicle: str | VehicleParams = "sports") -> None:
         self.k_over = _check_positive("k_over", k_over, "1/(rad/s)")
         self.k_under = _check_positive("k_under", k_under, "1/(rad/s)")
-        self.lock_throttle = _check_unit("lock_throttle", lock_throttle)
+        self.lock_throttle = _check_positive("lock_throttle", lock_throttle,
+                                             "share per unit throttle")
         self.u_full = _check_positive("u_full", u_full, "m/s", allow_zero=False)
         if reference not in self.REFERENCES:
             raise ValueError(f"reference = {reference!r} is unknown: choose one of "

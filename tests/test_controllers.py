@@ -158,7 +158,7 @@ def test_phase_rule_locks_on_the_throttle_only():
 
 
 def test_slip_feedback_locks_with_the_speed_difference_and_releases_on_yaw_excess():
-    ctrl = agents.make_controller("slip_feedback", gain=0.5, throttle_on=0.3)
+    ctrl = agents.make_controller("slip_feedback", gain=0.5, throttle_on=0.3, yaw_margin=0.1)
     kappa, u = 1 / 40, 20.0
     s, _ = share(ctrl, np.vstack([
         obs(u=u, throttle=0.8, dw=-1.0, kappa=kappa, yaw_rate=u * kappa),
