@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import lsdiff_env
-from lsdiff_env.envs.vector import FINAL_INFO_KEYS
+from lsdiff_env.envs.batch import FINAL_INFO_KEYS
 
 from .base import Controller
 

@@ -70,8 +70,9 @@ from typing import Any
 
 import numpy as np
 
-from lsdiff_env.vehicle import VehicleParams
+from lsdiff_env.vehicle import TyreParams, VehicleParams
 from lsdiff_env.vehicle.params import G_ACC
+from lsdiff_env.vehicle.tyre import MIN_FRICTION_SHARE
 
 from .base import Controller, share_to_action
 from .baselines import _vehicle
@@ -203,13 +204,16 @@ class StateMachineParams:
         return {k: float(v) for k, v in asdict(self).items()}
 
 
-def _tyre_estimate(tyre: Any, fz: np.ndarray, mu_road: float) -> tuple[np.ndarray, np.ndarray]:
-    """Slip stiffness BCD (N per unit slip, [1.27]) and peak friction force mu Fz (N,
-    [1.26]) of a tyre at loads ``fz`` (N); a lifted wheel gets zero of both."""
+def tyre_estimate(tyre: TyreParams, fz: np.ndarray,
+                  mu_road: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Slip stiffness BCD (N per unit slip, [1.27]) and peak friction force mu_road mu Fz
+    (N, [1.26]) of a tyre at loads ``fz`` (N), vectorised: the values of
+    :meth:`TyreParams.slip_stiffness` and :meth:`TyreParams.friction` (its clip beyond the
+    load range included); a lifted wheel gets zero of both."""
     fz = np.maximum(fz, 0.0)
     stiffness = tyre.q3 * np.sin(2.0 * np.arctan(fz / tyre.q4))
-    friction = mu_road * np.maximum(tyre.q1 * fz + tyre.q2, 0.0) * fz
-    return stiffness, friction
+    mu = np.maximum(tyre.q1 * fz + tyre.q2, MIN_FRICTION_SHARE * tyre.q2)
+    return stiffness, mu_road * mu * fz
 
 
 def lock_torque_estimate(sig: Signals, vehicle: VehicleParams,
@@ -233,7 +237,7 @@ def lock_torque_estimate(sig: Signals, vehicle: VehicleParams,
     """
     ch, ae, ty, df = vehicle.chassis, vehicle.aero, vehicle.tyres.rear, vehicle.differential
     ax, ay = sig.ax * G_ACC, sig.ay * G_ACC
-    down = 0.5 * ae.rho * ae.S * ae.cz * sig.u**2
+    down = ae.half_rho_s * ae.cz * sig.u**2
     fz_rear = ch.m * G_ACC * ch.a1 / (2.0 * ch.l) + ch.m * ch.h * ax / (2.0 * ch.l) \
         + 0.5 * (1.0 - ae.balance) * down
     dfz2 = ch.m * ch.load_transfer[1] * ay
@@ -245,7 +249,7 @@ def lock_torque_estimate(sig: Signals, vehicle: VehicleParams,
     forces = []
     for fz, vx in ((fz21, sig.u - sig.yaw_rate * ch.t2 / 2.0),
                    (fz22, sig.u + sig.yaw_rate * ch.t2 / 2.0)):
-        stiffness, friction = _tyre_estimate(ty, fz, mu_road)
+        stiffness, friction = tyre_estimate(ty, fz, mu_road)
         fy = fy2 * fz / fz_sum
         cap = np.sqrt(np.maximum(friction**2 - fy**2, 0.0))
         forces.append(np.clip(stiffness * (v_lock - vx) / den, -cap, cap))

@@ -23,6 +23,7 @@ from agents.state_machine import (
     StateMachine,
     StateMachineParams,
     lock_torque_estimate,
+    tyre_estimate,
 )
 from lsdiff_env import get_preset
 from lsdiff_env.envs.kernel import (
@@ -225,6 +226,16 @@ def test_lock_torque_estimate_against_a_hand_computation():
     big = lock_torque_estimate(signals(obs(u=u, yaw_rate=5.0)), veh, mu_road=0.5)[0]
     assert big == pytest.approx(-2 * 0.5 * ty.friction(fz) * fz * ty.radius * df.hd / df.ld,
                                 rel=1e-9)
+
+
+@pytest.mark.parametrize("preset", ["sports", "f1"])
+def test_tyre_estimate_matches_the_tyre_parameters(preset):
+    tyre = get_preset(preset).tyres.rear
+    loads = np.array([0.0, 1000.0, 4000.0, 8000.0, 1.5 * tyre.max_load])
+    stiffness, friction = tyre_estimate(tyre, loads, mu_road=0.8)
+    np.testing.assert_allclose(stiffness, [tyre.slip_stiffness(f) for f in loads], rtol=1e-12)
+    np.testing.assert_allclose(friction, [0.8 * tyre.friction(f) * f for f in loads],
+                               rtol=1e-12)
 
 
 def test_lock_torque_estimate_tracks_the_simulated_clutch_torque():
