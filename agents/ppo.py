@@ -1,0 +1,190 @@
+"""The PPO controller: a trained stable-baselines3 policy behind the :class:`Controller` API.
+
+A *model directory* (what :func:`agents.training.train` writes and
+:func:`agents.training.publish` copies into ``agents/pretrained/``) holds
+
+* ``model.zip``: the stable-baselines3 PPO model;
+* ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with (the
+  observation mean and variance, the clip range);
+* ``manifest.json``: the SHA-256 of those two files (and where they came from).
+
+.. warning::
+   Loading a model **runs pickled code**: ``model.zip`` holds cloudpickled objects and
+   ``vecnormalize.pkl`` is a pickle. Load only files you trust. The model shipped in
+   ``agents/pretrained/`` is checked against the SHA-256 recorded in its
+   ``manifest.json`` (part of the package) before anything is unpickled; any other
+   directory is checked against its own ``manifest.json`` when it has one, which guards
+   against a truncated or swapped file, not against someone who rewrites the manifest too.
+
+The controller normalises each observation exactly as training did (cast to the env's
+float32, then ``VecNormalize.normalize_obs`` with the stored statistics) and returns the
+policy's deterministic action.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .base import Controller
+
+logger = logging.getLogger(__name__)
+
+#: model directory shipped with the package
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+MODEL_FILE = "model.zip"
+VECNORM_FILE = "vecnormalize.pkl"
+MANIFEST_FILE = "manifest.json"
+#: the files a model directory must hold (and the manifest hashes)
+MODEL_FILES = (MODEL_FILE, VECNORM_FILE)
+
+_PUBLISH_HINT = ("train one with `python train.py --out DIR` and publish it with "
+                 "`python train.py --publish DIR`")
+
+
+class ModelDirError(ValueError):
+    """A model directory is missing, incomplete, or fails its SHA-256 check."""
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def file_hashes(directory: Path) -> dict[str, str]:
+    """``{file name: SHA-256}`` of the model files in ``directory``."""
+    return {name: sha256_file(Path(directory) / name) for name in MODEL_FILES}
+
+
+def check_model_dir(directory: Path, require_manifest: bool = False) -> Path:
+    """Check that ``directory`` is a model directory whose files match their manifest.
+
+    Parameters
+    ----------
+    directory : the directory to check.
+    require_manifest : fail if ``manifest.json`` is absent (True for the shipped model).
+
+    Returns
+    -------
+    The directory as a resolved path.
+
+    Raises
+    ------
+    ModelDirError
+        naming what is missing or which file's hash differs, and how to fix it.
+    """
+    directory = Path(directory).expanduser().resolve()
+    if not directory.is_dir():
+        if directory.is_file():
+            raise ModelDirError(f"{directory} is a file: pass the model *directory* that holds "
+                                f"{MODEL_FILE} and {VECNORM_FILE} (what train.py --out writes)")
+        hint = _PUBLISH_HINT if directory == PRETRAINED_DIR else (
+            "pass the --out directory of a train.py run")
+        raise ModelDirError(f"model directory {directory} does not exist: {hint}")
+    missing = [name for name in MODEL_FILES if not (directory / name).is_file()]
+    if missing:
+        hint = (_PUBLISH_HINT if directory == PRETRAINED_DIR else
+                "pass the --out directory of a finished (or interrupted) train.py run, or "
+                "its checkpoints/step_* directory")
+        raise ModelDirError(f"{directory} is not a model directory: {', '.join(missing)} "
+                            f"missing; {hint}")
+    manifest_path = directory / MANIFEST_FILE
+    if not manifest_path.is_file():
+        if require_manifest:
+            raise ModelDirError(f"{manifest_path} missing: the shipped model has no recorded "
+                                f"SHA-256; publish it with `python train.py --publish DIR`")
+        return directory
+    try:
+        recorded = json.loads(manifest_path.read_text())["sha256"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ModelDirError(f"{manifest_path} is not a model manifest (expected a JSON object "
+                            f"with a 'sha256' mapping): {exc}") from exc
+    for name in MODEL_FILES:
+        actual = sha256_file(directory / name)
+        if recorded.get(name) != actual:
+            raise ModelDirError(
+                f"{directory / name} has SHA-256 {actual}, but {MANIFEST_FILE} records "
+                f"{recorded.get(name)}: the file was changed or truncated. Refusing to unpickle "
+                f"it; restore the file (git checkout / re-copy) or re-publish the run")
+    return directory
+
+
+def write_manifest(directory: Path, **extra: Any) -> Path:
+    """Write ``directory/manifest.json`` with the SHA-256 of the model files."""
+    directory = Path(directory)
+    manifest = {"sha256": file_hashes(directory), **extra}
+    path = directory / MANIFEST_FILE
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(manifest, indent=2) + "\n")
+    tmp.replace(path)
+    return path
+
+
+class PPOController(Controller):
+    """A trained PPO policy (deterministic actions) as a controller.
+
+    Parameters
+    ----------
+    path : model directory (``model.zip`` and ``vecnormalize.pkl``); ``None`` loads the
+        model shipped in ``agents/pretrained/`` (checked against its recorded SHA-256).
+    device : torch device for the policy (``"cpu"``, ``"cuda"``, ``"auto"``).
+
+    Raises
+    ------
+    ModelDirError
+        if the directory is missing, is not a model directory, or fails its SHA-256 check.
+    """
+
+    name = "ppo"
+
+    def __init__(self, path: str | Path | None = None, device: str = "cpu") -> None:
+        from stable_baselines3 import PPO
+
+        shipped = path is None
+        self.path = check_model_dir(PRETRAINED_DIR if shipped else Path(path),
+                                    require_manifest=shipped)
+        # the stored schedules are not needed to act: avoid unpickling them
+        custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        try:
+            self.model = PPO.load(self.path / MODEL_FILE, device=device, custom_objects=custom)
+            with open(self.path / VECNORM_FILE, "rb") as f:
+                self.vec_normalize = pickle.load(f)
+        except Exception as exc:  # a zip or pickle that is not ours
+            raise ModelDirError(f"cannot load the model in {self.path}: {exc}; the files are not "
+                                f"a stable-baselines3 PPO model and its VecNormalize statistics "
+                                f"(re-run train.py or re-publish the run)") from exc
+        if not hasattr(self.vec_normalize, "normalize_obs"):
+            raise ModelDirError(f"{self.path / VECNORM_FILE} holds a "
+                                f"{type(self.vec_normalize).__name__}, not VecNormalize "
+                                f"statistics (re-run train.py)")
+        n_obs = self.model.observation_space.shape
+        from lsdiff_env.envs import OBS_NAMES
+
+        if n_obs != (len(OBS_NAMES),):
+            raise ModelDirError(f"the model in {self.path} takes observations of shape {n_obs}, "
+                                f"the environment gives ({len(OBS_NAMES)},): it was trained on "
+                                f"another observation layout; retrain it")
+        self._obs_dtype = self.model.observation_space.dtype
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """Observations ``(n, n_obs)`` as the policy saw them in training."""
+        return self.vec_normalize.normalize_obs(np.asarray(obs, dtype=self._obs_dtype))
+
+    def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
+        action, _ = self.model.predict(self.normalize(obs), deterministic=True)
+        return np.asarray(action, dtype=np.float32), state
+
+
+__all__ = ["MANIFEST_FILE", "MODEL_FILE", "MODEL_FILES", "PRETRAINED_DIR", "VECNORM_FILE",
+           "ModelDirError", "PPOController", "check_model_dir", "file_hashes", "sha256_file",
+           "write_manifest"]

@@ -1,0 +1,667 @@
+"""PPO training: :func:`train` (a :class:`TrainConfig` in, a model directory out).
+
+stable-baselines3's PPO runs on the native vector env through :mod:`agents.vec_env`,
+wrapped in ``VecMonitor`` and ``VecNormalize`` (observations, and rewards if the YAML's
+``normalize`` says so). Hyperparameters come from a YAML file in rl-zoo3's format
+(:data:`DEFAULT_HYPERPARAMS`, keyed by env id), which ``python -m rl_zoo3.train --algo ppo
+--env ID --gym-packages lsdiff_env --conf-file agents/hyperparams/ppo.yml`` reads too.
+
+The output directory ``DIR``::
+
+    model.zip, vecnormalize.pkl, manifest.json   final (or Ctrl-C) model: PPOController(DIR)
+    best/                                        the best evaluation so far (same files)
+    checkpoints/step_<N>/, checkpoints/latest.json   the last checkpoints (resume)
+    evaluations.jsonl                            one line per evaluation
+    learning_curve.png                           eval return and score vs timesteps
+    training.json                                command, seed, timesteps, wall time, versions
+    tb/                                          TensorBoard logs
+
+Seeds: training lane i starts from ``seed + i``, the evaluation env's lane i from
+:data:`agents.suite.PPO_EVAL_SEED_BASE` ``+ i`` and is reseeded before every evaluation, so
+every evaluation sees the same episodes and none of them is a training or reported episode.
+
+Checkpoints are written every ``checkpoint_freq`` steps into a fresh directory that is
+renamed into place, then ``latest.json`` is replaced (``os.replace``): a run killed at any
+moment (even SIGKILL) leaves a complete checkpoint and loses at most one interval.
+``resume`` continues from it (model, VecNormalize statistics, step count, accumulated wall
+time); the training env is reseeded, so a resumed run is not bit-identical to an
+uninterrupted one. On Ctrl-C (``KeyboardInterrupt``) the model is saved (final files and a
+checkpoint) before the exception propagates.
+
+Threads: the rollout (numba kernels of the env) and the update (torch) alternate in one
+process. Torch's default of one thread per core competes with the env's parallel kernels
+(its idle OpenMP workers spin), and the MLP is far too small to gain from threads, so
+``torch_threads`` defaults to 1; ``numba_threads`` (default: numba's own choice) sets the
+env's kernel threads. Both are recorded in ``training.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import inspect
+import json
+import logging
+import os
+import platform
+import shutil
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+from lsdiff_env.score import episode_score
+
+from .ppo import (
+    MANIFEST_FILE,
+    MODEL_FILE,
+    PRETRAINED_DIR,
+    VECNORM_FILE,
+    check_model_dir,
+    write_manifest,
+)
+from .suite import PPO_EVAL_SEED_BASE
+from .vec_env import make_sb3_vec_env
+
+logger = logging.getLogger(__name__)
+
+#: the hyperparameter file shipped with the package (rl-zoo3 format)
+DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
+TRAINING_JSON = "training.json"
+EVALUATIONS_FILE = "evaluations.jsonl"
+CURVE_FILE = "learning_curve.png"
+CHECKPOINTS = "checkpoints"
+LATEST = "latest.json"
+#: checkpoints kept on disk (the newest ones)
+KEEP_CHECKPOINTS = 2
+#: rl-zoo3 keys that are not PPO constructor arguments
+_ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """Everything a training run needs (``train.py`` flags map one to one).
+
+    Attributes
+    ----------
+    out : output (model) directory; created if absent.
+    env_id : registered LSDiff id (the YAML's key).
+    timesteps : total environment steps (``None``: the YAML's ``n_timesteps``; on resume:
+        the resumed run's total).
+    n_envs : vector env lanes (``None``: the YAML's ``n_envs``).
+    seed : training seed (lane i starts from ``seed + i``; below the eval seeds).
+    config_file : rl-zoo3-format YAML with the hyperparameters.
+    hyperparams : overrides of the YAML entry (e.g. ``{"n_steps": 64}``).
+    checkpoint_freq : steps between checkpoints (at most this many are lost on a kill).
+    eval_freq : steps between evaluations (0: none).
+    eval_episodes : episodes per evaluation.
+    n_eval_envs : lanes of the evaluation env.
+    resume : a run directory to continue (then ``out`` must be it or ``None``).
+    device : torch device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
+    torch_threads : ``torch.set_num_threads`` (``None``: torch's default).
+    numba_threads : ``numba.set_num_threads`` for the env kernels (``None``: numba's).
+    progress_bar : show a progress bar (tqdm/rich).
+    tensorboard : write TensorBoard logs to ``out/tb``.
+    verbose : stable-baselines3 verbosity (0, 1, 2).
+    command : the command line to record (``train.py`` passes ``sys.argv``).
+    """
+
+    out: Path | None = None
+    env_id: str = "LSDiffCorner-v0"
+    timesteps: int | None = None
+    n_envs: int | None = None
+    seed: int = 0
+    config_file: Path = DEFAULT_HYPERPARAMS
+    hyperparams: dict[str, Any] = dataclasses.field(default_factory=dict)
+    checkpoint_freq: int = 50_000
+    eval_freq: int = 25_000
+    eval_episodes: int = 20
+    n_eval_envs: int = 4
+    resume: Path | None = None
+    device: str = "cpu"
+    torch_threads: int | None = 1
+    numba_threads: int | None = None
+    progress_bar: bool = True
+    tensorboard: bool = True
+    verbose: int = 0
+    command: list[str] | None = None
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming a bad field and its allowed range."""
+        positive = {"checkpoint_freq": self.checkpoint_freq, "eval_episodes": self.eval_episodes,
+                    "n_eval_envs": self.n_eval_envs}
+        for key in ("timesteps", "n_envs", "torch_threads", "numba_threads"):
+            if getattr(self, key) is not None:
+                positive[key] = getattr(self, key)
+        for key, value in positive.items():
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{key} = {value!r}: expected an integer >= 1")
+        if not isinstance(self.eval_freq, int) or self.eval_freq < 0:
+            raise ValueError(f"eval_freq = {self.eval_freq!r}: expected an integer >= 0 "
+                             f"(0 disables evaluation)")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed = {self.seed!r}: expected an integer >= 0")
+        if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
+            raise ValueError(f"device = {self.device!r}: expected cpu, cuda, cuda:N or auto")
+        if self.out is None and self.resume is None:
+            raise ValueError("out is None: give an output directory (--out DIR)")
+        if (self.resume is not None and self.out is not None
+                and Path(self.out).resolve() != Path(self.resume).resolve()):
+            raise ValueError(f"out = {self.out} and resume = {self.resume}: a resumed run "
+                             f"continues in its own directory; omit out or make it the same")
+
+
+# ---------------------------------------------------------------- hyperparameters (YAML)
+
+def load_hyperparams(config_file: Path, env_id: str) -> dict[str, Any]:
+    """The entry for ``env_id`` of an rl-zoo3-format YAML file (or its ``default``)."""
+    config_file = Path(config_file)
+    if not config_file.is_file():
+        raise ValueError(f"hyperparameter file {config_file} does not exist (default: "
+                         f"{DEFAULT_HYPERPARAMS})")
+    entries = yaml.safe_load(config_file.read_text()) or {}
+    if not isinstance(entries, Mapping):
+        raise ValueError(f"{config_file}: expected a mapping of env id -> hyperparameters")
+    if env_id in entries:
+        return dict(entries[env_id])
+    if "default" in entries:
+        return dict(entries["default"])
+    raise ValueError(f"{config_file} has no entry for {env_id!r} (entries: "
+                     f"{', '.join(map(str, entries))}); add one or pass another --env")
+
+
+def _schedule(key: str, value: Any) -> Any:
+    """rl-zoo3's schedule strings: ``"lin_3e-4"`` decays linearly from 3e-4 to 0."""
+    if isinstance(value, str):
+        kind, _, start = value.partition("_")
+        if kind != "lin":
+            raise ValueError(f"{key} = {value!r}: expected a number or 'lin_<start>'")
+        return LinearSchedule(float(start), 0.0, 1.0)
+    return value
+
+
+def split_hyperparams(hp: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split an rl-zoo3 entry into ``(zoo, ppo_kwargs)``.
+
+    ``zoo`` holds ``n_envs``, ``n_timesteps``, ``policy``, ``env_kwargs`` and
+    ``normalize_kwargs`` (``VecNormalize`` arguments, ``None`` if not normalised; as in
+    rl-zoo3 its ``gamma`` is the algorithm's); ``ppo_kwargs`` go to ``PPO(...)``.
+    """
+    hp = dict(hp)
+    normalize = hp.get("normalize", False)
+    if isinstance(normalize, bool):
+        normalize_kwargs = {} if normalize else None
+    elif isinstance(normalize, Mapping):
+        normalize_kwargs = dict(normalize)
+    else:
+        raise ValueError(f"normalize = {normalize!r}: write it as true/false or a YAML mapping "
+                         f"such as {{norm_obs: true, norm_reward: false}}")
+    if normalize_kwargs is not None and "gamma" in hp:
+        normalize_kwargs["gamma"] = hp["gamma"]
+    env_kwargs = hp.get("env_kwargs") or {}
+    if not isinstance(env_kwargs, Mapping):
+        raise ValueError(f"env_kwargs = {env_kwargs!r}: expected a YAML mapping")
+    zoo = {"n_envs": int(hp.get("n_envs", 1)), "n_timesteps": int(float(hp.get("n_timesteps", 0))),
+           "policy": hp.get("policy", "MlpPolicy"), "env_kwargs": dict(env_kwargs),
+           "normalize_kwargs": normalize_kwargs}
+    ppo_kwargs = {k: v for k, v in hp.items() if k not in _ZOO_KEYS}
+    allowed = set(inspect.signature(PPO.__init__).parameters) - {"self", "policy", "env"}
+    unknown = sorted(set(ppo_kwargs) - allowed)
+    if unknown:
+        raise ValueError(f"unknown hyperparameter(s) {', '.join(unknown)}: expected rl-zoo3 keys "
+                         f"({', '.join(sorted(_ZOO_KEYS))}) or PPO arguments")
+    if isinstance(ppo_kwargs.get("policy_kwargs"), str):
+        raise ValueError("policy_kwargs is a string: write it as a YAML mapping, e.g. "
+                         "{net_arch: [64, 64]}")
+    for key in ("learning_rate", "clip_range", "clip_range_vf"):
+        if key in ppo_kwargs:
+            ppo_kwargs[key] = _schedule(key, ppo_kwargs[key])
+    return zoo, ppo_kwargs
+
+
+# ---------------------------------------------------------------- threads, versions
+
+def configure_threads(torch_threads: int | None, numba_threads: int | None) -> dict[str, Any]:
+    """Set torch's and numba's thread counts together; return the effective settings."""
+    import numba
+    import torch
+
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
+    if numba_threads is not None:
+        limit = numba.config.NUMBA_NUM_THREADS
+        if numba_threads > limit:
+            raise ValueError(f"numba_threads = {numba_threads}: at most NUMBA_NUM_THREADS = "
+                             f"{limit} in this process (set that environment variable higher)")
+        numba.set_num_threads(numba_threads)
+    return {"torch_threads": torch.get_num_threads(), "numba_threads": numba.get_num_threads(),
+            "numba_threading_layer": os.environ.get("NUMBA_THREADING_LAYER", "default"),
+            "cpu_count": os.cpu_count()}
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the packages a run depends on."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for package in ("lsdiff-env", "stable-baselines3", "torch", "gymnasium", "numpy", "numba"):
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = "not installed"
+    return out
+
+
+# ---------------------------------------------------------------- atomic files
+
+def _replace_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=2, default=str)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _save_files(model: PPO, vec_normalize: VecNormalize, directory: Path) -> None:
+    """Save the model and the statistics into ``directory``, each file atomically."""
+    for name, save in ((MODEL_FILE, model.save), (VECNORM_FILE, vec_normalize.save)):
+        tmp = directory / f".{name}.tmp"
+        save(str(tmp))
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, directory / name)
+    write_manifest(directory, num_timesteps=int(model.num_timesteps))
+
+
+def save_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
+                    wall_time_s: float) -> Path:
+    """Write ``checkpoints/step_<N>`` (renamed into place whole) and point ``latest.json``
+    at it; keep the newest :data:`KEEP_CHECKPOINTS`."""
+    root = Path(run_dir) / CHECKPOINTS
+    root.mkdir(parents=True, exist_ok=True)
+    steps = int(model.num_timesteps)
+    final = root / f"step_{steps:012d}"
+    tmp = root / f".tmp_step_{steps:012d}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    _save_files(model, vec_normalize, tmp)
+    _replace_json(tmp / "state.json", {"num_timesteps": steps, "wall_time_s": wall_time_s})
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    _replace_json(root / LATEST, {"checkpoint": final.name, "num_timesteps": steps,
+                                  "wall_time_s": wall_time_s})
+    for old in sorted(root.glob("step_*"))[:-KEEP_CHECKPOINTS]:
+        shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, dict[str, Any]]:
+    """The newest complete checkpoint of a run and its ``latest.json``."""
+    latest = Path(run_dir) / CHECKPOINTS / LATEST
+    if not latest.is_file():
+        raise ValueError(f"{run_dir} has no checkpoint ({latest} missing): resume needs a run "
+                         f"of train.py that got past its first --checkpoint-freq steps")
+    state = json.loads(latest.read_text())
+    return check_model_dir(latest.parent / state["checkpoint"]), state
+
+
+# ---------------------------------------------------------------- callbacks
+
+class CheckpointEveryCallback(BaseCallback):
+    """Save a checkpoint whenever the step count crosses a multiple of ``freq``."""
+
+    def __init__(self, run_dir: Path, freq: int, vec_normalize: VecNormalize,
+                 clock: _WallClock) -> None:
+        super().__init__()
+        self.run_dir, self.freq = run_dir, freq
+        self.vec_normalize, self.clock = vec_normalize, clock
+        self._next = 0
+
+    def _on_training_start(self) -> None:
+        self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self._next:
+            save_checkpoint(self.run_dir, self.model, self.vec_normalize, self.clock())
+            self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
+        return True
+
+
+class _SaveStatsOnBest(BaseCallback):
+    """EvalCallback's ``callback_on_new_best``: save the model with its statistics."""
+
+    def __init__(self, best_dir: Path, vec_normalize: VecNormalize) -> None:
+        super().__init__()
+        self.best_dir, self.vec_normalize = best_dir, vec_normalize
+
+    def _on_step(self) -> bool:
+        _save_files(self.model, self.vec_normalize, self.best_dir)
+        return True
+
+
+class ScoredEvalCallback(EvalCallback):
+    """EvalCallback that reseeds the eval env before each evaluation and also records the
+    benchmark score (:func:`lsdiff_env.episode_score`) and the success rate; every
+    evaluation is appended to ``evaluations.jsonl``."""
+
+    def __init__(self, eval_env: VecNormalize, log_file: Path, eval_seed: int,
+                 **kwargs: Any) -> None:
+        super().__init__(eval_env, **kwargs)
+        self.log_file, self.eval_seed = log_file, eval_seed
+        self._scores: list[float] = []
+        self._returns: list[float] = []
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        super()._log_success_callback(locals_, globals_)
+        if locals_["done"]:
+            info = locals_["info"]
+            self._scores.append(episode_score(info))
+            self._returns.append(float(info["episode"]["r"]))  # from VecMonitor
+
+    def _on_step(self) -> bool:
+        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        if due:
+            self.eval_env.seed(self.eval_seed)
+            self._scores, self._returns = [], []
+        keep_going = super()._on_step()
+        if due:
+            scores = np.asarray(self._scores)
+            self.logger.record("eval/mean_score", float(scores.mean()))
+            self.logger.record("eval/success_rate", float((scores > 0).mean()))
+            row = {"timesteps": int(self.num_timesteps),
+                   "mean_reward": float(np.mean(self._returns)),
+                   "std_reward": float(np.std(self._returns)),
+                   "mean_score": float(scores.mean()),
+                   "success_rate": float((scores > 0).mean()), "episodes": int(scores.size)}
+            with open(self.log_file, "a") as f:
+                f.write(json.dumps(row) + "\n")
+            logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %%",
+                        row["timesteps"], row["mean_reward"], row["mean_score"],
+                        100 * row["success_rate"])
+        return keep_going
+
+
+class _WallClock:
+    """Wall time of a run accumulated over resumes (s)."""
+
+    def __init__(self, before: float) -> None:
+        self.before, self.start = before, time.perf_counter()
+
+    def __call__(self) -> float:
+        return self.before + time.perf_counter() - self.start
+
+
+# ---------------------------------------------------------------- results
+
+def read_evaluations(run_dir: Path) -> list[dict[str, Any]]:
+    """The rows of ``evaluations.jsonl`` (empty if the run never evaluated)."""
+    path = Path(run_dir) / EVALUATIONS_FILE
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def plot_learning_curve(run_dir: Path) -> Path | None:
+    """Draw ``learning_curve.png`` (eval return and score vs timesteps); None if no evals."""
+    rows = read_evaluations(run_dir)
+    if not rows:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = np.array([r["timesteps"] for r in rows])
+    fig, (ax_r, ax_s) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
+    mean = np.array([r["mean_reward"] for r in rows])
+    std = np.array([r["std_reward"] for r in rows])
+    ax_r.plot(steps, mean, marker="o", ms=3)
+    ax_r.fill_between(steps, mean - std, mean + std, alpha=0.25)
+    ax_r.set_ylabel("eval mean return")
+    ax_s.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, color="C1")
+    ax_s.set_ylabel("eval mean score (m/s)")
+    ax_s.set_xlabel("environment steps")
+    for ax in (ax_r, ax_s):
+        ax.grid(alpha=0.3)
+    ax_r.set_title(f"PPO on {_read_json(Path(run_dir) / TRAINING_JSON).get('env_id', '')}")
+    fig.tight_layout()
+    path = Path(run_dir) / CURVE_FILE
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+# ---------------------------------------------------------------- train
+
+def _make_envs(env_id: str, n_envs: int, seed: int, n_eval_envs: int,
+               zoo: dict[str, Any]) -> tuple[VecNormalize, VecNormalize]:
+    norm = zoo["normalize_kwargs"]
+    train_env = VecMonitor(make_sb3_vec_env(env_id, n_envs=n_envs, seed=seed, **zoo["env_kwargs"]))
+    eval_env = VecMonitor(make_sb3_vec_env(env_id, n_envs=n_eval_envs, seed=PPO_EVAL_SEED_BASE,
+                                           **zoo["env_kwargs"]))
+    # without normalisation a pass-through VecNormalize keeps one code path
+    kwargs = dict(norm) if norm is not None else {"norm_obs": False, "norm_reward": False}
+    train_env = VecNormalize(train_env, **kwargs)
+    eval_env = VecNormalize(eval_env, **{**kwargs, "training": False, "norm_reward": False})
+    return train_env, eval_env
+
+
+def train(config: TrainConfig) -> Path:
+    """Train (or resume) PPO as ``config`` says; return the model directory.
+
+    The returned directory holds ``model.zip`` and ``vecnormalize.pkl``
+    (:class:`agents.ppo.PPOController` loads it), ``training.json`` and the learning curve.
+
+    Raises
+    ------
+    ValueError
+        for a bad config (naming the field) or a resume directory without checkpoint.
+    KeyboardInterrupt
+        re-raised after the model has been saved (resume with ``resume=DIR``).
+    """
+    config.validate()
+    import torch  # noqa: F401 - before numba's threads start (see configure_threads)
+
+    resumed_from: int | None = None
+    if config.resume is not None:
+        run_dir = Path(config.resume).resolve()
+        stored = _read_json(run_dir / TRAINING_JSON).get("config")
+        if not stored:
+            raise ValueError(f"{run_dir / TRAINING_JSON} missing: {run_dir} is not a train.py "
+                             f"run directory")
+        ckpt, state = latest_checkpoint(run_dir)
+        env_id, n_envs, seed = stored["env_id"], stored["n_envs"], stored["seed"]
+        hp = stored["hyperparams"]
+        timesteps = config.timesteps or stored["timesteps"]
+        resumed_from = int(state["num_timesteps"])
+        wall_before = float(state["wall_time_s"])
+        # evaluations logged after the checkpoint belong to the lost interval
+        rows = [r for r in read_evaluations(run_dir) if r["timesteps"] <= resumed_from]
+        (run_dir / EVALUATIONS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    else:
+        run_dir = Path(config.out).resolve()
+        if (run_dir / CHECKPOINTS / LATEST).exists() or (run_dir / MODEL_FILE).exists():
+            raise ValueError(f"{run_dir} already holds a run: continue it with --resume "
+                             f"{run_dir} or choose another --out")
+        env_id, seed = config.env_id, config.seed
+        hp = {**load_hyperparams(config.config_file, env_id), **config.hyperparams}
+        n_envs = config.n_envs or int(hp.get("n_envs", 1))
+        hp["n_envs"] = n_envs
+        timesteps = config.timesteps or int(float(hp.get("n_timesteps", 0)))
+        wall_before = 0.0
+        if timesteps < 1:
+            raise ValueError(f"timesteps = {timesteps}: pass --timesteps or set n_timesteps in "
+                             f"{config.config_file}")
+    if seed + n_envs > PPO_EVAL_SEED_BASE:
+        raise ValueError(f"seed = {seed} with {n_envs} lanes reaches the evaluation seeds "
+                         f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - n_envs}")
+    zoo, ppo_kwargs = split_hyperparams(hp)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    threads = configure_threads(config.torch_threads, config.numba_threads)
+
+    record: dict[str, Any] = {
+        "command": config.command or [sys.executable, "-c", "agents.training.train(...)"],
+        "env_id": env_id, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
+        "status": "running",
+        "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "resumed_from": resumed_from, "device": config.device, "threads": threads,
+        "versions": versions(),
+        "config": {"env_id": env_id, "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
+                   "hyperparams": hp, "checkpoint_freq": config.checkpoint_freq,
+                   "eval_freq": config.eval_freq, "eval_episodes": config.eval_episodes,
+                   "n_eval_envs": config.n_eval_envs,
+                   "eval_seed_base": PPO_EVAL_SEED_BASE}}
+    previous = _read_json(run_dir / TRAINING_JSON)
+    record["history"] = previous.get("history", []) + ([{
+        k: previous.get(k) for k in ("command", "status", "started", "num_timesteps",
+                                     "wall_time_s")}] if previous else [])
+    _replace_json(run_dir / TRAINING_JSON, record)
+
+    train_env, eval_env = _make_envs(env_id, n_envs, seed, config.n_eval_envs, zoo)
+    tb_log = str(run_dir / "tb") if config.tensorboard else None
+    if resumed_from is not None:
+        train_env = VecNormalize.load(str(ckpt / VECNORM_FILE), train_env.venv)
+        model = PPO.load(ckpt / MODEL_FILE, env=train_env, device=config.device,
+                         tensorboard_log=tb_log, verbose=config.verbose)
+        logger.info("resuming %s at %d of %d steps", run_dir, resumed_from, timesteps)
+    else:
+        model = PPO(zoo["policy"], train_env, seed=seed, device=config.device,
+                    tensorboard_log=tb_log, verbose=config.verbose, **ppo_kwargs)
+
+    clock = _WallClock(wall_before)
+    callbacks: list[BaseCallback] = [
+        CheckpointEveryCallback(run_dir, config.checkpoint_freq, train_env, clock)]
+    if config.eval_freq > 0:
+        best_dir = run_dir / "best"
+        best_dir.mkdir(exist_ok=True)
+        callbacks.append(ScoredEvalCallback(
+            eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE,
+            callback_on_new_best=_SaveStatsOnBest(best_dir, train_env),
+            n_eval_episodes=config.eval_episodes,
+            eval_freq=max(1, config.eval_freq // n_envs),
+            deterministic=True, verbose=config.verbose))
+        earlier = [r["mean_reward"] for r in read_evaluations(run_dir)]
+        if earlier:  # a resumed run keeps its best model unless it beats it
+            callbacks[-1].best_mean_reward = max(earlier)
+
+    status = "failed"
+    try:
+        model.learn(total_timesteps=max(0, timesteps - model.num_timesteps),
+                    callback=CallbackList(callbacks), progress_bar=config.progress_bar,
+                    reset_num_timesteps=resumed_from is None, tb_log_name="ppo")
+        status = "finished"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        # reached on success, Ctrl-C and errors alike: leave a loadable model behind
+        _save_files(model, train_env, run_dir)
+        save_checkpoint(run_dir, model, train_env, clock())
+        record.update(status=status, num_timesteps=int(model.num_timesteps),
+                      wall_time_s=round(clock(), 2),
+                      steps_per_s=round((model.num_timesteps - (resumed_from or 0))
+                                        / max(clock() - wall_before, 1e-9), 1),
+                      evaluations=read_evaluations(run_dir)[-1:])
+        _replace_json(run_dir / TRAINING_JSON, record)
+        plot_learning_curve(run_dir)
+        train_env.close()
+        eval_env.close()
+        logger.info("%s model (%d steps) saved in %s", status, model.num_timesteps, run_dir)
+    return run_dir
+
+
+# ---------------------------------------------------------------- publish
+
+_README = """# The shipped PPO model
+
+`agents.make_controller("ppo")` loads `model.zip` and `vecnormalize.pkl` from this
+directory after checking them against the SHA-256 in `manifest.json`. Loading a model runs
+pickled code: load only files you trust.
+
+| | |
+|---|---|
+| environment | `{env_id}` |
+| command | `{command}` |
+| seed | {seed} |
+| timesteps | {num_timesteps:,} |
+| lanes (n_envs) | {n_envs} |
+| wall time | {wall_time} ({steps_per_s} steps/s) |
+| threads | {cpu_count} CPUs; torch {torch_threads}, numba {numba_threads} |
+| device | {device} |
+| last evaluation | {last_eval} |
+| versions | {versions} |
+| published from | `{source}` ({which} model) |
+
+![learning curve](learning_curve.png)
+
+Hyperparameters (rl-zoo3 format, as trained):
+
+```yaml
+{hyperparams}```
+
+Publish another run with `python train.py --publish DIR` (this file, the manifest and the
+model files are rewritten from `DIR/training.json`).
+"""
+
+
+def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> Path:
+    """Copy a finished run into ``dest`` (default ``agents/pretrained/``) and record it.
+
+    Copies the model files (of ``run_dir``, or of ``run_dir/best`` with ``best=True``),
+    ``training.json`` and the learning curve, writes ``manifest.json`` (SHA-256 of the
+    model files) and ``README.md`` from ``training.json``.
+    """
+    run_dir = Path(run_dir).resolve()
+    source = check_model_dir(run_dir / "best" if best else run_dir)
+    info = _read_json(run_dir / TRAINING_JSON)
+    if not info:
+        raise ValueError(f"{run_dir / TRAINING_JSON} missing: publish the --out directory of a "
+                         f"train.py run")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in (MODEL_FILE, VECNORM_FILE):
+        shutil.copyfile(source / name, dest / name)
+    shutil.copyfile(run_dir / TRAINING_JSON, dest / TRAINING_JSON)
+    if (run_dir / CURVE_FILE).is_file():
+        shutil.copyfile(run_dir / CURVE_FILE, dest / CURVE_FILE)
+    steps = _read_json(source / MANIFEST_FILE).get("num_timesteps", info.get("num_timesteps"))
+    write_manifest(dest, num_timesteps=steps, env_id=info["env_id"], seed=info["seed"])
+    evals = info.get("evaluations") or [{}]
+    last = evals[-1]
+    wall = float(info.get("wall_time_s", 0.0))
+    threads = info.get("threads", {})
+    (dest / "README.md").write_text(_README.format(
+        env_id=info["env_id"], command=" ".join(info.get("command", [])), seed=info["seed"],
+        num_timesteps=int(steps or 0), n_envs=info.get("n_envs"),
+        wall_time=str(_dt.timedelta(seconds=round(wall))), steps_per_s=info.get("steps_per_s"),
+        cpu_count=threads.get("cpu_count"), torch_threads=threads.get("torch_threads"),
+        numba_threads=threads.get("numba_threads"), device=info.get("device"),
+        last_eval=(f"return {last['mean_reward']:.2f}, score {last['mean_score']:.2f} m/s, "
+                   f"success {100 * last['success_rate']:.0f} % over {last['episodes']} "
+                   f"episodes at {last['timesteps']:,} steps") if last else "none",
+        versions=", ".join(f"{k} {v}" for k, v in info.get("versions", {}).items()
+                           if k != "platform"),
+        source=run_dir, which="best-evaluation" if best else "final",
+        hyperparams=yaml.safe_dump(info["config"]["hyperparams"], sort_keys=True)))
+    logger.info("published %s into %s", source, dest)
+    return dest
+
+
+__all__ = ["DEFAULT_HYPERPARAMS", "TrainConfig", "configure_threads", "latest_checkpoint",
+           "load_hyperparams", "plot_learning_curve", "publish", "save_checkpoint",
+           "split_hyperparams", "train"]
