@@ -28,11 +28,15 @@ time); the training env is reseeded, so a resumed run is not bit-identical to an
 uninterrupted one. On Ctrl-C (``KeyboardInterrupt``) the model is saved (final files and a
 checkpoint) before the exception propagates.
 
-Threads: the rollout (numba kernels of the env) and the update (torch) alternate in one
-process. Torch's default of one thread per core competes with the env's parallel kernels
-(its idle OpenMP workers spin), and the MLP is far too small to gain from threads, so
-``torch_threads`` defaults to 1; ``numba_threads`` (default: numba's own choice) sets the
-env's kernel threads. Both are recorded in ``training.json``.
+Threads: the rollout (the env's numba kernels) and the update (torch) alternate in one
+process, and each library's idle worker threads keep spinning while the other works. The
+MLP and the 16-lane batch are far too small to gain from threads, so both
+``torch_threads`` and ``numba_threads`` default to 1 (``None``: the library's own default,
+one thread per core). Measured on a 2-core machine shared with other jobs (4,096 steps of
+the shipped hyperparameters, one process each, learn time only): torch 2 / numba 2 (the
+libraries' defaults) 32-50 s, torch 1 / numba 2 14-21 s, torch 2 / numba 1 42-53 s,
+torch 1 / numba 1 4.9-7.6 s. Run more processes (seeds) rather than more threads. The
+settings are recorded in ``training.json``.
 """
 
 from __future__ import annotations
@@ -45,7 +49,6 @@ import logging
 import os
 import platform
 import shutil
-import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -106,8 +109,9 @@ class TrainConfig:
     n_eval_envs : lanes of the evaluation env.
     resume : a run directory to continue (then ``out`` must be it or ``None``).
     device : torch device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
-    torch_threads : ``torch.set_num_threads`` (``None``: torch's default).
-    numba_threads : ``numba.set_num_threads`` for the env kernels (``None``: numba's).
+    torch_threads : ``torch.set_num_threads`` (``None``: torch's default, one per core).
+    numba_threads : ``numba.set_num_threads`` for the env kernels (``None``: numba's
+        default, one per core).
     progress_bar : show a progress bar (tqdm/rich).
     tensorboard : write TensorBoard logs to ``out/tb``.
     verbose : stable-baselines3 verbosity (0, 1, 2).
@@ -128,7 +132,7 @@ class TrainConfig:
     resume: Path | None = None
     device: str = "cpu"
     torch_threads: int | None = 1
-    numba_threads: int | None = None
+    numba_threads: int | None = 1
     progress_bar: bool = True
     tensorboard: bool = True
     verbose: int = 0
@@ -515,7 +519,7 @@ def train(config: TrainConfig) -> Path:
     threads = configure_threads(config.torch_threads, config.numba_threads)
 
     record: dict[str, Any] = {
-        "command": config.command or [sys.executable, "-c", "agents.training.train(...)"],
+        "command": config.command or ["python", "-c", "agents.training.train(...)"],
         "env_id": env_id, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
         "status": "running",
         "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
