@@ -48,6 +48,7 @@ import json
 import logging
 import os
 import platform
+import shlex
 import shutil
 import time
 from collections.abc import Mapping
@@ -479,7 +480,11 @@ def train(config: TrainConfig) -> Path:
         re-raised after the model has been saved (resume with ``resume=DIR``).
     """
     config.validate()
-    import torch  # noqa: F401 - before numba's threads start (see configure_threads)
+    import torch
+
+    if config.device.startswith("cuda") and not torch.cuda.is_available():
+        raise ValueError(f"device = {config.device!r}, but torch {torch.__version__} sees no "
+                         f"CUDA device: use --device cpu (or auto)")
 
     resumed_from: int | None = None
     if config.resume is not None:
@@ -507,6 +512,7 @@ def train(config: TrainConfig) -> Path:
         n_envs = config.n_envs or int(hp.get("n_envs", 1))
         hp["n_envs"] = n_envs
         timesteps = config.timesteps or int(float(hp.get("n_timesteps", 0)))
+        hp["n_timesteps"] = timesteps
         wall_before = 0.0
         if timesteps < 1:
             raise ValueError(f"timesteps = {timesteps}: pass --timesteps or set n_timesteps in "
@@ -535,6 +541,7 @@ def train(config: TrainConfig) -> Path:
         k: previous.get(k) for k in ("command", "status", "started", "num_timesteps",
                                      "wall_time_s")}] if previous else [])
     _replace_json(run_dir / TRAINING_JSON, record)
+    clock = _WallClock(wall_before)
 
     train_env, eval_env = _make_envs(env_id, n_envs, seed, config.n_eval_envs, zoo)
     tb_log = str(run_dir / "tb") if config.tensorboard else None
@@ -546,8 +553,7 @@ def train(config: TrainConfig) -> Path:
     else:
         model = PPO(zoo["policy"], train_env, seed=seed, device=config.device,
                     tensorboard_log=tb_log, verbose=config.verbose, **ppo_kwargs)
-
-    clock = _WallClock(wall_before)
+    record["device"] = str(model.device)
     callbacks: list[BaseCallback] = [
         CheckpointEveryCallback(run_dir, config.checkpoint_freq, train_env, clock)]
     if config.eval_freq > 0:
@@ -650,7 +656,7 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
     wall = float(info.get("wall_time_s", 0.0))
     threads = info.get("threads", {})
     (dest / "README.md").write_text(_README.format(
-        env_id=info["env_id"], command=" ".join(info.get("command", [])), seed=info["seed"],
+        env_id=info["env_id"], command=shlex.join(info.get("command", [])), seed=info["seed"],
         num_timesteps=int(steps or 0), n_envs=info.get("n_envs"),
         wall_time=str(_dt.timedelta(seconds=round(wall))), steps_per_s=info.get("steps_per_s"),
         cpu_count=threads.get("cpu_count"), torch_threads=threads.get("torch_threads"),

@@ -157,6 +157,22 @@ def test_hyperparams_yaml_and_validation(tmp_path: Path) -> None:
     assert train_cli.main(["--out", str(out), "--seed", "499999", "--n-envs", "4",
                            "--timesteps", "8"]) == 2
     assert train_cli.main(["--resume", str(tmp_path)]) == 2  # no run there
+    import torch
+
+    if not torch.cuda.is_available():
+        assert train_cli.main(["--out", str(out), "--device", "cuda"]) == 2
+
+
+def test_help_documents_every_flag(capsys: pytest.CaptureFixture[str]) -> None:
+    parser = train_cli.build_parser()
+    for action in parser._actions:
+        assert action.help, f"{action.option_strings} has no help"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--help"])
+    text = capsys.readouterr().out
+    for flag in ("--timesteps", "--n-envs", "--seed", "--out", "--checkpoint-freq", "--config",
+                 "--resume", "--env", "--device", "--publish"):
+        assert flag in text
 
 
 def _start(args: list[str]) -> subprocess.Popen:
