@@ -431,8 +431,10 @@ def plot_learning_curve(run_dir: Path) -> Path | None:
     fig, (ax_r, ax_s) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
     mean = np.array([r["mean_reward"] for r in rows])
     std = np.array([r["std_reward"] for r in rows])
-    ax_r.plot(steps, mean, marker="o", ms=3)
-    ax_r.fill_between(steps, mean - std, mean + std, alpha=0.25)
+    ax_r.plot(steps, mean, marker="o", ms=3, label="mean")
+    ax_r.fill_between(steps, mean - std, mean + std, alpha=0.25,
+                      label=f"± 1 std over {rows[-1]['episodes']} episodes")
+    ax_r.legend(loc="lower right")
     ax_r.set_ylabel("eval mean return")
     ax_s.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, color="C1")
     ax_s.set_ylabel("eval mean score (m/s)")
