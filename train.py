@@ -68,9 +68,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--torch-threads", type=int, default=d.torch_threads,
                    help="torch.set_num_threads; 0 = torch's default of one per core "
                         "(default: %(default)s, which leaves the cores to the env)")
-    p.add_argument("--numba-threads", type=int, default=d.numba_threads,
-                   help="threads of the env's numba kernels; 0 = numba's default of one per "
-                        "core (default: %(default)s; see agents/training.py on threads)")
+    p.add_argument("--env-threads", type=int, default=d.env_threads or 0,
+                   help="threads of the env's numba kernels (LSDIFF_NUM_THREADS); 0 = the "
+                        "env's own choice, which measures the fastest (default: %(default)s; "
+                        "see agents/training.py on threads)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
     p.add_argument("--verbose", type=int, default=d.verbose, choices=(0, 1, 2),
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs,
             resume=args.resume, device=args.device, torch_threads=args.torch_threads or None,
-            numba_threads=args.numba_threads or None, progress_bar=not args.no_progress,
+            env_threads=args.env_threads or None, progress_bar=not args.no_progress,
             tensorboard=not args.no_tensorboard, verbose=args.verbose,
             command=["python", "train.py", *(sys.argv[1:] if argv is None else argv)])
         out = train(config)

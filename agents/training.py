@@ -29,14 +29,15 @@ uninterrupted one. On Ctrl-C (``KeyboardInterrupt``) the model is saved (final f
 checkpoint) before the exception propagates.
 
 Threads: the rollout (the env's numba kernels) and the update (torch) alternate in one
-process, and each library's idle worker threads keep spinning while the other works. The
-MLP and the 16-lane batch are far too small to gain from threads, so both
-``torch_threads`` and ``numba_threads`` default to 1 (``None``: the library's own default,
-one thread per core). Measured on a 2-core machine shared with other jobs (4,096 steps of
-the shipped hyperparameters, one process each, learn time only): torch 2 / numba 2 (the
-libraries' defaults) 32-50 s, torch 1 / numba 2 14-21 s, torch 2 / numba 1 42-53 s,
-torch 1 / numba 1 4.9-7.6 s. Run more processes (seeds) rather than more threads. The
-settings are recorded in ``training.json``.
+process. torch's default of one thread per core is the "other work" that slows the env's
+parallel kernels (and the MLP is far too small to gain from threads), so ``torch_threads``
+defaults to 1; ``env_threads`` (``LSDIFF_NUM_THREADS``) defaults to the env's own choice,
+which measures the fastest thread count while it runs (:mod:`lsdiff_env.vehicle.threads`).
+Measured on a 2-core machine shared with other jobs (load 10-12; 4,096 steps of the
+shipped hyperparameters, one process each, run wall time): torch's default (2 threads)
+25-51 s, one torch thread 10.5-11.4 s, one torch thread and serial env kernels 8.8-12.2 s.
+For more throughput run more processes (seeds) rather than more threads. The settings are
+recorded in ``training.json``.
 """
 
 from __future__ import annotations
@@ -111,8 +112,8 @@ class TrainConfig:
     resume : a run directory to continue (then ``out`` must be it or ``None``).
     device : torch device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
     torch_threads : ``torch.set_num_threads`` (``None``: torch's default, one per core).
-    numba_threads : ``numba.set_num_threads`` for the env kernels (``None``: numba's
-        default, one per core).
+    env_threads : threads of the env's kernels (``LSDIFF_NUM_THREADS``; ``None``: the env's
+        own choice, which measures the fastest count).
     progress_bar : show a progress bar (tqdm/rich).
     tensorboard : write TensorBoard logs to ``out/tb``.
     verbose : stable-baselines3 verbosity (0, 1, 2).
@@ -133,7 +134,7 @@ class TrainConfig:
     resume: Path | None = None
     device: str = "cpu"
     torch_threads: int | None = 1
-    numba_threads: int | None = 1
+    env_threads: int | None = None
     progress_bar: bool = True
     tensorboard: bool = True
     verbose: int = 0
@@ -143,7 +144,7 @@ class TrainConfig:
         """Raise ``ValueError`` naming a bad field and its allowed range."""
         positive = {"checkpoint_freq": self.checkpoint_freq, "eval_episodes": self.eval_episodes,
                     "n_eval_envs": self.n_eval_envs}
-        for key in ("timesteps", "n_envs", "torch_threads", "numba_threads"):
+        for key in ("timesteps", "n_envs", "torch_threads", "env_threads"):
             if getattr(self, key) is not None:
                 positive[key] = getattr(self, key)
         for key, value in positive.items():
@@ -234,20 +235,24 @@ def split_hyperparams(hp: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, 
 
 # ---------------------------------------------------------------- threads, versions
 
-def configure_threads(torch_threads: int | None, numba_threads: int | None) -> dict[str, Any]:
-    """Set torch's and numba's thread counts together; return the effective settings."""
-    import numba
+def configure_threads(torch_threads: int | None, env_threads: int | None) -> dict[str, Any]:
+    """Set torch's thread count and the env kernels' (``LSDIFF_NUM_THREADS``) together.
+
+    ``env_threads`` ``None`` leaves the env's own choice (``LSDIFF_NUM_THREADS`` as set, or
+    ``auto``: it measures which thread count is fastest, see
+    :mod:`lsdiff_env.vehicle.threads`); ``1`` runs its serial kernels. It must be set
+    before the envs are built. Returns the settings for ``training.json``.
+    """
     import torch
+
+    from lsdiff_env.vehicle.threads import ENV_VAR
 
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
-    if numba_threads is not None:
-        limit = numba.config.NUMBA_NUM_THREADS
-        if numba_threads > limit:
-            raise ValueError(f"numba_threads = {numba_threads}: at most NUMBA_NUM_THREADS = "
-                             f"{limit} in this process (set that environment variable higher)")
-        numba.set_num_threads(numba_threads)
-    return {"torch_threads": torch.get_num_threads(), "numba_threads": numba.get_num_threads(),
+    if env_threads is not None:
+        os.environ[ENV_VAR] = str(env_threads)
+    return {"torch_threads": torch.get_num_threads(),
+            "env_threads": os.environ.get(ENV_VAR, "auto"),
             "numba_threading_layer": os.environ.get("NUMBA_THREADING_LAYER", "default"),
             "cpu_count": os.cpu_count()}
 
@@ -524,7 +529,7 @@ def train(config: TrainConfig) -> Path:
                          f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - n_envs}")
     zoo, ppo_kwargs = split_hyperparams(hp)
     run_dir.mkdir(parents=True, exist_ok=True)
-    threads = configure_threads(config.torch_threads, config.numba_threads)
+    threads = configure_threads(config.torch_threads, config.env_threads)
 
     record: dict[str, Any] = {
         "command": config.command or ["python", "-c", "agents.training.train(...)"],
@@ -613,7 +618,7 @@ pickled code: load only files you trust.
 | timesteps | {num_timesteps:,} |
 | lanes (n_envs) | {n_envs} |
 | wall time | {wall_time} ({steps_per_s} steps/s) |
-| threads | {cpu_count} CPUs; torch {torch_threads}, numba {numba_threads} |
+| threads | {cpu_count} CPUs; torch {torch_threads}, env kernels {env_threads} |
 | device | {device} |
 | last evaluation | {last_eval} |
 | versions | {versions} |
@@ -662,7 +667,7 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
         num_timesteps=int(steps or 0), n_envs=info.get("n_envs"),
         wall_time=str(_dt.timedelta(seconds=round(wall))), steps_per_s=info.get("steps_per_s"),
         cpu_count=threads.get("cpu_count"), torch_threads=threads.get("torch_threads"),
-        numba_threads=threads.get("numba_threads"), device=info.get("device"),
+        env_threads=threads.get("env_threads"), device=info.get("device"),
         last_eval=(f"return {last['mean_reward']:.2f}, score {last['mean_score']:.2f} m/s, "
                    f"success {100 * last['success_rate']:.0f} % over {last['episodes']} "
                    f"episodes at {last['timesteps']:,} steps") if last else "none",

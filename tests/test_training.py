@@ -61,7 +61,7 @@ def test_train_end_to_end(run_dir: Path) -> None:
     assert 1024 <= info["num_timesteps"] < 1024 + 128
     assert info["seed"] == 3 and info["n_envs"] == 4 and info["env_id"] == "LSDiffCorner-v0"
     assert info["command"][:4] == ["python", "train.py", "--timesteps", "1024"]
-    assert info["threads"]["torch_threads"] == 1 and info["threads"]["numba_threads"] == 1
+    assert info["threads"]["torch_threads"] == 1
     assert {"torch", "stable-baselines3", "numba"} <= set(info["versions"])
     assert info["wall_time_s"] > 0
     assert info["config"]["hyperparams"]["n_steps"] == 32
