@@ -69,7 +69,7 @@ import numpy as np
 from scipy.optimize import root
 
 from ..vehicle._jit import jit
-from ..vehicle.params import G_ACC, VehicleParams
+from ..vehicle.params import G_ACC, VehicleParams, check_number
 from ..vehicle.tyre import magic_formula
 
 log = logging.getLogger(__name__)
@@ -130,6 +130,14 @@ OUT_NAMES = (
 N_OUT = len(OUT_NAMES)
 
 
+def check_vehicle(params: object) -> VehicleParams:
+    """Return ``params`` if it is a :class:`VehicleParams`, else raise a ``ValueError``."""
+    if not isinstance(params, VehicleParams):
+        raise ValueError(f"params = {params!r} is invalid: expected a VehicleParams (e.g. "
+                         "lsdiff_env.get_preset('compact') or vehicle.io.load_params(path))")
+    return params
+
+
 def linear_tyre_constants(q3: float, q4: float, f0: float) -> tuple[float, float]:
     """C0 = dFt/ds and k = d2Ft/(ds dFz) of the Magic Formula at (s, dFz) = (0, 0) [1.30].
 
@@ -153,7 +161,7 @@ def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel
     row[:I_MZ2_LOADS + 1] = (
         c.m, c.a1, c.a2, c.t1, c.t2, c.l, b1, b2, c.d1, c.d2, f01, f02,
         tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E,
-        0.5 * a.rho * a.S * a.cx, 0.5 * a.rho * a.S * a.cz, a.balance, mu, c01, k1, c02, k2,
+        a.half_rho_s * a.cx, a.half_rho_s * a.cz, a.balance, mu, c01, k1, c02, k2,
         float(tyres == "nonlinear"), float(slips == "exact"), float(differential == "open"),
         float(mz2_loads))
     return row
@@ -334,7 +342,7 @@ def linear_coefficients(params: VehicleParams) -> dict[str, float]:
     (kg m) of Mz2 ~ A/R + Cm chi ay [1.46], ``B1, B2`` [1.37] and the static loads
     ``F01, F02`` (N) [1.39].
     """
-    c = params.chassis
+    c = check_vehicle(params).chassis
     f01, f02 = params.static_loads()
     c1, k1 = linear_tyre_constants(params.tyres.front.q3, params.tyres.front.q4, f01)
     c2, k2 = linear_tyre_constants(params.tyres.rear.q3, params.tyres.rear.q4, f02)
@@ -392,7 +400,8 @@ class SteadyStateSolver:
             slips = "linearised" if tyres == "linear" else "exact"
         if slips not in ("exact", "linearised"):
             raise ValueError(f"slips = {slips!r}: expected 'exact' or 'linearised'")
-        if not (math.isfinite(mu) and mu > 0):
+        check_vehicle(params)
+        if not check_number("analysis", "mu", mu) > 0:
             raise ValueError(f"mu = {mu!r}: expected a positive road friction scale")
         self.params = params
         self.differential, self.tyres, self.slips = differential, tyres, slips
@@ -430,7 +439,7 @@ class SteadyStateSolver:
         r = ay / u if u > 0 else 0.0
         alpha2 = c.m * ay * c.a1 / (l * 2.0 * k["C2"])
         beta = r * c.a2 / u - alpha2 if u > 0 else 0.0
-        chi = self.params.aero.cx * 0.5 * self.params.aero.rho * self.params.aero.S * u * u
+        chi = self.params.aero.half_rho_s * self.params.aero.cx * u * u  # aero drag, N
         chi /= 2.0 * k["C2"]
         z1, z2 = k["B1"] * ay / G_ACC, k["B2"] * ay / G_ACC
         if self.n == 6:
@@ -533,7 +542,9 @@ def steady_state(params: VehicleParams, *, ay: float | None = None, s: float | N
     if len(given) != 2 or set(given) == {"s", "R"}:
         raise ValueError(f"steady_state needs exactly two of ay, s, u, delta, R (not s and R "
                          f"together), got {given}")
-    l = params.chassis.l  # noqa: E741
+    for name, value in given.items():
+        check_number("steady_state", name, value)
+    l = check_vehicle(params).chassis.l  # noqa: E741
     if "R" in given:
         if not given["R"] > 0:
             raise ValueError(f"R = {given['R']!r}: expected a turning radius > 0 m")

@@ -33,15 +33,18 @@ from ..scenario.driver import (
 )
 from ..scenario.track import NTR, build_centreline
 from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
-from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_T, S_U, S_V
+from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_ECLUTCH, S_T, S_U, S_V
 from ..vehicle.params import G_ACC
+from ..vehicle.threads import KernelChooser
 from .config import CornerConfig, Scenario, draw_scenario
 from .kernel import (
+    A_CONTROL_STEPS,
     A_CORNER_START_TIME,
+    A_E_CLUTCH_START,
     A_EXIT_SPEED,
     A_EXIT_TIME,
     A_MAX_ABS_BETA,
-    A_YAW_ERROR_COUNT,
+    A_P_SHARE_SUM,
     A_YAW_ERROR_SQ_SUM,
     E_CONTROL_DT,
     E_DRIVER_STEPS,
@@ -61,6 +64,10 @@ from .kernel import (
     step_serial,
 )
 from .reward import NTERM
+
+#: keys of :meth:`CornerBatch.final_info`, in order
+FINAL_INFO_KEYS = ("outcome", "exit_speed", "corner_time", "max_abs_beta", "yaw_rate_rms_error",
+                   "clutch_heat", "mean_p")
 
 
 class CornerBatch:
@@ -95,7 +102,7 @@ class CornerBatch:
         self.noise_std = np.zeros(self.n)
         self.scenarios: list[Scenario | None] = [None] * self.n
         self._tel = np.zeros((1, 1, NT))
-        self._kernel = step_parallel if self.n >= PARALLEL_MIN_CARS else step_serial
+        self._kernel = KernelChooser(step_serial, step_parallel, self.n, PARALLEL_MIN_CARS)
 
     # ------------------------------------------------------------------------------------
     def reset_lane(self, i: int, rng: np.random.Generator, cfg: CornerConfig | None = None,
@@ -125,7 +132,7 @@ class CornerBatch:
         table = self.TR[i]
         build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
         a = params.aero
-        qzm = 0.5 * a.rho * a.S * a.cz / params.chassis.m
+        qzm = a.half_rho_s * a.cz / params.chassis.m
         drv = sc.driver
         fill_speed_profile(table, n_pts, sc.mu_eff, qzm, G_ACC, sc.aggressiveness,
                            drv.brake_share, sc.entry_speed, st["s_apex"])
@@ -194,16 +201,18 @@ class CornerBatch:
 
     # ------------------------------------------------------------------------------------
     def final_info(self, i: int) -> dict[str, float | str]:
-        """Episode summary of lane ``i`` (the final ``info`` keys of DESIGN.md)."""
+        """Episode summary of lane ``i``: the keys :data:`FINAL_INFO_KEYS`."""
         a = self.A[i]
         tc0 = a[A_CORNER_START_TIME]
+        steps = max(a[A_CONTROL_STEPS], 1.0)
         return {
             "outcome": OUTCOMES[int(self.outcome[i])],
             "exit_speed": float(a[A_EXIT_SPEED]),
             "corner_time": float(a[A_EXIT_TIME] - tc0) if tc0 >= 0.0 else math.nan,
             "max_abs_beta": float(a[A_MAX_ABS_BETA]),
-            "yaw_rate_rms_error": float(math.sqrt(
-                a[A_YAW_ERROR_SQ_SUM] / max(a[A_YAW_ERROR_COUNT], 1.0))),
+            "yaw_rate_rms_error": float(math.sqrt(a[A_YAW_ERROR_SQ_SUM] / steps)),
+            "clutch_heat": float(self.vehicle.S[i, S_ECLUTCH] - a[A_E_CLUTCH_START]),
+            "mean_p": float(a[A_P_SHARE_SUM] / steps),
         }
 
     def running_summary(self, i: int) -> None:
