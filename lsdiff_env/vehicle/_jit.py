@@ -31,7 +31,7 @@ except ImportError as exc:  # pragma: no cover - numba is a core dependency
 log = logging.getLogger("lsdiff_env")
 
 _PACKAGE = Path(__file__).resolve().parents[1]
-COMPILE_SECONDS = "about 30 s on one idle core, up to a minute on a busy machine"
+COMPILE_SECONDS = "about 10 s on an idle core, a minute or more on a busy machine"
 
 
 def _source_hash() -> str:
