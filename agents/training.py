@@ -9,7 +9,7 @@ wrapped in ``VecMonitor`` and ``VecNormalize`` (observations, and rewards if the
 The output directory ``DIR``::
 
     model.zip, vecnormalize.pkl, manifest.json   final (or Ctrl-C) model: PPOController(DIR)
-    best/                                        the best evaluation so far (same files)
+    best/                                        best evaluation so far (by score)
     checkpoints/step_<N>/, checkpoints/latest.json   the last checkpoints (resume)
     evaluations.jsonl                            one line per evaluation
     learning_curve.png                           eval return and score vs timesteps
@@ -348,27 +348,22 @@ class CheckpointEveryCallback(BaseCallback):
         return True
 
 
-class _SaveStatsOnBest(BaseCallback):
-    """EvalCallback's ``callback_on_new_best``: save the model with its statistics."""
-
-    def __init__(self, best_dir: Path, vec_normalize: VecNormalize) -> None:
-        super().__init__()
-        self.best_dir, self.vec_normalize = best_dir, vec_normalize
-
-    def _on_step(self) -> bool:
-        _save_files(self.model, self.vec_normalize, self.best_dir)
-        return True
-
-
 class ScoredEvalCallback(EvalCallback):
     """EvalCallback that reseeds the eval env before each evaluation and also records the
     benchmark score (:func:`lsdiff_env.episode_score`) and the success rate; every
-    evaluation is appended to ``evaluations.jsonl``."""
+    evaluation is appended to ``evaluations.jsonl``.
+
+    The model (with its VecNormalize statistics) is saved into ``best_dir`` when an
+    evaluation beats the best so far on the benchmark score, ties broken by the return:
+    model selection ranks by what the benchmark reports.
+    """
 
     def __init__(self, eval_env: VecNormalize, log_file: Path, eval_seed: int,
-                 **kwargs: Any) -> None:
+                 best_dir: Path, train_stats: VecNormalize, **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
         self.log_file, self.eval_seed = log_file, eval_seed
+        self.best_dir, self.train_stats = best_dir, train_stats
+        self.best_key = (-np.inf, -np.inf)  # (mean score, mean return)
         self._scores: list[float] = []
         self._returns: list[float] = []
 
@@ -396,6 +391,9 @@ class ScoredEvalCallback(EvalCallback):
                    "success_rate": float((scores > 0).mean()), "episodes": int(scores.size)}
             with open(self.log_file, "a") as f:
                 f.write(json.dumps(row) + "\n")
+            if (row["mean_score"], row["mean_reward"]) > self.best_key:
+                self.best_key = (row["mean_score"], row["mean_reward"])
+                _save_files(self.model, self.train_stats, self.best_dir)
             logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %%",
                         row["timesteps"], row["mean_reward"], row["mean_score"],
                         100 * row["success_rate"])
@@ -566,15 +564,14 @@ def train(config: TrainConfig) -> Path:
     if config.eval_freq > 0:
         best_dir = run_dir / "best"
         best_dir.mkdir(exist_ok=True)
-        callbacks.append(ScoredEvalCallback(
-            eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE,
-            callback_on_new_best=_SaveStatsOnBest(best_dir, train_env),
-            n_eval_episodes=config.eval_episodes,
-            eval_freq=max(1, config.eval_freq // n_envs),
-            deterministic=True, verbose=config.verbose))
-        earlier = [r["mean_reward"] for r in read_evaluations(run_dir)]
-        if earlier:  # a resumed run keeps its best model unless it beats it
-            callbacks[-1].best_mean_reward = max(earlier)
+        evaluate = ScoredEvalCallback(
+            eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE, best_dir, train_env,
+            n_eval_episodes=config.eval_episodes, eval_freq=max(1, config.eval_freq // n_envs),
+            deterministic=True, verbose=config.verbose)
+        # a resumed run keeps its best model unless it beats it
+        evaluate.best_key = max([(r["mean_score"], r["mean_reward"])
+                                 for r in read_evaluations(run_dir)], default=evaluate.best_key)
+        callbacks.append(evaluate)
 
     status = "failed"
     try:
