@@ -67,8 +67,10 @@ from .layout import (
     P_EF,
     P_EPS,
     P_ER,
-    P_G,
+    P_FZ1_STATIC,
+    P_FZ2_STATIC,
     P_H,
+    P_HALF_RHO_S,
     P_HD,
     P_HDRAG,
     P_J,
@@ -92,8 +94,6 @@ from .layout import (
     P_Q4R,
     P_R1,
     P_R2,
-    P_RHO,
-    P_S,
     P_T1,
     P_T2,
     P_V0,
@@ -102,7 +102,7 @@ from .layout import (
     S_EAERO,
     S_EBRAKE,
     S_ECLUTCH,
-    S_EENG,
+    S_EENGINE,
     S_ESHIFT,
     S_ETYRE,
     S_GEARPREV,
@@ -297,11 +297,15 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     mb11, mb12 = max(C[C_MB11], 0.0), max(C[C_MB12], 0.0)
     mb21, mb22 = max(C[C_MB21], 0.0), max(C[C_MB22], 0.0)
 
-    # hydraulic actuator: first-order lag with a rate limit (or p applied directly)
+    # hydraulic actuator: first-order lag with a rate limit (or p applied directly).  The
+    # lag is integrated exactly over the step with the command held (p moves the share
+    # 1 - exp(-dt / tau) of the way to p_cmd), so any dt gives a p between the old p and
+    # p_cmd, inside [0, p_max]; the rate limit only shortens that move.
     p_cmd = _clip(C[C_PCMD], 0.0, P[P_PMAX])
     if P[P_ACT_ON] > 0.5:
         lim = P[P_ACT_RATE] * dt
-        p = S[S_PACT] + _clip((p_cmd - S[S_PACT]) * dt / P[P_ACT_TAU], -lim, lim)
+        share = -math.expm1(-dt / P[P_ACT_TAU])
+        p = _clip(S[S_PACT] + _clip((p_cmd - S[S_PACT]) * share, -lim, lim), 0.0, P[P_PMAX])
     else:
         p = p_cmd
     S[S_PACT] = p
@@ -322,14 +326,14 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     te = engine_torque(P, we, throttle)
 
     # vertical loads [4.11-4.15] with the true accelerations of G
-    m, l, h, g = P[P_M], P[P_L], P[P_H], P[P_G]
+    m, l, h = P[P_M], P[P_L], P[P_H]
     a1, a2, t1, t2 = P[P_A1], P[P_A2], P[P_T1], P[P_T2]
-    qa = 0.5 * P[P_RHO] * P[P_S]
+    qa = P[P_HALF_RHO_S]
     fa = qa * P[P_CX] * u * abs(u)
     down = qa * P[P_CZ] * u * u
     pitch = (m * h * S[S_AX] + fa * P[P_HDRAG]) / (2.0 * l)
-    fz_f = m * g * a2 / (2.0 * l) - pitch + 0.5 * P[P_BAL] * down
-    fz_r = m * g * a1 / (2.0 * l) + pitch + 0.5 * (1.0 - P[P_BAL]) * down
+    fz_f = P[P_FZ1_STATIC] - pitch + 0.5 * P[P_BAL] * down
+    fz_r = P[P_FZ2_STATIC] + pitch + 0.5 * (1.0 - P[P_BAL]) * down
     dfz1 = m * P[P_B1] * S[S_AY]
     dfz2 = m * P[P_B2] * S[S_AY]
     fz11, fz12 = max(fz_f - dfz1, 0.0), max(fz_f + dfz1, 0.0)
@@ -431,7 +435,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
                 p, throttle, steer, gear, te, we, b11, b12, b21, b22)
 
     # energy bookkeeping (powers at the start of the step)
-    S[S_EENG] += dt * te * we
+    S[S_EENGINE] += dt * te * we
     S[S_ETYRE] -= dt * (fx11 * (vx11 - w11 * r1) + fy11 * vy11 + fx12 * (vx12 - w12 * r1)
                         + fy12 * vy12 + fx21 * (vx21 - w21 * r2) + fy21 * vy2
                         + fx22 * (vx22 - w22 * r2) + fy22 * vy2)
