@@ -237,9 +237,8 @@ def _check_int(name: str, value: Any, minimum: int, hint: str) -> int:
 
 def default_popsize(knots: int) -> int:
     """CMA population (lanes per batch) when none is given: at least 32, the batch size
-    from which the env's kernel steps the lanes in parallel threads.  On cores shared with
-    other work, a population below 32 (the serial kernel) or ``NUMBA_NUM_THREADS=1`` runs
-    faster."""
+    from which the env may step the lanes in parallel threads (it measures whether that
+    pays, see :mod:`lsdiff_env.vehicle.threads`)."""
     return max(32, 4 + int(3 * math.log(knots)))
 
 
