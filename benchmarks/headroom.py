@@ -103,8 +103,9 @@ def paired(diff: np.ndarray, reference: float) -> dict[str, Any]:
     half = (float(stats.t.ppf(0.975, n - 1) * diff.std(ddof=1) / math.sqrt(n))
             if n > 1 else math.nan)
     ci = [mean - half, mean + half]
-    return {"n": int(n), "mps": mean, "pct": 100.0 * mean / reference,
-            "ci95_mps": ci, "ci95_pct": [100.0 * c / reference for c in ci]}
+    scale = 100.0 / reference if reference > 0.0 else math.nan  # nan: no reference speed
+    return {"n": int(n), "mps": mean, "pct": mean * scale,
+            "ci95_mps": ci, "ci95_pct": [c * scale for c in ci]}
 
 
 def share_rule(ctrl: Controller) -> Any:
