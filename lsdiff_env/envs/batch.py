@@ -16,6 +16,9 @@ from ..scenario.driver import (
     Q_HALFW,
     Q_MU,
     Q_MUE,
+    Q_PATCH0,
+    Q_PATCH1,
+    Q_PATCHMU,
     Q_QZM,
     Q_RADIUS,
     Q_S0,
@@ -150,6 +153,8 @@ class CornerBatch:
         q[Q_VENTRY], q[Q_VAPEX], q[Q_VGRIP] = sc.entry_speed, sc.v_apex, sc.v_grip
         q[Q_SPLIT], q[Q_RADIUS] = cfg.split_mu, geom.radius
         write_driver_row(q, drv)
+        pmu, pat, plen = sc.patch
+        q[Q_PATCHMU], q[Q_PATCH0], q[Q_PATCH1] = pmu, st["s_apex"] + pat, st["s_apex"] + pat + plen
 
         e = self.E[i]
         for name, w in cfg.weights.items():

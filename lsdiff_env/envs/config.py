@@ -100,6 +100,9 @@ class CornerConfig:
     clothoid_share: float = 0.3
     exit_distance: float = 40.0
     split_mu: float = 1.0
+    patch_mu: Range = 1.0
+    patch_at: Range = 0.0
+    patch_length: Range = 15.0
     driver: Mapping[str, Range] | DriverParams | None = None
     control_hz: float = 50.0
     physics_dt: float = 1e-3
@@ -145,6 +148,10 @@ class CornerConfig:
                                                  5.0, 500.0, "m"))
         put(self, "split_mu", _check_number("split_mu", self.split_mu, 0.0, 1.0, "",
                                             lo_open=True))
+        put(self, "patch_mu", _check_range("patch_mu", self.patch_mu, 0.1, 1.0, ""))
+        put(self, "patch_at", _check_range("patch_at", self.patch_at, -100.0, 200.0, "m"))
+        put(self, "patch_length", _check_range("patch_length", self.patch_length, 1.0, 200.0,
+                                               "m"))
         put(self, "control_hz", _check_number("control_hz", self.control_hz, 1.0, 1000.0,
                                               "Hz"))
         put(self, "physics_dt", _check_number("physics_dt", self.physics_dt, 1e-4, 1e-2,
@@ -298,6 +305,7 @@ class Scenario:
     actuator_tau: float
     actuator_rate: float
     sensor_noise: float
+    patch: tuple[float, float, float]
 
     def summary(self) -> dict[str, float | str]:
         g = self.geometry
@@ -346,6 +354,9 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     act_rate = (dfl.actuator_rate if cfg.actuator_rate is None
                 else _draw(rng, cfg.actuator_rate))
     noise = _draw(rng, cfg.sensor_noise)
+    patch = (1.0, 0.0, 0.0)
+    if cfg.patch_mu != 1.0:
+        patch = (_draw(rng, cfg.patch_mu), _draw(rng, cfg.patch_at), _draw(rng, cfg.patch_length))
     # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
     a_brake = 0.7 * drv.brake_share * mu_eff * 9.81
     brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
@@ -356,4 +367,5 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
-                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise)
+                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise,
+                    patch=patch)

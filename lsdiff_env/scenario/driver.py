@@ -108,13 +108,14 @@ from .track import DS, TR_KAP, TR_VREF, TR_X, TR_Y, path_frame, sample
 (Q_DIR, Q_S0, Q_S1, Q_SAPEX, Q_S2, Q_S3, Q_SEXIT, Q_HALFW, Q_MU, Q_MUE, Q_QZM, Q_VENTRY,
  Q_VAPEX, Q_VGRIP, Q_SPLIT, Q_RADIUS,
  Q_TPREV, Q_LPMIN, Q_KR, Q_DMAX, Q_DRATE, Q_OVERASK, Q_BETA0, Q_KBETA, Q_KYAW, Q_TLIFT,
- Q_THRATE, Q_UP, Q_DOWN, Q_TGEAR, Q_KV, Q_BSHARE, Q_DDT, Q_YAW0, Q_KCS, Q_BCS) = range(36)
-NQ = 36
+ Q_THRATE, Q_UP, Q_DOWN, Q_TGEAR, Q_KV, Q_BSHARE, Q_DDT, Q_YAW0, Q_KCS, Q_BCS,
+ Q_CAUTION, Q_LODELAY, Q_LOTIME, Q_PATCH0, Q_PATCH1, Q_PATCHMU) = range(42)
+NQ = 42
 
 # --- driver state row D -----------------------------------------------------------------
 (D_IDX, D_STEER, D_THR, D_PEDAL, D_LIFT, D_TGEAR, D_PHASE, D_CNT, D_S, D_EY, D_EPSI,
- D_KAP) = range(12)
-ND = 12
+ D_KAP, D_TAPEX) = range(13)
+ND = 13
 
 PHASES = ("braking", "end_of_braking", "mid_corner", "traction")
 
@@ -170,6 +171,9 @@ class DriverParams:
     speed_gain: float = 2.0
     brake_share: float = 0.85
     update_dt: float = 0.01
+    exit_caution: float = 1.0
+    liftoff_delay: float = 0.0
+    liftoff_time: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -197,6 +201,7 @@ def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
     q[Q_KV], q[Q_BSHARE], q[Q_DDT] = d.speed_gain, d.brake_share, d.update_dt
     q[Q_YAW0] = d.yaw_lift
     q[Q_KCS], q[Q_BCS] = d.countersteer, d.countersteer_beta
+    q[Q_CAUTION], q[Q_LODELAY], q[Q_LOTIME] = d.exit_caution, d.liftoff_delay, d.liftoff_time
 
 
 def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, float]:
@@ -348,7 +353,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     else:
         phase = 3.0
         fz2 = m * P[P_G] * P[P_A1] / l + (1.0 - P[P_BAL]) * Q[Q_QZM] * m * u * u
-        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
+        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), Q[Q_CAUTION] * abs(k_cmd))
         cap = math.sqrt(max((Q[Q_MUE] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
     D[D_PHASE] = phase
@@ -361,6 +366,11 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     thr_target *= max(1.0 - D[D_LIFT], 0.0)
     thr = D[D_THR]
     thr = min(thr_target, thr + Q[Q_THRATE] * ddt)
+    if phase == 3.0:
+        D[D_TAPEX] += ddt
+        t_lift = D[D_TAPEX] - Q[Q_LODELAY]
+        if Q[Q_LOTIME] > 0.0 and 0.0 <= t_lift < Q[Q_LOTIME]:
+            thr = 0.0  # lift-off (ISO 9816 power-off): the throttle closes at once
     D[D_THR] = thr
 
     # --- brakes: a deceleration request turned into pedal and wheel torques
@@ -397,6 +407,13 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
             mu21 = low
         if dirn * (e_y - 0.5 * t2 * ce - a2 * se) > 0.0:
             mu22 = low
+    if Q[Q_PATCHMU] < 1.0:
+        if Q[Q_PATCH0] <= s + P[P_A1] <= Q[Q_PATCH1]:
+            mu11 *= Q[Q_PATCHMU]
+            mu12 *= Q[Q_PATCHMU]
+        if Q[Q_PATCH0] <= s - P[P_A2] <= Q[Q_PATCH1]:
+            mu21 *= Q[Q_PATCHMU]
+            mu22 *= Q[Q_PATCHMU]
     C[C_MU11], C[C_MU12], C[C_MU21], C[C_MU22] = mu11, mu12, mu21, mu22
 
     # --- gears on engine speed, with a minimum time in gear
