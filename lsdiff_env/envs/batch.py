@@ -126,7 +126,11 @@ class CornerBatch:
         st = geom.stations()
         k0 = geom.direction / geom.radius
         table = self.TR[i]
-        build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
+        if geom.is_chicane:
+            build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0, st["s_second"],
+                             geom.lc2, geom.la2, -geom.direction / geom.second_radius)
+        else:
+            build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
         a = params.aero
         qzm = 0.5 * a.rho * a.S * a.cz / params.chassis.m
         drv = sc.driver
@@ -136,7 +140,7 @@ class CornerBatch:
 
         q = self.Q[i]
         q[:] = 0.0
-        q[Q_DIRECTION] = geom.direction
+        q[Q_DIRECTION] = geom.final_direction
         q[Q_S0], q[Q_S1], q[Q_S_APEX] = st["s0"], st["s1"], st["s_apex"]
         q[Q_S2], q[Q_S3], q[Q_S_EXIT] = st["s2"], st["s3"], st["s_exit"]
         q[Q_HALF_WIDTH], q[Q_MU], q[Q_MU_EFF] = geom.half_width, sc.mu, sc.mu_eff

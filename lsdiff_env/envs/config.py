@@ -93,6 +93,9 @@ class CornerConfig:
     patch_mu: Range = 1.0
     patch_at: Range = 0.0
     patch_length: Range = 15.0
+    second_radius: Range | None = None
+    second_turn_angle: Range = math.pi / 2
+    link_length: Range = 10.0
     driver: Mapping[str, Range] | DriverParams | None = None
     control_hz: float = 50.0
     physics_dt: float = 1e-3
@@ -142,6 +145,13 @@ class CornerConfig:
         put(self, "patch_at", _check_range("patch_at", self.patch_at, -100.0, 200.0, "m"))
         put(self, "patch_length", _check_range("patch_length", self.patch_length, 1.0, 200.0,
                                                "m"))
+        put(self, "second_radius", _check_range("second_radius", self.second_radius, 5.0,
+                                                1000.0, "m", allow_none=True))
+        put(self, "second_turn_angle", _check_range("second_turn_angle",
+                                                    self.second_turn_angle, 0.05, math.pi,
+                                                    "rad"))
+        put(self, "link_length", _check_range("link_length", self.link_length, 0.0, 500.0,
+                                              "m"))
         put(self, "control_hz", _check_number("control_hz", self.control_hz, 1.0, 1000.0,
                                               "Hz"))
         put(self, "physics_dt", _check_number("physics_dt", self.physics_dt, 1e-4, 1e-2,
@@ -347,13 +357,21 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     patch = (1.0, 0.0, 0.0)
     if cfg.patch_mu != 1.0:
         patch = (_draw(rng, cfg.patch_mu), _draw(rng, cfg.patch_at), _draw(rng, cfg.patch_length))
+    second = (0.0, 0.0, 0.0)
+    if cfg.second_radius is not None:
+        second = (_draw(rng, cfg.second_radius), _draw(rng, cfg.second_turn_angle),
+                  _draw(rng, cfg.link_length))
     # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
     a_brake = 0.7 * drv.brake_share * mu_eff * 9.81
     brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
     entry_length = brake_dist + 1.5 * v_entry + 20.0
     geom = CornerGeometry(radius=radius, turn_angle=theta, direction=direction,
                           clothoid_share=cfg.clothoid_share, entry_length=entry_length,
-                          exit_distance=cfg.exit_distance, half_width=0.5 * width)
+                          exit_distance=cfg.exit_distance, half_width=0.5 * width,
+                          second_radius=second[0], second_turn_angle=second[1],
+                          link_length=second[2])
+    if geom.is_chicane:  # the exit reward's speed scale is the final corner's grip limit
+        v_grip = grip_limit(params, mu, geom.second_radius)[0]
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,

@@ -71,7 +71,7 @@ from .reward import (
     NTERM,
     TERM_ACTION_RATE,
     TERM_CLUTCH_SLIP,
-    TERM_EXIT_SPEED,
+    TERM_SPEED,
     TERM_FAILURE,
     TERM_NAMES,
     TERM_PROGRESS,
@@ -114,7 +114,7 @@ RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(len(OUTCOME
 E_NAMES = tuple(f"w_{name}" for name in TERM_NAMES) + (
     "sideslip_threshold", "spin_sideslip", "spin_heading", "stall_speed", "half_car_width",
     "control_dt", "driver_steps")
-(E_W_PROGRESS, E_W_EXIT_SPEED, E_W_YAW_RATE, E_W_SIDESLIP, E_W_CLUTCH_SLIP, E_W_ACTION_RATE,
+(E_W_PROGRESS, E_W_SPEED, E_W_YAW_RATE, E_W_SIDESLIP, E_W_CLUTCH_SLIP, E_W_ACTION_RATE,
  E_W_FAILURE, E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED,
  E_HALF_CAR_WIDTH, E_CONTROL_DT, E_DRIVER_STEPS) = range(len(E_NAMES))
 NE = len(E_NAMES)
@@ -231,7 +231,8 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
     tm = terms[i]
     tm[TERM_PROGRESS] = (e[E_W_PROGRESS] * (min(s, Q[i, Q_S_EXIT]) - a_[A_S])
                          / Q[i, Q_S_EXIT])
-    tm[TERM_EXIT_SPEED] = 0.0
+    speed_scale = e[E_W_SPEED] / Q[i, Q_GRIP_SPEED]
+    tm[TERM_SPEED] = speed_scale * (speed - a_[A_SPEED])
     tm[TERM_YAW_RATE] = -e[E_W_YAW_RATE] * yerr * yerr * ctrl_dt
     tm[TERM_SIDESLIP] = (-e[E_W_SIDESLIP] * max(abs(beta) - e[E_SIDESLIP_THRESHOLD], 0.0)
                          * ctrl_dt)
@@ -254,7 +255,7 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         v_exit = a_[A_SPEED] + w * (speed - a_[A_SPEED])
         a_[A_EXIT_SPEED] = v_exit
         a_[A_EXIT_TIME] = a_[A_T] + w * (t - a_[A_T])
-        tm[TERM_EXIT_SPEED] = e[E_W_EXIT_SPEED] * v_exit / Q[i, Q_GRIP_SPEED]
+        tm[TERM_SPEED] = speed_scale * (v_exit - a_[A_SPEED])
     elif abs(beta) > e[E_SPIN_SIDESLIP] or abs(e_psi) > e[E_SPIN_HEADING]:
         out = SPIN
     elif abs(e_y) + e[E_HALF_CAR_WIDTH] > Q[i, Q_HALF_WIDTH]:
@@ -263,6 +264,7 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         out = STALLED
     if SPIN <= out <= STALLED:
         tm[TERM_FAILURE] = -e[E_W_FAILURE]
+        tm[TERM_SPEED] = -speed_scale * a_[A_SPEED]  # a failure earns no speed (score 0)
         a_[A_EXIT_SPEED] = speed if finite else 0.0
         a_[A_EXIT_TIME] = t
     outcome[i] = out

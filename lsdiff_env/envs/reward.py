@@ -33,24 +33,29 @@ TERMS: tuple[RewardTerm, ...] = (
     RewardTerm("progress", 1.0,
                "weight x (distance travelled along the road) / (distance from the start to "
                "the exit line): a finished episode collects the weight once."),
-    RewardTerm("exit_speed", 10.0,
-               "at the exit line only, weight x exit speed / grip-limit speed of the arc "
-               "(the corner's natural speed scale)."),
+    RewardTerm("speed", 10.0,
+               "the benchmark score paid as it is earned: weight x (v_k - v_{k-1}) / "
+               "grip-limit speed of the (final) arc, v_k the car's speed (m/s) after step k, "
+               "the exit speed at the exit line, and 0 when the episode fails. Over an "
+               "episode it sums to weight x (score - entry speed) / grip speed, so the "
+               "return ranks episodes like :func:`lsdiff_env.episode_score`, and the credit "
+               "for speed comes when the speed is gained, not seconds later at the exit "
+               "line."),
     RewardTerm("yaw_rate", 1.0,
                "-weight x (r - u kappa)^2 dt, kappa the road's curvature under the car (yaw "
                "stability against the path's yaw rate; (rad/s)^2 s)."),
     RewardTerm("sideslip", 1.0,
                "-weight x max(|beta| - ``sideslip_threshold``, 0) dt (rad s)."),
-    RewardTerm("clutch_slip", 1.0,
+    RewardTerm("clutch_slip", 0.1,
                f"-weight x clutch slip energy of the step / {CLUTCH_ENERGY_SCALE / 1e3:g} kJ."),
-    RewardTerm("action_rate", 0.01,
+    RewardTerm("action_rate", 0.001,
                "-weight x (a_k - a_{k-1})^2 (zero at the first step)."),
     RewardTerm("failure", 5.0,
                "-weight once, when the episode ends by spin, off_track or stalled."),
 )
 
 TERM_NAMES: tuple[str, ...] = tuple(t.name for t in TERMS)
-(TERM_PROGRESS, TERM_EXIT_SPEED, TERM_YAW_RATE, TERM_SIDESLIP, TERM_CLUTCH_SLIP,
+(TERM_PROGRESS, TERM_SPEED, TERM_YAW_RATE, TERM_SIDESLIP, TERM_CLUTCH_SLIP,
  TERM_ACTION_RATE, TERM_FAILURE) = range(len(TERM_NAMES))
 NTERM = len(TERM_NAMES)
 

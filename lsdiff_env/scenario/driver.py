@@ -377,7 +377,8 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
 
     # --- slide reflex: lift on sideslip beyond beta_lift and on yaw-rate excess, with a lag
     b_ex = max(abs(beta) - Q[Q_BETA_LIFT], 0.0)
-    r_ex = max(dirn * (r - u * kap) - Q[Q_YAW_LIFT], 0.0)
+    turn = dirn if kap == 0.0 else math.copysign(1.0, kap)  # the bend under the car
+    r_ex = max(turn * (r - u * kap) - Q[Q_YAW_LIFT], 0.0)
     z = Q[Q_LIFT_GAIN_BETA] * b_ex + Q[Q_LIFT_GAIN_YAW] * r_ex
     D[D_LIFT] += (z - D[D_LIFT]) * min(ddt / Q[Q_LIFT_LAG], 1.0)
     thr_target *= max(1.0 - D[D_LIFT], 0.0)

@@ -37,7 +37,12 @@ TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs ro
 
 @dataclass(frozen=True)
 class CornerGeometry:
-    """One corner.
+    """One corner, or an S-bend (chicane) of two corners turning opposite ways.
+
+    A second corner (``second_radius`` > 0) follows the first after a straight link of
+    ``link_length`` m and turns the other way by ``second_turn_angle``, with the same
+    clothoid share; the stations ``s_apex``, ``s2``, ``s3`` and the exit line then belong
+    to the second corner (the one whose exit is measured), ``s0`` and ``s1`` to the first.
 
     Attributes
     ----------
@@ -49,6 +54,9 @@ class CornerGeometry:
     entry_length : entry straight, m.
     exit_distance : distance from the corner's end to the exit line, m.
     half_width : half the road width, m.
+    second_radius : arc radius of the second corner, m (0: a single corner).
+    second_turn_angle : heading change of the second corner, rad.
+    link_length : straight between the two corners, m.
     """
 
     radius: float
@@ -58,6 +66,29 @@ class CornerGeometry:
     entry_length: float
     exit_distance: float
     half_width: float
+    second_radius: float = 0.0
+    second_turn_angle: float = 0.0
+    link_length: float = 0.0
+
+    @property
+    def is_chicane(self) -> bool:
+        """Whether a second, opposite corner follows the first."""
+        return self.second_radius > 0.0
+
+    @property
+    def final_direction(self) -> int:
+        """Turn direction of the corner whose exit is measured (+1 left, -1 right)."""
+        return -self.direction if self.is_chicane else self.direction
+
+    @property
+    def lc2(self) -> float:
+        """Length of each clothoid of the second corner, m (0 without one)."""
+        return self.clothoid_share * self.second_radius * self.second_turn_angle
+
+    @property
+    def la2(self) -> float:
+        """Length of the second corner's arc, m (0 without one)."""
+        return self.second_radius * self.second_turn_angle - self.lc2
 
     @property
     def lc(self) -> float:
@@ -75,9 +106,17 @@ class CornerGeometry:
         s1 = s0 + self.lc
         s2 = s1 + self.la
         s3 = s2 + self.lc
+        s_second = math.inf
+        if self.is_chicane:
+            s_second = s3 + self.link_length
+            s2 = s_second + self.lc2 + self.la2
+            s3 = s2 + self.lc2
+            s_apex = s2 - 0.5 * self.la2
+        else:
+            s_apex = 0.5 * (s1 + s2)
         s_exit = s3 + self.exit_distance
-        return {"s0": s0, "s1": s1, "s_apex": 0.5 * (s1 + s2), "s2": s2, "s3": s3,
-                "s_exit": s_exit, "s_end": s_exit + TAIL}
+        return {"s0": s0, "s1": s1, "s_apex": s_apex, "s2": s2, "s3": s3,
+                "s_second": s_second, "s_exit": s_exit, "s_end": s_exit + TAIL}
 
     def n_points(self) -> int:
         """Rows of the centreline table."""
@@ -119,11 +158,14 @@ def _curvature(s: float, s0: float, lc: float, la: float, k0: float) -> float:
 
 @jit
 def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
-                     k0: float) -> None:
+                     k0: float, s0b: float = 1e18, lc2: float = 0.0, la2: float = 0.0,
+                     k0b: float = 0.0) -> None:
     """Fill rows 0..n-1 of ``table`` (columns TR_X..TR_KAPPA) for the corner.
 
-    ``k0`` = direction / R (1/m).  Heading is exact; positions integrate cos/sin of the
-    heading by Simpson's rule over each DS interval (error far below a millimetre).
+    ``k0`` = direction / R (1/m).  A second corner starts at ``s0b`` with clothoids
+    ``lc2``, arc ``la2`` and arc curvature ``k0b`` (its heading and curvature add to the
+    first's; the defaults leave it out).  Heading is exact; positions integrate cos/sin of
+    the heading by Simpson's rule over each DS interval (error far below a millimetre).
     """
     x = 0.0
     y = 0.0
@@ -131,15 +173,17 @@ def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
         s = j * DS
         if j > 0:
             sa = s - DS
-            ha = _heading(sa, s0, lc, la, k0)
-            hm = _heading(sa + 0.5 * DS, s0, lc, la, k0)
-            hb = _heading(s, s0, lc, la, k0)
+            ha = _heading(sa, s0, lc, la, k0) + _heading(sa, s0b, lc2, la2, k0b)
+            hm = (_heading(sa + 0.5 * DS, s0, lc, la, k0)
+                  + _heading(sa + 0.5 * DS, s0b, lc2, la2, k0b))
+            hb = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
             x += DS * (math.cos(ha) + 4.0 * math.cos(hm) + math.cos(hb)) / 6.0
             y += DS * (math.sin(ha) + 4.0 * math.sin(hm) + math.sin(hb)) / 6.0
         table[j, TR_X] = x
         table[j, TR_Y] = y
-        table[j, TR_HEADING] = _heading(s, s0, lc, la, k0)
-        table[j, TR_KAPPA] = _curvature(s, s0, lc, la, k0)
+        table[j, TR_HEADING] = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
+        table[j, TR_KAPPA] = (_curvature(s, s0, lc, la, k0)
+                              + _curvature(s, s0b, lc2, la2, k0b))
 
 
 @jit
