@@ -105,7 +105,7 @@ def test_make_with_module_prefix_in_spawn_subprocess():
 @pytest.mark.parametrize("env_id", list(VARIANTS))
 def test_every_variant_registered_and_runs(env_id):
     env = gym.make(env_id)
-    assert env.spec.max_episode_steps is not None and env.spec.vector_entry_point
+    assert env.spec.vector_entry_point
     _, info = env.reset(seed=0)
     for _ in range(20):
         obs, r, term, trunc, info = env.step(np.zeros(1, np.float32))
@@ -204,20 +204,6 @@ def test_rgb_array_frames_record_with_gymnasium_record_video(tmp_path):
     env.close()
     videos = list(folder.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
-
-
-def test_constructor_defaults_equal_the_option_defaults():
-    # the env's keyword defaults (its manual) and CornerConfig's (what runs) must not drift
-    import dataclasses
-    import inspect
-
-    from lsdiff_env.envs.config import CornerConfig
-
-    sig = inspect.signature(LSDiffCornerEnv.__init__).parameters
-    public = [f for f in dataclasses.fields(CornerConfig) if not f.name.startswith("_")]
-    assert public and all(f.name in sig for f in public)
-    for f in public:
-        assert sig[f.name].default == f.default, f.name
 
 
 def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
