@@ -43,6 +43,28 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "LSDiffWetCorner-v0": {"mu": (0.45, 0.65)},
     # a split-friction exit: the inner half of the road after the apex at half the friction
     "LSDiffSplitExit-v0": {"mu": (0.8, 1.0), "split_mu": 0.5},
+    # an S-bend (a chicane taken fast): a left-right (or right-left) pair, the second
+    # corner the wider one, so the driver accelerates out of the first through the change
+    # of direction, where a locked axle's yaw moment resists the new turn (section 2.2)
+    "LSDiffChicane-v0": {"radius": (25.0, 45.0), "turn_angle": (0.8, 1.2),
+                         "second_radius": (40.0, 80.0), "second_turn_angle": (0.8, 1.2),
+                         "link_length": (0.0, 15.0)},
+    # the ISO 9816 power-off reaction in a turn: accelerating out of the corner, the
+    # driver lifts off at once for 0.4-0.8 s, then squeezes the throttle again
+    "LSDiffLiftOff-v0": {"driver": {"liftoff_delay": (0.8, 1.6),
+                                    "liftoff_time": (0.4, 0.8)}},
+    # a wet or oily patch across the road on the exit (friction x 0.5-0.75 over 5-15 m,
+    # 25-60 m after the apex): not in the driver's plan, not in the observation
+    "LSDiffLowGripPatch-v0": {"patch_mu": (0.5, 0.75), "patch_at": (25.0, 60.0),
+                              "patch_length": (5.0, 15.0)},
+    # power-on oversteer on a damp road: the gt car (more torque than its tyres carry) and
+    # a road driver who floors it (asks 3x the drive its estimate allows) and reacts late
+    # and little to a slide (reflex lag 0.2 s, a third of the lift gain, a third of the
+    # counter-steer): an open inner wheel that spins loses its side force and the tail
+    # steps out; the differential is the stability aid
+    "LSDiffPowerOversteer-v0": {"vehicle": "gt", "mu": (0.55, 0.8),
+                                "driver": {"overask": 3.0, "lift_gain_beta": 2.0,
+                                           "lift_lag": 0.2, "countersteer": 0.3}},
 }
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 from .params import Aero, Brakes, Chassis, Differential, Driveline, TyreParams, Tyres, VehicleParams
 
@@ -81,6 +82,22 @@ def sports() -> VehicleParams:
     )
 
 
+def gt() -> VehicleParams:
+    """The sports car with a tuned twin-turbo engine: more torque than its road tyres can
+    carry (a tuned M4 / AMG GT class coupe): the car of the power-on oversteer scenario.
+
+    Chassis, tyres, gearbox and brakes are :func:`sports`'; the engine map is the sports
+    car's scaled by 1.6 (about 670 N m from 4000 to 5000 rpm, 8000 rpm limit), so in the
+    lower gears the engine can spin both rear tyres at road friction well below 1, as such
+    cars do on a damp exit; the clutch pack is scaled to the torque (p_max 32 kN).
+    """
+    base = sports()
+    d, dfl = base.driveline, base.differential
+    return replace(base, name="gt",
+                   driveline=replace(d, engine_torque=tuple(1.6 * t for t in d.engine_torque)),
+                   differential=replace(dfl, p_max=32000.0))
+
+
 def f1() -> VehicleParams:
     """Chapter 4's F1-like car with downforce.
 
@@ -112,7 +129,8 @@ def f1() -> VehicleParams:
     )
 
 
-_BUILDERS: dict[str, Callable[[], VehicleParams]] = {"compact": compact, "sports": sports, "f1": f1}
+_BUILDERS: dict[str, Callable[[], VehicleParams]] = {"compact": compact, "sports": sports,
+                                                     "gt": gt, "f1": f1}
 PRESETS: tuple[str, ...] = tuple(_BUILDERS)
 
 
