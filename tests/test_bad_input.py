@@ -344,7 +344,7 @@ def test_analysis_functions(call: Callable[[], Any], words: tuple[str, ...]) -> 
 
 # --- gym.make keywords, reset options, actions, vector env arguments -----------------------
 MAKE = [
-    ({"vehicle": "tractor"}, ("option vehicle = 'tractor'", "compact, sports, f1")),
+    ({"vehicle": "tractor"}, ("option vehicle = 'tractor'", "compact, sports, gt, f1")),
     ({"radius": 2.0}, ("option radius = 2.0", "5.0 <= low <= high <= 1000.0 m")),
     ({"radius": (70.0, 30.0)}, ("option radius", "low <= high")),
     ({"mu": "dry"}, ("option mu = 'dry'", "1.5")),
@@ -362,9 +362,8 @@ MAKE = [
     ({"driver": 5}, ("option driver = 5", "DriverParams")),
     ({"control_hz": "50"}, ("option control_hz = '50'", "Hz")),
     ({"split_mu": 0.0}, ("option split_mu = 0.0", "0.0 < value <= 1.0")),
-    ({"reward_weights": {"exit_speed": "big"}}, ("reward_weights['exit_speed'] = 'big'",
-                                                 "number")),
-    ({"reward_weights": {"speed": 1.0}}, ("reward_weights", "unknown keys ['speed']")),
+    ({"reward_weights": {"speed": "big"}}, ("reward_weights['speed'] = 'big'", "number")),
+    ({"reward_weights": {"exit_speed": 1.0}}, ("reward_weights", "unknown keys ['exit_speed']")),
     ({"driver": {"overask": (1.0, 1e300)}}, ("driver['overask']", "out of range")),
     ({"wheels": 4}, ("unknown option(s) ['wheels']",)),
     ({"stall_speed": 15.0, "entry_speed": 10.0}, ("stall_speed", "entry_speed")),

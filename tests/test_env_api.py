@@ -132,7 +132,7 @@ def test_out_of_range_actions_are_clipped():
     ({"vehicle": "bus"}, "vehicle"), ({"radius": -3.0}, "radius"),
     ({"radius": (70.0, 30.0)}, "radius"), ({"mu": float("nan")}, "mu"),
     ({"direction": "up"}, "direction"), ({"spin_sideslip": 0.2}, "spin_sideslip"),
-    ({"control_hz": 33.0}, "control_hz"), ({"reward_weights": {"speed": 1.0}}, "reward"),
+    ({"control_hz": 33.0}, "control_hz"), ({"reward_weights": {"exit_speed": 1.0}}, "reward"),
     ({"driver": {"gain": 1.0}}, "driver"), ({"split_mu": 0.0}, "split_mu"),
 ])
 def test_bad_options_raise_naming_the_option(kwargs, match):

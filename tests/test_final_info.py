@@ -12,7 +12,7 @@ from lsdiff_env.envs.corner import LSDiffCornerEnv
 
 
 def _episode(action: float, seed: int = 0) -> dict:
-    env = gym.make("LSDiffCorner-v0")
+    env = gym.make("LSDiffCorner-v0", reward_weights={"clutch_slip": 1.0})
     env.reset(seed=seed)
     heat = 0.0
     while True:

@@ -32,7 +32,7 @@ def test_f1_preset_has_the_published_figures():
 
 
 def test_unknown_preset_lists_the_names():
-    with pytest.raises(ValueError, match="compact, sports, f1"):
+    with pytest.raises(ValueError, match="compact, sports, gt, f1"):
         lsdiff_env.get_preset("tractor")
 
 

@@ -115,7 +115,7 @@ def _check_range_each(obj: object, name: str, rng: Range) -> None:
 
 
 # --- physical ranges --------------------------------------------------------------------
-# Each range admits every preset (compact, sports, f1) with a wide margin and anything from
+# Each range admits every preset (compact, sports, gt, f1) with a wide margin and anything from
 # a kart to a heavy truck, and refuses the same number in a usual wrong unit (mm or cm
 # instead of m, tonnes instead of kg, rpm instead of rad/s, kN instead of N).
 
