@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-import lsdiff_env  # noqa: F401
 from lsdiff_env.envs import LSDiffCornerVectorEnv
+from lsdiff_env.envs.registration import VARIANTS  # noqa: F401
 
 N = 3
 STEPS = 700  # long enough for every lane to finish an episode and autoreset
@@ -150,7 +150,7 @@ def test_parallel_kernel_lanes_equal_single_envs():
     """N >= 32 runs the prange kernel: still bit for bit equal to single envs."""
     n, steps = 32, 120
     acts = _actions(steps, n, seed=1)
-    venv = LSDiffCornerVectorEnv(num_envs=n)
+    venv = LSDiffCornerVectorEnv(num_envs=n, **VARIANTS["LSDiffCorner-v0"])  # the mix
     vobs, _ = venv.reset(seed=0)
     singles = [gym.make("LSDiffCorner-v0") for _ in range(n)]
     sobs = np.array([e.reset(seed=i)[0] for i, e in enumerate(singles)])

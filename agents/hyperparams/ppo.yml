@@ -21,7 +21,12 @@ LSDiffCorner-v0: &lsdiff
   max_grad_norm: 0.5
   policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
 
+LSDiffCornerExit-v0: *lsdiff
 LSDiffHairpin-v0: *lsdiff
 LSDiffF1Corner-v0: *lsdiff
 LSDiffWetCorner-v0: *lsdiff
 LSDiffSplitExit-v0: *lsdiff
+LSDiffChicane-v0: *lsdiff
+LSDiffLiftOff-v0: *lsdiff
+LSDiffLowGripPatch-v0: *lsdiff
+LSDiffPowerOversteer-v0: *lsdiff

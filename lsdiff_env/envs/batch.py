@@ -116,8 +116,8 @@ class CornerBatch:
         picks, wheels rolling, the differential LOCKED (equal rear wheel speeds, which is
         consistent with any clutch force on a straight line) and the actuator at ``p0`` N.
         """
-        cfg = self.config if cfg is None else cfg
-        sc = draw_scenario(rng, cfg)
+        sc = draw_scenario(rng, self.config if cfg is None else cfg)
+        cfg = sc.config  # with a mix: the drawn entry's options
         params = cfg.vehicle_params()
         vb = self.vehicle
         if vb.params[i] is not params:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import Field, dataclass, field, fields, replace
 from typing import Any
 
@@ -165,6 +165,9 @@ class CornerConfig:
                                           low=1.0, high=1e9, unit="N/s")
     sensor_noise: Range = _option(0.0, "range", "range", "observation noise std "
                                   "(normalised units)", low=0.0, high=1.0)
+    mix: Sequence[Mapping[str, Any]] | None = _option(
+        None, "other", "list/None", "scenarios of a mix: option dicts, one drawn per episode "
+        "(uniformly) and applied on top of the other options (None: no mix)")
     reward_weights: Mapping[str, float] | None = _option(
         None, "other", "dict/None", "weights of the reward terms by name (None: the defaults "
         "under Rewards)")
@@ -186,6 +189,7 @@ class CornerConfig:
     _driver: DriverParams = field(default_factory=DriverParams, repr=False)
     _driver_ranges: tuple[tuple[str, tuple[float, float]], ...] = field(default=(), repr=False)
     _weights: tuple[tuple[str, float], ...] = field(default=(), repr=False)
+    _mix: tuple[CornerConfig, ...] = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.vehicle, str):
@@ -261,6 +265,7 @@ class CornerConfig:
         if self.sideslip_threshold >= self.spin_sideslip:
             raise ValueError(f"option sideslip_threshold = {self.sideslip_threshold} must be "
                              f"below spin_sideslip = {self.spin_sideslip} (rad)")
+        put(self, "_mix", self._mix_configs())
         # reward weights
         weights = dict(DEFAULT_WEIGHTS)
         if self.reward_weights is not None:
@@ -280,6 +285,28 @@ class CornerConfig:
             raise ValueError(f"options entry_speed = {self.entry_speed} and stall_speed = "
                              f"{self.stall_speed} are incompatible: the entry speed must stay "
                              f"above stall_speed (m/s), else every episode ends 'stalled'")
+
+    def _mix_configs(self) -> tuple[CornerConfig, ...]:
+        """The validated configs of the ``mix`` entries (each: these options plus the
+        entry's)."""
+        if self.mix is None:
+            return ()
+        how = ("expected a non-empty list of option dicts, e.g. [{'mu': (0.45, 0.65)}, "
+               "{'split_mu': 0.5}]")
+        if isinstance(self.mix, Mapping | str) or not isinstance(self.mix, Sequence) or (
+                not self.mix):
+            raise ValueError(f"option mix = {self.mix!r} is invalid: {how}")
+        known = {f.name for f in option_fields()} - {"mix", *CONSTRUCTOR_ONLY}
+        configs = []
+        for k, entry in enumerate(self.mix):
+            if not isinstance(entry, Mapping):
+                raise ValueError(f"option mix[{k}] = {entry!r} is invalid: {how}")
+            bad = sorted(set(entry) - known)
+            if bad:
+                raise ValueError(f"option mix[{k}] has unknown or fixed keys {bad}: a mix entry "
+                                 f"takes the scenario options {sorted(known)}")
+            configs.append(replace(self, mix=None, **dict(entry)))
+        return tuple(configs)
 
     # ------------------------------------------------------------------------------------
     @property
@@ -407,6 +434,8 @@ class Scenario:
     actuator_rate: float
     sensor_noise: float
     patch: tuple[float, float, float]
+    config: CornerConfig
+    mix_index: int = -1
 
     def summary(self) -> dict[str, float | str]:
         g = self.geometry
@@ -417,7 +446,8 @@ class Scenario:
                 **({"second_radius": g.second_radius, "second_turn_angle": g.second_turn_angle,
                     "link_length": g.link_length} if g.is_chicane else {}),
                 **({"patch_mu": self.patch[0], "patch_at": self.patch[1],
-                    "patch_length": self.patch[2]} if self.patch[0] < 1.0 else {})}
+                    "patch_length": self.patch[2]} if self.patch[0] < 1.0 else {}),
+                **({"mix_index": self.mix_index} if self.mix_index >= 0 else {})}
 
 
 def top_speed_estimate(params: VehicleParams) -> float:
@@ -427,6 +457,15 @@ def top_speed_estimate(params: VehicleParams) -> float:
 
 
 def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
+    """Draw one episode's scenario from ``rng``; with a ``mix``, first the entry
+    (uniformly), then that entry's scenario (:func:`_draw_one`)."""
+    if cfg._mix:
+        k = int(rng.integers(len(cfg._mix)))
+        return replace(_draw_one(rng, cfg._mix[k]), mix_index=k)
+    return _draw_one(rng, cfg)
+
+
+def _draw_one(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     """Draw one episode's scenario from ``rng`` (always in the same order: radius,
     turn angle, direction, mu, aggressiveness, entry speed, track width, the driver's
     ranged parameters in name order, actuator lag, actuator rate, sensor noise, the patch
@@ -487,4 +526,4 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
                     actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise,
-                    patch=patch)
+                    patch=patch, config=cfg)

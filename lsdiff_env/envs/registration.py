@@ -24,8 +24,9 @@ def episode_steps(control_hz: float) -> int:
 
 #: id -> keyword arguments that make the variant (on top of the defaults)
 VARIANTS: dict[str, dict[str, Any]] = {
-    # the default scenario: sports car, 90 deg, R 30-70 m, mu 0.7-1.0, random direction
-    "LSDiffCorner-v0": {},
+    # exit traction: the sports car in a 90 deg corner, R 30-70 m, mu 0.7-1.0, random
+    # direction (the options' defaults; LSDiffCorner-v0 before the scenario mix)
+    "LSDiffCornerExit-v0": {},
     # a tight 180 deg hairpin: low speed, high yaw rate, the inner rear wheel unloads
     "LSDiffHairpin-v0": {"radius": (12.0, 20.0), "turn_angle": math.pi,
                          "entry_speed_factor": (1.4, 1.8)},
@@ -66,6 +67,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
                                 "driver": {"overask": 3.0, "lift_gain_beta": 2.0,
                                            "lift_lag": 0.2, "countersteer": 0.3}},
 }
+#: the slices of the flagship: every scenario of the sports-car family (one car's control
+#: unit, as a real eLSD is calibrated for one car; the F1 car keeps its own id)
+FLAGSHIP_SLICES: tuple[str, ...] = tuple(k for k in VARIANTS if k != "LSDiffF1Corner-v0")
+#: the flagship draws one of its slices per episode, so a controller must handle them all
+VARIANTS = {"LSDiffCorner-v0": {"mix": tuple(VARIANTS[k] for k in FLAGSHIP_SLICES)},
+            **VARIANTS}
 
 
 def register_envs() -> None:
