@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import Field, dataclass, field, fields, replace
 from typing import Any
 
@@ -136,6 +136,20 @@ class CornerConfig:
                                    low=5.0, high=500.0, unit="m")
     split_mu: float = _option(1.0, "number", "float", "friction scale of the road's inner "
                               "half after the apex", low=0.0, high=1.0, low_open=True)
+    patch_mu: Range = _option(1.0, "range", "range", "friction scale of a low-friction patch "
+                              "across the road (1: no patch)", low=0.1, high=1.0)
+    patch_at: Range = _option(0.0, "range", "range", "start of the patch after the (final) "
+                              "apex", low=-100.0, high=200.0, unit="m")
+    patch_length: Range = _option(15.0, "range", "range", "length of the patch", low=1.0,
+                                  high=200.0, unit="m")
+    second_radius: Range | None = _option(
+        None, "range", "range/None", "arc radius of a second corner turning the other way "
+        "(an S-bend; None: one corner)", low=5.0, high=1000.0, unit="m")
+    second_turn_angle: Range = _option(math.pi / 2, "range", "range", "angle of the second "
+                                       "corner", low=0.05, high=math.pi, unit="rad",
+                                       default_text="pi/2", bounds_text="0.05..pi rad")
+    link_length: Range = _option(10.0, "range", "range", "straight between the two corners",
+                                 low=0.0, high=500.0, unit="m")
     driver: Mapping[str, Range] | DriverParams | None = _option(
         None, "other", "dict/params", "DriverParams fields, each a number or a range (None: "
         "the defaults)")
@@ -151,6 +165,9 @@ class CornerConfig:
                                           low=1.0, high=1e9, unit="N/s")
     sensor_noise: Range = _option(0.0, "range", "range", "observation noise std "
                                   "(normalised units)", low=0.0, high=1.0)
+    mix: Sequence[Mapping[str, Any]] | None = _option(
+        None, "other", "list/None", "scenarios of a mix: option dicts, one drawn per episode "
+        "(uniformly) and applied on top of the other options (None: no mix)")
     reward_weights: Mapping[str, float] | None = _option(
         None, "other", "dict/None", "weights of the reward terms by name (None: the defaults "
         "under Rewards)")
@@ -172,6 +189,7 @@ class CornerConfig:
     _driver: DriverParams = field(default_factory=DriverParams, repr=False)
     _driver_ranges: tuple[tuple[str, tuple[float, float]], ...] = field(default=(), repr=False)
     _weights: tuple[tuple[str, float], ...] = field(default=(), repr=False)
+    _mix: tuple[CornerConfig, ...] = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.vehicle, str):
@@ -247,6 +265,7 @@ class CornerConfig:
         if self.sideslip_threshold >= self.spin_sideslip:
             raise ValueError(f"option sideslip_threshold = {self.sideslip_threshold} must be "
                              f"below spin_sideslip = {self.spin_sideslip} (rad)")
+        put(self, "_mix", self._mix_configs())
         # reward weights
         weights = dict(DEFAULT_WEIGHTS)
         if self.reward_weights is not None:
@@ -266,6 +285,28 @@ class CornerConfig:
             raise ValueError(f"options entry_speed = {self.entry_speed} and stall_speed = "
                              f"{self.stall_speed} are incompatible: the entry speed must stay "
                              f"above stall_speed (m/s), else every episode ends 'stalled'")
+
+    def _mix_configs(self) -> tuple[CornerConfig, ...]:
+        """The validated configs of the ``mix`` entries (each: these options plus the
+        entry's)."""
+        if self.mix is None:
+            return ()
+        how = ("expected a non-empty list of option dicts, e.g. [{'mu': (0.45, 0.65)}, "
+               "{'split_mu': 0.5}]")
+        if isinstance(self.mix, Mapping | str) or not isinstance(self.mix, Sequence) or (
+                not self.mix):
+            raise ValueError(f"option mix = {self.mix!r} is invalid: {how}")
+        known = {f.name for f in option_fields()} - {"mix", *CONSTRUCTOR_ONLY}
+        configs = []
+        for k, entry in enumerate(self.mix):
+            if not isinstance(entry, Mapping):
+                raise ValueError(f"option mix[{k}] = {entry!r} is invalid: {how}")
+            bad = sorted(set(entry) - known)
+            if bad:
+                raise ValueError(f"option mix[{k}] has unknown or fixed keys {bad}: a mix entry "
+                                 f"takes the scenario options {sorted(known)}")
+            configs.append(replace(self, mix=None, **dict(entry)))
+        return tuple(configs)
 
     # ------------------------------------------------------------------------------------
     @property
@@ -392,13 +433,21 @@ class Scenario:
     actuator_tau: float
     actuator_rate: float
     sensor_noise: float
+    patch: tuple[float, float, float]
+    config: CornerConfig
+    mix_index: int = -1
 
     def summary(self) -> dict[str, float | str]:
         g = self.geometry
         return {"radius": g.radius, "turn_angle": g.turn_angle,
                 "direction": "left" if g.direction > 0 else "right", "mu": self.mu,
                 "aggressiveness": self.aggressiveness, "entry_speed": self.entry_speed,
-                "grip_speed": self.v_grip, "apex_speed_target": self.v_apex}
+                "grip_speed": self.v_grip, "apex_speed_target": self.v_apex,
+                **({"second_radius": g.second_radius, "second_turn_angle": g.second_turn_angle,
+                    "link_length": g.link_length} if g.is_chicane else {}),
+                **({"patch_mu": self.patch[0], "patch_at": self.patch[1],
+                    "patch_length": self.patch[2]} if self.patch[0] < 1.0 else {}),
+                **({"mix_index": self.mix_index} if self.mix_index >= 0 else {})}
 
 
 def top_speed_estimate(params: VehicleParams) -> float:
@@ -408,10 +457,20 @@ def top_speed_estimate(params: VehicleParams) -> float:
 
 
 def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
+    """Draw one episode's scenario from ``rng``; with a ``mix``, first the entry
+    (uniformly), then that entry's scenario (:func:`_draw_one`)."""
+    if cfg._mix:
+        k = int(rng.integers(len(cfg._mix)))
+        return replace(_draw_one(rng, cfg._mix[k]), mix_index=k)
+    return _draw_one(rng, cfg)
+
+
+def _draw_one(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     """Draw one episode's scenario from ``rng`` (always in the same order: radius,
     turn angle, direction, mu, aggressiveness, entry speed, track width, the driver's
-    ranged parameters in name order, actuator lag, actuator rate, sensor noise; a fixed
-    option draws nothing)."""
+    ranged parameters in name order, actuator lag, actuator rate, sensor noise, the patch
+    (friction, start, length) and the second corner (radius, angle, link); a fixed option
+    draws nothing, and the patch and the second corner draw nothing when absent)."""
     from ..vehicle.driveline import gear_for_speed
 
     params = cfg.vehicle_params()
@@ -445,14 +504,26 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     act_rate = (dfl.actuator_rate if cfg.actuator_rate is None
                 else _draw(rng, cfg.actuator_rate))
     noise = _draw(rng, cfg.sensor_noise)
+    patch = (1.0, 0.0, 0.0)
+    if cfg.patch_mu != 1.0:
+        patch = (_draw(rng, cfg.patch_mu), _draw(rng, cfg.patch_at), _draw(rng, cfg.patch_length))
+    second = (0.0, 0.0, 0.0)
+    if cfg.second_radius is not None:
+        second = (_draw(rng, cfg.second_radius), _draw(rng, cfg.second_turn_angle),
+                  _draw(rng, cfg.link_length))
     # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
     a_brake = 0.7 * drv.brake_share * mu_eff * G_ACC
     brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
     entry_length = brake_dist + 1.5 * v_entry + 20.0
     geom = CornerGeometry(radius=radius, turn_angle=theta, direction=direction,
                           clothoid_share=cfg.clothoid_share, entry_length=entry_length,
-                          exit_distance=cfg.exit_distance, half_width=0.5 * width)
+                          exit_distance=cfg.exit_distance, half_width=0.5 * width,
+                          second_radius=second[0], second_turn_angle=second[1],
+                          link_length=second[2])
+    if geom.is_chicane:  # the exit reward's speed scale is the final corner's grip limit
+        v_grip = grip_limit(params, mu, geom.second_radius)[0]
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
-                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise)
+                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise,
+                    patch=patch, config=cfg)

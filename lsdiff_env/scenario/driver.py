@@ -159,6 +159,9 @@ class DriverParams:
     speed_gain: float = 2.0
     brake_share: float = 0.85
     update_dt: float = 0.01
+    exit_caution: float = 1.0
+    liftoff_delay: float = 0.0
+    liftoff_time: float = 0.0
 
     def __post_init__(self) -> None:
         for name, rng in _DRIVER_RANGES.items():
@@ -209,15 +212,18 @@ _DRIVER_RANGES: dict[str, Range] = {
 SCENARIO_NAMES = (
     "direction", "s0", "s1", "s_apex", "s2", "s3", "s_exit", "half_width", "mu", "mu_eff",
     "qz_per_mass", "entry_speed", "apex_speed", "grip_speed", "split_mu", "radius",
+    "patch_mu", "patch_start", "patch_end",
 )
 #: every column of Q: the scenario columns, then one per :class:`DriverParams` field
 Q_NAMES = SCENARIO_NAMES + tuple(f.name for f in fields(DriverParams))
 (Q_DIRECTION, Q_S0, Q_S1, Q_S_APEX, Q_S2, Q_S3, Q_S_EXIT, Q_HALF_WIDTH, Q_MU, Q_MU_EFF,
  Q_QZ_PER_MASS, Q_ENTRY_SPEED, Q_APEX_SPEED, Q_GRIP_SPEED, Q_SPLIT_MU, Q_RADIUS,
+ Q_PATCH_MU, Q_PATCH_START, Q_PATCH_END,
  Q_PREVIEW_TIME, Q_PREVIEW_MIN, Q_YAW_DAMPING, Q_MAX_STEER, Q_STEER_RATE, Q_COUNTERSTEER,
  Q_COUNTERSTEER_BETA, Q_OVERASK, Q_BETA_LIFT, Q_LIFT_GAIN_BETA, Q_YAW_LIFT, Q_LIFT_GAIN_YAW,
  Q_LIFT_LAG, Q_THROTTLE_RATE, Q_UPSHIFT, Q_DOWNSHIFT, Q_MIN_GEAR_TIME, Q_SPEED_GAIN,
- Q_BRAKE_SHARE, Q_UPDATE_DT) = range(len(Q_NAMES))
+ Q_BRAKE_SHARE, Q_UPDATE_DT, Q_EXIT_CAUTION, Q_LIFTOFF_DELAY,
+ Q_LIFTOFF_TIME) = range(len(Q_NAMES))
 NQ = len(Q_NAMES)
 FIRST_DRIVER_COLUMN = len(SCENARIO_NAMES)  # first driver column
 
@@ -227,9 +233,9 @@ FIRST_DRIVER_COLUMN = len(SCENARIO_NAMES)  # first driver column
 #: :data:`PHASES`), physics steps to its next update, path frame (station s, lateral
 #: offset e_y, heading error e_psi, road curvature under the car)
 D_NAMES = ("track_index", "steer", "throttle", "pedal", "lift", "time_in_gear", "phase",
-           "countdown", "s", "e_y", "e_psi", "kappa")
+           "countdown", "s", "e_y", "e_psi", "kappa", "time_after_apex")
 (D_TRACK_INDEX, D_STEER, D_THROTTLE, D_PEDAL, D_LIFT, D_TIME_IN_GEAR, D_PHASE, D_COUNTDOWN,
- D_S, D_EY, D_EPSI, D_KAPPA) = range(len(D_NAMES))
+ D_S, D_EY, D_EPSI, D_KAPPA, D_TIME_AFTER_APEX) = range(len(D_NAMES))
 ND = len(D_NAMES)
 
 
@@ -387,19 +393,25 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     else:
         phase = 3.0
         fz2 = 2.0 * P[P_FZ2_STATIC] + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
-        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
+        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), Q[Q_EXIT_CAUTION] * abs(k_cmd))
         cap = math.sqrt(max((Q[Q_MU_EFF] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
     D[D_PHASE] = phase
 
     # --- slide reflex: lift on sideslip beyond beta_lift and on yaw-rate excess, with a lag
     b_ex = max(abs(beta) - Q[Q_BETA_LIFT], 0.0)
-    r_ex = max(dirn * (r - u * kap) - Q[Q_YAW_LIFT], 0.0)
+    turn = dirn if kap == 0.0 else math.copysign(1.0, kap)  # the bend under the car
+    r_ex = max(turn * (r - u * kap) - Q[Q_YAW_LIFT], 0.0)
     z = Q[Q_LIFT_GAIN_BETA] * b_ex + Q[Q_LIFT_GAIN_YAW] * r_ex
     D[D_LIFT] += (z - D[D_LIFT]) * min(ddt / Q[Q_LIFT_LAG], 1.0)
     thr_target *= max(1.0 - D[D_LIFT], 0.0)
     thr = D[D_THROTTLE]
     thr = min(thr_target, thr + Q[Q_THROTTLE_RATE] * ddt)
+    if phase == 3.0:
+        D[D_TIME_AFTER_APEX] += ddt
+        t_lift = D[D_TIME_AFTER_APEX] - Q[Q_LIFTOFF_DELAY]
+        if Q[Q_LIFTOFF_TIME] > 0.0 and 0.0 <= t_lift < Q[Q_LIFTOFF_TIME]:
+            thr = 0.0  # lift-off (ISO 9816 power-off): the throttle closes at once
     D[D_THROTTLE] = thr
 
     # --- brakes: a deceleration request turned into pedal and wheel torques
@@ -435,6 +447,15 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
             mu21 = low
         if dirn * (e_y - 0.5 * t2 * ce - a2 * se) > 0.0:
             mu22 = low
+    # --- a low-friction patch across the road between two stations (not in the driver's plan)
+    patch = Q[Q_PATCH_MU]
+    if patch < 1.0:
+        if Q[Q_PATCH_START] <= s + P[P_A1] <= Q[Q_PATCH_END]:
+            mu11 *= patch
+            mu12 *= patch
+        if Q[Q_PATCH_START] <= s - P[P_A2] <= Q[Q_PATCH_END]:
+            mu21 *= patch
+            mu22 *= patch
     C[C_MU11], C[C_MU12], C[C_MU21], C[C_MU22] = mu11, mu12, mu21, mu22
 
     # --- gears on engine speed, with a minimum time in gear
