@@ -6,13 +6,13 @@
 # n_steps * n_envs steps per rollout; batch_size must divide it.
 LSDiffCorner-v0: &lsdiff
   n_envs: 16
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 3e6
   policy: MlpPolicy
   normalize: {norm_obs: true, norm_reward: true}
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   learning_rate: lin_3e-4
   clip_range: 0.2

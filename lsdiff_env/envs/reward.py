@@ -41,14 +41,14 @@ TERMS: tuple[RewardTerm, ...] = (
                "return ranks episodes like :func:`lsdiff_env.episode_score`, and the credit "
                "for speed comes when the speed is gained, not seconds later at the exit "
                "line."),
-    RewardTerm("yaw_rate", 1.0,
+    RewardTerm("yaw_rate", 0.1,
                "-weight x (r - u kappa)^2 dt, kappa the road's curvature under the car (yaw "
                "stability against the path's yaw rate; (rad/s)^2 s)."),
-    RewardTerm("sideslip", 1.0,
+    RewardTerm("sideslip", 0.1,
                "-weight x max(|beta| - ``sideslip_threshold``, 0) dt (rad s)."),
     RewardTerm("clutch_slip", 0.1,
                f"-weight x clutch slip energy of the step / {CLUTCH_ENERGY_SCALE / 1e3:g} kJ."),
-    RewardTerm("action_rate", 0.001,
+    RewardTerm("action_rate", 1e-4,
                "-weight x (a_k - a_{k-1})^2 (zero at the first step)."),
     RewardTerm("failure", 5.0,
                "-weight once, when the episode ends by spin, off_track or stalled."),
