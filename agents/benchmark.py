@@ -118,19 +118,20 @@ def run_suite(controllers: Mapping[str, Controller], env_ids: Sequence[str], see
 # the oracle's headroom
 def read_oracle(path: str | Path, env_ids: Sequence[str],
                 seeds: Sequence[int]) -> dict[str, dict[str, float]]:
-    """Read the oracle's result (the JSON line of ``benchmarks/headroom.py``).
+    """Read the oracle's result: the JSON line of ``benchmarks/headroom.py``.
 
-    The file holds one JSON object (the last non-empty line is read, so a log with the
-    JSON line at its end works) with these fields::
+    The file's last non-empty line (so its whole stdout log works too) is the JSON object
+    that ``headroom.py`` prints and writes with ``--json``; per env id this reads::
 
-        {"seeds": [int, ...] or "A:B",   # the episode seeds (A:B is range(A, B))
-         "by_env": {env_id: {"oracle_score": float,     # oracle's mean score, m/s
-                             "best_rule_score": float,  # best simple rule's mean, m/s
-                             "best_rule": str}}}        # its name (optional)
+        {"envs": {env_id: {"seeds": [int, ...],                  # its evaluation seeds
+                           "oracle_mean_score": float,          # m/s
+                           "best_simple_rule_mean_score": float,  # m/s
+                           "best_simple_rule": str, ...}}}      # e.g. "phase rule"
 
-    The seeds must be exactly ``seeds`` (the headroom is measured on the same episodes)
-    and every id of ``env_ids`` must be present. Returns ``{env_id: {"oracle_score",
-    "best_rule_score", "best_rule"}}``; anything else raises ``ValueError`` naming the
+    Every id of ``env_ids`` must be present with exactly ``seeds`` (the headroom must be
+    measured on the same episodes). Returns ``{env_id: {"oracle_score",
+    "best_rule_score", "best_rule"}}`` (``best_rule`` with underscores, so "phase rule"
+    names the ``phase_rule`` controller); anything else raises ``ValueError`` naming the
     problem.
     """
     path = Path(path)
@@ -145,26 +146,28 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
         data = json.loads(lines[-1])
     except json.JSONDecodeError as err:
         raise ValueError(f"--oracle {path}: the last line is not JSON ({err})") from None
-    if not isinstance(data, dict) or "seeds" not in data or "by_env" not in data:
-        raise ValueError(f"--oracle {path}: expected a JSON object with keys 'seeds' and "
-                         f"'by_env' (benchmarks/headroom.py's JSON line)")
-    file_seeds = _parse_seeds(data["seeds"], path)
-    if file_seeds != [int(s) for s in seeds]:
-        raise ValueError(f"--oracle {path}: its seeds {_seed_range(file_seeds)} are not this "
-                         f"run's {_seed_range(seeds)}; run headroom.py and lsdiff-bench on the "
-                         f"same seeds (same --seed and --episodes)")
-    by_env = data["by_env"]
+    if not isinstance(data, dict) or not isinstance(data.get("envs"), dict):
+        raise ValueError(f"--oracle {path}: expected a JSON object with the key 'envs' "
+                         f"(benchmarks/headroom.py's JSON line)")
     out: dict[str, dict[str, Any]] = {}
     for env_id in env_ids:
-        entry = by_env.get(env_id) if isinstance(by_env, dict) else None
+        entry = data["envs"].get(env_id)
         if not isinstance(entry, dict):
-            raise ValueError(f"--oracle {path}: no entry for {env_id!r} in 'by_env'")
-        row: dict[str, Any] = {"best_rule": str(entry.get("best_rule", "best rule"))}
-        for key in ("oracle_score", "best_rule_score"):
-            value = entry.get(key)
+            raise ValueError(f"--oracle {path}: no entry for {env_id!r} in 'envs'; run "
+                             f"headroom.py with --env {env_id} (or --env suite)")
+        file_seeds = _parse_seeds(entry.get("seeds"), path)
+        if file_seeds != [int(s) for s in seeds]:
+            raise ValueError(f"--oracle {path}: {env_id}'s seeds {_seed_range(file_seeds)} "
+                             f"are not this run's {_seed_range(seeds)}; run headroom.py and "
+                             f"lsdiff-bench on the same seeds (same --seed and --episodes)")
+        row: dict[str, Any] = {
+            "best_rule": str(entry.get("best_simple_rule", "best rule")).replace(" ", "_")}
+        for key, field in (("oracle_score", "oracle_mean_score"),
+                           ("best_rule_score", "best_simple_rule_mean_score")):
+            value = entry.get(field)
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not math.isfinite(value):
-                raise ValueError(f"--oracle {path}: by_env[{env_id!r}][{key!r}] = {value!r}: "
+                raise ValueError(f"--oracle {path}: envs[{env_id!r}][{field!r}] = {value!r}: "
                                  f"expected a finite number (mean score, m/s)")
             row[key] = float(value)
         out[env_id] = row

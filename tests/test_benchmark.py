@@ -182,9 +182,10 @@ def test_episode_start_marks_first_observations() -> None:
 
 def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     seeds = eval_seeds(3, 2)
-    oracle = {"seeds": f"{seeds[0]}:{seeds[-1] + 1}",
-              "by_env": {"LSDiffCorner-v0": {"oracle_score": 40.0, "best_rule_score": 20.0,
-                                             "best_rule": "open"}}}
+    oracle = {"benchmark": "headroom",  # the fields benchmarks/headroom.py writes
+              "envs": {"LSDiffCorner-v0": {"seeds": list(seeds), "oracle_mean_score": 40.0,
+                                           "best_simple_rule_mean_score": 20.0,
+                                           "best_simple_rule": "open"}}}
     (tmp_path / "oracle.json").write_text("log line\n" + json.dumps(oracle) + "\n")
     args = ("--seed", "3", "--no-plots", "--oracle", str(tmp_path / "oracle.json"))
     kw = {"controllers": "open,passive", "envs": "LSDiffCorner-v0", "episodes": 2}
@@ -279,12 +280,12 @@ def test_out_must_be_a_folder_and_oracle_strict(tmp_path: Path,
     seeds = eval_seeds(0, 2)
     path = tmp_path / "oracle.json"
     for data, message in [
-        ({"seeds": seeds}, "'by_env'"),
-        ({"seeds": eval_seeds(1, 2), "by_env": {}}, "same seeds"),
-        ({"seeds": seeds, "by_env": {}}, "no entry for 'LSDiffCorner-v0'"),
-        ({"seeds": seeds, "by_env": {"LSDiffCorner-v0": {"oracle_score": "40",
-                                                         "best_rule_score": 1.0}}},
-         "oracle_score"),
+        ({"seeds": seeds}, "'envs'"),
+        ({"envs": {"LSDiffCorner-v0": {"seeds": eval_seeds(1, 2)}}}, "same seeds"),
+        ({"envs": {}}, "no entry for 'LSDiffCorner-v0'"),
+        ({"envs": {"LSDiffCorner-v0": {"seeds": seeds, "oracle_mean_score": "40",
+                                       "best_simple_rule_mean_score": 1.0}}},
+         "oracle_mean_score"),
     ]:
         path.write_text(json.dumps(data))
         with pytest.raises(ValueError, match=message):

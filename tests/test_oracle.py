@@ -145,6 +145,12 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert h["n"] == 2 and math.isclose(
         h["mps"], res["oracle_mean_score"] - res["best_simple_rule_mean_score"], abs_tol=1e-9)
     assert h["ci95_mps"][0] <= h["mps"] <= h["ci95_mps"][1]
+    # lsdiff-bench --oracle reads exactly this file
+    from agents.benchmark import read_oracle
+    from agents.suite import eval_seeds
+    entry = read_oracle(out, [ENV], eval_seeds(0, 2))[ENV]
+    assert entry["oracle_score"] == res["oracle_mean_score"]
+    assert entry["best_rule"] == res["best_simple_rule"].replace(" ", "_")
 
 
 @pytest.mark.parametrize("argv, match", [
