@@ -82,11 +82,19 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     after the apex asks for ``overask`` (2) times the drive force its estimate says the
     rear axle can carry (less while the car has run wide), counter-steering and lifting
     when the car slides (see :mod:`lsdiff_env.scenario.driver`).  The driver never sees the
-    differential's command.  With the defaults (aggressiveness 0.92-0.98, a 9 m road, exit
-    line 40 m after the corner) open, locked and preloaded differentials give exit speeds
-    about 1 m/s apart per scenario and different outcomes (locked runs wide, off the road,
-    more often), the best constant p differs between scenarios, and the phase rule "open in
-    the corner, locked on the throttle" beats every constant (``benchmarks/fixed_policies.py``).
+    differential's command.
+
+    ``gym.make("LSDiffCorner-v0")`` is the benchmark's flagship: every episode draws one
+    of eight scenarios of the sports-car family (option ``mix``), so a controller must
+    handle all of them: exit traction (``LSDiffCornerExit-v0``, the options' defaults), a
+    hairpin, a wet road, a split-friction exit, an S-bend, the ISO 9816 lift-off in a turn,
+    an unforeseen low-grip patch and power-on oversteer of an over-powered car with a road
+    driver. Each is also registered on its own (see Registered variants below).
+
+    ## Benchmark score
+    :func:`lsdiff_env.episode_score` of the last step's ``info``: the exit speed (m/s) at
+    the exit line, 0 for any other outcome (spin, off the road, stalled, timeout). Every
+    benchmark script ranks by it.
 
     ## Action Space
     ``Box(-1, 1, (1,), float32)``: the clutch force command ``p_cmd = (a + 1) / 2 p_max``
@@ -110,8 +118,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
 
     {reward_terms}
 
-    Over fixed-p policies on fixed seeds the return ranks finished episodes like their exit
-    speed does (``tests/test_env_physics.py`` states the rank correlation).
+    The ``speed`` term pays the score as it is earned, so the return of an episode is
+    weight x (score - entry speed) / grip speed plus the small shaping terms: over fixed,
+    feedback and oracle policies on fixed seeds the return orders episodes as the score
+    does (``tests/test_reward_ranking.py``).
 
     ## Starting State
     The car drives straight along the entry straight at the entry speed, in the lowest gear
@@ -153,13 +163,20 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
 
     Bad values raise ``ValueError`` naming the option and the accepted range.
 
-    Registered variants: ``LSDiffHairpin-v0`` (R 12-20 m, 180 deg), ``LSDiffF1Corner-v0``
-    (the ``f1`` preset, R 50-90 m, high speed with downforce), ``LSDiffWetCorner-v0``
-    (mu 0.45-0.65), ``LSDiffSplitExit-v0`` (inner half of the road at 0.5 x mu after the
-    apex).
+    Registered variants (``lsdiff_env.envs.VARIANTS``; the flagship's slices):
+    ``LSDiffCornerExit-v0`` (the defaults: exit traction), ``LSDiffHairpin-v0`` (R 12-20 m,
+    180 deg), ``LSDiffWetCorner-v0`` (mu 0.45-0.65), ``LSDiffSplitExit-v0`` (inner half of
+    the road at 0.5 x mu after the apex), ``LSDiffChicane-v0`` (S-bend: a second, wider
+    corner the other way), ``LSDiffLiftOff-v0`` (ISO 9816: the driver lifts for 0.4-0.8 s
+    while accelerating out), ``LSDiffLowGripPatch-v0`` (mu x 0.5-0.75 over 5-15 m of the
+    exit), ``LSDiffPowerOversteer-v0`` (the ``gt`` preset on a damp road, a road driver who
+    floors it and catches slides late); not in the mix: ``LSDiffF1Corner-v0`` (the ``f1``
+    preset, R 50-90 m, high speed with downforce).
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version (0.1): one corner; then, before any release, the scenario mix
+      as ``LSDiffCorner-v0`` (the single corner kept as ``LSDiffCornerExit-v0``), the
+      ``speed`` reward term in place of ``exit_speed``, and the episode limit in seconds.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
