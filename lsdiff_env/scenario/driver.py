@@ -137,6 +137,10 @@ class DriverParams:
     speed_gain : speed-error gain of throttle and brake, 1/s.
     brake_share : share of the friction circle the driver brakes with, -.
     update_dt : driver update period, s.
+    liftoff_delay : time after the apex at which the driver lifts off (closes the throttle
+        at once, as in the ISO 9816 power-off test), s.
+    liftoff_time : how long the lift-off lasts before the traction law takes over again,
+        s (0: no lift-off).
     """
 
     preview_time: float = 0.7
@@ -159,7 +163,6 @@ class DriverParams:
     speed_gain: float = 2.0
     brake_share: float = 0.85
     update_dt: float = 0.01
-    exit_caution: float = 1.0
     liftoff_delay: float = 0.0
     liftoff_time: float = 0.0
 
@@ -197,6 +200,8 @@ _DRIVER_RANGES: dict[str, Range] = {
     "min_gear_time": Range(0.0, 60.0, "s", "time between shifts in s: is it in ms?"),
     "speed_gain": Range(0.0, 1e3, "1/s", "speed-error gain", open_lo=True),
     "brake_share": Range(0.0, 1.0, "", "share of the friction circle", open_lo=True),
+    "liftoff_delay": Range(0.0, 30.0, "s", "time after the apex in s: is it in ms?"),
+    "liftoff_time": Range(0.0, 30.0, "s", "lift-off duration in s: is it in ms?"),
     "update_dt": Range(0.0, 1.0, "s", "driver update period in s: is it in ms?",
                        open_lo=True),
 }
@@ -222,8 +227,7 @@ Q_NAMES = SCENARIO_NAMES + tuple(f.name for f in fields(DriverParams))
  Q_PREVIEW_TIME, Q_PREVIEW_MIN, Q_YAW_DAMPING, Q_MAX_STEER, Q_STEER_RATE, Q_COUNTERSTEER,
  Q_COUNTERSTEER_BETA, Q_OVERASK, Q_BETA_LIFT, Q_LIFT_GAIN_BETA, Q_YAW_LIFT, Q_LIFT_GAIN_YAW,
  Q_LIFT_LAG, Q_THROTTLE_RATE, Q_UPSHIFT, Q_DOWNSHIFT, Q_MIN_GEAR_TIME, Q_SPEED_GAIN,
- Q_BRAKE_SHARE, Q_UPDATE_DT, Q_EXIT_CAUTION, Q_LIFTOFF_DELAY,
- Q_LIFTOFF_TIME) = range(len(Q_NAMES))
+ Q_BRAKE_SHARE, Q_UPDATE_DT, Q_LIFTOFF_DELAY, Q_LIFTOFF_TIME) = range(len(Q_NAMES))
 NQ = len(Q_NAMES)
 FIRST_DRIVER_COLUMN = len(SCENARIO_NAMES)  # first driver column
 
@@ -393,7 +397,7 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     else:
         phase = 3.0
         fz2 = 2.0 * P[P_FZ2_STATIC] + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
-        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), Q[Q_EXIT_CAUTION] * abs(k_cmd))
+        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
         cap = math.sqrt(max((Q[Q_MU_EFF] * fz2) ** 2 - fy2 * fy2, 0.0))
         thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
     D[D_PHASE] = phase
