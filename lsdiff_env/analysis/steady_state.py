@@ -37,9 +37,9 @@ Choices (MODEL.md leaves them open):
   [1.24] (sections 1.4, 1.5).  Default: linearised with linear tyres (the thesis' closed
   forms assume them) and exact with the Magic Formula.
 * **Tyres**: ``"linear"`` Ft = (C0 + k dFz) s [1.30] with C0, k at the static load, or
-  ``"nonlinear"``, the isotropic Magic Formula [1.25-1.29] of
-  :func:`lsdiff_env.vehicle.tyre.magic_formula` (a linear stiffness below zero load is
-  clipped to zero: the tyre has lifted).
+  ``"nonlinear"``, the car's own force law (its tyres' ``model``: the isotropic Magic
+  Formula [1.25-1.29] by default, :func:`lsdiff_env.vehicle.tyre.secant_stiffness`; a
+  linear stiffness below zero load is clipped to zero: the tyre has lifted).
 * **Loads**: static loads [1.39] plus aero downforce 0.5 rho S cz u^2 split by the aero
   balance (zero on ``compact``), plus the lateral transfers dFz_i that include the Mz2
   terms of [1.36] (``mz2_loads=False`` uses the classical dFz_i = m B_i ay).
@@ -70,7 +70,7 @@ from scipy.optimize import root
 
 from ..vehicle._jit import jit
 from ..vehicle.params import G_ACC, VehicleParams
-from ..vehicle.tyre import magic_formula
+from ..vehicle.tyre import secant_stiffness
 
 log = logging.getLogger(__name__)
 
@@ -106,12 +106,12 @@ REASONS: dict[int, str] = {
 IN_NAMES = (
     "m", "a1", "a2", "t1", "t2", "l", "b1", "b2", "d1", "d2", "f01", "f02",
     "q1f", "q2f", "q3f", "q4f", "cf", "ef", "q1r", "q2r", "q3r", "q4r", "cr", "er",
-    "k_drag", "k_down", "balance", "mu", "c01", "k1", "c02", "k2",
+    "model_f", "model_r", "k_drag", "k_down", "balance", "mu", "c01", "k1", "c02", "k2",
     "nonlinear_tyres", "exact_slips", "open_differential", "mz2_loads",
 )
 (I_M, I_A1, I_A2, I_T1, I_T2, I_L, I_B1, I_B2, I_D1, I_D2, I_F01, I_F02,
  I_Q1F, I_Q2F, I_Q3F, I_Q4F, I_CF, I_EF, I_Q1R, I_Q2R, I_Q3R, I_Q4R, I_CR, I_ER,
- I_K_DRAG, I_K_DOWN, I_BALANCE, I_MU, I_C01, I_K1, I_C02, I_K2,
+ I_MODEL_F, I_MODEL_R, I_K_DRAG, I_K_DOWN, I_BALANCE, I_MU, I_C01, I_K1, I_C02, I_K2,
  I_NONLINEAR_TYRES, I_EXACT_SLIPS, I_OPEN_DIFFERENTIAL, I_MZ2_LOADS) = range(len(IN_NAMES))
 N_IN = len(IN_NAMES)
 
@@ -153,6 +153,7 @@ def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel
     row[:I_MZ2_LOADS + 1] = (
         c.m, c.a1, c.a2, c.t1, c.t2, c.l, b1, b2, c.d1, c.d2, f01, f02,
         tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E,
+        tf.model, tr.model,
         a.half_rho_s * a.cx, a.half_rho_s * a.cz, a.balance, mu, c01, k1, c02, k2,
         float(tyres == "nonlinear"), float(slips == "exact"), float(differential == "open"),
         float(mz2_loads))
@@ -161,13 +162,13 @@ def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel
 
 @jit
 def _secant(P: np.ndarray, s: float, fz: float, front: bool) -> float:
-    """Ft/s of one tyre (N per unit slip): Magic Formula or linear [1.27, 1.30]."""
+    """Ft/s of one tyre (N per unit slip): the car's force law or linear [1.27, 1.30]."""
     if P[I_NONLINEAR_TYRES] > 0.5:
         if front:
-            return magic_formula(s, fz, P[I_MU], P[I_Q1F], P[I_Q2F], P[I_Q3F], P[I_Q4F],
-                                 P[I_CF], P[I_EF])
-        return magic_formula(s, fz, P[I_MU], P[I_Q1R], P[I_Q2R], P[I_Q3R], P[I_Q4R],
-                             P[I_CR], P[I_ER])
+            return secant_stiffness(int(P[I_MODEL_F]), s, fz, P[I_MU], P[I_Q1F], P[I_Q2F],
+                                    P[I_Q3F], P[I_Q4F], P[I_CF], P[I_EF])
+        return secant_stiffness(int(P[I_MODEL_R]), s, fz, P[I_MU], P[I_Q1R], P[I_Q2R],
+                                P[I_Q3R], P[I_Q4R], P[I_CR], P[I_ER])
     if front:
         k = P[I_C01] + P[I_K1] * (fz - P[I_F01])
     else:

@@ -83,6 +83,8 @@ from .layout import (
     P_L,
     P_LD,
     P_M,
+    P_MODEL_F,
+    P_MODEL_R,
     P_PMAX,
     P_Q1F,
     P_Q1R,
@@ -340,14 +342,15 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     r1, r2, v0 = P[P_R1], P[P_R2], P[P_V0]
     qf1, qf2, qf3, qf4, cf, ef = P[P_Q1F], P[P_Q2F], P[P_Q3F], P[P_Q4F], P[P_CF], P[P_EF]
     qr1, qr2, qr3, qr4, cr, er = P[P_Q1R], P[P_Q2R], P[P_Q3R], P[P_Q4R], P[P_CR], P[P_ER]
+    mf, mr = int(P[P_MODEL_F]), int(P[P_MODEL_R])
     fx11, fy11, sx11, sy11, k11 = tyre_forces(vx11, vy11, w11, r1, fz11, C[C_MU11],
-                                              qf1, qf2, qf3, qf4, cf, ef, v0)
+                                              qf1, qf2, qf3, qf4, cf, ef, v0, mf)
     fx12, fy12, sx12, sy12, k12 = tyre_forces(vx12, vy12, w12, r1, fz12, C[C_MU12],
-                                              qf1, qf2, qf3, qf4, cf, ef, v0)
+                                              qf1, qf2, qf3, qf4, cf, ef, v0, mf)
     fx21, fy21, sx21, sy21, k21 = tyre_forces(vx21, vy2, w21, r2, fz21, C[C_MU21],
-                                              qr1, qr2, qr3, qr4, cr, er, v0)
+                                              qr1, qr2, qr3, qr4, cr, er, v0, mr)
     fx22, fy22, sx22, sy22, k22 = tyre_forces(vx22, vy2, w22, r2, fz22, C[C_MU22],
-                                              qr1, qr2, qr3, qr4, cr, er, v0)
+                                              qr1, qr2, qr3, qr4, cr, er, v0, mr)
 
     # front wheels [4.16], linearly implicit in the spin
     jw = P[P_JW]

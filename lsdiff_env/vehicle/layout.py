@@ -28,9 +28,10 @@ PARAM_NAMES = (
     # lateral load-transfer coefficients B1, B2 [4.12, 4.13], static load of one front and
     # one rear tyre [1.38]
     "m", "J", "a1", "a2", "t1", "t2", "h", "l", "b1", "b2", "fz1_static", "fz2_static",
-    # front and rear tyres: rolling radius and Magic Formula coefficients [1.25-1.29]
-    "r1", "q1f", "q2f", "q3f", "q4f", "cf", "ef",
-    "r2", "q1r", "q2r", "q3r", "q4r", "cr", "er",
+    # front and rear tyres: rolling radius, Magic Formula coefficients [1.25-1.29] and the
+    # force law (a TyreModel value)
+    "r1", "q1f", "q2f", "q3f", "q4f", "cf", "ef", "model_f",
+    "r2", "q1r", "q2r", "q3r", "q4r", "cr", "er", "model_r",
     # aero: 0.5 rho S, drag and downforce coefficients, front downforce share, drag-line
     # height
     "half_rho_s", "cx", "cz", "bal", "hdrag",
@@ -44,8 +45,8 @@ PARAM_NAMES = (
     "bmax", "bfront", "g", "v0",
 )
 (P_M, P_J, P_A1, P_A2, P_T1, P_T2, P_H, P_L, P_B1, P_B2, P_FZ1_STATIC, P_FZ2_STATIC,
- P_R1, P_Q1F, P_Q2F, P_Q3F, P_Q4F, P_CF, P_EF,
- P_R2, P_Q1R, P_Q2R, P_Q3R, P_Q4R, P_CR, P_ER,
+ P_R1, P_Q1F, P_Q2F, P_Q3F, P_Q4F, P_CF, P_EF, P_MODEL_F,
+ P_R2, P_Q1R, P_Q2R, P_Q3R, P_Q4R, P_CR, P_ER, P_MODEL_R,
  P_HALF_RHO_S, P_CX, P_CZ, P_BAL, P_HDRAG,
  P_DRAG0, P_DRAGC, P_IDLE, P_REVLIM, P_NMAP, P_NGEAR, P_FINAL,
  P_JE, P_JC, P_JA, P_JW,
@@ -110,8 +111,8 @@ def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
     b1, b2 = c.load_transfer
     row[P_M:P_FZ2_STATIC + 1] = (c.m, c.J, c.a1, c.a2, c.t1, c.t2, c.h, l, b1, b2,
                                   *params.static_loads())
-    row[P_R1:P_EF + 1] = (tf.radius, tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E)
-    row[P_R2:P_ER + 1] = (tr.radius, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E)
+    row[P_R1:P_MODEL_F + 1] = (tf.radius, tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E, tf.model)
+    row[P_R2:P_MODEL_R + 1] = (tr.radius, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E, tr.model)
     row[P_HALF_RHO_S:P_HDRAG + 1] = (a.half_rho_s, a.cx, a.cz, a.balance, a.drag_height)
     row[P_DRAG0:P_FINAL + 1] = (d.drag_torque0, d.drag_coeff, d.idle_speed, d.rev_limit,
                                 len(d.engine_speed), d.n_gears, d.final_drive)

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from .brakes import wheel_brake_torques
-from .tyre import peak_friction, slip_stiffness
+from .tyre import TyreModel, peak_friction, slip_stiffness
 
 G_ACC = 9.81  # m/s^2, gravitational acceleration used throughout
 
@@ -98,6 +98,8 @@ class TyreParams:
     ``mu = q1 Fz + q2`` is the peak friction coefficient at load Fz (q1 < 0 < q2),
     ``BCD = q3 sin(2 atan(Fz / q4))`` the slip stiffness (N per unit slip), C the shape
     factor and E the curvature factor (E <= 1).  ``radius`` is the rolling radius R1 or R2, m.
+    ``model`` selects the force law (:class:`~lsdiff_env.vehicle.tyre.TyreModel`, a member,
+    its value or its name): the Magic Formula by default.
     """
 
     radius: float
@@ -107,8 +109,16 @@ class TyreParams:
     q4: float
     C: float = 1.5
     E: float = 0.0
+    model: TyreModel = TyreModel.MAGIC_FORMULA
 
     def __post_init__(self) -> None:
+        model = self.model
+        try:
+            model = TyreModel[model.upper()] if isinstance(model, str) else TyreModel(model)
+        except (KeyError, ValueError):
+            raise ValueError(f"TyreParams.model = {self.model!r} is invalid: expected one of "
+                             f"{[m.name.lower() for m in TyreModel]} or its number") from None
+        object.__setattr__(self, "model", model)
         _check_finite(self)
         _check(self, "radius", self.radius > 0, "a positive rolling radius in m")
         _check(self, "q1", self.q1 < 0, "q1 < 0 (friction falls with load)")
