@@ -9,6 +9,14 @@ stepped in one call.  This module names every column:
 * telemetry rows (NT columns) written once per physics step.
 
 Integer state (differential mode, gear) lives in separate int64 arrays.
+
+Every compiled row of the package (these, the centreline table, the driver's Q and D
+rows, the environment's E and A rows, the steady-state solver's I and O rows) is declared
+once as a tuple of column names; its size is the tuple's length and its constants are
+unpacked from ``range(len(names))``, so a name added without its constant fails at import.
+The constant of column ``"x_y"`` is the row's prefix plus the name in capitals, underscores
+optional (``"act_tau"`` is ``P_ACT_TAU``, ``"e_clutch"`` ``S_ECLUTCH``);
+``tests/test_rows.py`` checks every constant against its name.
 """
 
 from __future__ import annotations
@@ -21,8 +29,8 @@ from .params import G_ACC, Driveline, VehicleParams
 MAP_N = Driveline.MAX_MAP_POINTS  # engine map points
 GEAR_N = Driveline.MAX_GEARS  # gears
 
-#: scalar columns of P, in order (the constant of "x_y" is ``P_XY``); the engine map and
-#: the gear ratios follow as the blocks of :data:`P_BLOCKS`
+#: scalar columns of P, in order; the engine map and the gear ratios follow as the blocks
+#: of :data:`P_BLOCKS`
 PARAM_NAMES = (
     # chassis [4.1-4.3]: mass, yaw inertia, axle distances, tracks, height of G, wheelbase,
     # lateral load-transfer coefficients B1, B2 [4.12, 4.13], static load of one front and
