@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import lsdiff_env
-from lsdiff_env.envs.vector import FINAL_INFO_KEYS
+from lsdiff_env.envs.batch import FINAL_INFO_KEYS
 
 from .base import Controller
 
@@ -36,7 +36,12 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     Returns
     -------
     ``infos[g][k]``: the final info of controller g on ``seeds[k]`` (the keys of
-    ``FINAL_INFO_KEYS``) plus ``score`` (:func:`lsdiff_env.episode_score`) and ``seed``.
+    ``FINAL_INFO_KEYS``) plus ``score`` (:func:`lsdiff_env.episode_score`), ``seed`` and
+    ``return`` (the sum of the episode's rewards).
+
+    ``predict`` gets each controller's lanes with its state and ``episode_start`` (True on
+    a lane's first observation: at the reset and, with the ``NEXT_STEP`` autoreset, on the
+    step after its episode ended).
     """
     ctrls = [controllers] if isinstance(controllers, Controller) else list(controllers)
     seeds = [int(s) for s in seeds]
@@ -50,22 +55,30 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     try:
         obs, _ = venv.reset(seed=seeds * len(ctrls))
         states: list[Any] = [None] * len(ctrls)
+        ret = np.zeros(n)
+        start, just_ended = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
         done = np.zeros(n, dtype=bool)
         final: list[dict[str, Any] | None] = [None] * n
         action = np.empty((n, 1), dtype=np.float32)
         while not done.all():
             for g, ctrl in enumerate(ctrls):
                 lanes = slice(g * n_seeds, (g + 1) * n_seeds)
-                action[lanes], states[g] = ctrl.predict(obs[lanes], states[g])
-            obs, _, term, trunc, info = venv.step(action)
-            ended = (term | trunc) & ~done
+                action[lanes], states[g] = ctrl.predict(obs[lanes], states[g], start[lanes])
+            action[done] = 0.0  # a finished lane's later episodes are not recorded
+            obs, reward, term, trunc, info = venv.step(action)
+            live = ~done
+            ret[live] += reward[live]
+            ended = (term | trunc) & live
             for i in np.flatnonzero(ended):
                 fi = {key: (info[key][i].item() if hasattr(info[key][i], "item")
                             else info[key][i]) for key in FINAL_INFO_KEYS}
                 fi["score"] = lsdiff_env.episode_score(fi)
                 fi["seed"] = seeds[i % n_seeds]
+                fi["return"] = float(ret[i])
                 final[i] = fi
             done |= ended
+            # NEXT_STEP autoreset: this step reset the lanes that ended at the previous one
+            start, just_ended = just_ended, term | trunc
             if progress is not None and ended.any():
                 progress.update(int(ended.sum()))
     finally:
