@@ -103,12 +103,13 @@ def paired(diff: np.ndarray, reference: float) -> dict[str, Any]:
     half = (float(stats.t.ppf(0.975, n - 1) * diff.std(ddof=1) / math.sqrt(n))
             if n > 1 else math.nan)
     ci = [mean - half, mean + half]
-    return {"n": int(n), "mps": mean, "pct": 100.0 * mean / reference,
-            "ci95_mps": ci, "ci95_pct": [100.0 * c / reference for c in ci]}
+    scale = 100.0 / reference if reference > 0.0 else math.nan  # nan: no reference speed
+    return {"n": int(n), "mps": mean, "pct": mean * scale,
+            "ci95_mps": ci, "ci95_pct": [c * scale for c in ci]}
 
 
 def share_rule(ctrl: Controller) -> Any:
-    """A controller as the oracle's base rule: observation batch -> share in [0, 1]."""
+    """A stateless controller as the oracle's base rule: observation batch -> share."""
     def base(obs: np.ndarray) -> np.ndarray:
         action, _ = ctrl.predict(obs)
         return (action[:, 0].astype(np.float64) + 1.0) / 2.0
