@@ -1,4 +1,4 @@
-"""Time a 40 x 40 handling surface H(ay, s) with Magic Formula tyres (issue target: <= 1 s).
+"""Time a 40 x 40 handling surface H(ay, s) with Magic Formula tyres (target: <= 1 s).
 
 Usage: ``python benchmarks/handling_surface.py [--n 40] [--repeat 5] [--diff locked]``.
 Prints the best and median wall time of ``repeat`` runs (after one warm-up run that loads

@@ -24,7 +24,7 @@ def test_presets_use_a_static_capacity_above_the_kinetic_one():
 
 
 def test_f1_preset_has_the_published_figures():
-    # Perantoni and Limebeer (2014), quoted by the simulator issue
+    # Perantoni and Limebeer (2014), the source named in the f1 preset's docstring
     p = lsdiff_env.get_preset("f1")
     c, a = p.chassis, p.aero
     assert (c.m, c.J, c.a1, c.a2, c.h, c.t1, c.t2) == (660.0, 450.0, 1.8, 1.6, 0.30, 1.46, 1.46)
@@ -72,7 +72,7 @@ def test_gearbox_validation():
     with pytest.raises(ValueError, match="gear = 9"):
         d.tau(9)
     assert d.tau(1) == pytest.approx(1.0 / (d.gear_ratios[0] * d.final_drive))
-    assert d.tau(1) < 1.0  # tau = Wc/We is below one (MODEL.md, "Frames, indices, signs")
+    assert d.tau(1) < 1.0  # tau = Wc/We is below one (docs/model.md, section 1)
 
 
 def test_tyre_load_range_is_checked_against_the_static_load():

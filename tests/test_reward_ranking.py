@@ -1,5 +1,5 @@
-"""The reward ranks policies the way the benchmark score does (issue: one score, and a
-reward that leads to it).
+"""The reward ranks policies the way the benchmark score does (``docs/model.md``,
+section 13.5).
 
 Over fixed policies (open, preloads, locked, the phase rule, the two feedback rules) and an
 oracle schedule, on fixed seeds of the exit-traction corner and of the power-oversteer

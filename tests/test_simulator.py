@@ -98,7 +98,8 @@ def test_standstill_stays_at_rest_and_launches_forward():
 
 
 def test_load_transfer_follows_the_true_lateral_acceleration():
-    # spin the car: in a slide u r overstates ay; loads follow ay = dv/dt + u r (MODEL.md)
+    # spin the car: in a slide u r overstates ay; loads follow ay = dv/dt + u r
+    # (docs/model.md, section 4)
     tel = simulate(SPORTS, turn(0.15, throttle=1.0, p=SPORTS.differential.p_max), 4.0,
                    initial_speed=25.0, mu=0.6)
     b1, b2 = SPORTS.chassis.load_transfer

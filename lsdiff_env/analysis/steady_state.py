@@ -31,7 +31,7 @@ fixed pair is one of three internal *modes*:
 
 :func:`steady_state` maps any pair among ay, s, u, delta and R onto one of them.
 
-Choices (MODEL.md leaves them open):
+Choices the thesis leaves open (``docs/model.md``, sections 11 and 12.2):
 
 * **Slips**: ``"exact"`` theoretical slips [1.20, 1.21] (section 2.2) or ``"linearised"``
   [1.24] (sections 1.4, 1.5).  Default: linearised with linear tyres (the thesis' closed

@@ -1,6 +1,6 @@
 """One physics step of one car: loads, tyres, driveline, differential FSM, chassis.
 
-Implements the thesis' chapter 4 model (MODEL.md):
+Implements the thesis' chapter 4 model (``docs/model.md``, sections 3-10):
 
 * loads [4.11-4.15] from the *true* accelerations of G, ax = du/dt - v r and
   ay = dv/dt + u r, taken from the previous step (this breaks the algebraic loop forces ->

@@ -1,7 +1,7 @@
 """Named vehicle presets: ``compact``, ``sports`` and ``f1``.
 
-Each builder documents where its numbers come from.  Clutch capacities follow the
-simulator issue: a static capacity about 10 % above the kinetic one (``ks = 1.1 kc``), the
+Each builder documents where its numbers come from.  Clutch capacities (``docs/model.md``,
+section 8): a static capacity about 10 % above the kinetic one (``ks = 1.1 kc``), the
 physical fix for the one-step stick-slip dwells that ``ks = kc`` (the thesis' choice) gives
 when |Tf| hovers at the capacity limit.
 """
