@@ -21,7 +21,7 @@ Equations, seven unknowns (u, v, r, chi, delta, dFz1, dFz2) [2.2, 2.3]::
 Two unknowns are fixed by the caller and the others are solved with
 :func:`scipy.optimize.root` (``hybr``, MINPACK's Powell hybrid method) on scaled variables
 (v/u, delta or s = l/R, chi, dFz/(m g)); residuals are scaled by m g (f3 by m g l).  The
-fixed pair is one of three internal *modes*:
+fixed pair is one of four internal *modes*:
 
 * ``MODE_AY_S``: (ay, s) with s = l/R, so u = sqrt(ay l / s), r = ay / u [2.6]; used for
   the handling surface and for the constant-speed and constant-radius manoeuvres;

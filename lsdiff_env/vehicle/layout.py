@@ -33,8 +33,8 @@ GEAR_N = Driveline.MAX_GEARS  # gears
 #: of :data:`P_BLOCKS`
 PARAM_NAMES = (
     # chassis [4.1-4.3]: mass, yaw inertia, axle distances, tracks, height of G, wheelbase,
-    # lateral load-transfer coefficients B1, B2 [4.12, 4.13], static load of one front and
-    # one rear tyre [1.38]
+    # lateral load-transfer coefficients B1, B2 [1.37, 4.12], static load of one front and
+    # one rear tyre [1.39, 4.15]
     "m", "J", "a1", "a2", "t1", "t2", "h", "l", "b1", "b2", "fz1_static", "fz2_static",
     # front and rear tyres: rolling radius, Magic Formula coefficients [1.25-1.29] and the
     # force law (a TyreModel value)
@@ -68,7 +68,7 @@ P_MAP_T = P_MAP_W + MAP_N
 P_GEAR = P_MAP_T + MAP_N
 NP = len(PARAM_NAMES) + sum(n for _, n in P_BLOCKS)
 
-V_REG = 1.0  # m/s, slip-denominator regularisation sqrt((W R)^2 + V_REG^2), see tyre.py
+V_REG = 1.0  # m/s, slip-denominator regularisation max(|W R|, V_REG), see tyre.py
 
 # --- continuous state --------------------------------------------------------------------
 STATE_NAMES = (
@@ -108,7 +108,7 @@ def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
     """Flatten ``params`` into the core's parameter row (shape (NP,)).
 
     Derived constants are computed here once, by the parameters' own properties: wheelbase
-    l, the load-transfer coefficients B1, B2 [4.11-4.13], the static tyre loads [1.38] and
+    l, the load-transfer coefficients B1, B2 [1.37, 4.11, 4.12], the static tyre loads [1.39, 4.15] and
     0.5 rho S.  ``actuator`` switches on the hydraulic lag between
     the commanded and the applied clutch force.
     """

@@ -258,12 +258,12 @@ class Chassis:
 
     @property
     def d(self) -> float:
-        """Roll-axis height under G, d = (a2 d1 + a1 d2) / l, m [4.13]."""
+        """Roll-axis height under G, d = (a2 d1 + a1 d2) / l, m [1.37, 4.12]."""
         return (self.a2 * self.d1 + self.a1 * self.d2) / self.l
 
     @property
     def load_transfer(self) -> tuple[float, float]:
-        """Lateral load-transfer coefficients (B1, B2), m/m: dFz_i = m B_i ay [4.12, 4.13].
+        """Lateral load-transfer coefficients (B1, B2), m/m: dFz_i = m B_i ay [1.37, 4.12].
 
         B1 = (a2 d1 / l + k_phi1 / k_phi (h - d)) / t1, B2 likewise with a1, d2, k_phi2, t2.
         """
@@ -505,6 +505,6 @@ class VehicleParams:
                 )
 
     def static_loads(self) -> tuple[float, float]:
-        """Static vertical load of one front and one rear tyre, N [1.38]."""
+        """Static vertical load of one front and one rear tyre, N [1.39, 4.15]."""
         c = self.chassis
         return (c.m * G_ACC * c.a2 / (2 * c.l), c.m * G_ACC * c.a1 / (2 * c.l))

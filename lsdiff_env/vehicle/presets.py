@@ -1,4 +1,4 @@
-"""Named vehicle presets: ``compact``, ``sports`` and ``f1``.
+"""Named vehicle presets: ``compact``, ``sports``, ``gt`` and ``f1``.
 
 Each builder documents where its numbers come from.  Clutch capacities (``docs/model.md``,
 section 8): a static capacity about 10 % above the kinetic one (``ks = 1.1 kc``), the
