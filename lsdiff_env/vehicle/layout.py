@@ -108,8 +108,8 @@ def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
     """Flatten ``params`` into the core's parameter row (shape (NP,)).
 
     Derived constants are computed here once, by the parameters' own properties: wheelbase
-    l, the load-transfer coefficients B1, B2 [1.37, 4.11, 4.12], the static tyre loads [1.39, 4.15] and
-    0.5 rho S.  ``actuator`` switches on the hydraulic lag between
+    l, the load-transfer coefficients B1, B2 [1.37, 4.11, 4.12], the static tyre loads
+    [1.39, 4.15] and 0.5 rho S.  ``actuator`` switches on the hydraulic lag between
     the commanded and the applied clutch force.
     """
     c, tf, tr, a, d, df, b = (params.chassis, params.tyres.front, params.tyres.rear,
