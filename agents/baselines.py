@@ -96,6 +96,11 @@ def locked_differential() -> ConstantController:
     return ctrl
 
 
+#: throttle thresholds a phase rule is tuned over (benchmarks/tune_controllers.py, headroom.py)
+THROTTLE_GRID: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4,
+                                    0.45, 0.5, 0.6)
+
+
 class PhaseRule(Controller):
     """"Light in the corner, locking on the throttle".
 

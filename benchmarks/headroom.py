@@ -62,12 +62,12 @@ from scipy import stats
 from tqdm import tqdm
 
 from agents.base import Controller
+from agents.baselines import THROTTLE_GRID
 from agents.registry import make_controller
 from agents.rollout import run_episodes
 from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, eval_seeds
 from lsdiff_env.oracle import CONSTANT_GRID, default_popsize, optimise_schedule
 
-THROTTLE_GRID = tuple(np.round(np.arange(0.05, 0.651, 0.05), 2))
 SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
 
 

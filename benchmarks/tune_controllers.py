@@ -33,13 +33,12 @@ from typing import Any
 import numpy as np
 
 from agents.base import Controller
-from agents.baselines import PHASE_RULE_FILE, PhaseRule
+from agents.baselines import PHASE_RULE_FILE, THROTTLE_GRID, PhaseRule
 from agents.rollout import run_episodes
 from agents.state_machine import TUNED_FILE, StateMachine, StateMachineParams
 from agents.suite import SUITE_IDS, TUNE_SEEDS, vehicle_of
 
 #: phase-rule throttle thresholds tried
-THROTTLE_GRID = tuple(np.round(np.arange(0.05, 0.651, 0.05), 2))
 #: state-machine fields CMA-ES tunes: name -> (low, high) in the field's unit
 SM_SPACE: dict[str, tuple[float, float]] = {
     "throttle_on": (0.05, 0.7),
