@@ -51,8 +51,11 @@ import os
 import platform
 import shlex
 import shutil
+import signal
+import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -293,11 +296,39 @@ def _save_files(model: PPO, vec_normalize: VecNormalize, directory: Path) -> Non
     write_manifest(directory, num_timesteps=int(model.num_timesteps))
 
 
+@contextmanager
+def _ctrl_c_held() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) while a checkpoint is written, then raise KeyboardInterrupt.
+
+    An interrupt in the middle of ``torch.save`` leaves a half-written zip and surfaces as
+    a RuntimeError from its writer, not as KeyboardInterrupt, so the run would end as a
+    failure instead of saving; held, it lands between two whole files.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers can only be set from the main thread
+        return
+    received: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
+
+
 def save_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
                     wall_time_s: float) -> Path:
     """Write ``checkpoints/step_<N>`` (renamed into place whole) and point ``latest.json``
-    at it; keep the newest :data:`KEEP_CHECKPOINTS`."""
-    root = Path(run_dir) / CHECKPOINTS
+    at it; keep the newest :data:`KEEP_CHECKPOINTS`. A Ctrl-C during the write is held
+    until the checkpoint is complete."""
+    with _ctrl_c_held():
+        return _write_checkpoint(Path(run_dir), model, vec_normalize, wall_time_s)
+
+
+def _write_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
+                      wall_time_s: float) -> Path:
+    root = run_dir / CHECKPOINTS
     root.mkdir(parents=True, exist_ok=True)
     steps = int(model.num_timesteps)
     final = root / f"step_{steps:012d}"
@@ -393,7 +424,8 @@ class ScoredEvalCallback(EvalCallback):
                 f.write(json.dumps(row) + "\n")
             if (row["mean_score"], row["mean_reward"]) > self.best_key:
                 self.best_key = (row["mean_score"], row["mean_reward"])
-                _save_files(self.model, self.train_stats, self.best_dir)
+                with _ctrl_c_held():
+                    _save_files(self.model, self.train_stats, self.best_dir)
             logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %%",
                         row["timesteps"], row["mean_reward"], row["mean_score"],
                         100 * row["success_rate"])
@@ -584,7 +616,8 @@ def train(config: TrainConfig) -> Path:
         raise
     finally:
         # reached on success, Ctrl-C and errors alike: leave a loadable model behind
-        _save_files(model, train_env, run_dir)
+        with _ctrl_c_held():
+            _save_files(model, train_env, run_dir)
         save_checkpoint(run_dir, model, train_env, clock())
         record.update(status=status, num_timesteps=int(model.num_timesteps),
                       wall_time_s=round(clock(), 2),

@@ -255,3 +255,20 @@ def test_rl_zoo3_trains_from_the_yaml(tmp_path: Path) -> None:
     assert (run / "LSDiffCorner-v0" / "vecnormalize.pkl").is_file()  # normalize: from the YAML
     used = (run / "LSDiffCorner-v0" / "config.yml").read_text()
     assert "lin_3e-4" in used and "norm_obs" in used
+
+
+def test_ctrl_c_during_a_checkpoint_write_waits_for_the_write() -> None:
+    """An interrupt inside torch.save would leave a half-written zip and surface as a
+    RuntimeError; held, it is raised once the checkpoint is whole."""
+    import os
+
+    from agents.training import _ctrl_c_held
+
+    written = []
+    with pytest.raises(KeyboardInterrupt):
+        with _ctrl_c_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            written.append("model")  # still reached: the signal is held
+            written.append("stats")
+    assert written == ["model", "stats"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
