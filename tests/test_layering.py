@@ -1,0 +1,59 @@
+"""The layering of the package: physics knows nothing of Gymnasium, the environment nothing
+of stable-baselines3 or torch, and nothing in ``lsdiff_env`` imports ``agents``
+(docs/design.md, section 1). ``import lsdiff_env`` itself imports Gymnasium to register
+the ids (Gymnasium 1.x has no plugin entry points), so the first rule is checked on the
+modules' own imports."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "lsdiff_env"
+
+_CHECK = "import sys; {body}; print(sorted(m for m in {mods} if m in sys.modules))"
+
+
+def _loaded(body: str, mods: tuple[str, ...]) -> list[str]:
+    code = _CHECK.format(body=body, mods=mods)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    return ast.literal_eval(out)  # a printed list of module names
+
+
+def _imports(path: Path) -> set[str]:
+    """Top-level names of every module ``path`` imports (absolute imports only)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize("layer, banned", [
+    ("vehicle", {"gymnasium", "stable_baselines3", "torch", "agents"}),
+    ("analysis", {"gymnasium", "stable_baselines3", "torch", "agents"}),
+    ("scenario", {"gymnasium", "stable_baselines3", "torch", "agents"}),
+    ("envs", {"stable_baselines3", "torch", "agents"}),
+    (".", {"stable_baselines3", "torch", "agents"}),
+])
+def test_layers_import_nothing_above_them(layer: str, banned: set[str]) -> None:
+    files = sorted((PACKAGE / layer).glob("*.py"))
+    assert files
+    for path in files:
+        assert not (_imports(path) & banned), (path, _imports(path) & banned)
+
+
+@pytest.mark.parametrize("env_id", ["LSDiffCorner-v0", "LSDiffF1Corner-v0"])
+def test_environment_does_not_import_stable_baselines3_or_torch(env_id: str) -> None:
+    body = (f"import gymnasium as gym, numpy as np; e = gym.make('lsdiff_env:{env_id}'); "
+            "e.reset(seed=0); e.step(np.zeros(1, np.float32)); "
+            f"v = gym.make_vec('{env_id}', num_envs=2, vectorization_mode='vector_entry_point'); "
+            "v.reset(seed=0); import lsdiff_env.oracle")
+    assert _loaded(body, ("stable_baselines3", "torch")) == []
