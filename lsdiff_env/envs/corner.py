@@ -130,16 +130,17 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     2 m/s, below which the slip formulas stop being meaningful: ``"stalled"``).  A state
     that becomes non-finite (a simulator bug) raises ``FloatingPointError`` naming the
     scenario; it is never passed off as an outcome.
-    ``truncated`` by the ``TimeLimit`` of the registration (``max_episode_steps``; the last
-    ``info`` then says ``outcome = "timeout"``, counted against the registered limit, not
-    one passed to ``gym.make(..., max_episode_steps=...)``).  The last step's ``info`` carries
+    ``truncated`` after 30 s of simulated time (``MAX_EPISODE_SECONDS``, 1500 steps at the
+    default 50 Hz, converted with ``control_hz``; the last ``info`` then says ``outcome =
+    "timeout"``).  After either, ``step`` raises ``gymnasium.error.ResetNeeded`` until
+    ``reset``, as it does before the first ``reset``.  The last step's ``info`` carries
     ``outcome``, ``exit_speed`` (m/s: at the exit line, interpolated between control
     steps; for any other outcome the speed when the episode ended), ``corner_time`` (s,
     from the corner's start to the end; NaN if the episode ended before the corner),
     ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode),
     ``clutch_heat`` (J, the clutch's slip energy over the episode) and ``mean_p`` (the
     applied clutch force over p_max, averaged over the episode's control steps).
-    With a time limit other than the registered one (``gym.make(...,
+    With a shorter step limit of Gymnasium's ``TimeLimit`` (``gym.make(...,
     max_episode_steps=N)``) the environment cannot know the last step: call
     ``env.unwrapped.episode_info()`` on truncation for the same keys.
 
