@@ -64,7 +64,8 @@ def substeps_per_second(n: int, seconds: float, preset: str) -> float:
     cars.C[:, C_STEER] = rng.uniform(-0.03, 0.03, n)
     cars.C[:, C_THROTTLE] = rng.uniform(0.2, 0.8, n)
     cars.C[:, C_PCMD] = rng.uniform(0.0, 0.2, n) * params.differential.p_max
-    cars.advance(SUBSTEPS_PER_CALL)  # compile / load from cache
+    for _ in range(8):  # compile / load from cache every kernel the thread choice tries
+        cars.advance(SUBSTEPS_PER_CALL)
     calls, start = 0, time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds:
         for i in range(n):
