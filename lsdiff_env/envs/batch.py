@@ -19,6 +19,9 @@ from ..scenario.driver import (
     Q_HALF_WIDTH,
     Q_MU,
     Q_MU_EFF,
+    Q_PATCH_END,
+    Q_PATCH_MU,
+    Q_PATCH_START,
     Q_QZ_PER_MASS,
     Q_RADIUS,
     Q_S0,
@@ -130,7 +133,11 @@ class CornerBatch:
         st = geom.stations()
         k0 = geom.direction / geom.radius
         table = self.TR[i]
-        build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
+        if geom.is_chicane:
+            build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0, st["s_second"],
+                             geom.lc2, geom.la2, -geom.direction / geom.second_radius)
+        else:
+            build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
         a = params.aero
         qzm = a.half_rho_s * a.cz / params.chassis.m
         drv = sc.driver
@@ -140,7 +147,7 @@ class CornerBatch:
 
         q = self.Q[i]
         q[:] = 0.0
-        q[Q_DIRECTION] = geom.direction
+        q[Q_DIRECTION] = geom.final_direction
         q[Q_S0], q[Q_S1], q[Q_S_APEX] = st["s0"], st["s1"], st["s_apex"]
         q[Q_S2], q[Q_S3], q[Q_S_EXIT] = st["s2"], st["s3"], st["s_exit"]
         q[Q_HALF_WIDTH], q[Q_MU], q[Q_MU_EFF] = geom.half_width, sc.mu, sc.mu_eff
@@ -149,6 +156,10 @@ class CornerBatch:
         q[Q_GRIP_SPEED] = sc.v_grip
         q[Q_SPLIT_MU], q[Q_RADIUS] = cfg.split_mu, geom.radius
         write_driver_row(q, drv)
+        patch_mu, patch_at, patch_length = sc.patch
+        q[Q_PATCH_MU] = patch_mu
+        q[Q_PATCH_START] = st["s_apex"] + patch_at
+        q[Q_PATCH_END] = st["s_apex"] + patch_at + patch_length
 
         e = self.E[i]
         for name, w in cfg.weights.items():

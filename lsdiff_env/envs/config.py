@@ -136,6 +136,20 @@ class CornerConfig:
                                    low=5.0, high=500.0, unit="m")
     split_mu: float = _option(1.0, "number", "float", "friction scale of the road's inner "
                               "half after the apex", low=0.0, high=1.0, low_open=True)
+    patch_mu: Range = _option(1.0, "range", "range", "friction scale of a low-friction patch "
+                              "across the road (1: no patch)", low=0.1, high=1.0)
+    patch_at: Range = _option(0.0, "range", "range", "start of the patch after the (final) "
+                              "apex", low=-100.0, high=200.0, unit="m")
+    patch_length: Range = _option(15.0, "range", "range", "length of the patch", low=1.0,
+                                  high=200.0, unit="m")
+    second_radius: Range | None = _option(
+        None, "range", "range/None", "arc radius of a second corner turning the other way "
+        "(an S-bend; None: one corner)", low=5.0, high=1000.0, unit="m")
+    second_turn_angle: Range = _option(math.pi / 2, "range", "range", "angle of the second "
+                                       "corner", low=0.05, high=math.pi, unit="rad",
+                                       default_text="pi/2", bounds_text="0.05..pi rad")
+    link_length: Range = _option(10.0, "range", "range", "straight between the two corners",
+                                 low=0.0, high=500.0, unit="m")
     driver: Mapping[str, Range] | DriverParams | None = _option(
         None, "other", "dict/params", "DriverParams fields, each a number or a range (None: "
         "the defaults)")
@@ -392,13 +406,18 @@ class Scenario:
     actuator_tau: float
     actuator_rate: float
     sensor_noise: float
+    patch: tuple[float, float, float]
 
     def summary(self) -> dict[str, float | str]:
         g = self.geometry
         return {"radius": g.radius, "turn_angle": g.turn_angle,
                 "direction": "left" if g.direction > 0 else "right", "mu": self.mu,
                 "aggressiveness": self.aggressiveness, "entry_speed": self.entry_speed,
-                "grip_speed": self.v_grip, "apex_speed_target": self.v_apex}
+                "grip_speed": self.v_grip, "apex_speed_target": self.v_apex,
+                **({"second_radius": g.second_radius, "second_turn_angle": g.second_turn_angle,
+                    "link_length": g.link_length} if g.is_chicane else {}),
+                **({"patch_mu": self.patch[0], "patch_at": self.patch[1],
+                    "patch_length": self.patch[2]} if self.patch[0] < 1.0 else {})}
 
 
 def top_speed_estimate(params: VehicleParams) -> float:
@@ -410,8 +429,9 @@ def top_speed_estimate(params: VehicleParams) -> float:
 def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     """Draw one episode's scenario from ``rng`` (always in the same order: radius,
     turn angle, direction, mu, aggressiveness, entry speed, track width, the driver's
-    ranged parameters in name order, actuator lag, actuator rate, sensor noise; a fixed
-    option draws nothing)."""
+    ranged parameters in name order, actuator lag, actuator rate, sensor noise, the patch
+    (friction, start, length) and the second corner (radius, angle, link); a fixed option
+    draws nothing, and the patch and the second corner draw nothing when absent)."""
     from ..vehicle.driveline import gear_for_speed
 
     params = cfg.vehicle_params()
@@ -445,14 +465,26 @@ def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
     act_rate = (dfl.actuator_rate if cfg.actuator_rate is None
                 else _draw(rng, cfg.actuator_rate))
     noise = _draw(rng, cfg.sensor_noise)
+    patch = (1.0, 0.0, 0.0)
+    if cfg.patch_mu != 1.0:
+        patch = (_draw(rng, cfg.patch_mu), _draw(rng, cfg.patch_at), _draw(rng, cfg.patch_length))
+    second = (0.0, 0.0, 0.0)
+    if cfg.second_radius is not None:
+        second = (_draw(rng, cfg.second_radius), _draw(rng, cfg.second_turn_angle),
+                  _draw(rng, cfg.link_length))
     # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
     a_brake = 0.7 * drv.brake_share * mu_eff * G_ACC
     brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
     entry_length = brake_dist + 1.5 * v_entry + 20.0
     geom = CornerGeometry(radius=radius, turn_angle=theta, direction=direction,
                           clothoid_share=cfg.clothoid_share, entry_length=entry_length,
-                          exit_distance=cfg.exit_distance, half_width=0.5 * width)
+                          exit_distance=cfg.exit_distance, half_width=0.5 * width,
+                          second_radius=second[0], second_turn_angle=second[1],
+                          link_length=second[2])
+    if geom.is_chicane:  # the exit reward's speed scale is the final corner's grip limit
+        v_grip = grip_limit(params, mu, geom.second_radius)[0]
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
-                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise)
+                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise,
+                    patch=patch)
