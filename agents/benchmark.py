@@ -82,7 +82,7 @@ from agents.bench_stats import (
     summarise,
 )
 from agents.rollout import run_episodes
-from agents.suite import SUITE_IDS, eval_seeds
+from agents.suite import SUITE_IDS, calibration, eval_seeds
 
 log = logging.getLogger(__name__)
 
@@ -91,10 +91,11 @@ DEFAULT_REFERENCE = "state_machine"
 
 # ----------------------------------------------------------------------------------------
 # running episodes
-def run_suite(controllers: Mapping[str, Controller], env_ids: Sequence[str], seeds: Sequence[int],
-              progress: bool = True) -> list[dict[str, Any]]:
+def run_suite(controllers: Mapping[str, Mapping[str, Controller]], env_ids: Sequence[str],
+              seeds: Sequence[int], progress: bool = True) -> list[dict[str, Any]]:
     """Every controller on every id's episodes (:func:`agents.rollout.run_episodes`: the
-    controllers of one id are lanes of one native vector env).
+    controllers of one id are lanes of one native vector env). ``controllers[env_id]``
+    maps each name to the controller calibrated for that id.
 
     Returns one record per episode, ordered by id, controller and seed: ``env_id``,
     ``controller``, ``seed``, ``outcome`` and the metrics of :data:`METRICS`.
@@ -102,12 +103,13 @@ def run_suite(controllers: Mapping[str, Controller], env_ids: Sequence[str], see
     from tqdm.auto import tqdm
 
     episodes: list[dict[str, Any]] = []
-    with tqdm(total=len(env_ids) * len(controllers) * len(seeds), unit="episode",
-              desc="lsdiff-bench", disable=not progress) as bar:
+    total = sum(len(controllers[e]) for e in env_ids) * len(seeds)
+    with tqdm(total=total, unit="episode", desc="lsdiff-bench", disable=not progress) as bar:
         for env_id in env_ids:
             bar.set_postfix_str(env_id)
-            infos = run_episodes(list(controllers.values()), env_id, seeds, progress=bar)
-            for name, runs in zip(controllers, infos, strict=True):
+            infos = run_episodes(list(controllers[env_id].values()), env_id, seeds,
+                                 progress=bar)
+            for name, runs in zip(controllers[env_id], infos, strict=True):
                 episodes += [{"env_id": env_id, "controller": name, "seed": fi["seed"],
                               "outcome": str(fi["outcome"]),
                               **{m: float(fi[m]) for m in METRICS}} for fi in runs]
@@ -429,12 +431,15 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(str(err))
     telemetry = _telemetry_choice(ap, args.telemetry, env_ids, args.episodes)
     kwargs = _controller_kwargs(ap, args.controller_arg, names)
-    controllers: dict[str, Controller] = {}
-    for name in names:
-        try:
-            controllers[name] = make_controller(name, **kwargs[name])
-        except (TypeError, ValueError, OSError, ImportError) as err:
-            ap.error(f"controller {name!r} with {kwargs[name]}: {err}")
+    controllers: dict[str, dict[str, Controller]] = {}
+    for env_id in env_ids:  # each id gets its own calibration (tuned threshold, the car)
+        controllers[env_id] = {}
+        for name in names:
+            kw = {**calibration(name, env_id, kwargs[name]), **kwargs[name]}
+            try:
+                controllers[env_id][name] = make_controller(name, **kw)
+            except (TypeError, ValueError, OSError, ImportError) as err:
+                ap.error(f"controller {name!r} with {kw}: {err}")
 
     try:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -459,7 +464,7 @@ def main(argv: list[str] | None = None) -> int:
 
         bench_plots.plot_metrics(results, args.out / "metrics.png")
         traces = {name: bench_plots.record_telemetry(telemetry[0], c, seeds[telemetry[1]])
-                  for name, c in controllers.items()}
+                  for name, c in controllers[telemetry[0]].items()}
         bench_plots.plot_telemetry(traces, args.out / "telemetry.png",
                                    title=f"{telemetry[0]}, seed {seeds[telemetry[1]]}")
     print(table, end="")

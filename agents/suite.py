@@ -14,6 +14,9 @@ the episodes it is reported on:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from lsdiff_env.envs import VARIANTS
 from lsdiff_env.envs.config import CornerConfig
 
@@ -45,3 +48,17 @@ def vehicle_of(env_id: str) -> str:
     if not isinstance(vehicle, str):
         raise ValueError(f"env id {env_id!r} drives a custom VehicleParams, not a preset")
     return vehicle
+
+
+def calibration(controller: str, env_id: str,
+                given: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The per-scenario calibration a controller is made with in the benchmark: the phase
+    rule's throttle threshold tuned for ``env_id`` (unless ``given`` sets ``throttle_on``),
+    and the car (``vehicle_of(env_id)``) that the model-based units (state machine, yaw
+    feedback) are programmed for (unless ``given`` sets ``vehicle``)."""
+    given = {} if given is None else given
+    if controller == "phase_rule" and "throttle_on" not in given:
+        return {"env_id": env_id}
+    if controller in ("state_machine", "yaw_feedback") and "vehicle" not in given:
+        return {"vehicle": vehicle_of(env_id)}
+    return {}

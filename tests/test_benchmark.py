@@ -301,3 +301,16 @@ def test_help_documents_every_flag(capsys: pytest.CaptureFixture[str]) -> None:
         for flag in action.option_strings:
             assert flag in out
         assert action.help
+
+
+def test_each_id_gets_its_calibration() -> None:
+    """The phase rule plays each id with the threshold tuned for it, the model-based units
+    with that id's car, unless the user sets them (--controller-arg)."""
+    from agents.suite import calibration
+
+    assert calibration("phase_rule", "LSDiffHairpin-v0") == {"env_id": "LSDiffHairpin-v0"}
+    assert calibration("phase_rule", "LSDiffHairpin-v0", {"throttle_on": 0.2}) == {}
+    assert calibration("state_machine", "LSDiffF1Corner-v0") == {"vehicle": "f1"}
+    assert calibration("yaw_feedback", "LSDiffPowerOversteer-v0") == {"vehicle": "gt"}
+    assert calibration("state_machine", "LSDiffF1Corner-v0", {"vehicle": "sports"}) == {}
+    assert calibration("open", "LSDiffF1Corner-v0") == {}
