@@ -98,8 +98,11 @@ def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64) -> d
     """Single env and ``num_envs`` vector env, idle and beside the CPU-bound ``load``."""
     res = {"idle_single": single_env_steps_per_s(steps),
            "idle_vector": vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))}
+    from lsdiff_env.vehicle._jit import ENV_SET
+
+    pristine = {k: v for k, v in os.environ.items() if k not in ENV_SET}  # as a user runs it
     proc = subprocess.Popen([sys.executable, "-c", LOADS[load]], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+                            stderr=subprocess.DEVNULL, start_new_session=True, env=pristine)
     try:
         time.sleep(2.0)  # let the load start (torch's import) and take the cores
         if proc.poll() is not None:

@@ -5,10 +5,12 @@ time a fresh process needs to its first environment step (``gym.make`` + ``reset
 ``step``) with a warm compile cache, next to a fresh process that imports gymnasium, numpy
 and scipy and steps ``CartPole-v1`` (medians of alternating runs, and their ratio), and
 one JSON line with every number.  Ratios measured in one run are what to compare; the
-machines are noisy.
+machines are noisy.  ``--cold`` also times a cold start (an empty compile cache): a fresh
+process to its first environment step, which compiles what it needs and builds the native
+module, and ``python -m lsdiff_env.precompile``, which compiles every kernel.
 
     python benchmarks/throughput.py            # N = 1 and N = 1024
-    python benchmarks/throughput.py --batch 4096 --seconds 3
+    python benchmarks/throughput.py --batch 4096 --seconds 3 --cold
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -76,12 +79,31 @@ def substeps_per_second(n: int, seconds: float, preset: str) -> float:
     return calls * n * SUBSTEPS_PER_CALL / elapsed
 
 
-def _fresh_process_seconds(script: str) -> float:
+def _fresh_process_seconds(script: str, **env_vars: str) -> float:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")])}
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")]),
+        **env_vars}
     out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True,
                          text=True, env=env)
     return float(out.stdout.strip().splitlines()[-1])
+
+
+PRECOMPILE_SCRIPT = """
+import time
+t0 = time.perf_counter()
+from lsdiff_env.precompile import precompile
+precompile()
+print(time.perf_counter() - t0)
+"""
+
+
+def cold_start_seconds() -> tuple[float, float]:
+    """Seconds to the first env step, and for ``precompile``, each in a fresh process
+    with an empty compile cache of its own."""
+    with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b:
+        first = _fresh_process_seconds(FIRST_STEP_SCRIPT, NUMBA_CACHE_DIR=a)
+        everything = _fresh_process_seconds(PRECOMPILE_SCRIPT, NUMBA_CACHE_DIR=b)
+    return first, everything
 
 
 def first_step_seconds(repeats: int = 5) -> tuple[float, float]:
@@ -102,6 +124,8 @@ def main() -> None:
     parser.add_argument("--preset", default="sports", choices=lsdiff_env.PRESETS)
     parser.add_argument("--skip-env", action="store_true",
                         help="measure the vehicle core only, not the Gymnasium environments")
+    parser.add_argument("--cold", action="store_true",
+                        help="also time cold starts (empty compile cache; about a minute)")
     args = parser.parse_args()
     if args.batch < 1 or args.seconds <= 0:
         parser.error("--batch must be >= 1 and --seconds > 0")
@@ -123,6 +147,10 @@ def main() -> None:
           f"(warm cache; CartPole-v1 with gymnasium, numpy, scipy: "
           f"{results['cartpole_first_step_s']:.2f} s, ratio "
           f"{results['first_step_over_cartpole']:.1f})")
+    if args.cold:
+        results["cold_first_step_s"], results["cold_precompile_s"] = cold_start_seconds()
+        print(f"cold cache: first env step after {results['cold_first_step_s']:.1f} s, "
+              f"precompile of every kernel {results['cold_precompile_s']:.1f} s")
 
     env_benchmark = Path(__file__).with_name("env_throughput.py")
     if not args.skip_env and env_benchmark.exists():

@@ -3,7 +3,8 @@
 For container images and CI: run once after installing (and after any edit of the
 package), so that the first ``simulate``, ``steady_state`` or environment step of a later
 process loads cached machine code instead of compiling (see README's Speed section).
-Prints the cache folder and the time taken.
+Builds the native module too (:mod:`lsdiff_env.native`, retrying a build that failed
+before).  Prints the cache folder and the time taken.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ import numpy as np
 
 
 def precompile() -> float:
-    """Compile (or load from the cache) every kernel the package calls; return seconds."""
+    """Compile (or load from the cache) every kernel the package calls and build the
+    native module; return seconds."""
     t0 = time.perf_counter()
+    from . import native
     from .analysis.steady_state import steady_state
     from .envs.batch import CornerBatch
     from .envs.config import CornerConfig
@@ -45,17 +48,20 @@ def precompile() -> float:
             os.environ.pop(ENV_VAR, None)
         else:
             os.environ[ENV_VAR] = saved
+    native.ensure()
     return time.perf_counter() - t0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command line entry point."""
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
+    from . import native
     from .vehicle._jit import CACHE_DIR
 
     seconds = precompile()
     where = CACHE_DIR if CACHE_DIR else "memory only (no writable cache folder)"
     print(f"lsdiff_env kernels ready in {seconds:.1f} s; cache: {where}")
+    print(f"native module: {native.module_path() if native.module() else 'off'}")
     return 0
 
 

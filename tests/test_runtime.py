@@ -180,3 +180,43 @@ def test_small_batches_always_run_serial(monkeypatch):
     for _ in range(20):
         chooser()
     assert set(calls) == {"serial"}
+
+
+def _forked_vector_run(queue) -> None:
+    queue.put((threads.parallel_allowed(), _vector_rewards(LSDIFF_LANES)))
+
+
+LSDIFF_LANES = 64
+
+
+def _vector_rewards(n: int) -> float:
+    env = LSDiffCornerVectorEnv(num_envs=n)
+    env.reset(seed=3)
+    total = 0.0
+    for _ in range(40):
+        _, rew, *_ = env.step(np.zeros((n, 1), np.float32))
+        total += float(rew.sum())
+    env.close()
+    return total
+
+
+@pytest.mark.skipif(threads.available_threads() < 2 or sys.platform != "linux",
+                    reason="needs two cores and fork")
+def test_a_child_forked_after_parallel_kernels_runs_serial_and_agrees(monkeypatch):
+    """GNU OpenMP is not fork-safe: numba kills a forked child that launches a parallel
+    kernel after its parent did.  The child must run the serial kernels and give the same
+    episode."""
+    import multiprocessing as mp
+
+    monkeypatch.setenv(threads.ENV_VAR, "2")  # the parent surely launches parallel kernels
+    parent = _vector_rewards(LSDIFF_LANES)
+    assert not threads.parallel_allowed() or threads._pool_pid == os.getpid()
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_forked_vector_run, args=(queue,))
+    child.start()
+    allowed, rewards = queue.get(timeout=120)
+    child.join(timeout=60)
+    assert child.exitcode == 0
+    assert allowed is False
+    assert rewards == parent

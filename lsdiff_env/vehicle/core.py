@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._jit import announce_compile, jit, jit_parallel, prange
+from ._jit import jit, jit_parallel, prange
 from .dynamics import LOCKED, substep
 from .layout import (
     C_MU11,
@@ -78,7 +78,6 @@ class VehicleBatch:
         self.n = int(n)
         self.dt = float(dt)
         self.actuator = actuator
-        announce_compile()
         self._advance = KernelChooser(advance, advance_parallel, self.n, PARALLEL_MIN_CARS)
         self.P = np.zeros((self.n, NP))
         self.S = np.zeros((self.n, NS))

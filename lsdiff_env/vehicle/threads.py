@@ -13,11 +13,16 @@ losing setting costs at most one slow call in a thousand.
 ``k`` > 1 the parallel one with k threads (capped at ``NUMBA_NUM_THREADS``); unset or
 ``auto`` measures.  It is read when a batch is built.
 
-The parallel kernels run on numba's ``workqueue`` threading layer (unless
-``NUMBA_THREADING_LAYER`` says otherwise, see :mod:`._jit`): its idle threads sleep instead
-of spinning (OpenMP's spin-wait steals the cores from torch), it is fork-safe, and it
-ships with numba.  It does not allow two parallel launches at once, so a call made while
-another thread is inside a parallel kernel runs the serial kernel instead.
+The parallel kernels run on numba's ``omp`` threading layer (``workqueue`` where OpenMP is
+missing; ``NUMBA_THREADING_LAYER`` picks another, see :mod:`._jit`).  Measured on a 2-core
+machine, N = 64 lanes: ``omp`` gives 2.2e5 env-steps/s, ``workqueue`` 0.9e5, no faster
+than its serial kernel, because its sleeping threads take longer to wake than a 64-lane
+call lasts.  OpenMP's idle threads spin instead, which would steal the cores from other
+work, so the spin is bounded (``GOMP_SPINCOUNT``, about 0.1 ms) and the measured choice
+above falls back to the serial kernel under load.  GNU OpenMP is not fork-safe: a process
+forked from one that ran a parallel kernel runs the serial kernels only.  One parallel
+launch runs at a time; a call made while another thread is inside a parallel kernel runs
+the serial kernel instead.
 """
 
 from __future__ import annotations
@@ -39,7 +44,14 @@ PROBE_FIRST = 16  # calls between probes of the other settings, at first and aft
 PROBE_MAX = 1024  # longest gap between probes while the others keep losing
 EMA = 0.1  # weight of the newest call in the running mean cost of the setting in use
 
-_PARALLEL_LOCK = threading.Lock()  # one parallel launch at a time (workqueue's rule)
+_PARALLEL_LOCK = threading.Lock()  # one parallel launch at a time
+_pool_pid: int | None = None  # the process whose parallel launch started the thread pool
+
+
+def parallel_allowed() -> bool:
+    """Whether this process may launch a parallel kernel: not in a child forked from a
+    process whose OpenMP thread pool is running (GNU OpenMP is not fork-safe)."""
+    return _pool_pid is None or _pool_pid == os.getpid()
 
 
 def available_threads() -> int:
@@ -122,8 +134,10 @@ class KernelChooser:
 
     def _run(self, k: int, args: tuple[Any, ...]) -> int:
         """Run with ``k`` threads; return the count actually used."""
-        if k > 1 and _PARALLEL_LOCK.acquire(blocking=False):
+        global _pool_pid
+        if k > 1 and parallel_allowed() and _PARALLEL_LOCK.acquire(blocking=False):
             try:
+                _pool_pid = os.getpid()
                 set_num_threads(k)
                 self.parallel(*args)
             finally:

@@ -1,0 +1,262 @@
+"""The ahead-of-time compiled kernels: what a single environment calls, with no numba.
+
+A fresh process that steps one environment needs five compiled functions (the friction
+model, the track and speed-profile builders, the lane reset and the serial step).  With
+numba's cache warm it still spends about 0.6 s importing numba and setting up its compiler
+before the first cached kernel runs, four times what a fresh CartPole process takes in
+all.  So those five are also compiled ahead of time, with numba's own ``numba.pycc``, into
+a CPython extension module in the compile-cache folder (:data:`ENTRY_POINTS` gives their
+explicit signatures; the module is built the first time it is missing, or by ``python -m
+lsdiff_env.precompile``, and takes about 10 s more on a cold start).  A process that finds
+the module imports it (milliseconds) and numba only if it needs another kernel (the vector
+env's parallel step, ``simulate``, the steady-state solver).
+
+Both are the same numba compilation of the same source for this machine's CPU, without
+fast-math, so they give the same numbers bit for bit (tested).  Each call is checked
+against the signature (array dtype and dimensions, integer or float scalars) and any other
+call goes to the numba dispatcher, so a wrong type can never reach the compiled code.
+
+``LSDIFF_NATIVE=0`` turns the module off.  Building it needs a C compiler; if the build
+fails, one warning says why, a marker in the cache folder keeps later starts from retrying
+(``python -m lsdiff_env.precompile`` retries) and everything runs through numba as before.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import logging
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from .vehicle import _jit
+
+log = logging.getLogger("lsdiff_env")
+
+ENV_VAR = "LSDIFF_NATIVE"
+MODULE = "lsdiff_native"
+
+_A1, _A2, _A3, _I1 = "f8[:]", "f8[:, :]", "f8[:, :, :]", "i8[:]"
+#: (module, function) -> numba signature of the ahead-of-time compiled version
+ENTRY_POINTS: dict[tuple[str, str], str] = {
+    ("lsdiff_env.vehicle.tyre", "peak_friction"): "f8(f8, f8, f8)",
+    ("lsdiff_env.scenario.track", "build_centreline"):
+        f"void({_A2}, i8, f8, f8, f8, f8, f8, f8, f8, f8)",
+    ("lsdiff_env.scenario.driver", "fill_speed_profile"):
+        f"void({_A2}, i8, f8, f8, f8, f8, f8, f8, f8)",
+    ("lsdiff_env.envs.kernel", "reset_lane_kernel"):
+        f"void(i8, {_A2}, {_A2}, {_A2}, {_I1}, {_I1}, {_A3}, {_I1}, {_A2}, {_A2}, {_A2}, "
+        f"{_A2}, f4[:, :])",
+    ("lsdiff_env.envs.kernel", "step_serial"):
+        f"void({_A2}, {_A2}, {_A2}, {_I1}, {_I1}, {_A3}, {_I1}, {_A2}, {_A2}, {_A2}, {_A2}, "
+        f"{_A1}, u1[:], {_A2}, f4[:, :], {_A1}, {_A2}, {_I1}, i8, f8, {_A3})",
+}
+
+_DTYPES = {"f8": np.dtype(np.float64), "f4": np.dtype(np.float32),
+           "i8": np.dtype(np.int64), "u1": np.dtype(np.uint8)}
+_module: ModuleType | None | bool = False  # False: not looked for yet; None: unavailable
+
+
+def _export_name(module: str, name: str) -> str:
+    return f"{module.rsplit('.', 1)[-1]}__{name}"
+
+
+def parse_arguments(signature: str) -> list[tuple[np.dtype, int]]:
+    """The argument types of a numba signature string as (dtype, ndim); ndim 0 for a
+    scalar.  ``"void(f8[:, :], i8)"`` -> ``[(float64, 2), (int64, 0)]``."""
+    inner = signature[signature.index("(") + 1:signature.rindex(")")]
+    out, depth, token = [], 0, ""
+    for ch in inner + ",":
+        if ch == "," and depth == 0:
+            token = token.strip()
+            ndim = token.count(":")
+            out.append((_DTYPES[token.split("[")[0].strip()], ndim))
+            token = ""
+            continue
+        depth += (ch == "[") - (ch == "]")
+        token += ch
+    return out
+
+
+def _host_tag() -> str:
+    """This machine's CPU, for the module's file name (the code is built for it)."""
+    text = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            lines = [ln for ln in f if ln.startswith(("model name", "flags"))][:2]
+        text += "".join(lines)
+    except OSError:
+        pass
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def module_path() -> Path | None:
+    """Where the native module lives (None: no cache folder)."""
+    if _jit.CACHE_DIR is None:
+        return None
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    return Path(_jit.CACHE_DIR) / "native" / f"{MODULE}-{_host_tag()}{suffix}"
+
+
+def _failure_marker(path: Path) -> Path:
+    return path.with_name(path.name + ".failed")
+
+
+def _enabled() -> bool:
+    return os.environ.get(ENV_VAR, "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+def _import(path: Path) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(MODULE, path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def build(path: Path | None = None) -> Path:
+    """Compile :data:`ENTRY_POINTS` into the native module at ``path`` (default
+    :func:`module_path`); return the path.  Raises if the build fails."""
+    import importlib as _importlib
+
+    import llvmlite.binding as llvm
+    from numba.pycc import CC
+
+    path = module_path() if path is None else Path(path)
+    if path is None:
+        raise RuntimeError("no writable compile-cache folder for the native module "
+                           "(set NUMBA_CACHE_DIR to a writable folder)")
+    numba = _jit.load_numba()  # the callees must be dispatchers
+    assert numba is not None
+    t0 = time.perf_counter()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+        cc = CC(MODULE)
+        cc.output_dir = tmp
+        cc.output_file = path.name
+        cc.target_cpu = llvm.get_host_cpu_name()
+        cc.verbose = False
+        for (module, name), signature in ENTRY_POINTS.items():
+            kernel = getattr(_importlib.import_module(module), name)
+            cc.export(_export_name(module, name), signature)(kernel.py_func)
+        cc.compile()
+        os.replace(Path(tmp) / path.name, path)  # atomic: another process sees all or none
+    _failure_marker(path).unlink(missing_ok=True)
+    log.info("lsdiff_env: built the native module %s in %.1f s", path,
+             time.perf_counter() - t0)
+    return path
+
+
+def _load() -> ModuleType | None:
+    """The native module: imported if present, built if missing (once per cache folder)."""
+    path = module_path()
+    if path is None or not _enabled():
+        return None
+    if not path.exists():
+        if _failure_marker(path).exists():
+            return None
+        _jit.announce_compile()
+        try:
+            build(path)
+        except Exception as exc:  # no C compiler, a numba without pycc, a full disk...
+            log.warning("lsdiff_env: could not build the native module (%s: %s); the "
+                        "kernels run through numba (about 0.6 s more at every start). "
+                        "`python -m lsdiff_env.precompile` retries.", type(exc).__name__, exc)
+            try:
+                _failure_marker(path).write_text(f"{type(exc).__name__}: {exc}\n")
+            except OSError:
+                pass
+            return None
+    try:
+        return _import(path)
+    except (ImportError, OSError) as exc:
+        log.warning("lsdiff_env: could not load the native module %s (%s); the kernels run "
+                    "through numba", path, exc)
+        return None
+
+
+def module() -> ModuleType | None:
+    """The native module (None: unavailable or turned off); looked for once per process."""
+    global _module
+    if _module is False:
+        _module = _load()
+    return _module if isinstance(_module, ModuleType) else None
+
+
+def _checker(spec: list[tuple[np.dtype, int]]) -> Callable[..., bool]:
+    """A function of the arguments that says whether they fit ``spec``: arrays of exactly
+    that dtype and ndim, integers (not bool) for integer scalars, real numbers for float
+    scalars.  Generated as one expression: it runs on every call (about 1 us for 21
+    arguments, a loop over the spec takes 2.5 us)."""
+    terms, names = [], {"ndarray": np.ndarray, "Integral": (int, np.integer),
+                        "Real": (float, int, np.floating, np.integer)}
+    for j, (dt, nd) in enumerate(spec):
+        a = f"a{j}"
+        if nd > 0:
+            names[f"d{j}"] = dt
+            terms.append(f"type({a}) is ndarray and {a}.ndim == {nd} and {a}.dtype == d{j}")
+        elif dt.kind == "i":
+            terms.append(f"isinstance({a}, Integral) and type({a}) is not bool")
+        else:
+            terms.append(f"isinstance({a}, Real) and type({a}) is not bool")
+    args = ", ".join(f"a{j}" for j in range(len(spec)))
+    source = f"def matches({args}):\n    return ({' and '.join(terms) or 'True'})\n"
+    exec(compile(source, "<lsdiff_env.native guard>", "exec"), names)  # noqa: S102
+    return names["matches"]  # type: ignore[no-any-return]
+
+
+def guarded(fast: Callable[..., Any], signature: str, py_func: Callable[..., Any],
+            fallback: Callable[[], Callable[..., Any]]) -> Callable[..., Any]:
+    """``fast`` behind a check of its arguments against ``signature`` (missing trailing
+    arguments take ``py_func``'s defaults); other arguments go to ``fallback()``."""
+    spec = parse_arguments(signature)
+    n = len(spec)
+    defaults = tuple(py_func.__defaults__ or ())
+    matches = _checker(spec)
+
+    def call(*args: Any) -> Any:
+        if len(args) != n:
+            missing = n - len(args)
+            if not 0 < missing <= len(defaults):
+                return fallback()(*args)
+            args = args + defaults[len(defaults) - missing:]
+        if matches(*args):
+            return fast(*args)
+        return fallback()(*args)
+
+    return call
+
+
+def function(kernel: _jit.Kernel) -> Callable[..., Any] | None:
+    """The native version of ``kernel`` behind its argument check, or None."""
+    key = (kernel.__module__, kernel.__name__)
+    signature = ENTRY_POINTS.get(key)
+    if signature is None:
+        return None
+    mod = module()
+    fast = getattr(mod, _export_name(*key), None) if mod is not None else None
+    if fast is None:
+        return None
+    return guarded(fast, signature, kernel.py_func, lambda: kernel.dispatcher)
+
+
+def ensure() -> Path | None:
+    """Build the native module if it is missing, even after a failed build (for
+    ``python -m lsdiff_env.precompile``); return its path (None: turned off or no cache
+    folder).  Raises if the build fails."""
+    path = module_path()
+    if path is None or not _enabled():
+        return None
+    _failure_marker(path).unlink(missing_ok=True)
+    if not path.exists():
+        build(path)
+    return path

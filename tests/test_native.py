@@ -1,0 +1,143 @@
+"""The ahead-of-time native module (lsdiff_env.native): same numbers as numba's JIT, a
+guard that sends any other argument types to numba, no numba import on the single-env
+path, and a failed build that falls back with one warning."""
+
+from __future__ import annotations
+
+import copy
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lsdiff_env import native
+from lsdiff_env.envs.batch import CornerBatch
+from lsdiff_env.envs.config import CornerConfig
+from lsdiff_env.envs.kernel import reset_lane_kernel, step_serial
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def built() -> Path:
+    path = native.ensure()
+    if path is None:
+        pytest.skip("native module turned off (LSDIFF_NATIVE=0) or no cache folder")
+    return path
+
+
+def test_every_entry_point_is_in_the_module(built):
+    mod = native.module()
+    assert mod is not None
+    for module, name in native.ENTRY_POINTS:
+        assert callable(getattr(mod, native._export_name(module, name)))
+
+
+def _lane_arrays(seed: int) -> tuple:
+    batch = CornerBatch(2, CornerConfig(vehicle="gt", mu=0.6))
+    for i in range(2):
+        batch.reset_lane(i, np.random.default_rng(seed + i))
+    batch.act[:] = [0.3, -0.2]
+    vb = batch.vehicle
+    return (vb.P, vb.S, vb.C, vb.mode, vb.gear, batch.TR, batch.NPTS, batch.Q, batch.D,
+            batch.E, batch.A, batch.act, batch.active, batch.noise, batch.obs, batch.rew,
+            batch.terms, batch.outcome, batch.n_sub, vb.dt, batch._tel)
+
+
+def test_native_step_equals_the_jit_step_bit_for_bit(built):
+    fast = native.function(step_serial)
+    assert fast is not None
+    args = _lane_arrays(7)
+    a, b = copy.deepcopy(args), copy.deepcopy(args)
+    for _ in range(150):  # 3 s: braking, turn-in and the start of the exit
+        fast(*a)
+        step_serial.dispatcher(*b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert np.all(np.isfinite(a[1]))
+
+
+def test_native_reset_equals_the_jit_reset(built):
+    fast = native.function(reset_lane_kernel)
+    args = _lane_arrays(3)
+    cols = (args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7],
+            args[8], args[10], args[13], args[14])
+    a, b = copy.deepcopy(cols), copy.deepcopy(cols)
+    fast(1, *a)
+    reset_lane_kernel.dispatcher(1, *b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_guard_sends_other_argument_types_to_the_fallback():
+    calls: list[str] = []
+
+    def fast(*args):
+        calls.append("fast")
+
+    def slow(*args):
+        calls.append("fallback")
+
+    def py_func(a, n, x, y=2.0):
+        pass
+
+    call = native.guarded(fast, "void(f8[:, :], i8, f8, f8)", py_func, lambda: slow)
+    good = np.zeros((2, 3))
+    call(good, 3, 1.5)  # the default fills y
+    call(good, np.int64(3), 1, 2.0)  # an int is a valid float
+    call(good.astype(np.float32), 3, 1.5)  # wrong dtype
+    call(good[0], 3, 1.5)  # wrong ndim
+    call(good, 3.0, 1.5)  # a float where an integer is expected
+    call(good, True, 1.5)  # a bool is not an integer here
+    call(good.tolist(), 3, 1.5)  # not an array
+    call(good)  # too few arguments for the defaults
+    assert calls == ["fast", "fast"] + ["fallback"] * 6
+
+
+def test_signature_parser():
+    assert native.parse_arguments("void(f8[:, :], i8, f4[:], u1[:])") == [
+        (np.dtype(np.float64), 2), (np.dtype(np.int64), 0), (np.dtype(np.float32), 1),
+        (np.dtype(np.uint8), 1)]
+
+
+def test_a_failed_build_warns_once_leaves_a_marker_and_falls_back(tmp_path, monkeypatch,
+                                                                 caplog):
+    target = tmp_path / "native" / "lsdiff_native-test.so"
+    monkeypatch.setattr(native, "module_path", lambda: target)
+    attempts: list[Path] = []
+
+    def failing_build(path=None):
+        attempts.append(path)
+        raise RuntimeError("no C compiler")
+
+    monkeypatch.setattr(native, "build", failing_build)
+    target.parent.mkdir(parents=True)
+    with caplog.at_level(logging.WARNING, logger="lsdiff_env"):
+        assert native._load() is None
+        assert native._load() is None  # the marker: no second attempt, no second warning
+    assert len(attempts) == 1
+    assert "no C compiler" in (target.parent / (target.name + ".failed")).read_text()
+    assert sum("could not build the native module" in r.message for r in caplog.records) == 1
+
+
+def _fresh(script: str, **env: str) -> str:
+    full = {**os.environ, "PYTHONPATH": str(ROOT), **env}
+    return subprocess.run([sys.executable, "-c", script], env=full, check=True,
+                          capture_output=True, text=True).stdout
+
+
+FIRST_STEP = ("import sys, numpy as np, gymnasium as gym, lsdiff_env\n"
+              "env = gym.make('LSDiffCorner-v0'); env.reset(seed=1)\n"
+              "obs = env.step(np.zeros(1, np.float32))[0]\n"
+              "print('numba' in sys.modules, obs.tobytes().hex())\n")
+
+
+def test_a_single_env_runs_without_importing_numba_and_agrees_with_numba(built):
+    with_native = _fresh(FIRST_STEP).split()
+    without = _fresh(FIRST_STEP, LSDIFF_NATIVE="0").split()
+    assert with_native[0] == "False" and without[0] == "True"
+    assert with_native[1] == without[1]
