@@ -31,6 +31,7 @@ import os
 import platform
 import tempfile
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -129,7 +130,10 @@ def build(path: Path | None = None) -> Path:
     import importlib as _importlib
 
     import llvmlite.binding as llvm
-    from numba.pycc import CC
+
+    with warnings.catch_warnings():  # pending deprecation since numba 0.57; README says so
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
 
     path = module_path() if path is None else Path(path)
     if path is None:

@@ -177,7 +177,11 @@ def load_numba() -> Any:
     global _numba
     if _numba is not None:
         return _numba
-    import numba
+    try:
+        import numba
+    except ImportError as exc:  # pragma: no cover - numba is a core dependency
+        raise ImportError("lsdiff_env needs numba for its compiled vehicle core: "
+                          "pip install numba") from exc
 
     if CACHE_DIR is not None:
         numba.config.CACHE_DIR = CACHE_DIR
