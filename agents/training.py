@@ -33,9 +33,10 @@ process. torch's default of one thread per core is the "other work" that slows t
 parallel kernels (and the MLP is far too small to gain from threads), so ``torch_threads``
 defaults to 1; ``env_threads`` (``LSDIFF_NUM_THREADS``) defaults to the env's own choice,
 which measures the fastest thread count while it runs (:mod:`lsdiff_env.vehicle.threads`).
-Measured on a 2-core machine shared with other jobs (load 10-12; 4,096 steps of the
-shipped hyperparameters, one process each, run wall time): torch's default (2 threads)
-25-51 s, one torch thread 10.5-11.4 s, one torch thread and serial env kernels 8.8-12.2 s.
+``python benchmarks/ppo_threads.py`` times each setting: on a 2-core machine shared with
+other jobs (load 10-12, the env's earlier ``workqueue`` threads) torch's default took 25-51 s
+for 4,096 steps against 8.8-12.2 s with one torch thread; on an idle one (OpenMP threads,
+65,536 steps, 64 lanes) every setting took 5.4-5.8 s, the default 5.43 s.
 For more throughput run more processes (seeds) rather than more threads. The settings are
 recorded in ``training.json``.
 """
