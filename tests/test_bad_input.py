@@ -10,6 +10,9 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import math
+import os
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -536,3 +539,16 @@ def test_example_help_writes_nothing(name: str, tmp_path: Path,
     assert info.value.code == 0
     assert "usage:" in capsys.readouterr().out
     assert list(tmp_path.iterdir()) == []  # no "--help" folder, no figure
+
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in BENCHMARKS.glob("*.py")))
+def test_benchmark_help_runs_nothing(name: str, tmp_path: Path) -> None:
+    out = subprocess.run([sys.executable, str(BENCHMARKS / name), "--help"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(BENCHMARKS.parent)})
+    assert out.returncode == 0, out.stderr
+    assert "usage:" in out.stdout
+    assert list(tmp_path.iterdir()) == []
