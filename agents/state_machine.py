@@ -91,6 +91,8 @@ N_STATE = 4
 _RANK = np.array([0, 4, 2, 1, 3, 5])
 
 TUNED_FILE = Path(__file__).with_name("tuned") / "state_machine.json"
+#: per-scenario refinements of the tuned parameters (``tune_controllers.py --per-id``)
+PER_ID_FILE = Path(__file__).with_name("tuned") / "state_machine_per_id.json"
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,21 @@ class StateMachineParams:
         data = json.loads(path.read_text())
         return replace(cls(), **data["params"])
 
+    @classmethod
+    def tuned_for(cls, env_id: str, path: Path | str = PER_ID_FILE,
+                  base: Path | str = TUNED_FILE) -> StateMachineParams:
+        """The parameters tuned for scenario ``env_id`` (``path``, written by
+        ``tune_controllers.py --per-id``) over :meth:`tuned` (``base``); :meth:`tuned`
+        alone where ``path`` is missing or has no entry for ``env_id``."""
+        params = cls.tuned(base)
+        path = Path(path)
+        table = json.loads(path.read_text()).get("per_id", {}) if path.exists() else {}
+        if env_id not in table:
+            logger.info("no state-machine parameters tuned for %s in %s: the suite-wide "
+                        "ones", env_id, path)
+            return params
+        return replace(params, **table[env_id]["params"])
+
     def to_dict(self) -> dict[str, float]:
         """The parameters as a plain dict (JSON-ready)."""
         return {k: float(v) for k, v in asdict(self).items()}
@@ -263,8 +280,10 @@ class StateMachine(Controller):
     Parameters
     ----------
     params : a :class:`StateMachineParams`; None loads the tuned defaults
-        (``agents/tuned/state_machine.json``).
+        (``agents/tuned/state_machine.json``, refined for ``env_id`` if given).
     vehicle : preset name or VehicleParams: the unit's calibration (lock torque estimate).
+    env_id : the scenario whose calibration to load (:meth:`StateMachineParams.tuned_for`),
+        as the phase rule loads its threshold tuned for it; only with ``params=None``.
     **overrides : individual :class:`StateMachineParams` fields on top of ``params``.
 
     The state is a float array ``(n, 4)``: phase index (:data:`PHASES`), time in the phase
@@ -275,13 +294,23 @@ class StateMachine(Controller):
     name = "state_machine"
 
     def __init__(self, params: StateMachineParams | None = None,
-                 vehicle: str | VehicleParams = "sports", **overrides: float) -> None:
-        base = StateMachineParams.tuned() if params is None else params
+                 vehicle: str | VehicleParams = "sports", env_id: str | None = None,
+                 **overrides: float) -> None:
+        if params is not None and env_id is not None:
+            raise ValueError(f"state_machine: pass params or env_id = {env_id!r} (its tuned "
+                             f"calibration), not both")
+        if params is not None:
+            base = params
+        elif env_id is not None:
+            base = StateMachineParams.tuned_for(env_id)
+        else:
+            base = StateMachineParams.tuned()
         valid = {f.name for f in fields(StateMachineParams)}
         bad = sorted(set(overrides) - valid)
         if bad:
             raise ValueError(f"state_machine takes no parameter {', '.join(map(repr, bad))}: "
-                             f"valid are params, vehicle and the StateMachineParams fields "
+                             f"valid are params, vehicle, env_id and the StateMachineParams "
+                             f"fields "
                              f"{', '.join(sorted(valid))}")
         self.params = replace(base, **overrides) if overrides else base
         self.vehicle = _vehicle(vehicle)

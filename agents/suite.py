@@ -54,11 +54,15 @@ def calibration(controller: str, env_id: str,
                 given: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The per-scenario calibration a controller is made with in the benchmark: the phase
     rule's throttle threshold tuned for ``env_id`` (unless ``given`` sets ``throttle_on``),
-    and the car (``vehicle_of(env_id)``) that the model-based units (state machine, yaw
-    feedback) are programmed for (unless ``given`` sets ``vehicle``)."""
+    the state machine's parameters tuned for ``env_id`` (unless ``given`` sets ``params``
+    or any field), and the car (``vehicle_of(env_id)``) that the model-based units (state
+    machine, yaw feedback) are programmed for (unless ``given`` sets ``vehicle``)."""
     given = {} if given is None else given
+    out: dict[str, Any] = {}
     if controller == "phase_rule" and "throttle_on" not in given:
-        return {"env_id": env_id}
+        out["env_id"] = env_id
+    if controller == "state_machine" and not given:
+        out["env_id"] = env_id
     if controller in ("state_machine", "yaw_feedback") and "vehicle" not in given:
-        return {"vehicle": vehicle_of(env_id)}
-    return {}
+        out["vehicle"] = vehicle_of(env_id)
+    return out

@@ -7,6 +7,10 @@
   the suite -> ``agents/tuned/state_machine.json``, which the state machine loads as its
   defaults. The search starts from the dataclass defaults, never from an earlier output,
   so the same command gives the same file.
+* ``state_machine --per-id``: the same search for each env id alone, starting from
+  ``state_machine.json`` -> ``agents/tuned/state_machine_per_id.json``, the calibration
+  the benchmark gives the state machine on that id (as it gives the phase rule its
+  threshold tuned for the id). An id where nothing beats the start keeps the start.
 
 Every score is :func:`lsdiff_env.episode_score` averaged over ``--seeds`` episodes of
 each env id, seeds taken from :data:`agents.suite.TUNE_SEEDS` only (starting at
@@ -18,6 +22,7 @@ Usage::
 
     python benchmarks/tune_controllers.py --budget 400 --seeds 40
     python benchmarks/tune_controllers.py --controller state_machine --budget 24 --seeds 6
+    python benchmarks/tune_controllers.py --controller state_machine --per-id --seeds 40
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ import numpy as np
 from agents.base import Controller
 from agents.baselines import PHASE_RULE_FILE, THROTTLE_GRID, PhaseRule
 from agents.rollout import run_episodes
-from agents.state_machine import TUNED_FILE, StateMachine, StateMachineParams
+from agents.state_machine import PER_ID_FILE, TUNED_FILE, StateMachine, StateMachineParams
 from agents.suite import SUITE_IDS, TUNE_SEEDS, vehicle_of
 
 #: phase-rule throttle thresholds tried
@@ -98,9 +103,10 @@ def sm_point(params: StateMachineParams) -> np.ndarray:
 
 
 def suite_score(candidates: list[dict[str, float]], env_ids: Sequence[str], seeds: list[int],
-                bar: Any) -> np.ndarray:
-    """Mean score over the suite of each candidate parameter set."""
-    base = StateMachineParams()
+                bar: Any, base: StateMachineParams | None = None) -> np.ndarray:
+    """Mean score over the suite of each candidate parameter set (fields over ``base``,
+    default the dataclass defaults)."""
+    base = StateMachineParams() if base is None else base
     total = np.zeros(len(candidates))
     for env_id in env_ids:
         vehicle = vehicle_of(env_id)
@@ -110,26 +116,29 @@ def suite_score(candidates: list[dict[str, float]], env_ids: Sequence[str], seed
 
 
 def tune_state_machine(env_ids: Sequence[str], seeds: list[int], budget: int, popsize: int,
-                       cma_seed: int, bar: Any) -> dict[str, Any]:
-    """CMA-ES over :data:`SM_SPACE` from the dataclass defaults; best candidate seen."""
+                       cma_seed: int, bar: Any,
+                       start: StateMachineParams | None = None) -> dict[str, Any]:
+    """CMA-ES over :data:`SM_SPACE` from ``start`` (default: the dataclass defaults); the
+    best candidate seen (``start`` itself if nothing beats it)."""
     import cma
 
-    x0 = sm_point(StateMachineParams())
-    default_score = float(suite_score([sm_params(x0)], env_ids, seeds, bar)[0])
+    start = StateMachineParams() if start is None else start
+    x0 = np.clip(sm_point(start), 0.0, 1.0)
+    default_score = float(suite_score([sm_params(x0)], env_ids, seeds, bar, start)[0])
     best_x, best_score = x0, default_score
     es = cma.CMAEvolutionStrategy(x0, 0.25, {"bounds": [0.0, 1.0], "popsize": popsize,
                                              "seed": cma_seed, "verbose": -9})
     history = []
     for _ in range(budget // popsize):
         xs = es.ask()
-        s = suite_score([sm_params(np.asarray(x)) for x in xs], env_ids, seeds, bar)
+        s = suite_score([sm_params(np.asarray(x)) for x in xs], env_ids, seeds, bar, start)
         es.tell(xs, (-s).tolist())  # cma minimises
         k = int(np.argmax(s))
         if s[k] > best_score:
             best_x, best_score = np.asarray(xs[k]), float(s[k])
         history.append({"evaluations": es.countevals, "best_of_generation": float(s[k]),
                         "mean_of_generation": float(s.mean())})
-    params = StateMachineParams(**{**StateMachineParams().to_dict(), **sm_params(best_x)})
+    params = StateMachineParams(**{**start.to_dict(), **sm_params(best_x)})
     return {"params": params.to_dict(), "tuned": list(SM_SPACE), "tied": SM_TIED,
             "score": best_score, "default_score": default_score,
             "evaluations": int(es.countevals), "popsize": popsize, "cma_seed": cma_seed,
@@ -161,8 +170,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out-dir", type=Path, default=TUNED_FILE.parent,
                     help="where the JSON files go (default: agents/tuned/ of the package, which "
                          "the controllers load)")
+    ap.add_argument("--per-id", action="store_true",
+                    help="state machine: tune each env id alone, from state_machine.json, "
+                         "into state_machine_per_id.json")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
+    if args.per_id and args.controller != "state_machine":
+        ap.error("--per-id goes with --controller state_machine")
     env_ids = [e.strip() for e in args.envs.split(",") if e.strip()]
     unknown = [e for e in env_ids if e not in SUITE_IDS]
     if unknown or not env_ids:
@@ -202,7 +216,24 @@ def main(argv: list[str] | None = None) -> int:
             sc = res["score"][env_id]
             print(f"| {env_id} | {res['throttle_on'][env_id]:.2f} | {sc['best']:.3f} | "
                   f"{min(sc['all']):.3f} |")
-    if args.controller in ("all", "state_machine"):
+    if args.per_id:
+        start = StateMachineParams.tuned(args.out_dir / TUNED_FILE.name)
+        table = {}
+        for env_id in env_ids:
+            res = tune_state_machine([env_id], seeds, args.budget, args.popsize, args.cma_seed,
+                                     bar, start)
+            table[env_id] = {k: res[k] for k in ("params", "score", "default_score",
+                                                 "evaluations")}
+        path = args.out_dir / PER_ID_FILE.name
+        path.write_text(json.dumps({**meta, "tuned": list(SM_SPACE), "tied": SM_TIED,
+                                    "start": str(TUNED_FILE.name), "per_id": table},
+                                   indent=1) + "\n")
+        tqdm.write(f"state machine per id -> {path}", file=sys.stderr)
+        print("\n| env id | score, tuned for the id (m/s) | suite-wide parameters (m/s) |")
+        print("|---|---|---|")
+        for env_id, r in table.items():
+            print(f"| {env_id} | {r['score']:.3f} | {r['default_score']:.3f} |")
+    elif args.controller in ("all", "state_machine"):
         res = tune_state_machine(env_ids, seeds, args.budget, args.popsize, args.cma_seed, bar)
         path = args.out_dir / TUNED_FILE.name
         path.write_text(json.dumps({**meta, **res}, indent=1) + "\n")

@@ -7,14 +7,18 @@ before the first cached kernel runs, four times what a fresh CartPole process ta
 all.  So those five are also compiled ahead of time, with numba's own ``numba.pycc``, into
 a CPython extension module in the compile-cache folder (:data:`ENTRY_POINTS` gives their
 explicit signatures; the module is built the first time it is missing, or by ``python -m
-lsdiff_env.precompile``, and takes about 10 s more on a cold start).  A process that finds
+lsdiff_env.precompile``: a cold start of one environment builds it instead of compiling
+those kernels for numba, about 10 s either way).  A process that finds
 the module imports it (milliseconds) and numba only if it needs another kernel (the vector
 env's parallel step, ``simulate``, the steady-state solver).
 
 Both are the same numba compilation of the same source for this machine's CPU, without
-fast-math, so they give the same numbers bit for bit (tested).  Each call is checked
-against the signature (array dtype and dimensions, integer or float scalars) and any other
-call goes to the numba dispatcher, so a wrong type can never reach the compiled code.
+fast-math, so they give the same numbers bit for bit (tested).  Unlike the numba kernels
+(``nogil``), the native functions hold the GIL: threads stepping separate environments
+take turns (processes, as Gymnasium's and stable-baselines3's vector envs use, do not).
+Each call is checked against the signature (array dtype and dimensions, integer or float
+scalars) and any other call goes to the numba dispatcher, so a wrong type can never reach
+the compiled code.
 
 ``LSDIFF_NATIVE=0`` turns the module off.  Building it needs a C compiler; if the build
 fails, one warning says why, a marker in the cache folder keeps later starts from retrying
@@ -89,8 +93,9 @@ def parse_arguments(signature: str) -> list[tuple[np.dtype, int]]:
 
 
 def _host_tag() -> str:
-    """This machine's CPU, for the module's file name (the code is built for it)."""
-    text = platform.processor() or platform.machine()
+    """This machine's CPU and numpy's version, for the module's file name (the code is
+    built for that CPU, against that numpy)."""
+    text = np.__version__ + (platform.processor() or platform.machine())
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
             lines = [ln for ln in f if ln.startswith(("model name", "flags"))][:2]

@@ -310,7 +310,8 @@ def test_each_id_gets_its_calibration() -> None:
 
     assert calibration("phase_rule", "LSDiffHairpin-v0") == {"env_id": "LSDiffHairpin-v0"}
     assert calibration("phase_rule", "LSDiffHairpin-v0", {"throttle_on": 0.2}) == {}
-    assert calibration("state_machine", "LSDiffF1Corner-v0") == {"vehicle": "f1"}
+    assert calibration("state_machine", "LSDiffF1Corner-v0") == {"env_id": "LSDiffF1Corner-v0",
+                                                                 "vehicle": "f1"}
     assert calibration("yaw_feedback", "LSDiffPowerOversteer-v0") == {"vehicle": "gt"}
     assert calibration("state_machine", "LSDiffF1Corner-v0", {"vehicle": "sports"}) == {}
     assert calibration("open", "LSDiffF1Corner-v0") == {}

@@ -80,6 +80,8 @@ def test_list_controllers_names_every_controller():
     ("phase_rule", {"throttle_on": 0.2, "env_id": "LSDiffCorner-v0"}, ["not both"]),
     ("yaw_feedback", {"reference": "gps"}, ["'gps'", "bicycle"]),
     ("state_machine", {"throttle_off": 0.9}, ["throttle_off", "throttle_on"]),
+    ("state_machine", {"params": StateMachineParams(), "env_id": "LSDiffCorner-v0"},
+     ["not both"]),
 ])
 def test_make_controller_rejects_bad_names_and_kwargs(name, kwargs, words):
     with pytest.raises(ValueError) as err:
@@ -279,3 +281,26 @@ def test_tuning_script_writes_files_the_controllers_load(tmp_path, capsys):
     params = StateMachineParams.tuned(tmp_path / "state_machine.json")
     assert params.to_dict() == pytest.approx(sm["params"])
     assert "state machine: suite score" in capsys.readouterr().out
+
+
+def test_per_id_tuning_writes_a_calibration_the_state_machine_loads(tmp_path, capsys,
+                                                                    monkeypatch):
+    spec = importlib.util.spec_from_file_location("tune_controllers", TUNE_SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    start = StateMachineParams(throttle_on=0.35, throttle_off=0.2)
+    (tmp_path / "state_machine.json").write_text(json.dumps({"params": start.to_dict()}))
+    assert module.main(["--controller", "state_machine", "--per-id", "--envs",
+                        "LSDiffHairpin-v0,LSDiffChicane-v0", "--seeds", "2", "--budget", "4",
+                        "--popsize", "2", "--out-dir", str(tmp_path), "--no-progress"]) == 0
+    table = json.loads((tmp_path / "state_machine_per_id.json").read_text())["per_id"]
+    assert set(table) == {"LSDiffHairpin-v0", "LSDiffChicane-v0"}
+    for row in table.values():
+        assert row["score"] >= row["default_score"]  # never below the suite-wide start
+    per_id, base = tmp_path / "state_machine_per_id.json", tmp_path / "state_machine.json"
+    hairpin = StateMachineParams.tuned_for("LSDiffHairpin-v0", per_id, base)
+    assert hairpin.to_dict() == pytest.approx(
+        {**start.to_dict(), **table["LSDiffHairpin-v0"]["params"]})
+    # an id the file does not name: the suite-wide parameters
+    assert StateMachineParams.tuned_for("LSDiffCorner-v0", per_id, base) == start
+    assert "| LSDiffChicane-v0 |" in capsys.readouterr().out
