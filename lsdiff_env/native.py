@@ -33,6 +33,7 @@ import importlib.util
 import logging
 import os
 import platform
+import sys
 import tempfile
 import time
 import warnings
@@ -166,12 +167,16 @@ def build(path: Path | None = None) -> Path:
 
 
 def _load() -> ModuleType | None:
-    """The native module: imported if present, built if missing (once per cache folder)."""
+    """The native module: imported if present, built if missing (once per cache folder)
+    by a process that uses the environment (a physics-only process never imports the
+    environment's modules for it: it runs through numba)."""
     path = module_path()
     if path is None or not _enabled():
         return None
     if not path.exists():
         if _failure_marker(path).exists():
+            return None
+        if not _env_loaded():
             return None
         _jit.announce_compile()
         try:
@@ -193,11 +198,20 @@ def _load() -> ModuleType | None:
         return None
 
 
+def _env_loaded() -> bool:
+    return all(module in sys.modules for module, _ in ENTRY_POINTS)
+
+
 def module() -> ModuleType | None:
-    """The native module (None: unavailable or turned off); looked for once per process."""
+    """The native module (None: unavailable or turned off); looked for once per process
+    (again later while it is missing and the environment's modules are not imported yet,
+    so that a process that starts with physics and then makes an environment builds it)."""
     global _module
     if _module is False:
-        _module = _load()
+        found = _load()
+        if found is not None or _env_loaded() or not _enabled():
+            _module = found
+        return found
     return _module if isinstance(_module, ModuleType) else None
 
 

@@ -141,3 +141,16 @@ def test_a_single_env_runs_without_importing_numba_and_agrees_with_numba(built):
     without = _fresh(FIRST_STEP, LSDIFF_NATIVE="0").split()
     assert with_native[0] == "False" and without[0] == "True"
     assert with_native[1] == without[1]
+
+
+def test_a_physics_only_process_never_builds_it_nor_imports_the_environment(tmp_path):
+    """Layering: a cold cache and a physics-only caller (the tyre's friction from Python)
+    run through numba, without importing the environment's modules to build the module."""
+    out = _fresh("import sys\n"
+                 "from lsdiff_env.vehicle import get_preset\n"
+                 "mu = get_preset('sports').tyres.front.friction(4000.0)\n"
+                 "from lsdiff_env import native\n"
+                 "print(mu > 0, 'lsdiff_env.envs.kernel' in sys.modules,\n"
+                 "      native.module_path().exists())\n",
+                 NUMBA_CACHE_DIR=str(tmp_path)).split()
+    assert out == ["True", "False", "False"]
