@@ -224,11 +224,6 @@ jit = _kernel(parallel=False)
 jit_parallel = _kernel(parallel=True)
 
 
-def kernels() -> list[Kernel]:
-    """Every kernel defined so far."""
-    return list(_KERNELS)
-
-
 def max_threads() -> int:
     """numba's thread pool size (``NUMBA_NUM_THREADS``, default: the CPU count)."""
     return int(load_numba().config.NUMBA_NUM_THREADS)
