@@ -11,7 +11,12 @@ Per env id, on the evaluation seeds (``agents.suite.eval_seeds``: seed
   tuning seeds (``--tune-seeds C:D``, seeds of ``agents.suite.TUNE_SEEDS``);
 * ``oracle``: :func:`lsdiff_env.oracle.optimise_schedule` on each seed (``--budget``
   episodes a seed), by default a residual schedule on the tuned phase rule
-  (``--oracle-base``), so it never scores below open, locked or the phase rule.
+  (``--oracle-base``), so it never scores below open, locked or the phase rule;
+  ``--oracle-base state_machine`` puts it on the state machine (calibrated for the id, as
+  ``lsdiff-bench`` makes it), so that it never scores below that either: a closed-loop
+  rule can beat an open-loop schedule on a rule that knows only the phase;
+* ``state machine`` (``agents`` ``state_machine``, its calibration for the id), for
+  reference; it is not a simple rule.
 
 The best simple rule is the best of ``best constant``, ``phase rule`` and ``slip
 feedback`` by mean score on the evaluation seeds. Headroom = oracle minus the best simple
@@ -26,7 +31,7 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "seeds": [int, ...],                 # evaluation seeds
         "tune_seeds": [int, ...],            # tuning seeds
         "budget": int, "knots": int, "restarts": int, "popsize": int,   # oracle settings
-        "oracle_base": "phase_rule" | "none",
+        "oracle_base": "phase_rule" | "state_machine" | "none",
         "best_constant": float,              # share of the best constant (tuning seeds)
         "throttle_on": {"phase rule": float, "slip feedback": float},
         "policies": {name: {"mean_score": float, "exit_speed_finished": float | null,
@@ -65,7 +70,7 @@ from agents.base import Controller
 from agents.baselines import THROTTLE_GRID
 from agents.registry import make_controller
 from agents.rollout import run_episodes
-from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, eval_seeds
+from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, calibration, eval_seeds
 from lsdiff_env.oracle import CONSTANT_GRID, default_popsize, optimise_schedule
 
 SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
@@ -108,12 +113,24 @@ def paired(diff: np.ndarray, reference: float) -> dict[str, Any]:
             "ci95_mps": ci, "ci95_pct": [c * scale for c in ci]}
 
 
-def share_rule(ctrl: Controller) -> Any:
-    """A stateless controller as the oracle's base rule: observation batch -> share."""
-    def base(obs: np.ndarray) -> np.ndarray:
-        action, _ = ctrl.predict(obs)
+class ShareRule:
+    """A controller as the oracle's base rule: observation batch -> share p / p_max;
+    ``start(n)`` (called by the oracle as its lanes reset) starts a stateful controller's
+    state afresh."""
+
+    def __init__(self, ctrl: Controller) -> None:
+        self.ctrl = ctrl
+        self.state: Any = None
+        self.first = True
+
+    def start(self, n: int) -> None:
+        self.state, self.first = None, True
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        starts = np.full(obs.shape[0], self.first)
+        action, self.state = self.ctrl.predict(obs, self.state, episode_start=starts)
+        self.first = False
         return (action[:, 0].astype(np.float64) + 1.0) / 2.0
-    return base
 
 
 def tune(env_id: str, tune_seeds: list[int], bar: tqdm) -> tuple[float, dict[str, float]]:
@@ -142,7 +159,9 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
              "best constant": make_controller("passive", share=best_constant),
              "phase rule": phase,
              "slip feedback": make_controller("slip_feedback",
-                                              throttle_on=throttle_on["slip feedback"])}
+                                              throttle_on=throttle_on["slip feedback"]),
+             "state machine": make_controller("state_machine",
+                                              **calibration("state_machine", env_id))}
     grid = [make_controller("passive", share=c) for c in CONSTANT_GRID]
     infos = run_episodes(list(named.values()) + grid, env_id, seeds, progress=bar)
     results = dict(zip(named, infos[:len(named)], strict=True))
@@ -151,7 +170,8 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     pick = np.argmax(grid_scores, axis=0)
     results["clairvoyant constant"] = [infos[len(named) + int(j)][k]
                                        for k, j in enumerate(pick)]
-    base = share_rule(phase) if oracle_base == "phase_rule" else None
+    bases = {"phase_rule": "phase rule", "state_machine": "state machine"}
+    base = ShareRule(named[bases[oracle_base]]) if oracle_base in bases else None
     oracle = []
     for seed in seeds:
         r = optimise_schedule(env_id, seed, budget=budget, knots=knots, restarts=restarts,
@@ -242,9 +262,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--popsize", type=int, default=None,
                     help="oracle CMA-ES population, lanes per batch (default: "
                          "lsdiff_env.oracle.default_popsize)")
-    ap.add_argument("--oracle-base", choices=("phase_rule", "none"), default="phase_rule",
+    ap.add_argument("--oracle-base", choices=("phase_rule", "state_machine", "none"),
+                    default="phase_rule",
                     help="the oracle's schedule: a residual on the tuned phase rule "
-                         "(default) or a plain schedule")
+                         "(default), on the state machine (its calibration for the id), or a "
+                         "plain schedule")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -29,7 +29,9 @@ once per control step.
 With ``base`` (a callable: observation batch -> share in [0, 1], for example a rule-based
 controller) the schedule is a residual: ``p / p_max = clip(base(obs) + interp(...), 0,
 1)``, knots in [-1, 1]; the constant grid is then one of constant residuals, which
-includes 0 (the base rule itself), -1 (open) and +1 (locked).
+includes 0 (the base rule itself), -1 (open) and +1 (locked).  A stateful base (a rule
+with hysteresis or timers) has a ``start(n)`` method, called at the start of every batch
+of ``n`` episodes, so that its state starts afresh with them.
 
 :func:`run_episodes` (and :class:`LaneRunner`) run any policy on a list of seeds, one lane
 per seed, and score the episodes the same way; ``benchmarks/headroom.py`` uses them.
@@ -54,7 +56,8 @@ log = logging.getLogger(__name__)
 #: a policy for :class:`LaneRunner`: (observation batch (n, n_obs), distance travelled (n,)
 #: in m) -> clutch share p / p_max in [0, 1], shape (n,)
 SharePolicy = Callable[[np.ndarray, np.ndarray], np.ndarray]
-#: the closed-loop rule under a residual schedule: observation batch -> share (n,)
+#: the closed-loop rule under a residual schedule: observation batch -> share (n,); a
+#: stateful one also has ``start(n)`` (see the module docstring)
 BaseRule = Callable[[np.ndarray], np.ndarray]
 
 #: constant schedules evaluated before the search (share, or residual share with ``base``)
@@ -152,7 +155,8 @@ class LaneRunner:
         """One episode per seed under ``policy``; returns the scored episodes.
 
         ``policy(obs, travelled)`` gets the float32 observation batch and the distance
-        travelled (m) of every lane and returns the share p / p_max (clipped to [0, 1]).
+        travelled (m) of every lane and returns the share p / p_max (clipped to [0, 1]);
+        a policy with a ``start(n)`` method has it called once the lanes are reset.
         """
         seeds = [int(s) for s in seeds]
         n = len(seeds)
@@ -160,6 +164,9 @@ class LaneRunner:
             raise ValueError("seeds is empty: pass at least one seed")
         venv = self._venv(n)
         obs, _ = venv.reset(seed=seeds)
+        start = getattr(policy, "start", None)
+        if callable(start):  # a stateful policy: its episodes begin now
+            start(n)
         d0 = self._start_distance(obs)
         done = np.zeros(n, dtype=bool)
         score = np.zeros(n)
@@ -225,6 +232,9 @@ def schedule_policy(stations: np.ndarray, knots: np.ndarray,
             return value
         return np.asarray(base(obs), dtype=np.float64).reshape(s.size) + value
 
+    start = getattr(base, "start", None)
+    if callable(start):
+        policy.start = start  # type: ignore[attr-defined]
     return policy
 
 

@@ -81,6 +81,34 @@ def test_residual_schedule_is_never_below_its_base_rule() -> None:
     assert result.score >= plain
 
 
+class _CountingBase:
+    """A stateful base: remembers how many steps it has seen since its last start."""
+
+    def __init__(self) -> None:
+        self.starts: list[int] = []
+        self.steps = 0
+
+    def start(self, n: int) -> None:
+        self.starts.append(n)
+        self.steps = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.steps += 1
+        return np.full(len(obs), 0.3 if self.steps < 50 else 0.8)
+
+
+def test_a_stateful_base_starts_afresh_with_every_batch_of_episodes() -> None:
+    base = _CountingBase()
+    result = optimise_schedule(ENV, SEED, SHORT, budget=len(CONSTANT_GRID) + POP, knots=4,
+                               restarts=1, popsize=POP, base=base)
+    assert base.starts and set(base.starts) <= {len(CONSTANT_GRID), POP, 1}
+    fresh = _CountingBase()
+    plain = run_episodes(ENV, [SEED], schedule_policy(np.array([0.0, 1.0]), np.zeros(2), fresh),
+                         SHORT).score[0]
+    assert fresh.starts == [1]
+    assert result.score >= plain  # residual 0 is the base itself, started afresh
+
+
 def test_same_rng_seed_same_result() -> None:
     kwargs = dict(budget=len(CONSTANT_GRID) + 2 * POP, knots=4, restarts=2, popsize=POP)
     a = optimise_schedule(ENV, SEED, SHORT, rng_seed=7, **kwargs)
@@ -132,7 +160,7 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert res["seeds"] == [1_000_000, 1_000_001] and res["tune_seeds"] == [0]
     assert res["budget"] == budget and res["popsize"] == POP
     names = {"open", "locked", "best constant", "clairvoyant constant", "phase rule",
-             "slip feedback", "oracle"}
+             "slip feedback", "state machine", "oracle"}
     assert set(res["score_mean"]) == names
     assert res["best_simple_rule"] in ("best constant", "phase rule", "slip feedback")
     assert res["best_simple_rule_mean_score"] == max(
@@ -163,3 +191,14 @@ def test_headroom_bad_flags(argv: list[str], match: str,
     with pytest.raises(SystemExit):
         _headroom_module().main(argv + ["--no-progress"])
     assert match in capsys.readouterr().err
+
+
+def test_headroom_on_the_state_machine_never_below_it(capsys: pytest.CaptureFixture[str]) -> None:
+    headroom = _headroom_module()
+    budget = len(CONSTANT_GRID) + POP
+    assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
+                          str(budget), "--restarts", "1", "--popsize", str(POP),
+                          "--oracle-base", "state_machine", "--no-progress"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
+    assert res["oracle_base"] == "state_machine"
+    assert res["oracle_mean_score"] >= res["score_mean"]["state machine"]
