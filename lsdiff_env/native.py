@@ -133,8 +133,6 @@ def _import(path: Path) -> ModuleType:
 def build(path: Path | None = None) -> Path:
     """Compile :data:`ENTRY_POINTS` into the native module at ``path`` (default
     :func:`module_path`); return the path.  Raises if the build fails."""
-    import importlib as _importlib
-
     import llvmlite.binding as llvm
 
     with warnings.catch_warnings():  # pending deprecation since numba 0.57; README says so
@@ -145,8 +143,7 @@ def build(path: Path | None = None) -> Path:
     if path is None:
         raise RuntimeError("no writable compile-cache folder for the native module "
                            "(set NUMBA_CACHE_DIR to a writable folder)")
-    numba = _jit.load_numba()  # the callees must be dispatchers
-    assert numba is not None
+    _jit.load_numba()  # the callees must be dispatchers
     t0 = time.perf_counter()
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
@@ -156,7 +153,7 @@ def build(path: Path | None = None) -> Path:
         cc.target_cpu = llvm.get_host_cpu_name()
         cc.verbose = False
         for (module, name), signature in ENTRY_POINTS.items():
-            kernel = getattr(_importlib.import_module(module), name)
+            kernel = getattr(importlib.import_module(module), name)  # a dispatcher by now
             cc.export(_export_name(module, name), signature)(kernel.py_func)
         cc.compile()
         os.replace(Path(tmp) / path.name, path)  # atomic: another process sees all or none
