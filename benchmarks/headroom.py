@@ -22,6 +22,8 @@ The best simple rule is the best of ``best constant``, ``phase rule`` and ``slip
 feedback`` by mean score on the evaluation seeds. Headroom = oracle minus the best simple
 rule, paired per seed: mean in m/s and in % of the rule's mean score, with a 95 % t
 confidence interval over seeds; and the same on exit speed over the seeds both finish.
+The same pair of figures compares slip feedback with the phase rule: whether state
+feedback beats a rule that knows only the phase.
 Score: :func:`lsdiff_env.episode_score` (exit speed, 0 for a failed episode).
 
 Output: a markdown table per env id on stdout, then one JSON line (also written to
@@ -43,7 +45,9 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "oracle_mean_score": float,
         "headroom": {"n": int, "mps": float, "pct": float,
                      "ci95_mps": [lo, hi], "ci95_pct": [lo, hi]},
-        "headroom_finished": {...same keys, over the seeds both finish...}}}}
+        "headroom_finished": {...same keys, over the seeds both finish...},
+        "feedback_over_phase": {...},          # slip feedback minus the phase rule, paired
+        "feedback_over_phase_finished": {...}}}}
 
 Usage::
 
@@ -183,23 +187,31 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
 
     policies = {name: summary(res) for name, res in results.items()}
     best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
-    rule_mean = policies[best_rule]["mean_score"]
-    diff = scores(oracle) - scores(results[best_rule])
-    both = np.array([o["outcome"] == "exit" and b["outcome"] == "exit"
-                     for o, b in zip(oracle, results[best_rule], strict=True)])
-    speed_diff = np.array([o["exit_speed"] - b["exit_speed"]
-                           for o, b in zip(oracle, results[best_rule], strict=True)])[both]
-    rule_speed = (float(np.mean([b["exit_speed"] for b, ok in zip(results[best_rule], both,
-                                                                   strict=True) if ok]))
-                  if both.any() else math.nan)
+    headroom, headroom_finished = compare(oracle, results[best_rule])
+    feedback, feedback_finished = compare(results["slip feedback"], results["phase rule"])
     return {"seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
             "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
             "best_constant": best_constant, "throttle_on": throttle_on, "policies": policies,
             "score_mean": {name: p["mean_score"] for name, p in policies.items()},
-            "best_simple_rule": best_rule, "best_simple_rule_mean_score": rule_mean,
+            "best_simple_rule": best_rule,
+            "best_simple_rule_mean_score": policies[best_rule]["mean_score"],
             "oracle_mean_score": policies["oracle"]["mean_score"],
-            "headroom": paired(diff, rule_mean),
-            "headroom_finished": paired(speed_diff, rule_speed)}
+            "headroom": headroom, "headroom_finished": headroom_finished,
+            "feedback_over_phase": feedback, "feedback_over_phase_finished": feedback_finished}
+
+
+def compare(a: Sequence[dict[str, Any]],
+            b: Sequence[dict[str, Any]]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``a`` minus ``b`` on the same seeds: the score over all of them (in % of ``b``'s
+    mean), and the exit speed over the seeds both finish (in % of ``b``'s there)."""
+    diff = scores(a) - scores(b)
+    both = np.array([x["outcome"] == "exit" and y["outcome"] == "exit"
+                     for x, y in zip(a, b, strict=True)])
+    speed_diff = np.array([x["exit_speed"] - y["exit_speed"]
+                           for x, y in zip(a, b, strict=True)])[both]
+    b_speed = (float(np.mean([y["exit_speed"] for y, ok in zip(b, both, strict=True) if ok]))
+               if both.any() else math.nan)
+    return paired(diff, float(scores(b).mean())), paired(speed_diff, b_speed)
 
 
 def finite_or_none(x: Any) -> Any:
@@ -235,10 +247,16 @@ def print_table(env_id: str, res: dict[str, Any]) -> None:
         fails = ", ".join(f"{k} {v}" for k, v in sorted(p["outcomes"].items()) if k != "exit")
         print(f"| {label} | {fmt(p['mean_score'], '.3f')} | {fmt(p['exit_speed_finished'], '.3f')}"
               f" | {p['finished']} | {p['failures']}{f' ({fails})' if fails else ''} |")
-    for key, what in (("headroom", "score, all seeds"),
-                      ("headroom_finished", "exit speed, seeds both finish")):
+    rows = [(key, f"headroom, oracle minus {res['best_simple_rule']}", what)
+            for key, what in (("headroom", "score, all seeds"),
+                              ("headroom_finished", "exit speed, seeds both finish"))]
+    rows += [(key, "slip feedback minus phase rule", what)
+             for key, what in (("feedback_over_phase", "score, all seeds"),
+                               ("feedback_over_phase_finished",
+                                "exit speed, seeds both finish"))]
+    for key, title, what in rows:
         h = res[key]
-        print(f"\nheadroom, oracle minus {res['best_simple_rule']} ({what}, n = {h['n']}): "
+        print(f"\n{title} ({what}, n = {h['n']}): "
               f"{fmt(h['mps'], '+.3f')} m/s (95 % CI {fmt(h['ci95_mps'][0], '+.3f')} .. "
               f"{fmt(h['ci95_mps'][1], '+.3f')}), {fmt(h['pct'], '+.2f')} % "
               f"({fmt(h['ci95_pct'][0], '+.2f')} .. {fmt(h['ci95_pct'][1], '+.2f')} %)")

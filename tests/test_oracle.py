@@ -173,6 +173,10 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert h["n"] == 2 and math.isclose(
         h["mps"], res["oracle_mean_score"] - res["best_simple_rule_mean_score"], abs_tol=1e-9)
     assert h["ci95_mps"][0] <= h["mps"] <= h["ci95_mps"][1]
+    f = res["feedback_over_phase"]  # does state feedback beat the phase alone?
+    assert math.isclose(f["mps"], res["score_mean"]["slip feedback"]
+                        - res["score_mean"]["phase rule"], abs_tol=1e-9)
+    assert "slip feedback minus phase rule" in stdout
     # lsdiff-bench --oracle reads exactly this file
     from agents.benchmark import read_oracle
     from agents.suite import eval_seeds
