@@ -30,6 +30,9 @@ from .signals import bicycle_yaw_rate, signals
 #: the tuning script's outputs (``benchmarks/tune_controllers.py``)
 TUNED_DIR = Path(__file__).with_name("tuned")
 PHASE_RULE_FILE = TUNED_DIR / "phase_rule.json"
+SLIP_FEEDBACK_FILE = TUNED_DIR / "slip_feedback.json"
+#: the file of per-id tuned throttle thresholds of each threshold rule
+THRESHOLD_FILES = {"phase_rule": PHASE_RULE_FILE, "slip_feedback": SLIP_FEEDBACK_FILE}
 DEFAULT_THROTTLE_ON = 0.3
 
 
@@ -124,12 +127,7 @@ class PhaseRule(Controller):
                  env_id: str | None = None) -> None:
         self.light = _check_unit("light", light)
         self.lock = _check_unit("lock", lock)
-        if throttle_on is None:
-            throttle_on = DEFAULT_THROTTLE_ON if env_id is None else tuned_throttle_on(env_id)
-        elif env_id is not None:
-            raise ValueError(f"phase_rule: pass throttle_on = {throttle_on!r} or env_id = "
-                             f"{env_id!r} (its tuned threshold), not both")
-        self.throttle_on = _check_unit("throttle_on", throttle_on)
+        self.throttle_on = throttle_for(self.name, throttle_on, env_id)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         sig = signals(obs)
@@ -137,16 +135,29 @@ class PhaseRule(Controller):
         return share_to_action(np.where(on_throttle, self.lock, self.light)), state
 
 
-def tuned_throttle_on(env_id: str, path: Path = PHASE_RULE_FILE) -> float:
-    """The phase rule's throttle threshold tuned for ``env_id`` (from ``path``)."""
+def tuned_throttle_on(env_id: str, path: Path = PHASE_RULE_FILE,
+                      rule: str = "phase_rule") -> float:
+    """The throttle threshold of ``rule`` tuned for ``env_id`` (from ``path``)."""
     if not path.exists():
-        raise ValueError(f"no tuned phase-rule thresholds at {path}: run "
-                         f"benchmarks/tune_controllers.py --controller phase_rule")
+        raise ValueError(f"no tuned {rule} thresholds at {path}: run "
+                         f"benchmarks/tune_controllers.py --controller {rule}")
     table = json.loads(path.read_text())["throttle_on"]
     if env_id not in table:
-        raise ValueError(f"phase_rule: no tuned throttle_on for env_id {env_id!r} in {path}; "
+        raise ValueError(f"{rule}: no tuned throttle_on for env_id {env_id!r} in {path}; "
                          f"tuned ids: {', '.join(table)}")
     return float(table[env_id])
+
+
+def throttle_for(rule: str, throttle_on: float | None, env_id: str | None) -> float:
+    """A threshold rule's ``throttle_on``: as given, else tuned for ``env_id``
+    (:data:`THRESHOLD_FILES`), else :data:`DEFAULT_THROTTLE_ON`."""
+    if throttle_on is None:
+        throttle_on = (DEFAULT_THROTTLE_ON if env_id is None
+                       else tuned_throttle_on(env_id, THRESHOLD_FILES[rule], rule))
+    elif env_id is not None:
+        raise ValueError(f"{rule}: pass throttle_on = {throttle_on!r} or env_id = "
+                         f"{env_id!r} (its tuned threshold), not both")
+    return _check_unit("throttle_on", throttle_on)
 
 
 class SlipFeedback(Controller):
@@ -167,17 +178,19 @@ class SlipFeedback(Controller):
     ----------
     gain : share per m/s of rear speed difference (1 / (m/s)).
     light : share off the throttle and while yawing too fast, in [0, 1].
-    throttle_on : throttle (0..1) above which the feedback acts.
+    throttle_on : throttle (0..1) above which the feedback acts; None: the value tuned for
+        ``env_id`` (``agents/tuned/slip_feedback.json``), or 0.3 without ``env_id``.
     yaw_margin : yaw-rate excess (rad/s) above which the clutch releases.
+    env_id : the scenario id whose tuned threshold to use (with ``throttle_on=None``).
     """
 
     name = "slip_feedback"
 
-    def __init__(self, gain: float = 2.0, light: float = 0.0, throttle_on: float = 0.3,
-                 yaw_margin: float = 0.2) -> None:
+    def __init__(self, gain: float = 2.0, light: float = 0.0, throttle_on: float | None = None,
+                 yaw_margin: float = 0.2, env_id: str | None = None) -> None:
         self.gain = _check_positive("gain", gain, "1/(m/s)")
         self.light = _check_unit("light", light)
-        self.throttle_on = _check_unit("throttle_on", throttle_on)
+        self.throttle_on = throttle_for(self.name, throttle_on, env_id)
         self.yaw_margin = _check_positive("yaw_margin", yaw_margin, "rad/s")
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:

@@ -53,13 +53,14 @@ def vehicle_of(env_id: str) -> str:
 def calibration(controller: str, env_id: str,
                 given: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The per-scenario calibration a controller is made with in the benchmark: the phase
-    rule's throttle threshold tuned for ``env_id`` (unless ``given`` sets ``throttle_on``),
+    rule's and slip feedback's throttle thresholds tuned for ``env_id`` (unless ``given``
+    sets ``throttle_on``),
     the state machine's parameters tuned for ``env_id`` (unless ``given`` sets ``params``
     or any field), and the car (``vehicle_of(env_id)``) that the model-based units (state
     machine, yaw feedback) are programmed for (unless ``given`` sets ``vehicle``)."""
     given = {} if given is None else given
     out: dict[str, Any] = {}
-    if controller == "phase_rule" and "throttle_on" not in given:
+    if controller in ("phase_rule", "slip_feedback") and "throttle_on" not in given:
         out["env_id"] = env_id
     if controller == "state_machine" and not given:
         out["env_id"] = env_id

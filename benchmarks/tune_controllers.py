@@ -1,7 +1,9 @@
-"""Tune the rule-based controllers on the tuning seeds: phase rule and state machine.
+"""Tune the rule-based controllers on the tuning seeds: the threshold rules and the state
+machine.
 
-* ``phase_rule``: its throttle threshold ``throttle_on``, per env id, by a grid search
-  (every grid value plays the same seeded episodes) -> ``agents/tuned/phase_rule.json``.
+* ``phase_rule`` and ``slip_feedback``: the throttle threshold ``throttle_on``, per env
+  id, by a grid search (every grid value plays the same seeded episodes) ->
+  ``agents/tuned/phase_rule.json``, ``agents/tuned/slip_feedback.json``.
 * ``state_machine``: a handful of :class:`agents.state_machine.StateMachineParams` fields
   (:data:`SM_SPACE`) by CMA-ES (the ``cma`` package) on the benchmark score averaged over
   the suite -> ``agents/tuned/state_machine.json``, which the state machine loads as its
@@ -38,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from agents.base import Controller
-from agents.baselines import PHASE_RULE_FILE, THROTTLE_GRID, PhaseRule
+from agents.baselines import THRESHOLD_FILES, THROTTLE_GRID, PhaseRule, SlipFeedback
 from agents.rollout import run_episodes
 from agents.state_machine import PER_ID_FILE, TUNED_FILE, StateMachine, StateMachineParams
 from agents.suite import SUITE_IDS, TUNE_SEEDS, vehicle_of
@@ -75,13 +77,17 @@ def scores_of(controllers: Sequence[Controller], env_id: str, seeds: list[int],
     return np.array([np.mean([fi["score"] for fi in group]) for group in infos])
 
 
-def tune_phase_rule(env_ids: Sequence[str], seeds: list[int], grid: Sequence[float],
-                    bar: Any) -> dict[str, Any]:
-    """Best ``throttle_on`` of ``grid`` per env id (ties: the lowest)."""
+#: the rules with a per-id throttle threshold: name -> class
+THRESHOLD_RULES = {"phase_rule": PhaseRule, "slip_feedback": SlipFeedback}
+
+
+def tune_threshold(rule: str, env_ids: Sequence[str], seeds: list[int],
+                   grid: Sequence[float], bar: Any) -> dict[str, Any]:
+    """Best ``throttle_on`` of ``grid`` for ``rule`` per env id (ties: the lowest)."""
     grid = sorted(float(x) for x in grid)
     table, scores = {}, {}
     for env_id in env_ids:
-        s = scores_of([PhaseRule(throttle_on=x) for x in grid], env_id, seeds, bar)
+        s = scores_of([THRESHOLD_RULES[rule](throttle_on=x) for x in grid], env_id, seeds, bar)
         best = int(np.argmax(s))
         table[env_id] = grid[best]
         scores[env_id] = {"best": float(s[best]), "all": s.tolist()}
@@ -148,10 +154,12 @@ def tune_state_machine(env_ids: Sequence[str], seeds: list[int], budget: int, po
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="Outputs: agents/tuned/phase_rule.json and "
+                                 epilog="Outputs: agents/tuned/phase_rule.json, "
+                                        "agents/tuned/slip_feedback.json and "
                                         "agents/tuned/state_machine.json (see --out-dir).")
-    ap.add_argument("--controller", choices=("all", "phase_rule", "state_machine"),
-                    default="all", help="what to tune (default: both)")
+    ap.add_argument("--controller",
+                    choices=("all", *THRESHOLD_RULES, "state_machine"),
+                    default="all", help="what to tune (default: all)")
     ap.add_argument("--envs", default=",".join(SUITE_IDS),
                     help="comma-separated env ids (default: the whole suite)")
     ap.add_argument("--seeds", type=int, default=40,
@@ -194,8 +202,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--throttle-grid {args.throttle_grid!r}: thresholds must lie in [0, 1]")
 
     n_sm = (args.budget // args.popsize * args.popsize + 1) * len(env_ids) * len(seeds)
-    total = ((len(grid) * len(env_ids) * len(seeds)
-              if args.controller in ("all", "phase_rule") else 0)
+    rules = [r for r in THRESHOLD_RULES if args.controller in ("all", r)]
+    total = (len(rules) * len(grid) * len(env_ids) * len(seeds)
              + (n_sm if args.controller in ("all", "state_machine") else 0))
     from tqdm import tqdm
     bar = tqdm(total=total, unit="ep", file=sys.stderr, disable=args.no_progress)
@@ -205,12 +213,13 @@ def main(argv: list[str] | None = None) -> int:
             "seeds": [seeds[0], seeds[-1]], "episodes_per_env": len(seeds)}
     args.out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    if args.controller in ("all", "phase_rule"):
-        res = tune_phase_rule(env_ids, seeds, grid, bar)
-        path = args.out_dir / PHASE_RULE_FILE.name
+    for rule in rules:
+        res = tune_threshold(rule, env_ids, seeds, grid, bar)
+        path = args.out_dir / THRESHOLD_FILES[rule].name
         path.write_text(json.dumps({**meta, **res}, indent=1) + "\n")
-        tqdm.write(f"phase rule -> {path}", file=sys.stderr)
-        print("\n| env id | tuned throttle_on | score (m/s) | worst on the grid (m/s) |")
+        tqdm.write(f"{rule} -> {path}", file=sys.stderr)
+        print(f"\n{rule}:\n")
+        print("| env id | tuned throttle_on | score (m/s) | worst on the grid (m/s) |")
         print("|---|---|---|---|")
         for env_id in env_ids:
             sc = res["score"][env_id]

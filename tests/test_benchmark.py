@@ -304,12 +304,14 @@ def test_help_documents_every_flag(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_each_id_gets_its_calibration() -> None:
-    """The phase rule plays each id with the threshold tuned for it, the model-based units
-    with that id's car, unless the user sets them (--controller-arg)."""
+    """The threshold rules play each id with the threshold tuned for it, the state machine
+    with its parameters tuned for it, the model-based units with that id's car, unless the
+    user sets them (--controller-arg)."""
     from agents.suite import calibration
 
     assert calibration("phase_rule", "LSDiffHairpin-v0") == {"env_id": "LSDiffHairpin-v0"}
     assert calibration("phase_rule", "LSDiffHairpin-v0", {"throttle_on": 0.2}) == {}
+    assert calibration("slip_feedback", "LSDiffHairpin-v0") == {"env_id": "LSDiffHairpin-v0"}
     assert calibration("state_machine", "LSDiffF1Corner-v0") == {"env_id": "LSDiffF1Corner-v0",
                                                                  "vehicle": "f1"}
     assert calibration("yaw_feedback", "LSDiffPowerOversteer-v0") == {"vehicle": "gt"}

@@ -274,8 +274,9 @@ def test_tuning_script_writes_files_the_controllers_load(tmp_path, capsys):
     assert module.main(["--envs", "LSDiffCorner-v0", "--seeds", "1", "--budget", "2", "--popsize",
                  "2", "--throttle-grid", "0.2,0.4", "--out-dir", str(tmp_path),
                  "--no-progress"]) == 0
-    rule = json.loads((tmp_path / "phase_rule.json").read_text())
-    assert rule["throttle_on"]["LSDiffCorner-v0"] in (0.2, 0.4)
+    for name in ("phase_rule", "slip_feedback"):
+        rule = json.loads((tmp_path / f"{name}.json").read_text())
+        assert rule["throttle_on"]["LSDiffCorner-v0"] in (0.2, 0.4)
     sm = json.loads((tmp_path / "state_machine.json").read_text())
     assert sm["score"] >= sm["default_score"]
     params = StateMachineParams.tuned(tmp_path / "state_machine.json")
