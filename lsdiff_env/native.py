@@ -133,12 +133,6 @@ def _import(path: Path) -> ModuleType:
 def build(path: Path | None = None) -> Path:
     """Compile :data:`ENTRY_POINTS` into the native module at ``path`` (default
     :func:`module_path`); return the path.  Raises if the build fails."""
-    import llvmlite.binding as llvm
-
-    with warnings.catch_warnings():  # pending deprecation since numba 0.57; README says so
-        warnings.simplefilter("ignore")
-        from numba.pycc import CC
-
     path = module_path() if path is None else Path(path)
     if path is None:
         raise RuntimeError("no writable compile-cache folder for the native module "
@@ -146,6 +140,27 @@ def build(path: Path | None = None) -> Path:
     _jit.load_numba()  # the callees must be dispatchers
     t0 = time.perf_counter()
     path.parent.mkdir(parents=True, exist_ok=True)
+    compiler_log = logging.getLogger("compilers")  # the C compiler's command lines
+    level = compiler_log.level
+    compiler_log.setLevel(logging.WARNING)  # the one compile notice is enough
+    try:
+        _compile(path)
+    finally:
+        compiler_log.setLevel(level)
+    _failure_marker(path).unlink(missing_ok=True)
+    log.info("lsdiff_env: built the native module %s in %.1f s", path,
+             time.perf_counter() - t0)
+    return path
+
+
+def _compile(path: Path) -> None:
+    """pycc: :data:`ENTRY_POINTS` into the extension module at ``path``."""
+    import llvmlite.binding as llvm
+
+    with warnings.catch_warnings():  # pending deprecation since numba 0.57; README says so
+        warnings.simplefilter("ignore")
+        from numba.pycc import CC
+
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
         cc = CC(MODULE)
         cc.output_dir = tmp
@@ -157,10 +172,6 @@ def build(path: Path | None = None) -> Path:
             cc.export(_export_name(module, name), signature)(kernel.py_func)
         cc.compile()
         os.replace(Path(tmp) / path.name, path)  # atomic: another process sees all or none
-    _failure_marker(path).unlink(missing_ok=True)
-    log.info("lsdiff_env: built the native module %s in %.1f s", path,
-             time.perf_counter() - t0)
-    return path
 
 
 def _load() -> ModuleType | None:
