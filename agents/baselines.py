@@ -135,9 +135,10 @@ class PhaseRule(Controller):
         return share_to_action(np.where(on_throttle, self.lock, self.light)), state
 
 
-def tuned_throttle_on(env_id: str, path: Path = PHASE_RULE_FILE,
-                      rule: str = "phase_rule") -> float:
-    """The throttle threshold of ``rule`` tuned for ``env_id`` (from ``path``)."""
+def tuned_throttle_on(env_id: str, rule: str = "phase_rule") -> float:
+    """The throttle threshold of ``rule`` tuned for ``env_id`` (from its
+    :data:`THRESHOLD_FILES` entry)."""
+    path = THRESHOLD_FILES[rule]
     if not path.exists():
         raise ValueError(f"no tuned {rule} thresholds at {path}: run "
                          f"benchmarks/tune_controllers.py --controller {rule}")
@@ -153,7 +154,7 @@ def throttle_for(rule: str, throttle_on: float | None, env_id: str | None) -> fl
     (:data:`THRESHOLD_FILES`), else :data:`DEFAULT_THROTTLE_ON`."""
     if throttle_on is None:
         throttle_on = (DEFAULT_THROTTLE_ON if env_id is None
-                       else tuned_throttle_on(env_id, THRESHOLD_FILES[rule], rule))
+                       else tuned_throttle_on(env_id, rule))
     elif env_id is not None:
         raise ValueError(f"{rule}: pass throttle_on = {throttle_on!r} or env_id = "
                          f"{env_id!r} (its tuned threshold), not both")
