@@ -10,11 +10,13 @@ Per env id, on the evaluation seeds (``agents.suite.eval_seeds``: seed
   the simple state-feedback rule), each with ``throttle_on`` tuned per env id on the
   tuning seeds (``--tune-seeds C:D``, seeds of ``agents.suite.TUNE_SEEDS``);
 * ``oracle``: :func:`lsdiff_env.oracle.optimise_schedule` on each seed (``--budget``
-  episodes a seed), by default a residual schedule on the tuned phase rule
-  (``--oracle-base``), so it never scores below open, locked or the phase rule;
-  ``--oracle-base state_machine`` puts it on the state machine (calibrated for the id, as
-  ``lsdiff-bench`` makes it), so that it never scores below that either: a closed-loop
-  rule can beat an open-loop schedule on a rule that knows only the phase;
+  episodes a seed), a residual schedule on a closed-loop rule (``--oracle-base``): by
+  default (``best``) the one of the tuned phase rule, the tuned slip-feedback rule and
+  the state machine (calibrated for the id, as ``lsdiff-bench`` makes it) that scores
+  best on the tuning seeds. The residual 0 is among the schedules it tries, so the oracle
+  never scores below its base rule on a seed; a closed-loop base matters because a rule
+  that reacts to a slide can beat any open-loop schedule on a rule that knows only the
+  phase;
 * ``state machine`` (``agents`` ``state_machine``, its calibration for the id), for
   reference; it is not a simple rule.
 
@@ -33,7 +35,9 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "seeds": [int, ...],                 # evaluation seeds
         "tune_seeds": [int, ...],            # tuning seeds
         "budget": int, "knots": int, "restarts": int, "popsize": int,   # oracle settings
-        "oracle_base": "phase_rule" | "state_machine" | "none",
+        "oracle_base": "best" | "phase_rule" | "slip_feedback" | "state_machine" | "none",
+        "oracle_base_rule": str | null,      # the policy the residual sat on
+        "oracle_base_scores": {name: float}, # tuning-seed scores "best" picked by
         "best_constant": float,              # share of the best constant (tuning seeds)
         "throttle_on": {"phase rule": float, "slip feedback": float},
         "policies": {name: {"mean_score": float, "exit_speed_finished": float | null,
@@ -47,7 +51,9 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
                      "ci95_mps": [lo, hi], "ci95_pct": [lo, hi]},
         "headroom_finished": {...same keys, over the seeds both finish...},
         "feedback_over_phase": {...},          # slip feedback minus the phase rule, paired
-        "feedback_over_phase_finished": {...}}}}
+        "feedback_over_phase_finished": {...}}},
+     "suite_mean": {"headroom": {"ids": int, "pct": float, "ci95_pct": [lo, hi]},
+                    "headroom_finished": {...}}}   # mean of the per-id % over the ids
 
 Usage::
 
@@ -78,6 +84,9 @@ from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, calibration, eva
 from lsdiff_env.oracle import CONSTANT_GRID, default_popsize, optimise_schedule
 
 SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
+#: ``--oracle-base`` choices naming one rule -> its policy name
+BASES = {"phase_rule": "phase rule", "slip_feedback": "slip feedback",
+         "state_machine": "state machine"}
 
 
 def parse_range(text: str, flag: str) -> tuple[int, int]:
@@ -137,8 +146,10 @@ class ShareRule:
         return (action[:, 0].astype(np.float64) + 1.0) / 2.0
 
 
-def tune(env_id: str, tune_seeds: list[int], bar: tqdm) -> tuple[float, dict[str, float]]:
-    """Best constant share and best ``throttle_on`` of each rule on the tuning seeds."""
+def tune(env_id: str, tune_seeds: list[int],
+         bar: tqdm) -> tuple[float, dict[str, float], dict[str, float]]:
+    """Best constant share, best ``throttle_on`` of each threshold rule, and each rule's
+    mean score (m/s) at that threshold, all on the tuning seeds."""
     rules = {"phase rule": lambda x: make_controller("phase_rule", throttle_on=x),
              "slip feedback": lambda x: make_controller("slip_feedback", throttle_on=x)}
     ctrls = [make_controller("passive", share=c) for c in CONSTANT_GRID]
@@ -147,17 +158,33 @@ def tune(env_id: str, tune_seeds: list[int], bar: tqdm) -> tuple[float, dict[str
     means = [scores(g).mean() for g in run_episodes(ctrls, env_id, tune_seeds, progress=bar)]
     n_c, n_t = len(CONSTANT_GRID), len(THROTTLE_GRID)
     best_constant = float(CONSTANT_GRID[int(np.argmax(means[:n_c]))])
-    throttle_on = {name: float(THROTTLE_GRID[int(np.argmax(means[n_c + j * n_t:
-                                                                 n_c + (j + 1) * n_t]))])
-                   for j, name in enumerate(rules)}
-    return best_constant, throttle_on
+    per_rule = {name: means[n_c + j * n_t:n_c + (j + 1) * n_t] for j, name in enumerate(rules)}
+    throttle_on = {name: float(THROTTLE_GRID[int(np.argmax(m))]) for name, m in per_rule.items()}
+    tuned_score = {name: float(np.max(m)) for name, m in per_rule.items()}
+    return best_constant, throttle_on, tuned_score
+
+
+def oracle_base_rule(choice: str, named: dict[str, Controller], env_id: str,
+                     tune_seeds: list[int], tuned_score: dict[str, float],
+                     bar: tqdm) -> tuple[str | None, dict[str, float]]:
+    """The policy (a key of ``named``) the oracle's residual sits on for ``--oracle-base
+    choice``, and the tuning-seed scores it was picked by (``best``: the closed-loop rule,
+    of the phase rule, slip feedback and the state machine, that scores highest on the
+    tuning seeds, so the oracle is never below the best rule a user could deploy)."""
+    if choice == "none":
+        return None, {}
+    if choice != "best":
+        return BASES[choice], {}
+    sm = run_episodes(named["state machine"], env_id, tune_seeds, progress=bar)[0]
+    candidates = {**tuned_score, "state machine": float(scores(sm).mean())}
+    return max(candidates, key=candidates.__getitem__), candidates
 
 
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
                 knots: int, restarts: int, popsize: int, oracle_base: str,
                 bar: tqdm) -> dict[str, Any]:
     """Every policy on ``seeds`` of ``env_id`` and the headroom (see the module docstring)."""
-    best_constant, throttle_on = tune(env_id, tune_seeds, bar)
+    best_constant, throttle_on, tuned_score = tune(env_id, tune_seeds, bar)
     phase = make_controller("phase_rule", throttle_on=throttle_on["phase rule"])
     named = {"open": make_controller("open"), "locked": make_controller("locked"),
              "best constant": make_controller("passive", share=best_constant),
@@ -174,8 +201,9 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     pick = np.argmax(grid_scores, axis=0)
     results["clairvoyant constant"] = [infos[len(named) + int(j)][k]
                                        for k, j in enumerate(pick)]
-    bases = {"phase_rule": "phase rule", "state_machine": "state machine"}
-    base = ShareRule(named[bases[oracle_base]]) if oracle_base in bases else None
+    base_name, base_scores = oracle_base_rule(oracle_base, named, env_id, tune_seeds,
+                                              tuned_score, bar)
+    base = None if base_name is None else ShareRule(named[base_name])
     oracle = []
     for seed in seeds:
         r = optimise_schedule(env_id, seed, budget=budget, knots=knots, restarts=restarts,
@@ -191,6 +219,7 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     feedback, feedback_finished = compare(results["slip feedback"], results["phase rule"])
     return {"seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
             "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
+            "oracle_base_rule": base_name, "oracle_base_scores": base_scores,
             "best_constant": best_constant, "throttle_on": throttle_on, "policies": policies,
             "score_mean": {name: p["mean_score"] for name, p in policies.items()},
             "best_simple_rule": best_rule,
@@ -214,6 +243,22 @@ def compare(a: Sequence[dict[str, Any]],
     return paired(diff, float(scores(b).mean())), paired(speed_diff, b_speed)
 
 
+def suite_mean(out: dict[str, dict[str, Any]], key: str) -> dict[str, Any]:
+    """Mean over env ids of the per-id headroom ``key`` in %, with a 95 % normal interval
+    from the per-id standard errors (the ids' seeds are independent: the variance of the
+    mean is the sum of the per-id variances over the number of ids squared)."""
+    pct, se = [], []
+    for res in out.values():
+        h = res[key]
+        if h["n"] < 2:
+            return {"ids": len(out), "pct": math.nan, "ci95_pct": [math.nan, math.nan]}
+        pct.append(h["pct"])
+        se.append((h["ci95_pct"][1] - h["ci95_pct"][0]) / 2.0 / stats.t.ppf(0.975, h["n"] - 1))
+    mean = float(np.mean(pct))
+    half = 1.96 * math.sqrt(float(np.sum(np.square(se)))) / len(pct)
+    return {"ids": len(pct), "pct": mean, "ci95_pct": [mean - half, mean + half]}
+
+
 def finite_or_none(x: Any) -> Any:
     """``x`` with every NaN or infinity replaced by None (JSON has no NaN)."""
     if isinstance(x, dict):
@@ -231,9 +276,10 @@ def fmt(x: float | None, spec: str = ".2f") -> str:
 
 def print_table(env_id: str, res: dict[str, Any]) -> None:
     seeds = res["seeds"]
+    base = res["oracle_base_rule"] or "none"
     print(f"\n### Headroom on {env_id}: {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), oracle "
-          f"budget {res['budget']} episodes a seed, {res['knots']} knots, base "
-          f"{res['oracle_base']}\n")
+          f"budget {res['budget']} episodes a seed, {res['knots']} knots, base {base}"
+          f"{' (best on the tuning seeds)' if res['oracle_base'] == 'best' else ''}\n")
     print("| policy | mean score (m/s) | exit speed, finished (m/s) | finished | failures |")
     print("|---|---|---|---|---|")
     for name, p in res["policies"].items():
@@ -280,10 +326,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--popsize", type=int, default=None,
                     help="oracle CMA-ES population, lanes per batch (default: "
                          "lsdiff_env.oracle.default_popsize)")
-    ap.add_argument("--oracle-base", choices=("phase_rule", "state_machine", "none"),
-                    default="phase_rule",
-                    help="the oracle's schedule: a residual on the tuned phase rule "
-                         "(default), on the state machine (its calibration for the id), or a "
+    ap.add_argument("--oracle-base", choices=("best", *BASES, "none"), default="best",
+                    help="the oracle's schedule: a residual on the closed-loop rule that "
+                         "scores best on the tuning seeds (default: of the tuned phase "
+                         "rule, slip feedback and the state machine), on one of them, or a "
                          "plain schedule")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
@@ -310,7 +356,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--budget {args.budget}: the oracle needs at least {min_budget} episodes a "
                  f"seed ({len(CONSTANT_GRID)} constants and one CMA population)")
     seeds, tune_seeds = eval_seeds(a, b - a), list(range(c, d))
-    n_tune = (len(CONSTANT_GRID) + 2 * len(THROTTLE_GRID)) * len(tune_seeds)
+    n_tune = (len(CONSTANT_GRID) + 2 * len(THROTTLE_GRID)
+              + (args.oracle_base == "best")) * len(tune_seeds)
     n_eval = (5 + len(CONSTANT_GRID)) * len(seeds)
     bar = tqdm(total=len(env_ids) * (n_tune + n_eval + args.budget * len(seeds)), unit="ep",
                file=sys.stderr, disable=args.no_progress)
@@ -323,10 +370,18 @@ def main(argv: list[str] | None = None) -> int:
         bar.close()
     for env_id, res in out.items():
         print_table(env_id, res)
+    summary_of_suite = {key: suite_mean(out, key) for key in ("headroom", "headroom_finished")}
+    if len(out) > 1:
+        for key, what in (("headroom", "score, all seeds"),
+                          ("headroom_finished", "exit speed, seeds both finish")):
+            m = summary_of_suite[key]
+            print(f"\nmean headroom over the {m['ids']} ids ({what}): {fmt(m['pct'], '+.2f')} % "
+                  f"(95 % CI {fmt(m['ci95_pct'][0], '+.2f')} .. {fmt(m['ci95_pct'][1], '+.2f')} %)")
     command = shlex.join(["python", "benchmarks/headroom.py", *(sys.argv[1:] if argv is None
                                                                else argv)])
     line = json.dumps(finite_or_none({"benchmark": "headroom", "command": command,
-                                      "envs": out}), allow_nan=False)
+                                      "envs": out, "suite_mean": summary_of_suite}),
+                      allow_nan=False)
     print(line)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

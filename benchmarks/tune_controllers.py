@@ -13,6 +13,9 @@ machine.
   ``state_machine.json`` -> ``agents/tuned/state_machine_per_id.json``, the calibration
   the benchmark gives the state machine on that id (as it gives the phase rule its
   threshold tuned for the id). An id where nothing beats the start keeps the start.
+  The ids tuned (``--envs``, default all) replace their entries in an existing file and
+  the other ids keep theirs, so a new scenario is calibrated without re-tuning the rest;
+  every entry records the command that wrote it.
 
 Every score is :func:`lsdiff_env.episode_score` averaged over ``--seeds`` episodes of
 each env id, seeds taken from :data:`agents.suite.TUNE_SEEDS` only (starting at
@@ -227,20 +230,27 @@ def main(argv: list[str] | None = None) -> int:
                   f"{min(sc['all']):.3f} |")
     if args.per_id:
         start = StateMachineParams.tuned(args.out_dir / TUNED_FILE.name)
-        table = {}
+        path = args.out_dir / PER_ID_FILE.name
+        earlier = json.loads(path.read_text()) if path.exists() else {}
+        table = earlier.get("per_id", {})
+        for entry in table.values():  # a file from before entries recorded their command
+            for key in ("command", "seeds"):
+                entry.setdefault(key, earlier.get(key))
         for env_id in env_ids:
             res = tune_state_machine([env_id], seeds, args.budget, args.popsize, args.cma_seed,
                                      bar, start)
-            table[env_id] = {k: res[k] for k in ("params", "score", "default_score",
-                                                 "evaluations")}
-        path = args.out_dir / PER_ID_FILE.name
-        path.write_text(json.dumps({**meta, "tuned": list(SM_SPACE), "tied": SM_TIED,
-                                    "start": str(TUNED_FILE.name), "per_id": table},
-                                   indent=1) + "\n")
+            table[env_id] = {**{k: res[k] for k in ("params", "score", "default_score",
+                                                    "evaluations")},
+                             "command": meta["command"], "seeds": meta["seeds"]}
+        table = {k: table[k] for k in SUITE_IDS if k in table}  # the suite's order
+        path.write_text(json.dumps({"envs": list(table), "tuned": list(SM_SPACE),
+                                    "tied": SM_TIED, "start": str(TUNED_FILE.name),
+                                    "per_id": table}, indent=1) + "\n")
         tqdm.write(f"state machine per id -> {path}", file=sys.stderr)
         print("\n| env id | score, tuned for the id (m/s) | suite-wide parameters (m/s) |")
         print("|---|---|---|")
-        for env_id, r in table.items():
+        for env_id in env_ids:
+            r = table[env_id]
             print(f"| {env_id} | {r['score']:.3f} | {r['default_score']:.3f} |")
     elif args.controller in ("all", "state_machine"):
         res = tune_state_machine(env_ids, seeds, args.budget, args.popsize, args.cma_seed, bar)

@@ -305,3 +305,11 @@ def test_per_id_tuning_writes_a_calibration_the_state_machine_loads(tmp_path, ca
     # an id the file does not name: the suite-wide parameters
     assert StateMachineParams.tuned_for("LSDiffCorner-v0", per_id, base) == start
     assert "| LSDiffChicane-v0 |" in capsys.readouterr().out
+    # tuning another id adds its entry and keeps the others as they were
+    assert module.main(["--controller", "state_machine", "--per-id", "--envs",
+                        "LSDiffWetCorner-v0", "--seeds", "2", "--budget", "4", "--popsize",
+                        "2", "--out-dir", str(tmp_path), "--no-progress"]) == 0
+    merged = json.loads(per_id.read_text())["per_id"]
+    assert list(merged) == ["LSDiffHairpin-v0", "LSDiffWetCorner-v0", "LSDiffChicane-v0"]
+    assert {k: merged[k] for k in table} == table
+    assert "--envs LSDiffWetCorner-v0" in merged["LSDiffWetCorner-v0"]["command"]

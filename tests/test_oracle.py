@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from lsdiff_env.oracle import (
     CONSTANT_GRID,
@@ -165,8 +166,13 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert res["best_simple_rule"] in ("best constant", "phase rule", "slip feedback")
     assert res["best_simple_rule_mean_score"] == max(
         res["score_mean"][n] for n in ("best constant", "phase rule", "slip feedback"))
-    # the oracle's residual on the phase rule includes the phase rule itself
-    assert res["oracle_mean_score"] >= res["score_mean"]["phase rule"]
+    # by default the oracle sits on the closed-loop rule best on the tuning seeds, and its
+    # residual 0 is that rule itself
+    assert res["oracle_base"] == "best"
+    picks = res["oracle_base_scores"]
+    assert set(picks) == {"phase rule", "slip feedback", "state machine"}
+    assert res["oracle_base_rule"] == max(picks, key=picks.__getitem__)
+    assert res["oracle_mean_score"] >= res["score_mean"][res["oracle_base_rule"]]
     assert res["score_mean"]["clairvoyant constant"] >= max(
         res["score_mean"][n] for n in ("open", "locked", "best constant"))
     h = res["headroom"]
@@ -183,6 +189,20 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     entry = read_oracle(out, [ENV], eval_seeds(0, 2))[ENV]
     assert entry["oracle_score"] == res["oracle_mean_score"]
     assert entry["best_rule"] == res["best_simple_rule"].replace(" ", "_")
+
+
+def test_suite_mean_headroom_pools_the_per_id_standard_errors() -> None:
+    headroom = _headroom_module()
+    t = stats.t.ppf(0.975, 59)
+    # two ids of 60 seeds: +1 % with standard error 0.5, +3 % with standard error 1.0
+    out = {"A": {"headroom": {"n": 60, "pct": 1.0, "ci95_pct": [1.0 - 0.5 * t, 1.0 + 0.5 * t]}},
+           "B": {"headroom": {"n": 60, "pct": 3.0, "ci95_pct": [3.0 - t, 3.0 + t]}}}
+    m = headroom.suite_mean(out, "headroom")
+    assert m["ids"] == 2 and m["pct"] == pytest.approx(2.0)
+    half = 1.96 * math.sqrt(0.5 ** 2 + 1.0 ** 2) / 2.0
+    assert m["ci95_pct"] == pytest.approx([2.0 - half, 2.0 + half])
+    out["B"]["headroom"]["n"] = 1  # one seed has no standard error: no interval either
+    assert math.isnan(headroom.suite_mean(out, "headroom")["pct"])
 
 
 @pytest.mark.parametrize("argv, match", [

@@ -30,3 +30,5 @@ LSDiffChicane-v0: *lsdiff
 LSDiffLiftOff-v0: *lsdiff
 LSDiffLowGripPatch-v0: *lsdiff
 LSDiffPowerOversteer-v0: *lsdiff
+LSDiffPowerSplit-v0: *lsdiff
+LSDiffPowerChicane-v0: *lsdiff

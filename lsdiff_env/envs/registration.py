@@ -22,6 +22,12 @@ def episode_steps(control_hz: float) -> int:
     (1500 at the default 50 Hz)."""
     return max(1, round(MAX_EPISODE_SECONDS * control_hz))
 
+#: the road driver of the gt-car stability tests: floors it (asks 3x the drive its grip
+#: estimate allows) and catches a slide late and little (reflex lag 0.2 s, a quarter of the
+#: sideslip lift gain, a third of the counter-steer)
+ROAD_DRIVER: dict[str, float] = {"overask": 3.0, "lift_gain_beta": 2.0, "lift_lag": 0.2,
+                                 "countersteer": 0.3}
+
 #: id -> keyword arguments that make the variant (on top of the defaults)
 VARIANTS: dict[str, dict[str, Any]] = {
     # exit traction: the sports car in a 90 deg corner, R 30-70 m, mu 0.7-1.0, random
@@ -59,17 +65,31 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "LSDiffLowGripPatch-v0": {"patch_mu": (0.5, 0.75), "patch_at": (25.0, 60.0),
                               "patch_length": (5.0, 15.0)},
     # power-on oversteer on a damp road: the gt car (more torque than its tyres carry) and
-    # a road driver who floors it (asks 3x the drive its estimate allows) and reacts late
-    # and little to a slide (reflex lag 0.2 s, a third of the lift gain, a third of the
-    # counter-steer): an open inner wheel that spins loses its side force and the tail
-    # steps out; the differential is the stability aid
-    "LSDiffPowerOversteer-v0": {"vehicle": "gt", "mu": (0.55, 0.8),
-                                "driver": {"overask": 3.0, "lift_gain_beta": 2.0,
-                                           "lift_lag": 0.2, "countersteer": 0.3}},
+    # the road driver (ROAD_DRIVER): an open inner wheel that spins loses its side force
+    # and the tail steps out; the differential is the stability aid
+    "LSDiffPowerOversteer-v0": {"vehicle": "gt", "mu": (0.55, 0.8), "driver": dict(ROAD_DRIVER)},
+    # mu-split traction out of a bend (the traction test of every locking differential,
+    # here in a corner): the same gt car and road driver on a dry-to-damp road whose inner
+    # half after the apex has half the friction; the inner wheel on the slippery half
+    # spins open, and a locked axle's drive on the outer wheel yaws the car into the turn
+    "LSDiffPowerSplit-v0": {"vehicle": "gt", "mu": (0.7, 0.9), "split_mu": 0.5,
+                            "driver": dict(ROAD_DRIVER)},
+    # an S-bend on a damp road taken on the power, the same gt car and road driver: the
+    # change of direction under drive, where a locked axle first resists the new turn and
+    # then, with the new inner wheel spinning, throws the tail out
+    "LSDiffPowerChicane-v0": {"vehicle": "gt", "mu": (0.55, 0.8), "driver": dict(ROAD_DRIVER),
+                              "radius": (25.0, 45.0), "turn_angle": (0.8, 1.2),
+                              "second_radius": (40.0, 80.0),
+                              "second_turn_angle": (0.8, 1.2), "link_length": (0.0, 15.0)},
 }
-#: the slices of the flagship: every scenario of the sports-car family (one car's control
-#: unit, as a real eLSD is calibrated for one car; the F1 car keeps its own id)
-FLAGSHIP_SLICES: tuple[str, ...] = tuple(k for k in VARIANTS if k != "LSDiffF1Corner-v0")
+#: ids outside the flagship's mix: the F1 car keeps its own id, and the two gt-car
+#: stability tests in which every fixed rule crashes one car in six or more stay out, so
+#: that the flagship remains a corner a credible driver finishes (open, locked and the phase
+#: rule at least 90 % of episodes)
+OUTSIDE_THE_MIX: tuple[str, ...] = ("LSDiffF1Corner-v0", "LSDiffPowerSplit-v0",
+                                    "LSDiffPowerChicane-v0")
+#: the slices of the flagship: every other scenario
+FLAGSHIP_SLICES: tuple[str, ...] = tuple(k for k in VARIANTS if k not in OUTSIDE_THE_MIX)
 #: the flagship draws one of its slices per episode, so a controller must handle them all
 VARIANTS = {"LSDiffCorner-v0": {"mix": tuple(VARIANTS[k] for k in FLAGSHIP_SLICES)},
             **VARIANTS}
