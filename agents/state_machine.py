@@ -29,15 +29,21 @@ sensors:
   explain, ``spin = |(W22 - W21) R2 - r t2|`` (m/s), is held near the target
   ``spin_target + spin_target_throttle x throttle`` by a PI law on the locking demand
   (proportional band ``spin_band``, integral gain ``traction_ki``, starting at
-  ``traction_start`` on entry), and the demand scales the lock share below.
+  ``traction_start`` on entry), and the demand scales the lock share below; the demand
+  may grow past 1, up to what clamps at p_max, where the wheel keeps spinning (the lock
+  estimate knows only ``mu_road``: a wheel on a slipperier half needs more).
 * ``OVERRIDE`` (stability): while the car yaws into the turn faster than the road asks,
-  ``turn x (r - u kappa) > yaw_excess_on`` (on a curving road; the steer's bicycle-model
-  reference is no use here, as the driver counter-steers at small sideslip), or its
-  sideslip exceeds ``sideslip_on``, the law depends on what the clutch's yaw moment would
-  do. It acts toward the slower wheel: with the outer wheel faster, locking gives a
-  moment against the turn and the unit locks in proportion to the excess; with the inner
-  wheel faster (power oversteer on a spinning inner wheel) locking would push the car
-  further into the slide and the unit releases.
+  ``turn x (r - u kappa) > yaw_excess_on`` (on a straight the road asks for no yaw rate,
+  so any rotation counts: a tail that steps out on the exit straight is caught too; the
+  steer's bicycle-model reference is no use here, as the driver counter-steers at small
+  sideslip), or its sideslip exceeds ``sideslip_on``, the law depends on what the
+  clutch's yaw moment would do. Slipping, it acts toward the slower wheel: with the outer
+  wheel faster, locking gives a moment against the turn and the unit locks in proportion
+  to the excess; with the inner wheel faster (power oversteer on a spinning inner wheel)
+  locking would push the car further into the slide and the unit releases. With the axle
+  already locked (|W22 - W21| R2 below ``LOCKED_DW``) the moment has the sign of the lock
+  torque estimate (eq. 4.33): on split friction the locked axle drives the grippy wheel
+  and yaws the car toward the slippery side, and the unit releases.
 
 Entering a phase needs its ``_on`` condition, staying in it only the weaker ``_off`` one
 (hysteresis). Priorities: override, braking, traction, turn-in, mid-corner, straight. A
@@ -89,6 +95,11 @@ PHASE, TIME_IN_PHASE, OFF_TIME, DEMAND = range(4)
 N_STATE = 4
 #: priority of each phase (a higher one takes over at once; a lower one after the off-delay)
 _RANK = np.array([0, 4, 2, 1, 3, 5])
+
+#: least lock share the traction law's demand is scaled against (bounds its integral)
+MIN_LOCK_SHARE = 0.05
+#: rear speed difference (m/s) below which the unit takes the axle as locked
+LOCKED_DW = 0.05
 
 TUNED_FILE = Path(__file__).with_name("tuned") / "state_machine.json"
 #: per-scenario refinements of the tuned parameters (``tune_controllers.py --per-id``)
@@ -345,8 +356,8 @@ class StateMachine(Controller):
         phase = state[:, PHASE].astype(int)
         t_in = state[:, TIME_IN_PHASE] + q.dt
 
-        # yaw rate beyond the road's, into the turn (no reference on a straight road)
-        excess = np.where(sig.road_curves, sig.yaw_excess(sig.path_yaw_rate), 0.0)
+        # yaw rate beyond the road's, into the turn (on a straight the road asks for none)
+        excess = sig.yaw_excess(sig.path_yaw_rate)
         beta = np.abs(sig.sideslip)
         kappa, ay = np.abs(sig.curvature), np.abs(sig.ay)
         in_phase = [phase == k for k in range(len(PHASES))]
@@ -385,19 +396,26 @@ class StateMachine(Controller):
         lock = np.clip(q.lock_margin * np.abs(tf) / (dif.ks * dif.p_max) + q.lock_floor,
                        0.0, 1.0)
 
-        # traction: PI on the rear speed difference the corner's geometry does not explain
+        # traction: PI on the rear speed difference the corner's geometry does not explain;
+        # the demand scales the lock estimate and may exceed 1 (up to what clamps at
+        # p_max) where the wheel keeps spinning: the estimate knows only mu_road, and a
+        # wheel on a slipperier patch (split friction) needs more than it says
         spin = np.abs(sig.dw - sig.yaw_rate * self.vehicle.chassis.t2)
         error = (spin - (q.spin_target + q.spin_target_throttle * sig.throttle)) / q.spin_band
+        full = 1.0 / np.maximum(lock, MIN_LOCK_SHARE)  # the demand that clamps at p_max
         demand = np.where(phase == TRACTION,
-                          np.clip(demand + q.traction_ki * q.dt * error, 0.0, 1.0), demand)
+                          np.clip(demand + q.traction_ki * q.dt * error, 0.0, full), demand)
         traction_share = np.maximum(q.mid_corner_share,
-                                    np.clip(demand + error, 0.0, 1.0) * lock)
+                                    np.clip((demand + error) * lock, 0.0, 1.0))
 
-        # override: lock where the clutch's moment (toward the slower wheel) opposes the
-        # excess: with the outer wheel faster it opposes the turn
+        # override: lock where the clutch's yaw moment opposes the excess. Slipping, the
+        # clutch drives the slower wheel (moment sign -sign(dw)); locked, the axle's moment
+        # has the sign of the lock torque Tf ~ Fx22 - Fx21 (eq. 4.33)
         severity = np.maximum(excess / q.yaw_excess_on, beta / q.sideslip_on)
-        outer_faster = sig.turn * sig.dw > 0.0
-        helps = (excess > 0.0) == outer_faster
+        moment = np.where(np.abs(sig.dw) > LOCKED_DW, -np.sign(sig.dw), np.sign(tf))
+        # under power the drive the clutch adds at the rear costs the rear tyres side force
+        # (combined slip, section 3): there it releases whatever the moment
+        helps = ((excess > 0.0) == (sig.turn * moment < 0.0)) & (sig.throttle <= q.throttle_off)
         override_share = np.where(helps, np.clip(q.override_gain * severity, 0.0, 1.0) * lock,
                                   0.0)
 

@@ -199,15 +199,23 @@ def test_state_machine_enters_braking_on_the_pedal_and_rides_over_a_blip():
 def test_state_machine_overrides_on_yaw_excess_by_the_physics():
     sm = StateMachine(params=StateMachineParams())
     kappa, u = 1 / 40, 20.0
+    r_slide = u * kappa + 0.3  # 0.3 rad/s more yaw rate than the road asks
     batch = np.vstack([
-        obs(u=u, kappa=kappa, yaw_rate=u * kappa + 0.3, dw=0.5, throttle=0.5, ay=0.8),
-        obs(u=u, kappa=kappa, yaw_rate=u * kappa + 0.3, dw=-2.0, throttle=0.5, ay=0.8),
-        obs(u=u, kappa=kappa, yaw_rate=u * kappa, dw=-2.0, throttle=0.5, ay=0.8)])
+        obs(u=u, kappa=kappa, yaw_rate=r_slide, dw=0.5, throttle=0.0, ay=0.8),
+        obs(u=u, kappa=kappa, yaw_rate=r_slide, dw=-2.0, throttle=0.5, ay=0.8),
+        obs(u=u, kappa=kappa, yaw_rate=u * kappa, dw=-2.0, throttle=0.5, ay=0.8),
+        obs(u=u, kappa=kappa, yaw_rate=r_slide, dw=0.5, throttle=0.5, ay=0.8),
+        obs(u=u, kappa=kappa, yaw_rate=r_slide, dw=0.0, throttle=0.0, ay=0.8),
+        obs(u=u, kappa=0.0, yaw_rate=0.4, dw=-2.0, throttle=0.5, ay=0.8)])
     s, state = share(sm, batch)
-    assert (state[:2, PHASE] == OVERRIDE).all() and state[2, PHASE] == TRACTION
-    assert s[0] > 0.3  # outer wheel faster: locking opposes the turn, so lock
+    assert list(state[:, PHASE]) == [OVERRIDE, OVERRIDE, TRACTION, OVERRIDE, OVERRIDE,
+                                     OVERRIDE]
+    assert s[0] > 0.3  # off the throttle, outer wheel faster: locking opposes the turn
     assert s[1] == 0.0  # inner wheel spinning: locking would push into the slide
     assert s[2] > 0.3  # traction with the inner wheel spinning: lock
+    assert s[3] == 0.0  # under power added rear drive costs side force: release
+    assert s[4] > 0.3  # locked axle, off the throttle: its moment (sign of Tf) opposes the turn
+    assert s[5] == 0.0  # a straight asks for no yaw rate: rotating under power, release
 
 
 def test_lock_torque_estimate_against_a_hand_computation():
