@@ -13,8 +13,9 @@ Per env id, on the evaluation seeds (``agents.suite.eval_seeds``: seed
   episodes a seed), a residual schedule on a closed-loop rule (``--oracle-base``): by
   default (``best``) the one of the tuned phase rule, the tuned slip-feedback rule and
   the state machine (calibrated for the id, as ``lsdiff-bench`` makes it) that scores
-  best on the tuning seeds. The residual 0 is among the schedules it tries, so the oracle
-  never scores below its base rule on a seed; a closed-loop base matters because a rule
+  best on the tuning seeds (``all``: one search on each of the three, the best kept per
+  seed). The residual 0 is among the schedules it tries, so the oracle never scores below
+  its base rule on a seed; a closed-loop base matters because a rule
   that reacts to a slide can beat any open-loop schedule on a rule that knows only the
   phase;
 * ``state machine`` (``agents`` ``state_machine``, its calibration for the id), for
@@ -35,8 +36,8 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "seeds": [int, ...],                 # evaluation seeds
         "tune_seeds": [int, ...],            # tuning seeds
         "budget": int, "knots": int, "restarts": int, "popsize": int,   # oracle settings
-        "oracle_base": "best" | "phase_rule" | "slip_feedback" | "state_machine" | "none",
-        "oracle_base_rule": str | null,      # the policy the residual sat on
+        "oracle_base": "best" | "all" | "phase_rule" | "slip_feedback" | "state_machine" | "none",
+        "oracle_base_rule": str | null,      # the policy (policies, " + "-joined) it sat on
         "oracle_base_scores": {name: float}, # tuning-seed scores "best" picked by
         "best_constant": float,              # share of the best constant (tuning seeds)
         "throttle_on": {"phase rule": float, "slip feedback": float},
@@ -164,20 +165,39 @@ def tune(env_id: str, tune_seeds: list[int],
     return best_constant, throttle_on, tuned_score
 
 
-def oracle_base_rule(choice: str, named: dict[str, Controller], env_id: str,
-                     tune_seeds: list[int], tuned_score: dict[str, float],
-                     bar: tqdm) -> tuple[str | None, dict[str, float]]:
-    """The policy (a key of ``named``) the oracle's residual sits on for ``--oracle-base
-    choice``, and the tuning-seed scores it was picked by (``best``: the closed-loop rule,
-    of the phase rule, slip feedback and the state machine, that scores highest on the
-    tuning seeds, so the oracle is never below the best rule a user could deploy)."""
+def oracle_base_rules(choice: str, named: dict[str, Controller], env_id: str,
+                      tune_seeds: list[int], tuned_score: dict[str, float],
+                      bar: tqdm) -> tuple[list[str], dict[str, float]]:
+    """The policies (keys of ``named``) the oracle's residual sits on for ``--oracle-base
+    choice``, and the tuning-seed scores they were picked by: ``best``, the closed-loop
+    rule (of the phase rule, slip feedback and the state machine) that scores highest on
+    the tuning seeds, so the oracle is never below the best rule a user could deploy;
+    ``all``, a search on each of the three, the best kept per seed; none for ``none``."""
     if choice == "none":
-        return None, {}
+        return [], {}
+    if choice == "all":
+        return list(BASES.values()), {}
     if choice != "best":
-        return BASES[choice], {}
+        return [BASES[choice]], {}
     sm = run_episodes(named["state machine"], env_id, tune_seeds, progress=bar)[0]
     candidates = {**tuned_score, "state machine": float(scores(sm).mean())}
-    return max(candidates, key=candidates.__getitem__), candidates
+    return [max(candidates, key=candidates.__getitem__)], candidates
+
+
+def best_schedule(env_id: str, seed: int, bases: list[str], named: dict[str, Controller],
+                  bar: tqdm, **search: Any) -> dict[str, Any]:
+    """The oracle on one seed: a schedule search on each base rule (a plain schedule when
+    ``bases`` is empty), the best-scoring result kept (``base``: the rule it sat on)."""
+    best: dict[str, Any] | None = None
+    for name in bases or [None]:
+        r = optimise_schedule(env_id, seed, base=None if name is None else
+                              ShareRule(named[name]), **search)
+        bar.update(r.evaluations)
+        if best is None or r.score > best["score"]:
+            best = {"outcome": r.outcome, "exit_speed": r.exit_speed, "score": r.score,
+                    "seed": seed, "base": name}
+    assert best is not None
+    return best
 
 
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
@@ -201,16 +221,10 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     pick = np.argmax(grid_scores, axis=0)
     results["clairvoyant constant"] = [infos[len(named) + int(j)][k]
                                        for k, j in enumerate(pick)]
-    base_name, base_scores = oracle_base_rule(oracle_base, named, env_id, tune_seeds,
-                                              tuned_score, bar)
-    base = None if base_name is None else ShareRule(named[base_name])
-    oracle = []
-    for seed in seeds:
-        r = optimise_schedule(env_id, seed, budget=budget, knots=knots, restarts=restarts,
-                              popsize=popsize, base=base)
-        oracle.append({"outcome": r.outcome, "exit_speed": r.exit_speed, "score": r.score,
-                       "seed": seed})
-        bar.update(r.evaluations)
+    bases, base_scores = oracle_base_rules(oracle_base, named, env_id, tune_seeds,
+                                           tuned_score, bar)
+    oracle = [best_schedule(env_id, seed, bases, named, bar, budget=budget, knots=knots,
+                            restarts=restarts, popsize=popsize) for seed in seeds]
     results["oracle"] = oracle
 
     policies = {name: summary(res) for name, res in results.items()}
@@ -219,7 +233,7 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     feedback, feedback_finished = compare(results["slip feedback"], results["phase rule"])
     return {"seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
             "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
-            "oracle_base_rule": base_name, "oracle_base_scores": base_scores,
+            "oracle_base_rule": " + ".join(bases) or None, "oracle_base_scores": base_scores,
             "best_constant": best_constant, "throttle_on": throttle_on, "policies": policies,
             "score_mean": {name: p["mean_score"] for name, p in policies.items()},
             "best_simple_rule": best_rule,
@@ -326,11 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--popsize", type=int, default=None,
                     help="oracle CMA-ES population, lanes per batch (default: "
                          "lsdiff_env.oracle.default_popsize)")
-    ap.add_argument("--oracle-base", choices=("best", *BASES, "none"), default="best",
+    ap.add_argument("--oracle-base", choices=("best", "all", *BASES, "none"), default="best",
                     help="the oracle's schedule: a residual on the closed-loop rule that "
                          "scores best on the tuning seeds (default: of the tuned phase "
-                         "rule, slip feedback and the state machine), on one of them, or a "
-                         "plain schedule")
+                         "rule, slip feedback and the state machine), one search on each "
+                         "of the three with the best kept per seed (all: three times the "
+                         "budget), a residual on one of them, or a plain schedule")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -359,8 +374,9 @@ def main(argv: list[str] | None = None) -> int:
     n_tune = (len(CONSTANT_GRID) + 2 * len(THROTTLE_GRID)
               + (args.oracle_base == "best")) * len(tune_seeds)
     n_eval = (5 + len(CONSTANT_GRID)) * len(seeds)
-    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + args.budget * len(seeds)), unit="ep",
-               file=sys.stderr, disable=args.no_progress)
+    searches = len(BASES) if args.oracle_base == "all" else 1
+    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + searches * args.budget * len(seeds)),
+               unit="ep", file=sys.stderr, disable=args.no_progress)
     out: dict[str, Any] = {}
     try:
         for env_id in env_ids:

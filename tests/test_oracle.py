@@ -191,6 +191,18 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert entry["best_rule"] == res["best_simple_rule"].replace(" ", "_")
 
 
+def test_headroom_oracle_on_every_rule_never_below_any(capsys: pytest.CaptureFixture[str]) -> None:
+    headroom = _headroom_module()
+    budget = len(CONSTANT_GRID) + POP
+    assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
+                          str(budget), "--restarts", "1", "--popsize", str(POP),
+                          "--oracle-base", "all", "--no-progress"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
+    assert res["oracle_base_rule"] == "phase rule + slip feedback + state machine"
+    assert res["oracle_mean_score"] >= max(
+        res["score_mean"][n] for n in ("phase rule", "slip feedback", "state machine"))
+
+
 def test_suite_mean_headroom_pools_the_per_id_standard_errors() -> None:
     headroom = _headroom_module()
     t = stats.t.ppf(0.975, 59)
