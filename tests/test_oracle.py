@@ -191,18 +191,6 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert entry["best_rule"] == res["best_simple_rule"].replace(" ", "_")
 
 
-def test_headroom_oracle_on_every_rule_never_below_any(capsys: pytest.CaptureFixture[str]) -> None:
-    headroom = _headroom_module()
-    budget = len(CONSTANT_GRID) + POP
-    assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
-                          str(budget), "--restarts", "1", "--popsize", str(POP),
-                          "--oracle-base", "all", "--no-progress"]) == 0
-    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
-    assert res["oracle_base_rule"] == "phase rule + slip feedback + state machine"
-    assert res["oracle_mean_score"] >= max(
-        res["score_mean"][n] for n in ("phase rule", "slip feedback", "state machine"))
-
-
 def test_suite_mean_headroom_pools_the_per_id_standard_errors() -> None:
     headroom = _headroom_module()
     t = stats.t.ppf(0.975, 59)
@@ -229,12 +217,17 @@ def test_headroom_bad_flags(argv: list[str], match: str,
     assert match in capsys.readouterr().err
 
 
-def test_headroom_on_the_state_machine_never_below_it(capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("base, rules", [
+    ("state_machine", ["state machine"]),
+    ("all", ["phase rule", "slip feedback", "state machine"]),  # a search on each, per seed
+])
+def test_headroom_oracle_never_below_its_base_rules(base: str, rules: list[str],
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
     headroom = _headroom_module()
     budget = len(CONSTANT_GRID) + POP
     assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
                           str(budget), "--restarts", "1", "--popsize", str(POP),
-                          "--oracle-base", "state_machine", "--no-progress"]) == 0
+                          "--oracle-base", base, "--no-progress"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
-    assert res["oracle_base"] == "state_machine"
-    assert res["oracle_mean_score"] >= res["score_mean"]["state machine"]
+    assert res["oracle_base"] == base and res["oracle_base_rule"] == " + ".join(rules)
+    assert res["oracle_mean_score"] >= max(res["score_mean"][n] for n in rules)
