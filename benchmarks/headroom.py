@@ -188,16 +188,15 @@ def best_schedule(env_id: str, seed: int, bases: list[str], named: dict[str, Con
                   bar: tqdm, **search: Any) -> dict[str, Any]:
     """The oracle on one seed: a schedule search on each base rule (a plain schedule when
     ``bases`` is empty), the best-scoring result kept (``base``: the rule it sat on)."""
-    best: dict[str, Any] | None = None
+    found = []
     for name in bases or [None]:
         r = optimise_schedule(env_id, seed, base=None if name is None else
                               ShareRule(named[name]), **search)
         bar.update(r.evaluations)
-        if best is None or r.score > best["score"]:
-            best = {"outcome": r.outcome, "exit_speed": r.exit_speed, "score": r.score,
-                    "seed": seed, "base": name}
-    assert best is not None
-    return best
+        found.append((name, r))
+    name, r = max(found, key=lambda pair: pair[1].score)  # the first of equals
+    return {"outcome": r.outcome, "exit_speed": r.exit_speed, "score": r.score, "seed": seed,
+            "base": name}
 
 
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
