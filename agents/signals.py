@@ -59,12 +59,6 @@ class Signals:
     turn: np.ndarray
 
     @property
-    def road_curves(self) -> np.ndarray:
-        """True where the road curves here or 20 m ahead (beyond STRAIGHT_CURVATURE)."""
-        return ((np.abs(self.curvature) > STRAIGHT_CURVATURE)
-                | (np.abs(self.curvature_ahead) > STRAIGHT_CURVATURE))
-
-    @property
     def path_yaw_rate(self) -> np.ndarray:
         """The yaw rate the road asks for, u kappa (rad/s)."""
         return self.u * self.curvature

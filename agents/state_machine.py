@@ -43,7 +43,9 @@ sensors:
   locking would push the car further into the slide and the unit releases. With the axle
   already locked (|W22 - W21| R2 below ``LOCKED_DW``) the moment has the sign of the lock
   torque estimate (eq. 4.33): on split friction the locked axle drives the grippy wheel
-  and yaws the car toward the slippery side, and the unit releases.
+  and yaws the car toward the slippery side, and the unit releases. Under power (throttle
+  above ``throttle_off``) it releases whatever the moment: the drive a clutch adds at the
+  rear costs the rear tyres side force (combined slip), which a sliding tail cannot spare.
 
 Entering a phase needs its ``_on`` condition, staying in it only the weaker ``_off`` one
 (hysteresis). Priorities: override, braking, traction, turn-in, mid-corner, straight. A
