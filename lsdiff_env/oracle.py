@@ -9,7 +9,12 @@ with ``s`` the distance travelled along the road (metres, read from the observat
 ``distance_to_exit`` entry: ``s = d0 - distance_to_exit``, ``d0`` its value at the start)
 and ``knots`` the schedule's values at ``stations`` (linear interpolation, constant beyond
 the end knots).  The objective is the benchmark score :func:`lsdiff_env.episode_score`
-(exit speed if the car reaches the exit line, 0 otherwise).
+(exit speed if the car reaches the exit line, 0 otherwise).  Every failure scores the
+same 0, which leaves the search nothing to climb on a seed where every schedule it has
+tried fails: the search therefore ranks schedules by :func:`search_fitness`, the score for
+a finish and, below every finish, the share of the road covered for a failure (a spin
+at the second corner beats one at the first), so that CMA-ES climbs towards a schedule
+that gets the car through.  The result still reports the benchmark score.
 
 The search (:func:`optimise_schedule`):
 
@@ -67,11 +72,13 @@ I_DIST = OBS_NAMES.index("distance_to_exit")
 
 @dataclass(frozen=True)
 class Episodes:
-    """Scored episodes, one per lane: ``score`` and ``exit_speed`` (m/s), ``outcome``."""
+    """Scored episodes, one per lane: ``score`` and ``exit_speed`` (m/s), ``outcome``, and
+    ``travelled`` (m): the distance travelled at the last control step of the episode."""
 
     score: np.ndarray
     exit_speed: np.ndarray
     outcome: np.ndarray
+    travelled: np.ndarray
 
     @property
     def finished(self) -> np.ndarray:
@@ -172,8 +179,10 @@ class LaneRunner:
         score = np.zeros(n)
         exit_speed = np.zeros(n)
         outcome = np.full(n, "", dtype=object)
+        last_travelled = np.zeros(n)
         while not done.all():
             travelled = d0 - obs[:, I_DIST].astype(np.float64) * DIST_SCALE
+            last_travelled = np.where(done, last_travelled, travelled)
             share = np.clip(np.asarray(policy(obs, travelled), dtype=np.float64).reshape(n),
                             0.0, 1.0)
             if not np.isfinite(share).all():
@@ -188,7 +197,8 @@ class LaneRunner:
                 exit_speed[i] = final["exit_speed"]
                 outcome[i] = final["outcome"]
             done |= ended
-        return Episodes(score=score, exit_speed=exit_speed, outcome=outcome.astype(str))
+        return Episodes(score=score, exit_speed=exit_speed, outcome=outcome.astype(str),
+                        travelled=last_travelled)
 
     def close(self) -> None:
         """Close the vector envs."""
@@ -208,6 +218,14 @@ def run_episodes(env_id: str, seeds: Sequence[int], policy: SharePolicy,
     """One episode per seed of ``env_id`` under ``policy`` (see :meth:`LaneRunner.run`)."""
     with LaneRunner(env_id, options) as runner:
         return runner.run(seeds, policy)
+
+
+def search_fitness(eps: Episodes, exit_distance: float) -> np.ndarray:
+    """What the schedule search maximises, per episode: the benchmark score (m/s, > 0) for
+    a finish; for a failure ``travelled / exit_distance - 1`` in [-1, 0), below every
+    finish and higher the further the car got (see the module docstring)."""
+    covered = np.clip(eps.travelled / max(exit_distance, 1e-9), 0.0, 1.0)
+    return np.where(eps.finished, eps.score, covered - 1.0)
 
 
 def schedule_policy(stations: np.ndarray, knots: np.ndarray,
@@ -304,7 +322,8 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
         stations = np.linspace(0.0, runner.exit_distance(seed), knots)
 
         used = 0
-        best = {"score": -math.inf, "x": None, "exit_speed": math.nan, "outcome": ""}
+        best = {"fitness": -math.inf, "score": 0.0, "x": None, "exit_speed": math.nan,
+                "outcome": ""}
         history: list[tuple[int, float]] = []
 
         def evaluate(x: np.ndarray) -> np.ndarray:
@@ -312,18 +331,22 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
             x = np.clip(np.asarray(x, dtype=np.float64), lo, hi)
             eps = runner.run([seed] * x.shape[0], schedule_policy(stations, x, base))
             used += x.shape[0]
-            k = int(np.argmax(eps.score))
-            if eps.score[k] > best["score"]:  # strict: the earlier (the grid) wins a tie
-                best.update(score=float(eps.score[k]), x=x[k].copy(),
-                            exit_speed=float(eps.exit_speed[k]), outcome=str(eps.outcome[k]))
+            fitness = search_fitness(eps, stations[-1])
+            k = int(np.argmax(fitness))
+            if fitness[k] > best["fitness"]:  # strict: the earlier (the grid) wins a tie
+                best.update(fitness=float(fitness[k]), score=float(eps.score[k]),
+                            x=x[k].copy(), exit_speed=float(eps.exit_speed[k]),
+                            outcome=str(eps.outcome[k]))
             history.append((used, best["score"]))
             if bar is not None:
                 bar.update(x.shape[0])
-            return eps.score
+            return fitness
 
-        grid_scores = evaluate(np.repeat(grid[:, None], knots, axis=1))
-        k_const = int(np.argmax(grid_scores))
-        best_constant, best_constant_score = float(grid[k_const]), float(grid_scores[k_const])
+        grid_fitness = evaluate(np.repeat(grid[:, None], knots, axis=1))
+        k_const = int(np.argmax(grid_fitness))
+        # a finish's fitness is its score; a failure's is negative and scores 0
+        best_constant = float(grid[k_const])
+        best_constant_score = max(float(grid_fitness[k_const]), 0.0)
         log.info("%s seed %d: best constant %.2f scores %.3f m/s", env_id, seed,
                  best_constant, best_constant_score)
 
@@ -357,4 +380,4 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
 
 __all__ = ["CONSTANT_GRID", "Episodes", "LaneRunner", "OracleResult", "default_popsize",
            "optimise_schedule",
-           "run_episodes", "schedule_policy"]
+           "run_episodes", "schedule_policy", "search_fitness"]

@@ -15,8 +15,10 @@ from lsdiff_env.oracle import (
     CONSTANT_GRID,
     LaneRunner,
     optimise_schedule,
+    Episodes,
     run_episodes,
     schedule_policy,
+    search_fitness,
 )
 
 ENV = "LSDiffCorner-v0"
@@ -69,6 +71,33 @@ def test_never_below_the_best_constant_and_budget_respected() -> None:
     best = [b for _, b in result.history]
     assert used[-1] == result.evaluations and np.all(np.diff(used) > 0)
     assert np.all(np.diff(best) >= 0) and best[-1] == result.score
+
+
+def test_search_fitness_ranks_failures_by_the_road_covered_below_every_finish() -> None:
+    eps = Episodes(score=np.array([20.0, 0.0, 0.0, 5.0]),
+                   exit_speed=np.array([20.0, 15.0, 12.0, 5.0]),
+                   outcome=np.array(["exit", "spin", "off_track", "exit"]),
+                   travelled=np.array([200.0, 150.0, 50.0, 200.0]))
+    fitness = search_fitness(eps, 200.0)
+    np.testing.assert_allclose(fitness, [20.0, -0.25, -0.75, 5.0])
+    assert list(np.argsort(-fitness)) == [0, 3, 1, 2]
+
+
+def test_a_seed_every_schedule_fails_keeps_the_furthest_failure() -> None:
+    """A damp S-bend on the power (tuning seed 16) that the road driver spins whatever the
+    clutch does: the score is 0, and the schedule kept is the one that got furthest, so a
+    longer search would climb from there instead of from an arbitrary failure."""
+    env, seed = "LSDiffPowerChicane-v0", 16
+    result = optimise_schedule(env, seed, budget=len(CONSTANT_GRID) + POP, knots=4,
+                               restarts=1, popsize=POP)
+    assert result.outcome != "exit" and result.score == 0.0 == result.best_constant_score
+    with LaneRunner(env) as runner:
+        constants = runner.run([seed] * len(CONSTANT_GRID),
+                               lambda obs, s: np.asarray(CONSTANT_GRID))
+        kept = runner.run([seed], schedule_policy(result.stations, result.knots))
+    assert not constants.finished.any()
+    assert kept.travelled[0] >= constants.travelled.max() - 1e-9
+    assert kept.travelled[0] < result.stations[-1]
 
 
 def test_residual_schedule_is_never_below_its_base_rule() -> None:

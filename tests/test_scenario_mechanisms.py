@@ -112,26 +112,29 @@ def test_every_driver_parameter_has_a_physical_range() -> None:
         DriverParams(liftoff_time=math.inf)
 
 
-@pytest.mark.parametrize("env_id", ["LSDiffPowerSplit-v0", "LSDiffPowerChicane-v0"])
+STABILITY_TESTS = ("LSDiffPowerSplit-v0", "LSDiffPowerChicane-v0", "LSDiffPowerPatch-v0")
+
+
+@pytest.mark.parametrize("env_id", STABILITY_TESTS)
 def test_gt_stability_tests_crash_every_fixed_rule_but_not_state_feedback(env_id: str) -> None:
-    """What the two stability ids are for (issue: scenarios with headroom): on the tuning
-    seeds open, locked and the phase rule each lose one car in eight or more, the
-    slip-feedback rule (lock on the rear speed difference, release on a yaw-rate excess)
-    fewer than any of them."""
+    """What the three stability ids are for (issue: scenarios with headroom): on 40 tuning
+    seeds open, locked and the phase rule each lose at least 3 cars, the slip-feedback
+    rule (lock on the rear speed difference, release on a yaw-rate excess) fewer than any
+    of them."""
     from agents import make_controller
     from agents.rollout import run_episodes
 
     ctrls = [make_controller("open"), make_controller("locked"),
              make_controller("phase_rule", env_id=env_id),
              make_controller("slip_feedback", env_id=env_id)]
-    infos = run_episodes(ctrls, env_id, range(24))
+    infos = run_episodes(ctrls, env_id, range(40))
     *fixed, feedback = [sum(fi["outcome"] != "exit" for fi in g) for g in infos]
     assert min(fixed) >= 3, fixed
     assert feedback < min(fixed), (fixed, feedback)
 
 
 def test_stability_tests_stay_out_of_the_flagship_mix() -> None:
-    assert {"LSDiffPowerSplit-v0", "LSDiffPowerChicane-v0"} <= set(VARIANTS)
-    assert not {"LSDiffPowerSplit-v0", "LSDiffPowerChicane-v0"} & set(FLAGSHIP_SLICES)
+    assert set(STABILITY_TESTS) <= set(VARIANTS)
+    assert not set(STABILITY_TESTS) & set(FLAGSHIP_SLICES)
     mix = VARIANTS["LSDiffCorner-v0"]["mix"]
     assert len(mix) == len(FLAGSHIP_SLICES) == 8

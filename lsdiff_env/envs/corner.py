@@ -172,10 +172,12 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     while accelerating out), ``LSDiffLowGripPatch-v0`` (mu x 0.5-0.75 over 5-15 m of the
     exit), ``LSDiffPowerOversteer-v0`` (the ``gt`` preset on a damp road, a road driver who
     floors it and catches slides late); not in the mix: ``LSDiffF1Corner-v0`` (the ``f1``
-    preset, R 50-90 m, high speed with downforce) and two stability tests of the ``gt``
+    preset, R 50-90 m, high speed with downforce) and three stability tests of the ``gt``
     car with the same road driver, ``LSDiffPowerSplit-v0`` (mu-split traction out of the
-    bend: the inner half of the road at 0.5 x mu after the apex) and
-    ``LSDiffPowerChicane-v0`` (an S-bend on a damp road, taken on the power).
+    bend: the inner half of the road at 0.5 x mu after the apex),
+    ``LSDiffPowerChicane-v0`` (an S-bend on a damp road, taken on the power) and
+    ``LSDiffPowerPatch-v0`` (``LSDiffLowGripPatch-v0``'s patch on a damp exit, taken on
+    the power).
 
     ## Version History
     - v0: initial version (0.1): one corner; then, before any release, the scenario mix

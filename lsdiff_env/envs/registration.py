@@ -28,6 +28,11 @@ def episode_steps(control_hz: float) -> int:
 ROAD_DRIVER: dict[str, float] = {"overask": 3.0, "lift_gain_beta": 2.0, "lift_lag": 0.2,
                                  "countersteer": 0.3}
 
+#: the wet or oily patch across the exit of the low-grip tests: friction x 0.5-0.75 over
+#: 5-15 m, 25-60 m after the apex
+EXIT_PATCH: dict[str, tuple[float, float]] = {"patch_mu": (0.5, 0.75), "patch_at": (25.0, 60.0),
+                                              "patch_length": (5.0, 15.0)}
+
 #: id -> keyword arguments that make the variant (on top of the defaults)
 VARIANTS: dict[str, dict[str, Any]] = {
     # exit traction: the sports car in a 90 deg corner, R 30-70 m, mu 0.7-1.0, random
@@ -62,8 +67,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
                                     "liftoff_time": (0.4, 0.8)}},
     # a wet or oily patch across the road on the exit (friction x 0.5-0.75 over 5-15 m,
     # 25-60 m after the apex): not in the driver's plan, not in the observation
-    "LSDiffLowGripPatch-v0": {"patch_mu": (0.5, 0.75), "patch_at": (25.0, 60.0),
-                              "patch_length": (5.0, 15.0)},
+    "LSDiffLowGripPatch-v0": dict(EXIT_PATCH),
     # power-on oversteer on a damp road: the gt car (more torque than its tyres carry) and
     # the road driver (ROAD_DRIVER): an open inner wheel that spins loses its side force
     # and the tail steps out; the differential is the stability aid
@@ -81,13 +85,19 @@ VARIANTS: dict[str, dict[str, Any]] = {
                               "radius": (25.0, 45.0), "turn_angle": (0.8, 1.2),
                               "second_radius": (40.0, 80.0),
                               "second_turn_angle": (0.8, 1.2), "link_length": (0.0, 15.0)},
+    # a damp patch on the exit taken on the power (a wet line, a painted marking, a
+    # manhole cover): the same gt car, road and driver, with LSDiffLowGripPatch-v0's patch;
+    # the rear tyres lose grip under full drive where neither the driver nor the
+    # controller knows it is coming, and a locked axle's drive then throws the tail out
+    "LSDiffPowerPatch-v0": {"vehicle": "gt", "mu": (0.55, 0.8), "driver": dict(ROAD_DRIVER),
+                            **EXIT_PATCH},
 }
-#: ids outside the flagship's mix: the F1 car keeps its own id, and the two gt-car
-#: stability tests in which every fixed rule crashes one car in six or more stay out, so
+#: ids outside the flagship's mix: the F1 car keeps its own id, and the three gt-car
+#: stability tests in which every fixed rule crashes one car in eight or more stay out, so
 #: that the flagship remains a corner a credible driver finishes (open, locked and the phase
 #: rule at least 90 % of episodes)
 OUTSIDE_THE_MIX: tuple[str, ...] = ("LSDiffF1Corner-v0", "LSDiffPowerSplit-v0",
-                                    "LSDiffPowerChicane-v0")
+                                    "LSDiffPowerChicane-v0", "LSDiffPowerPatch-v0")
 #: the slices of the flagship: every other scenario
 FLAGSHIP_SLICES: tuple[str, ...] = tuple(k for k in VARIANTS if k not in OUTSIDE_THE_MIX)
 #: the flagship draws one of its slices per episode, so a controller must handle them all
