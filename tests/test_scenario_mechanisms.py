@@ -112,7 +112,7 @@ def test_every_driver_parameter_has_a_physical_range() -> None:
         DriverParams(liftoff_time=math.inf)
 
 
-STABILITY_TESTS = ("LSDiffPowerSplit-v0", "LSDiffPowerChicane-v0", "LSDiffPowerPatch-v0")
+STABILITY_TESTS = ("LSDiffPowerSplit-v0", "LSDiffPowerChicane-v0", "LSDiffPowerLiftOff-v0")
 
 
 @pytest.mark.parametrize("env_id", STABILITY_TESTS)

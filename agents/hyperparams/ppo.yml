@@ -32,4 +32,4 @@ LSDiffLowGripPatch-v0: *lsdiff
 LSDiffPowerOversteer-v0: *lsdiff
 LSDiffPowerSplit-v0: *lsdiff
 LSDiffPowerChicane-v0: *lsdiff
-LSDiffPowerPatch-v0: *lsdiff
+LSDiffPowerLiftOff-v0: *lsdiff

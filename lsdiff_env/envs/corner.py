@@ -176,8 +176,8 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     car with the same road driver, ``LSDiffPowerSplit-v0`` (mu-split traction out of the
     bend: the inner half of the road at 0.5 x mu after the apex),
     ``LSDiffPowerChicane-v0`` (an S-bend on a damp road, taken on the power) and
-    ``LSDiffPowerPatch-v0`` (``LSDiffLowGripPatch-v0``'s patch on a damp exit, taken on
-    the power).
+    ``LSDiffPowerLiftOff-v0`` (``LSDiffLiftOff-v0``'s lift-off and re-apply on a wet road,
+    mu 0.45-0.65).
 
     ## Version History
     - v0: initial version (0.1): one corner; then, before any release, the scenario mix

@@ -28,10 +28,13 @@ def episode_steps(control_hz: float) -> int:
 ROAD_DRIVER: dict[str, float] = {"overask": 3.0, "lift_gain_beta": 2.0, "lift_lag": 0.2,
                                  "countersteer": 0.3}
 
-#: the wet or oily patch across the exit of the low-grip tests: friction x 0.5-0.75 over
-#: 5-15 m, 25-60 m after the apex
-EXIT_PATCH: dict[str, tuple[float, float]] = {"patch_mu": (0.5, 0.75), "patch_at": (25.0, 60.0),
-                                              "patch_length": (5.0, 15.0)}
+#: the friction range of the wet-road tests
+WET_MU: tuple[float, float] = (0.45, 0.65)
+#: the ISO 9816 power-off reaction of the lift-off tests: accelerating out of the corner,
+#: the driver lifts off at once 0.8-1.6 s after the apex, for 0.4-0.8 s, then squeezes the
+#: throttle again
+LIFT_OFF: dict[str, tuple[float, float]] = {"liftoff_delay": (0.8, 1.6),
+                                            "liftoff_time": (0.4, 0.8)}
 
 #: id -> keyword arguments that make the variant (on top of the defaults)
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -52,7 +55,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
                           # (from 0.03 rad) steers it out of the corner
                           "driver": {"countersteer": 0.0}},
     # a wet road
-    "LSDiffWetCorner-v0": {"mu": (0.45, 0.65)},
+    "LSDiffWetCorner-v0": {"mu": WET_MU},
     # a split-friction exit: the inner half of the road after the apex at half the friction
     "LSDiffSplitExit-v0": {"mu": (0.8, 1.0), "split_mu": 0.5},
     # an S-bend (a chicane taken fast): a left-right (or right-left) pair, the second
@@ -63,11 +66,11 @@ VARIANTS: dict[str, dict[str, Any]] = {
                          "link_length": (0.0, 15.0)},
     # the ISO 9816 power-off reaction in a turn: accelerating out of the corner, the
     # driver lifts off at once for 0.4-0.8 s, then squeezes the throttle again
-    "LSDiffLiftOff-v0": {"driver": {"liftoff_delay": (0.8, 1.6),
-                                    "liftoff_time": (0.4, 0.8)}},
+    "LSDiffLiftOff-v0": {"driver": dict(LIFT_OFF)},
     # a wet or oily patch across the road on the exit (friction x 0.5-0.75 over 5-15 m,
     # 25-60 m after the apex): not in the driver's plan, not in the observation
-    "LSDiffLowGripPatch-v0": dict(EXIT_PATCH),
+    "LSDiffLowGripPatch-v0": {"patch_mu": (0.5, 0.75), "patch_at": (25.0, 60.0),
+                              "patch_length": (5.0, 15.0)},
     # power-on oversteer on a damp road: the gt car (more torque than its tyres carry) and
     # the road driver (ROAD_DRIVER): an open inner wheel that spins loses its side force
     # and the tail steps out; the differential is the stability aid
@@ -85,19 +88,20 @@ VARIANTS: dict[str, dict[str, Any]] = {
                               "radius": (25.0, 45.0), "turn_angle": (0.8, 1.2),
                               "second_radius": (40.0, 80.0),
                               "second_turn_angle": (0.8, 1.2), "link_length": (0.0, 15.0)},
-    # a damp patch on the exit taken on the power (a wet line, a painted marking, a
-    # manhole cover): the same gt car, road and driver, with LSDiffLowGripPatch-v0's patch;
-    # the rear tyres lose grip under full drive where neither the driver nor the
-    # controller knows it is coming, and a locked axle's drive then throws the tail out
-    "LSDiffPowerPatch-v0": {"vehicle": "gt", "mu": (0.55, 0.8), "driver": dict(ROAD_DRIVER),
-                            **EXIT_PATCH},
+    # the ISO 9816 power-off reaction on a wet road, the same gt car and road driver: the
+    # lift-off mid-exit loads the front and lightens the rear (lift-off oversteer, where a
+    # locked axle's yaw moment changes sign with the drive), then the driver floors it
+    # again with the car still yawing, where an open inner wheel spins up and a locked
+    # axle pushes the tail out
+    "LSDiffPowerLiftOff-v0": {"vehicle": "gt", "mu": WET_MU,
+                              "driver": {**ROAD_DRIVER, **LIFT_OFF}},
 }
 #: ids outside the flagship's mix: the F1 car keeps its own id, and the three gt-car
 #: stability tests in which every fixed rule crashes one car in eight or more stay out, so
 #: that the flagship remains a corner a credible driver finishes (open, locked and the phase
 #: rule at least 90 % of episodes)
 OUTSIDE_THE_MIX: tuple[str, ...] = ("LSDiffF1Corner-v0", "LSDiffPowerSplit-v0",
-                                    "LSDiffPowerChicane-v0", "LSDiffPowerPatch-v0")
+                                    "LSDiffPowerChicane-v0", "LSDiffPowerLiftOff-v0")
 #: the slices of the flagship: every other scenario
 FLAGSHIP_SLICES: tuple[str, ...] = tuple(k for k in VARIANTS if k not in OUTSIDE_THE_MIX)
 #: the flagship draws one of its slices per episode, so a controller must handle them all
