@@ -13,9 +13,9 @@ from scipy import stats
 
 from lsdiff_env.oracle import (
     CONSTANT_GRID,
+    Episodes,
     LaneRunner,
     optimise_schedule,
-    Episodes,
     run_episodes,
     schedule_policy,
     search_fitness,
