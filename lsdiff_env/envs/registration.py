@@ -64,8 +64,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "LSDiffChicane-v0": {"radius": (25.0, 45.0), "turn_angle": (0.8, 1.2),
                          "second_radius": (40.0, 80.0), "second_turn_angle": (0.8, 1.2),
                          "link_length": (0.0, 15.0)},
-    # the ISO 9816 power-off reaction in a turn: accelerating out of the corner, the
-    # driver lifts off at once for 0.4-0.8 s, then squeezes the throttle again
+    # the ISO 9816 power-off reaction in a turn (LIFT_OFF)
     "LSDiffLiftOff-v0": {"driver": dict(LIFT_OFF)},
     # a wet or oily patch across the road on the exit (friction x 0.5-0.75 over 5-15 m,
     # 25-60 m after the apex): not in the driver's plan, not in the observation
