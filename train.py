@@ -25,6 +25,17 @@ def _hyperparam(text: str) -> tuple[str, object]:
     return key, yaml.safe_load(value)
 
 
+def _envs(text: str | None) -> list[str] | None:
+    """``--envs``: None, ``suite`` (every registered id) or a comma-separated list."""
+    if text is None:
+        return None
+    if text == "suite":
+        from agents.suite import SUITE_IDS
+
+        return list(SUITE_IDS)
+    return [e.strip() for e in text.split(",") if e.strip()]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface (every flag documented in ``--help``)."""
     from agents.training import DEFAULT_HYPERPARAMS, TrainConfig
@@ -46,6 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "from seed + i (default: %(default)s)")
     p.add_argument("--env", default=d.env_id, help="registered env id, the YAML's key "
                    "(default: %(default)s)")
+    p.add_argument("--envs", help="train on several ids together, --n-envs lanes of each: "
+                   "'suite' (every registered id) or ID,ID,... (default: --env alone; "
+                   "--env still names the YAML entry)")
+    p.add_argument("--residual", metavar="BASE", help="train a residual policy over the "
+                   "rule-based controller BASE (e.g. state_machine): its action is added to "
+                   "BASE's, calibrated per id (agents/residual.py; default: a plain policy)")
     p.add_argument("--config", type=Path, default=DEFAULT_HYPERPARAMS,
                    help="hyperparameters, rl-zoo3 YAML format (default: "
                         "agents/hyperparams/ppo.yml)")
@@ -97,7 +114,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"published {args.publish} into {dest}")
             return 0
         config = TrainConfig(
-            out=args.out, env_id=args.env, timesteps=args.timesteps, n_envs=args.n_envs,
+            out=args.out, env_id=args.env, envs=_envs(args.envs), residual=args.residual,
+            timesteps=args.timesteps, n_envs=args.n_envs,
             seed=args.seed, config_file=args.config, hyperparams=dict(args.hyperparam),
             checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs,

@@ -19,6 +19,12 @@ A *model directory* (what :func:`agents.training.train` writes and
 The controller normalises each observation exactly as training did (cast to the env's
 float32, then ``VecNormalize.normalize_obs`` with the stored statistics) and returns the
 policy's deterministic action.
+
+A *residual* model (``train.py --residual state_machine``; its manifest records the
+``base`` controller) acts on top of that rule-based controller (:mod:`agents.residual`):
+the controller runs the base with the calibration of ``env_id`` (the benchmark passes each
+scenario's), appends its action to the observation and adds the policy's action to it.
+Its state is the base controller's.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .base import Controller
+from .residual import augment, combine, make_base
 
 logger = logging.getLogger(__name__)
 
@@ -138,6 +145,8 @@ class PPOController(Controller):
     path : model directory (``model.zip`` and ``vecnormalize.pkl``); ``None`` loads the
         model shipped in ``agents/pretrained/`` (checked against its recorded SHA-256).
     device : torch device for the policy (``"cpu"``, ``"cuda"``, ``"auto"``).
+    env_id : the scenario whose calibration a residual model's base controller gets (the
+        benchmark passes each id's); a plain model ignores it.
 
     Raises
     ------
@@ -147,7 +156,8 @@ class PPOController(Controller):
 
     name = "ppo"
 
-    def __init__(self, path: str | Path | None = None, device: str = "cpu") -> None:
+    def __init__(self, path: str | Path | None = None, device: str = "cpu",
+                 env_id: str | None = None) -> None:
         from stable_baselines3 import PPO
 
         shipped = path is None
@@ -167,22 +177,39 @@ class PPOController(Controller):
             raise ModelDirError(f"{self.path / VECNORM_FILE} holds a "
                                 f"{type(self.vec_normalize).__name__}, not VecNormalize "
                                 f"statistics (re-run train.py)")
+        manifest = self.path / MANIFEST_FILE
+        self.base_name = (json.loads(manifest.read_text()).get("base")
+                          if manifest.is_file() else None)
+        self.base = None if self.base_name is None else make_base(self.base_name, env_id)
         n_obs = self.model.observation_space.shape
         from lsdiff_env.envs import OBS_NAMES
 
-        if n_obs != (len(OBS_NAMES),):
+        expected = (len(OBS_NAMES) + (self.base is not None),)
+        if n_obs != expected:
             raise ModelDirError(f"the model in {self.path} takes observations of shape {n_obs}, "
-                                f"the environment gives ({len(OBS_NAMES)},): it was trained on "
-                                f"another observation layout; retrain it")
+                                f"the environment gives {expected} (with a residual model's "
+                                f"base action): it was trained on another observation layout "
+                                f"or its manifest's 'base' is wrong; retrain it")
         self._obs_dtype = self.model.observation_space.dtype
+
+    def initial_state(self, n: int) -> Any:
+        return None if self.base is None else self.base.initial_state(n)
+
+    def reset_lanes(self, state: Any, lanes: np.ndarray) -> Any:
+        return state if self.base is None else self.base.reset_lanes(state, lanes)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """Observations ``(n, n_obs)`` as the policy saw them in training."""
         return self.vec_normalize.normalize_obs(np.asarray(obs, dtype=self._obs_dtype))
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
-        action, _ = self.model.predict(self.normalize(obs), deterministic=True)
-        return np.asarray(action, dtype=np.float32), state
+        if self.base is None:
+            action, _ = self.model.predict(self.normalize(obs), deterministic=True)
+            return np.asarray(action, dtype=np.float32), state
+        base_action, state = self.base.act(obs, state)
+        residual, _ = self.model.predict(self.normalize(augment(obs, base_action)),
+                                         deterministic=True)
+        return combine(base_action, residual), state
 
 
 __all__ = ["MANIFEST_FILE", "MODEL_FILE", "MODEL_FILES", "PRETRAINED_DIR", "VECNORM_FILE",

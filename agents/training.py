@@ -2,7 +2,11 @@
 
 stable-baselines3's PPO runs on the native vector env through :mod:`agents.vec_env`,
 wrapped in ``VecMonitor`` and ``VecNormalize`` (observations, and rewards if the YAML's
-``normalize`` says so). Hyperparameters come from a YAML file in rl-zoo3's format
+``normalize`` says so). ``TrainConfig.envs`` trains on several scenario ids at once
+(``n_envs`` lanes of each, one batch: :func:`agents.vec_env.make_suite_vec_env`), and
+``TrainConfig.residual`` trains a residual policy over a rule-based controller
+(:mod:`agents.residual`; the model directory's manifest records the base, which
+:class:`agents.ppo.PPOController` then runs underneath). Hyperparameters come from a YAML file in rl-zoo3's format
 (:data:`DEFAULT_HYPERPARAMS`, keyed by env id), which ``python -m rl_zoo3.train --algo ppo
 --env ID --gym-packages lsdiff_env --conf-file agents/hyperparams/ppo.yml`` reads too.
 
@@ -77,8 +81,8 @@ from .ppo import (
     check_model_dir,
     write_manifest,
 )
-from .suite import PPO_EVAL_SEED_BASE
-from .vec_env import make_sb3_vec_env
+from .suite import PPO_EVAL_SEED_BASE, SUITE_IDS
+from .vec_env import make_suite_vec_env
 
 logger = logging.getLogger(__name__)
 
@@ -91,6 +95,8 @@ CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
 #: checkpoints kept on disk (the newest ones)
 KEEP_CHECKPOINTS = 2
+#: attribute of the training env's VecNormalize naming a residual policy's base controller
+BASE_ATTR = "residual_base"
 #: rl-zoo3 keys that are not PPO constructor arguments
 _ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
 
@@ -102,11 +108,17 @@ class TrainConfig:
     Attributes
     ----------
     out : output (model) directory; created if absent.
-    env_id : registered LSDiff id (the YAML's key).
+    env_id : registered LSDiff id: the YAML's key, and the id trained on unless ``envs``.
+    envs : ids to train on together, ``n_envs`` lanes each (``None``: ``env_id`` alone);
+        the evaluation env has ``n_eval_envs`` lanes of each.
+    residual : a base controller's registry name (e.g. ``"state_machine"``): train a
+        residual policy over it (:mod:`agents.residual`), each id's lanes with that id's
+        calibration; ``None``: a plain policy.
     timesteps : total environment steps (``None``: the YAML's ``n_timesteps``; on resume:
         the resumed run's total).
-    n_envs : vector env lanes (``None``: the YAML's ``n_envs``).
-    seed : training seed (lane i starts from ``seed + i``; below the eval seeds).
+    n_envs : vector env lanes per id (``None``: the YAML's ``n_envs``).
+    seed : training seed (lane i of the batch starts from ``seed + i``; below the eval
+        seeds).
     config_file : rl-zoo3-format YAML with the hyperparameters.
     hyperparams : overrides of the YAML entry (e.g. ``{"n_steps": 64}``).
     checkpoint_freq : steps between checkpoints (at most this many are lost on a kill).
@@ -126,6 +138,8 @@ class TrainConfig:
 
     out: Path | None = None
     env_id: str = "LSDiffCorner-v0"
+    envs: list[str] | None = None
+    residual: str | None = None
     timesteps: int | None = None
     n_envs: int | None = None
     seed: int = 0
@@ -161,6 +175,18 @@ class TrainConfig:
             raise ValueError(f"seed = {self.seed!r}: expected an integer >= 0")
         if self.device not in ("cpu", "cuda", "auto") and not self.device.startswith("cuda:"):
             raise ValueError(f"device = {self.device!r}: expected cpu, cuda, cuda:N or auto")
+        bad = [e for e in (self.envs or []) if e not in SUITE_IDS]
+        if bad or (self.envs is not None and (not self.envs
+                                              or len(set(self.envs)) != len(self.envs))):
+            raise ValueError(f"envs = {self.envs!r}: expected distinct registered ids among "
+                             f"{', '.join(SUITE_IDS)}")
+        if self.residual is not None:
+            from .registry import list_controllers
+
+            rules = [c for c in list_controllers() if c != "ppo"]
+            if self.residual not in rules:
+                raise ValueError(f"residual = {self.residual!r}: expected a rule-based "
+                                 f"controller, one of {', '.join(rules)}")
         if self.out is None and self.resume is None:
             raise ValueError("out is None: give an output directory (--out DIR)")
         if (self.resume is not None and self.out is not None
@@ -287,14 +313,18 @@ def _replace_json(path: Path, data: Any) -> None:
 
 
 def _save_files(model: PPO, vec_normalize: VecNormalize, directory: Path) -> None:
-    """Save the model and the statistics into ``directory``, each file atomically."""
+    """Save the model and the statistics into ``directory``, each file atomically; the
+    manifest records the step count and, for a residual policy, its base controller
+    (the env's :data:`BASE_ATTR`)."""
     for name, save in ((MODEL_FILE, model.save), (VECNORM_FILE, vec_normalize.save)):
         tmp = directory / f".{name}.tmp"
         save(str(tmp))
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         os.replace(tmp, directory / name)
-    write_manifest(directory, num_timesteps=int(model.num_timesteps))
+    base = getattr(vec_normalize, BASE_ATTR, None)
+    write_manifest(directory, num_timesteps=int(model.num_timesteps),
+                   **({} if base is None else {"base": base}))
 
 
 @contextmanager
@@ -382,8 +412,8 @@ class CheckpointEveryCallback(BaseCallback):
 
 class ScoredEvalCallback(EvalCallback):
     """EvalCallback that reseeds the eval env before each evaluation and also records the
-    benchmark score (:func:`lsdiff_env.episode_score`) and the success rate; every
-    evaluation is appended to ``evaluations.jsonl``.
+    benchmark score (:func:`lsdiff_env.episode_score`), the success rate and the run's
+    wall time so far (s, ``clock``); every evaluation is appended to ``evaluations.jsonl``.
 
     The model (with its VecNormalize statistics) is saved into ``best_dir`` when an
     evaluation beats the best so far on the benchmark score, ties broken by the return:
@@ -391,8 +421,10 @@ class ScoredEvalCallback(EvalCallback):
     """
 
     def __init__(self, eval_env: VecNormalize, log_file: Path, eval_seed: int,
-                 best_dir: Path, train_stats: VecNormalize, **kwargs: Any) -> None:
+                 best_dir: Path, train_stats: VecNormalize, clock: _WallClock,
+                 **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
+        self.clock = clock
         self.log_file, self.eval_seed = log_file, eval_seed
         self.best_dir, self.train_stats = best_dir, train_stats
         self.best_key = (-np.inf, -np.inf)  # (mean score, mean return)
@@ -416,7 +448,7 @@ class ScoredEvalCallback(EvalCallback):
             scores = np.asarray(self._scores)
             self.logger.record("eval/mean_score", float(scores.mean()))
             self.logger.record("eval/success_rate", float((scores > 0).mean()))
-            row = {"timesteps": int(self.num_timesteps),
+            row = {"timesteps": int(self.num_timesteps), "wall_time_s": round(self.clock(), 1),
                    "mean_reward": float(np.mean(self._returns)),
                    "std_reward": float(np.std(self._returns)),
                    "mean_score": float(scores.mean()),
@@ -477,7 +509,11 @@ def plot_learning_curve(run_dir: Path) -> Path | None:
     ax_s.set_xlabel("environment steps")
     for ax in (ax_r, ax_s):
         ax.grid(alpha=0.3)
-    ax_r.set_title(f"PPO on {_read_json(Path(run_dir) / TRAINING_JSON).get('env_id', '')}")
+    info = _read_json(Path(run_dir) / TRAINING_JSON)
+    envs = info.get("envs") or [info.get("env_id", "")]
+    where = envs[0] if len(envs) == 1 else f"{len(envs)} scenarios"
+    base = f", residual over {info['residual']}" if info.get("residual") else ""
+    ax_r.set_title(f"PPO on {where}{base}")
     fig.tight_layout()
     path = Path(run_dir) / CURVE_FILE
     fig.savefig(path, dpi=120)
@@ -491,16 +527,19 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 # ---------------------------------------------------------------- train
 
-def _make_envs(env_id: str, n_envs: int, seed: int, n_eval_envs: int,
-               zoo: dict[str, Any]) -> tuple[VecNormalize, VecNormalize]:
+def _make_envs(env_ids: list[str], n_envs: int, seed: int, n_eval_envs: int,
+               zoo: dict[str, Any], residual: str | None) -> tuple[VecNormalize, VecNormalize]:
     norm = zoo["normalize_kwargs"]
-    train_env = VecMonitor(make_sb3_vec_env(env_id, n_envs=n_envs, seed=seed, **zoo["env_kwargs"]))
-    eval_env = VecMonitor(make_sb3_vec_env(env_id, n_envs=n_eval_envs, seed=PPO_EVAL_SEED_BASE,
-                                           **zoo["env_kwargs"]))
+    train_env = VecMonitor(make_suite_vec_env(env_ids, n_envs=n_envs, seed=seed,
+                                              residual=residual, **zoo["env_kwargs"]))
+    eval_env = VecMonitor(make_suite_vec_env(env_ids, n_envs=n_eval_envs,
+                                             seed=PPO_EVAL_SEED_BASE, residual=residual,
+                                             **zoo["env_kwargs"]))
     # without normalisation a pass-through VecNormalize keeps one code path
     kwargs = dict(norm) if norm is not None else {"norm_obs": False, "norm_reward": False}
     train_env = VecNormalize(train_env, **kwargs)
     eval_env = VecNormalize(eval_env, **{**kwargs, "training": False, "norm_reward": False})
+    setattr(train_env, BASE_ATTR, residual)
     return train_env, eval_env
 
 
@@ -533,6 +572,7 @@ def train(config: TrainConfig) -> Path:
                              f"run directory")
         ckpt, state = latest_checkpoint(run_dir)
         env_id, n_envs, seed = stored["env_id"], stored["n_envs"], stored["seed"]
+        env_ids, residual = stored.get("envs") or [env_id], stored.get("residual")
         hp = stored["hyperparams"]
         timesteps = config.timesteps or stored["timesteps"]
         resumed_from = int(state["num_timesteps"])
@@ -546,6 +586,7 @@ def train(config: TrainConfig) -> Path:
             raise ValueError(f"{run_dir} already holds a run: continue it with --resume "
                              f"{run_dir} or choose another --out")
         env_id, seed = config.env_id, config.seed
+        env_ids, residual = config.envs or [env_id], config.residual
         hp = {**load_hyperparams(config.config_file, env_id), **config.hyperparams}
         n_envs = config.n_envs or int(hp.get("n_envs", 1))
         hp["n_envs"] = n_envs
@@ -555,21 +596,23 @@ def train(config: TrainConfig) -> Path:
         if timesteps < 1:
             raise ValueError(f"timesteps = {timesteps}: pass --timesteps or set n_timesteps in "
                              f"{config.config_file}")
-    if seed + n_envs > PPO_EVAL_SEED_BASE:
-        raise ValueError(f"seed = {seed} with {n_envs} lanes reaches the evaluation seeds "
-                         f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - n_envs}")
+    lanes = n_envs * len(env_ids)
+    if seed + lanes > PPO_EVAL_SEED_BASE:
+        raise ValueError(f"seed = {seed} with {lanes} lanes reaches the evaluation seeds "
+                         f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - lanes}")
     zoo, ppo_kwargs = split_hyperparams(hp)
     run_dir.mkdir(parents=True, exist_ok=True)
     threads = configure_threads(config.torch_threads, config.env_threads)
 
     record: dict[str, Any] = {
         "command": config.command or ["python", "-c", "agents.training.train(...)"],
-        "env_id": env_id, "seed": seed, "timesteps": timesteps, "n_envs": n_envs,
-        "status": "running",
+        "env_id": env_id, "envs": env_ids, "residual": residual, "seed": seed,
+        "timesteps": timesteps, "n_envs": n_envs, "status": "running",
         "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "resumed_from": resumed_from, "device": config.device, "threads": threads,
         "versions": versions(),
-        "config": {"env_id": env_id, "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
+        "config": {"env_id": env_id, "envs": env_ids, "residual": residual,
+                   "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
                    "hyperparams": hp, "checkpoint_freq": config.checkpoint_freq,
                    "eval_freq": config.eval_freq, "eval_episodes": config.eval_episodes,
                    "n_eval_envs": config.n_eval_envs,
@@ -581,10 +624,11 @@ def train(config: TrainConfig) -> Path:
     _replace_json(run_dir / TRAINING_JSON, record)
     clock = _WallClock(wall_before)
 
-    train_env, eval_env = _make_envs(env_id, n_envs, seed, config.n_eval_envs, zoo)
+    train_env, eval_env = _make_envs(env_ids, n_envs, seed, config.n_eval_envs, zoo, residual)
     tb_log = str(run_dir / "tb") if config.tensorboard else None
     if resumed_from is not None:
         train_env = VecNormalize.load(str(ckpt / VECNORM_FILE), train_env.venv)
+        setattr(train_env, BASE_ATTR, residual)
         model = PPO.load(ckpt / MODEL_FILE, env=train_env, device=config.device,
                          tensorboard_log=tb_log, verbose=config.verbose)
         logger.info("resuming %s at %d of %d steps", run_dir, resumed_from, timesteps)
@@ -599,8 +643,8 @@ def train(config: TrainConfig) -> Path:
         best_dir.mkdir(exist_ok=True)
         evaluate = ScoredEvalCallback(
             eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE, best_dir, train_env,
-            n_eval_episodes=config.eval_episodes, eval_freq=max(1, config.eval_freq // n_envs),
-            deterministic=True, verbose=config.verbose)
+            clock, n_eval_episodes=config.eval_episodes,
+            eval_freq=max(1, config.eval_freq // lanes), deterministic=True, verbose=config.verbose)
         # a resumed run keeps its best model unless it beats it
         evaluate.best_key = max([(r["mean_score"], r["mean_reward"])
                                  for r in read_evaluations(run_dir)], default=evaluate.best_key)
@@ -643,7 +687,8 @@ pickled code: load only files you trust.
 
 | | |
 |---|---|
-| environment | `{env_id}` |
+| environments | {envs} |
+| policy | {policy} |
 | command | `{command}` |
 | seed | {seed} |
 | timesteps | {num_timesteps:,} |
@@ -651,7 +696,7 @@ pickled code: load only files you trust.
 | wall time | {wall_time} ({steps_per_s} steps/s) |
 | threads | {cpu_count} CPUs; torch {torch_threads}, env kernels {env_threads} |
 | device | {device} |
-| last evaluation | {last_eval} |
+| {eval_label} | {last_eval} |
 | versions | {versions} |
 | published from | `{source}` ({which} model) |
 
@@ -688,20 +733,30 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
     if (run_dir / CURVE_FILE).is_file():
         shutil.copyfile(run_dir / CURVE_FILE, dest / CURVE_FILE)
     steps = _read_json(source / MANIFEST_FILE).get("num_timesteps", info.get("num_timesteps"))
-    write_manifest(dest, num_timesteps=steps, env_id=info["env_id"], seed=info["seed"])
-    evals = info.get("evaluations") or [{}]
-    last = evals[-1]
+    base = info["config"].get("residual")
+    write_manifest(dest, num_timesteps=steps, env_id=info["env_id"], seed=info["seed"],
+                   **({} if base is None else {"base": base}))
+    evals = read_evaluations(run_dir) or info.get("evaluations") or [{}]
+    # the shipped model's own evaluation: the best one for --publish-best
+    last = (max(evals, key=lambda r: (r["mean_score"], r["mean_reward"]))
+            if best and evals[0] else evals[-1])
     wall = float(info.get("wall_time_s", 0.0))
     threads = info.get("threads", {})
     (dest / "README.md").write_text(_README.format(
-        env_id=info["env_id"], command=shlex.join(info.get("command", [])), seed=info["seed"],
+        envs=", ".join(f"`{e}`" for e in info.get("envs") or [info["env_id"]]),
+        policy=("plain" if base is None else f"residual over `{base}` (its action plus the "
+                f"policy's; agents/residual.py)"),
+        command=shlex.join(info.get("command", [])), seed=info["seed"],
         num_timesteps=int(steps or 0), n_envs=info.get("n_envs"),
         wall_time=str(_dt.timedelta(seconds=round(wall))), steps_per_s=info.get("steps_per_s"),
         cpu_count=threads.get("cpu_count"), torch_threads=threads.get("torch_threads"),
         env_threads=threads.get("env_threads"), device=info.get("device"),
         last_eval=(f"return {last['mean_reward']:.2f}, score {last['mean_score']:.2f} m/s, "
                    f"success {100 * last['success_rate']:.0f} % over {last['episodes']} "
-                   f"episodes at {last['timesteps']:,} steps") if last else "none",
+                   f"episodes at {last['timesteps']:,} steps"
+                   + (f", {_dt.timedelta(seconds=round(last['wall_time_s']))} into the run"
+                      if "wall_time_s" in last else "")) if last else "none",
+        eval_label="best evaluation" if best else "last evaluation",
         versions=", ".join(f"{k} {v}" for k, v in info.get("versions", {}).items()
                            if k != "platform"),
         source=run_dir, which="best-evaluation" if best else "final",

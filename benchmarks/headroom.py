@@ -19,7 +19,12 @@ Per env id, on the evaluation seeds (``agents.suite.eval_seeds``: seed
   that reacts to a slide can beat any open-loop schedule on a rule that knows only the
   phase;
 * ``state machine`` (``agents`` ``state_machine``, its calibration for the id), for
-  reference; it is not a simple rule.
+  reference; it is not a simple rule;
+* ``best random`` (with ``--random N``): per seed, the best of N residual schedules drawn
+  uniformly within +-``--random-amplitude`` (p / p_max) of the oracle's base rule, the
+  zero residual (the rule itself) among them. No search, only selection: it measures how
+  much of the oracle's gain a seed hands to whoever tries many nearby clutch schedules on
+  it and keeps the best, which no controller that cannot replay the seed can collect.
 
 The best simple rule is the best of ``best constant``, ``phase rule`` and ``slip
 feedback`` by mean score on the evaluation seeds. Headroom = oracle minus the best simple
@@ -51,6 +56,9 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "headroom": {"n": int, "mps": float, "pct": float,
                      "ci95_mps": [lo, hi], "ci95_pct": [lo, hi]},
         "headroom_finished": {...same keys, over the seeds both finish...},
+        "random": {"n": int, "amplitude": float},                       # with --random
+        "random_headroom": {...},            # best random minus the best rule, paired
+        "random_share_of_headroom": float,   # random_headroom / headroom (mean m/s)
         "feedback_over_phase": {...},          # slip feedback minus the phase rule, paired
         "feedback_over_phase_finished": {...}}},
      "suite_mean": {"headroom": {"ids": int, "pct": float, "ci95_pct": [lo, hi]},
@@ -82,7 +90,13 @@ from agents.baselines import THROTTLE_GRID
 from agents.registry import make_controller
 from agents.rollout import run_episodes
 from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, calibration, eval_seeds
-from lsdiff_env.oracle import CONSTANT_GRID, default_popsize, optimise_schedule
+from lsdiff_env.oracle import (
+    CONSTANT_GRID,
+    LaneRunner,
+    default_popsize,
+    optimise_schedule,
+    schedule_policy,
+)
 
 SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
 #: ``--oracle-base`` choices naming one rule -> its policy name
@@ -199,9 +213,31 @@ def best_schedule(env_id: str, seed: int, bases: list[str], named: dict[str, Con
             "base": name}
 
 
+def best_random(env_id: str, seed: int, bases: list[str], named: dict[str, Controller],
+                n: int, amplitude: float, knots: int, bar: tqdm) -> dict[str, Any]:
+    """Per seed, the best of ``n`` residual schedules drawn uniformly within
+    +-``amplitude`` on each base rule (the first draw is the zero residual: the rule
+    itself); the draws come from ``seed``, so the same seed gives the same result."""
+    rng = np.random.default_rng(seed)
+    found = []
+    with LaneRunner(env_id) as runner:
+        stations = np.linspace(0.0, runner.exit_distance(seed), knots)
+        for name in bases:
+            draws = rng.uniform(-amplitude, amplitude, size=(n, knots))
+            draws[0] = 0.0
+            eps = runner.run([seed] * n, schedule_policy(stations, draws,
+                                                         ShareRule(named[name])))
+            bar.update(n)
+            k = int(np.argmax(eps.score))
+            found.append({"outcome": str(eps.outcome[k]),
+                          "exit_speed": float(eps.exit_speed[k]),
+                          "score": float(eps.score[k]), "seed": seed, "base": name})
+    return max(found, key=lambda r: r["score"])
+
+
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
                 knots: int, restarts: int, popsize: int, oracle_base: str,
-                bar: tqdm) -> dict[str, Any]:
+                bar: tqdm, random: int = 0, amplitude: float = 0.1) -> dict[str, Any]:
     """Every policy on ``seeds`` of ``env_id`` and the headroom (see the module docstring)."""
     best_constant, throttle_on, tuned_score = tune(env_id, tune_seeds, bar)
     phase = make_controller("phase_rule", throttle_on=throttle_on["phase rule"])
@@ -225,12 +261,22 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     oracle = [best_schedule(env_id, seed, bases, named, bar, budget=budget, knots=knots,
                             restarts=restarts, popsize=popsize) for seed in seeds]
     results["oracle"] = oracle
+    if random > 0:
+        results["best random"] = [best_random(env_id, seed, bases, named, random, amplitude,
+                                              knots, bar) for seed in seeds]
 
     policies = {name: summary(res) for name, res in results.items()}
     best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
     headroom, headroom_finished = compare(oracle, results[best_rule])
     feedback, feedback_finished = compare(results["slip feedback"], results["phase rule"])
-    return {"seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
+    selection: dict[str, Any] = {}
+    if random > 0:
+        room, _ = compare(results["best random"], results[best_rule])
+        selection = {"random": {"n": random, "amplitude": amplitude},
+                     "random_headroom": room,
+                     "random_share_of_headroom": (room["mps"] / headroom["mps"]
+                                                  if headroom["mps"] > 0 else math.nan)}
+    return {**selection, "seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
             "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
             "oracle_base_rule": " + ".join(bases) or None, "oracle_base_scores": base_scores,
             "best_constant": best_constant, "throttle_on": throttle_on, "policies": policies,
@@ -309,6 +355,11 @@ def print_table(env_id: str, res: dict[str, Any]) -> None:
     rows = [(key, f"headroom, oracle minus {res['best_simple_rule']}", what)
             for key, what in (("headroom", "score, all seeds"),
                               ("headroom_finished", "exit speed, seeds both finish"))]
+    if "random_headroom" in res:
+        rows.append(("random_headroom", f"best of {res['random']['n']} random residuals "
+                     f"(+-{res['random']['amplitude']:g}) minus {res['best_simple_rule']}",
+                     f"score, all seeds; {fmt(100 * res['random_share_of_headroom'], '.0f')} "
+                     f"% of the oracle's headroom"))
     rows += [(key, "slip feedback minus phase rule", what)
              for key, what in (("feedback_over_phase", "score, all seeds"),
                                ("feedback_over_phase_finished",
@@ -345,6 +396,12 @@ def main(argv: list[str] | None = None) -> int:
                          "rule, slip feedback and the state machine), one search on each "
                          "of the three with the best kept per seed (all: three times the "
                          "budget), a residual on one of them, or a plain schedule")
+    ap.add_argument("--random", type=int, default=0, metavar="N",
+                    help="also play N residual schedules drawn within +-A of the oracle's "
+                         "base rule on each seed and keep the best ('best random': how much "
+                         "of the headroom is selection alone; default 0, off)")
+    ap.add_argument("--random-amplitude", type=float, default=0.1, metavar="A",
+                    help="half-width of the --random draws, in p / p_max (default 0.1)")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -364,6 +421,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.knots < 2 or args.restarts < 1 or (args.popsize is not None and args.popsize < 2):
         ap.error(f"--knots {args.knots} --restarts {args.restarts} --popsize {args.popsize}: "
                  f"expected knots >= 2, restarts >= 1 and popsize >= 2")
+    if args.random < 0 or not 0.0 < args.random_amplitude <= 1.0:
+        ap.error(f"--random {args.random} --random-amplitude {args.random_amplitude}: "
+                 f"expected N >= 0 and 0 < A <= 1")
+    if args.random and args.oracle_base == "none":
+        ap.error("--random draws residuals on the oracle's base rule: it needs an "
+                 "--oracle-base other than none")
     popsize = default_popsize(args.knots) if args.popsize is None else args.popsize
     min_budget = len(CONSTANT_GRID) + popsize
     if args.budget < min_budget:
@@ -374,13 +437,15 @@ def main(argv: list[str] | None = None) -> int:
               + (args.oracle_base == "best")) * len(tune_seeds)
     n_eval = (5 + len(CONSTANT_GRID)) * len(seeds)
     searches = len(BASES) if args.oracle_base == "all" else 1
-    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + searches * args.budget * len(seeds)),
+    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + searches * (args.budget + args.random)
+                                     * len(seeds)),
                unit="ep", file=sys.stderr, disable=args.no_progress)
     out: dict[str, Any] = {}
     try:
         for env_id in env_ids:
             out[env_id] = headroom_of(env_id, seeds, tune_seeds, args.budget, args.knots,
-                                      args.restarts, popsize, args.oracle_base, bar)
+                                      args.restarts, popsize, args.oracle_base, bar,
+                                      args.random, args.random_amplitude)
     finally:
         bar.close()
     for env_id, res in out.items():

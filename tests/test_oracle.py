@@ -260,3 +260,40 @@ def test_headroom_oracle_never_below_its_base_rules(base: str, rules: list[str],
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
     assert res["oracle_base"] == base and res["oracle_base_rule"] == " + ".join(rules)
     assert res["oracle_mean_score"] >= max(res["score_mean"][n] for n in rules)
+
+
+def test_headroom_best_random_is_selection_on_the_base_rule(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    headroom = _headroom_module()
+    budget = len(CONSTANT_GRID) + POP
+    argv = ["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget", str(budget),
+            "--restarts", "1", "--popsize", str(POP), "--oracle-base", "state_machine",
+            "--random", "6", "--random-amplitude", "0.1", "--no-progress"]
+    assert headroom.main(argv) == 0
+    stdout = capsys.readouterr().out
+    assert "best of 6 random residuals (+-0.1)" in stdout and "| best random |" in stdout
+    res = json.loads(stdout.strip().splitlines()[-1])["envs"][ENV]
+    assert res["random"] == {"n": 6, "amplitude": 0.1}
+    # the zero residual (the rule itself) is among the draws: never below the rule
+    assert res["score_mean"]["best random"] >= res["score_mean"]["state machine"] - 1e-9
+    room = res["random_headroom"]
+    assert math.isclose(room["mps"], res["score_mean"]["best random"]
+                        - res["best_simple_rule_mean_score"], abs_tol=1e-9)
+    if res["headroom"]["mps"] > 0:
+        assert math.isclose(res["random_share_of_headroom"],
+                            room["mps"] / res["headroom"]["mps"], rel_tol=1e-9)
+    # the draws come from the seed: the same run gives the same line
+    assert headroom.main(argv) == 0
+    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
+    assert again["score_mean"]["best random"] == res["score_mean"]["best random"]
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--random", "4", "--random-amplitude", "0"], "--random-amplitude"),
+    (["--random", "4", "--oracle-base", "none"], "--oracle-base"),
+])
+def test_headroom_random_flags(argv: list[str], match: str,
+                               capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        _headroom_module().main(argv + ["--no-progress"])
+    assert match in capsys.readouterr().err
