@@ -6,9 +6,10 @@ wrapped in ``VecMonitor`` and ``VecNormalize`` (observations, and rewards if the
 (``n_envs`` lanes of each, one batch: :func:`agents.vec_env.make_suite_vec_env`), and
 ``TrainConfig.residual`` trains a residual policy over a rule-based controller
 (:mod:`agents.residual`; the model directory's manifest records the base, which
-:class:`agents.ppo.PPOController` then runs underneath). Hyperparameters come from a YAML file in rl-zoo3's format
-(:data:`DEFAULT_HYPERPARAMS`, keyed by env id), which ``python -m rl_zoo3.train --algo ppo
---env ID --gym-packages lsdiff_env --conf-file agents/hyperparams/ppo.yml`` reads too.
+:class:`agents.ppo.PPOController` then runs underneath). Hyperparameters come from a
+YAML file in rl-zoo3's format (:data:`DEFAULT_HYPERPARAMS`, keyed by env id), which
+``python -m rl_zoo3.train --algo ppo --env ID --gym-packages lsdiff_env --conf-file
+agents/hyperparams/ppo.yml`` reads too.
 
 The output directory ``DIR``::
 

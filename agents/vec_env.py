@@ -153,6 +153,10 @@ class ConcatVecEnv(VecEnv):
         return [s for v, start in zip(self.venvs, self._starts, strict=False)
                 for s in v.seed(None if seed is None else seed + int(start))]
 
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        for v, lanes in zip(self.venvs, self._lanes(), strict=True):
+            v.set_options(options[lanes] if isinstance(options, list) else options)
+
     def reset(self) -> np.ndarray:
         return np.concatenate([v.reset() for v in self.venvs])
 

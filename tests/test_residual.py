@@ -72,7 +72,8 @@ def test_concat_vec_env_seeds_its_lanes_as_one_env_would() -> None:
     parts = ConcatVecEnv([make_sb3_vec_env("LSDiffCorner-v0", n_envs=2),
                           make_sb3_vec_env("LSDiffCorner-v0", n_envs=3)])
     parts.seed(11)
-    np.testing.assert_array_equal(parts.reset(), one.reset())
+    plain = parts.reset()
+    np.testing.assert_array_equal(plain, one.reset())
     assert parts.num_envs == 5 and len(parts.get_attr("render_mode")) == 5
     assert parts.env_is_wrapped(object, indices=[0, 4]) == [False, False]
     action = np.zeros((5, 1), dtype=np.float32)
@@ -80,6 +81,12 @@ def test_concat_vec_env_seeds_its_lanes_as_one_env_would() -> None:
     one.step_async(action)
     for a, b in zip(parts.step_wait()[:3], one.step_wait()[:3], strict=True):
         np.testing.assert_array_equal(a, b)
+    for venv in (parts, one):  # reset options reach every part
+        venv.set_options({"entry_speed_factor": 1.5})
+        venv.seed(11)
+    first = parts.reset()
+    np.testing.assert_array_equal(first, one.reset())
+    assert not np.array_equal(first, plain)  # the option took effect
     with pytest.raises(ValueError, match="at least one"):
         ConcatVecEnv([])
 
