@@ -161,6 +161,32 @@ def test_chooser_settles_on_the_faster_kernel_and_rarely_probes_the_other(slow, 
     assert calls[-200:].count(slow) <= 5
 
 
+@pytest.mark.skipif(threads.available_threads() < 2, reason="needs two cores")
+def test_chooser_leaves_a_kernel_that_slows_down_without_waiting_for_a_probe(monkeypatch):
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    calls: list[str] = []
+    cost = {"serial": 0.001, "parallel": 0.0003}
+
+    def kernel(name):
+        def run(*args):
+            calls.append(name)
+            end = time.perf_counter() + cost[name]
+            while time.perf_counter() < end:
+                pass
+        return run
+
+    chooser = KernelChooser(kernel("serial"), kernel("parallel"), n_items=64, min_items=32)
+    for _ in range(1500):  # idle: parallel wins and the probes back off to PROBE_MAX
+        chooser()
+    assert chooser.threads > 1 and chooser._gap == threads.PROBE_MAX
+    cost["parallel"] = 0.003  # a load arrives: the parallel kernel waits for its threads
+    calls.clear()
+    for _ in range(100):
+        chooser()
+    assert chooser.threads == 1
+    assert calls.count("parallel") <= 20  # not the ~1000 calls until the next probe
+
+
 def test_thread_count_override_and_its_errors(monkeypatch):
     calls: list[str] = []
     monkeypatch.setenv(threads.ENV_VAR, "1")

@@ -6,8 +6,11 @@ each call waits for its slowest thread, and a descheduled thread stalls them all
 :class:`KernelChooser` times the calls it makes and keeps using the fastest of "serial"
 and "parallel with k threads" (k up to the cores this process may run on), probing the
 others now and then (every 16 calls at first, backing off to every 1024 while they keep
-losing), so a change of load is picked up within a few hundred calls.  A probe of a
-losing setting costs at most one slow call in a thousand.
+losing), so a machine that frees up is noticed within a few hundred calls.  A probe of a
+losing setting costs at most one slow call in a thousand.  The setting in use is watched
+on every call: once its running cost exceeds what another setting last cost, it switches
+at once, so a load that arrives (torch starting its update beside the env) costs a few
+slow calls, not the up to 1024 until the next probe.
 
 ``LSDIFF_NUM_THREADS`` fixes the choice instead: ``1`` always runs the serial kernel,
 ``k`` > 1 the parallel one with k threads (capped at ``NUMBA_NUM_THREADS``); unset or
@@ -166,17 +169,17 @@ class KernelChooser:
             self.cost[j] = seconds  # a probe: the setting's cost now
         else:  # a call delayed by the scheduler moves the mean by 10 % at most
             self.cost[j] += EMA * (min(seconds, 2.0 * self.cost[j]) - self.cost[j])
-        if j == self.best and self._until_probe > 0:
-            return
         best = min(range(len(self.cost)), key=self.cost.__getitem__)
-        if best != self.best:
+        if best != self.best:  # a probe won, or the setting in use has slowed down
             log.debug("threads: %d -> %d (%.3g s vs %.3g s per call)",
                       self.candidates[self.best], self.candidates[best],
                       self.cost[self.best], self.cost[best])
             self.best = best
             self._gap = PROBE_FIRST
-        elif j != self.best:
+        elif j != self.best:  # a probe lost: probe less often
             self._gap = min(2 * self._gap, PROBE_MAX)
+        elif self._until_probe > 0:  # an ordinary call of the setting in use
+            return
         self._until_probe = self._gap
 
     def __deepcopy__(self, memo: dict[int, Any]) -> KernelChooser:
