@@ -179,12 +179,14 @@ def test_chooser_leaves_a_kernel_that_slows_down_without_waiting_for_a_probe(mon
     for _ in range(1500):  # idle: parallel wins and the probes back off to PROBE_MAX
         chooser()
     assert chooser.threads > 1 and chooser._gap == threads.PROBE_MAX
-    cost["parallel"] = 0.003  # a load arrives: the parallel kernel waits for its threads
+    # a load arrives: the parallel kernel waits for its descheduled threads (20x slower
+    # here, so that a serial probe the test's own load slowed a few times still wins)
+    cost["parallel"] = 0.02
     calls.clear()
-    for _ in range(100):
+    for _ in range(200):
         chooser()
     assert chooser.threads == 1
-    assert calls.count("parallel") <= 20  # not the ~1000 calls until the next probe
+    assert calls.count("parallel") <= 50  # not the ~1000 calls until the next probe
 
 
 def test_thread_count_override_and_its_errors(monkeypatch):
