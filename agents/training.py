@@ -96,8 +96,6 @@ CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
 #: checkpoints kept on disk (the newest ones)
 KEEP_CHECKPOINTS = 2
-#: attribute of the training env's VecNormalize naming a residual policy's base controller
-BASE_ATTR = "residual_base"
 #: rl-zoo3 keys that are not PPO constructor arguments
 _ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
 
@@ -313,17 +311,16 @@ def _replace_json(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
-def _save_files(model: PPO, vec_normalize: VecNormalize, directory: Path) -> None:
+def _save_files(model: PPO, vec_normalize: VecNormalize, directory: Path,
+                base: str | None = None) -> None:
     """Save the model and the statistics into ``directory``, each file atomically; the
-    manifest records the step count and, for a residual policy, its base controller
-    (the env's :data:`BASE_ATTR`)."""
+    manifest records the step count and, for a residual policy, its ``base`` controller."""
     for name, save in ((MODEL_FILE, model.save), (VECNORM_FILE, vec_normalize.save)):
         tmp = directory / f".{name}.tmp"
         save(str(tmp))
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         os.replace(tmp, directory / name)
-    base = getattr(vec_normalize, BASE_ATTR, None)
     write_manifest(directory, num_timesteps=int(model.num_timesteps),
                    **({} if base is None else {"base": base}))
 
@@ -350,16 +347,16 @@ def _ctrl_c_held() -> Iterator[None]:
 
 
 def save_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
-                    wall_time_s: float) -> Path:
+                    wall_time_s: float, base: str | None = None) -> Path:
     """Write ``checkpoints/step_<N>`` (renamed into place whole) and point ``latest.json``
     at it; keep the newest :data:`KEEP_CHECKPOINTS`. A Ctrl-C during the write is held
     until the checkpoint is complete."""
     with _ctrl_c_held():
-        return _write_checkpoint(Path(run_dir), model, vec_normalize, wall_time_s)
+        return _write_checkpoint(Path(run_dir), model, vec_normalize, wall_time_s, base)
 
 
 def _write_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
-                      wall_time_s: float) -> Path:
+                      wall_time_s: float, base: str | None) -> Path:
     root = run_dir / CHECKPOINTS
     root.mkdir(parents=True, exist_ok=True)
     steps = int(model.num_timesteps)
@@ -367,7 +364,7 @@ def _write_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
     tmp = root / f".tmp_step_{steps:012d}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
-    _save_files(model, vec_normalize, tmp)
+    _save_files(model, vec_normalize, tmp, base)
     _replace_json(tmp / "state.json", {"num_timesteps": steps, "wall_time_s": wall_time_s})
     if final.exists():
         shutil.rmtree(final)
@@ -395,10 +392,10 @@ class CheckpointEveryCallback(BaseCallback):
     """Save a checkpoint whenever the step count crosses a multiple of ``freq``."""
 
     def __init__(self, run_dir: Path, freq: int, vec_normalize: VecNormalize,
-                 clock: _WallClock) -> None:
+                 clock: _WallClock, base: str | None = None) -> None:
         super().__init__()
         self.run_dir, self.freq = run_dir, freq
-        self.vec_normalize, self.clock = vec_normalize, clock
+        self.vec_normalize, self.clock, self.base = vec_normalize, clock, base
         self._next = 0
 
     def _on_training_start(self) -> None:
@@ -406,7 +403,8 @@ class CheckpointEveryCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.model.num_timesteps >= self._next:
-            save_checkpoint(self.run_dir, self.model, self.vec_normalize, self.clock())
+            save_checkpoint(self.run_dir, self.model, self.vec_normalize, self.clock(),
+                            self.base)
             self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
         return True
 
@@ -423,9 +421,9 @@ class ScoredEvalCallback(EvalCallback):
 
     def __init__(self, eval_env: VecNormalize, log_file: Path, eval_seed: int,
                  best_dir: Path, train_stats: VecNormalize, clock: _WallClock,
-                 **kwargs: Any) -> None:
+                 base: str | None = None, **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
-        self.clock = clock
+        self.clock, self.base = clock, base
         self.log_file, self.eval_seed = log_file, eval_seed
         self.best_dir, self.train_stats = best_dir, train_stats
         self.best_key = (-np.inf, -np.inf)  # (mean score, mean return)
@@ -459,7 +457,7 @@ class ScoredEvalCallback(EvalCallback):
             if (row["mean_score"], row["mean_reward"]) > self.best_key:
                 self.best_key = (row["mean_score"], row["mean_reward"])
                 with _ctrl_c_held():
-                    _save_files(self.model, self.train_stats, self.best_dir)
+                    _save_files(self.model, self.train_stats, self.best_dir, self.base)
             logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %%",
                         row["timesteps"], row["mean_reward"], row["mean_score"],
                         100 * row["success_rate"])
@@ -540,7 +538,6 @@ def _make_envs(env_ids: list[str], n_envs: int, seed: int, n_eval_envs: int,
     kwargs = dict(norm) if norm is not None else {"norm_obs": False, "norm_reward": False}
     train_env = VecNormalize(train_env, **kwargs)
     eval_env = VecNormalize(eval_env, **{**kwargs, "training": False, "norm_reward": False})
-    setattr(train_env, BASE_ATTR, residual)
     return train_env, eval_env
 
 
@@ -629,7 +626,6 @@ def train(config: TrainConfig) -> Path:
     tb_log = str(run_dir / "tb") if config.tensorboard else None
     if resumed_from is not None:
         train_env = VecNormalize.load(str(ckpt / VECNORM_FILE), train_env.venv)
-        setattr(train_env, BASE_ATTR, residual)
         model = PPO.load(ckpt / MODEL_FILE, env=train_env, device=config.device,
                          tensorboard_log=tb_log, verbose=config.verbose)
         logger.info("resuming %s at %d of %d steps", run_dir, resumed_from, timesteps)
@@ -638,13 +634,13 @@ def train(config: TrainConfig) -> Path:
                     tensorboard_log=tb_log, verbose=config.verbose, **ppo_kwargs)
     record["device"] = str(model.device)
     callbacks: list[BaseCallback] = [
-        CheckpointEveryCallback(run_dir, config.checkpoint_freq, train_env, clock)]
+        CheckpointEveryCallback(run_dir, config.checkpoint_freq, train_env, clock, residual)]
     if config.eval_freq > 0:
         best_dir = run_dir / "best"
         best_dir.mkdir(exist_ok=True)
         evaluate = ScoredEvalCallback(
             eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE, best_dir, train_env,
-            clock, n_eval_episodes=config.eval_episodes,
+            clock, residual, n_eval_episodes=config.eval_episodes,
             eval_freq=max(1, config.eval_freq // lanes), deterministic=True, verbose=config.verbose)
         # a resumed run keeps its best model unless it beats it
         evaluate.best_key = max([(r["mean_score"], r["mean_reward"])
@@ -663,8 +659,8 @@ def train(config: TrainConfig) -> Path:
     finally:
         # reached on success, Ctrl-C and errors alike: leave a loadable model behind
         with _ctrl_c_held():
-            _save_files(model, train_env, run_dir)
-        save_checkpoint(run_dir, model, train_env, clock())
+            _save_files(model, train_env, run_dir, residual)
+        save_checkpoint(run_dir, model, train_env, clock(), residual)
         record.update(status=status, num_timesteps=int(model.num_timesteps),
                       wall_time_s=round(clock(), 2),
                       steps_per_s=round((model.num_timesteps - (resumed_from or 0))
