@@ -214,8 +214,13 @@ def load_hyperparams(config_file: Path, env_id: str) -> dict[str, Any]:
 
 
 def _schedule(key: str, value: Any) -> Any:
-    """rl-zoo3's schedule strings: ``"lin_3e-4"`` decays linearly from 3e-4 to 0."""
+    """rl-zoo3's schedule strings: ``"lin_3e-4"`` decays linearly from 3e-4 to 0; a number
+    YAML 1.1 reads as a string (``3e-5``, which has no dot) is that number."""
     if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
         kind, _, start = value.partition("_")
         if kind != "lin":
             raise ValueError(f"{key} = {value!r}: expected a number or 'lin_<start>'")
@@ -256,6 +261,11 @@ def split_hyperparams(hp: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, 
     if isinstance(ppo_kwargs.get("policy_kwargs"), str):
         raise ValueError("policy_kwargs is a string: write it as a YAML mapping, e.g. "
                          "{net_arch: [64, 64]}")
+    glued = [str(k) for k in ppo_kwargs.get("policy_kwargs") or {} if ":" in str(k)]
+    if glued:
+        raise ValueError(f"policy_kwargs has the key(s) {', '.join(map(repr, glued))}: YAML "
+                         f"needs a space after each colon, e.g. {{net_arch: [64, 64], "
+                         f"log_std_init: -2.0}}")
     for key in ("learning_rate", "clip_range", "clip_range_vf"):
         if key in ppo_kwargs:
             ppo_kwargs[key] = _schedule(key, ppo_kwargs[key])

@@ -3,12 +3,13 @@
 ``env_throughput()`` is the function ``benchmarks/throughput.py`` calls; run alone::
 
     python benchmarks/env_throughput.py [--steps 20000] [--sizes 64,1024]
-    python benchmarks/env_throughput.py --contended [--load torch|python]
+    python benchmarks/env_throughput.py --contended [--load torch|python] [--rounds 3]
 
 ``--contended`` measures the single env and the N = 64 vector env idle, then again beside a
 CPU-bound load process (a torch matmul loop using torch's default threads, as training
-beside the env does; or a pure-Python loop per core), and prints the ratios of that one
-run: contended / idle and vector / single env.
+beside the env does; or a pure-Python loop per core), ``--rounds`` times in turn, and
+prints the medians and their ratios, all from that one run: contended / idle and vector /
+single env.
 
 Everything runs as in training: 50 Hz control, 20 physics substeps of 1 ms, the driver
 model, observation, reward and termination inside the compiled kernel, autoreset on.
@@ -94,29 +95,51 @@ LOADS = {
 }
 
 
-def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64) -> dict[str, float]:
-    """Single env and ``num_envs`` vector env, idle and beside the CPU-bound ``load``."""
-    res = {"idle_single": single_env_steps_per_s(steps),
-           "idle_vector": vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))}
+def _start_load(load: str) -> subprocess.Popen[bytes]:
+    """The CPU-bound ``load`` in its own session, with the environment a user's shell has."""
     from lsdiff_env.vehicle._jit import ENV_SET
 
     pristine = {k: v for k, v in os.environ.items() if k not in ENV_SET}  # as a user runs it
     proc = subprocess.Popen([sys.executable, "-c", LOADS[load]], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True, env=pristine)
-    try:
-        time.sleep(2.0)  # let the load start (torch's import) and take the cores
-        if proc.poll() is not None:
-            raise RuntimeError(f"the {load!r} load process exited with {proc.returncode}")
-        res["contended_single"] = single_env_steps_per_s(steps)
-        res["contended_vector"] = vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))
-    finally:
-        os.killpg(proc.pid, 15)
-        proc.wait()
+    time.sleep(2.0)  # let the load start (torch's import) and take the cores
+    if proc.poll() is not None:
+        raise RuntimeError(f"the {load!r} load process exited with {proc.returncode}")
+    return proc
+
+
+def _measure(steps: int, num_envs: int) -> dict[str, float]:
+    return {"single": single_env_steps_per_s(steps),
+            "vector": vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))}
+
+
+def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64,
+              rounds: int = 3) -> dict[str, float]:
+    """Single env and ``num_envs`` vector env, idle and beside the CPU-bound ``load``.
+
+    ``rounds`` alternations of an idle and a contended measurement (the load started
+    afresh each time), so that a slow spell of a noisy machine lands on both sides; the
+    figures are the medians over the rounds and the ratios are those of the medians.
+    """
+    per_round: list[dict[str, float]] = []
+    for _ in range(rounds):
+        idle = _measure(steps, num_envs)
+        proc = _start_load(load)
+        try:
+            busy = _measure(steps, num_envs)
+        finally:
+            os.killpg(proc.pid, 15)
+            proc.wait()
+        per_round.append({**{f"idle_{k}": v for k, v in idle.items()},
+                          **{f"contended_{k}": v for k, v in busy.items()}})
+    res = {k: float(np.median([r[k] for r in per_round])) for k in per_round[0]}
     res["vector_contended_over_idle"] = res["contended_vector"] / res["idle_vector"]
     res["vector_over_single_contended"] = res["contended_vector"] / res["contended_single"]
     res["vector_over_single_idle"] = res["idle_vector"] / res["idle_single"]
+    res["rounds"] = rounds
     print(f"contended throughput: N = {num_envs} vector env and the single env, idle and "
-          f"beside a {load!r} load ({len(os.sched_getaffinity(0))} cores)")
+          f"beside a {load!r} load ({len(os.sched_getaffinity(0))} cores; medians of "
+          f"{rounds} rounds)")
     print("| environment | idle steps/s | contended steps/s | contended / idle |")
     print("|---|---|---|---|")
     for name, key in (("gym.make single env", "single"),
@@ -125,6 +148,8 @@ def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64) -> d
         print(f"| {name} | {idle:.3g} | {busy:.3g} | {busy / idle:.2f} |")
     print(f"vector / single env: idle {res['vector_over_single_idle']:.1f}x, contended "
           f"{res['vector_over_single_contended']:.1f}x")
+    ratios = ", ".join(f"{r['contended_vector'] / r['idle_vector']:.2f}" for r in per_round)
+    print(f"vector contended / idle per round: {ratios}")
     print(json.dumps({"env_contended": {k: round(v, 3) for k, v in res.items()}}))
     return res
 
@@ -137,15 +162,18 @@ def main(argv: list[str] | None = None) -> int:
                     help="measure N = 64 idle and beside a CPU-bound load (see above)")
     ap.add_argument("--load", choices=sorted(LOADS), default="torch",
                     help="the CPU-bound load of --contended (default: torch matmul loop)")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="--contended: idle / contended alternations, medians reported "
+                         "(default 3)")
     args = ap.parse_args(argv)
     try:
         sizes = [int(x) for x in args.sizes.split(",") if x]
     except ValueError:
         ap.error(f"--sizes {args.sizes!r}: expected comma-separated integers")
-    if args.steps < 1 or any(n < 1 for n in sizes):
-        ap.error("--steps and --sizes must be positive")
+    if args.steps < 1 or args.rounds < 1 or any(n < 1 for n in sizes):
+        ap.error("--steps, --rounds and --sizes must be positive")
     if args.contended:
-        contended(args.steps, args.load)
+        contended(args.steps, args.load, rounds=args.rounds)
     else:
         env_throughput(args.steps, sizes)
     return 0

@@ -25,6 +25,13 @@ Per env id, on the evaluation seeds (``agents.suite.eval_seeds``: seed
   zero residual (the rule itself) among them. No search, only selection: it measures how
   much of the oracle's gain a seed hands to whoever tries many nearby clutch schedules on
   it and keeps the best, which no controller that cannot replay the seed can collect.
+* ``shared schedule`` (with ``--shared BUDGET``): ONE residual schedule on the oracle's
+  base rule for every seed of the id (:func:`lsdiff_env.oracle.optimise_shared_schedule`:
+  knots at fractions of each seed's road, the same search as the oracle over ``BUDGET``
+  candidates, each scored on the first ``--shared-seeds`` tuning seeds), then played on
+  the evaluation seeds: a seed-blind oracle, which knows the scenario's family but not the
+  episode. Its gain over the base is what a schedule along the road can add without
+  replaying the seed.
 
 The best simple rule is the best of ``best constant``, ``phase rule`` and ``slip
 feedback`` by mean score on the evaluation seeds. Headroom = oracle minus the best simple
@@ -59,6 +66,11 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "random": {"n": int, "amplitude": float},                       # with --random
         "random_headroom": {...},            # best random minus the best rule, paired
         "random_share_of_headroom": float,   # random_headroom / headroom (mean m/s)
+        "shared": {"budget": int, "fit_seeds": [int, ...], "base": str | null,
+                   "fit_score": float, "knots": [float, ...]},                 # with --shared
+        "shared_headroom": {...},            # shared schedule minus the best rule, paired
+        "shared_share_of_headroom": float,   # shared_headroom / headroom (mean m/s)
+        "shared_over_base": {...},           # shared schedule minus its base rule, paired
         "feedback_over_phase": {...},          # slip feedback minus the phase rule, paired
         "feedback_over_phase_finished": {...}}},
      "suite_mean": {"headroom": {"ids": int, "pct": float, "ci95_pct": [lo, hi]},
@@ -95,6 +107,7 @@ from lsdiff_env.oracle import (
     LaneRunner,
     default_popsize,
     optimise_schedule,
+    optimise_shared_schedule,
     schedule_policy,
 )
 
@@ -235,9 +248,36 @@ def best_random(env_id: str, seed: int, bases: list[str], named: dict[str, Contr
     return max(found, key=lambda r: r["score"])
 
 
+def shared_schedule(env_id: str, seeds: list[int], fit_seeds: list[int], bases: list[str],
+                    named: dict[str, Controller], budget: int, knots: int,
+                    bar: tqdm) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The seed-blind oracle: one residual schedule per base rule (a plain one without
+    bases) fitted to ``fit_seeds``, the best by its fit score kept, played on ``seeds``.
+    Returns its per-seed results and what it was fitted as."""
+    fits = []
+    for name in bases or [None]:
+        base = None if name is None else ShareRule(named[name])
+        fit = optimise_shared_schedule(env_id, fit_seeds, budget=budget, knots=knots,
+                                       base=base)
+        bar.update(fit.evaluations * len(fit_seeds))
+        fits.append((name, base, fit))
+    name, base, fit = max(fits, key=lambda f: f[2].score)  # the first of equals
+    with LaneRunner(env_id) as runner:
+        lengths = np.array([runner.exit_distance(seed) for seed in seeds])
+        eps = runner.run(seeds, fit.policy(lengths, base))
+    bar.update(len(seeds))
+    played = [{"outcome": str(o), "exit_speed": float(v), "score": float(sc), "seed": seed,
+               "base": name}
+              for o, v, sc, seed in zip(eps.outcome, eps.exit_speed, eps.score, seeds,
+                                        strict=True)]
+    return played, {"budget": budget, "fit_seeds": list(fit_seeds), "base": name,
+                    "fit_score": fit.score, "knots": [float(k) for k in fit.knots]}
+
+
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
                 knots: int, restarts: int, popsize: int, oracle_base: str,
-                bar: tqdm, random: int = 0, amplitude: float = 0.1) -> dict[str, Any]:
+                bar: tqdm, random: int = 0, amplitude: float = 0.1, shared: int = 0,
+                shared_seeds: int = 30) -> dict[str, Any]:
     """Every policy on ``seeds`` of ``env_id`` and the headroom (see the module docstring)."""
     best_constant, throttle_on, tuned_score = tune(env_id, tune_seeds, bar)
     phase = make_controller("phase_rule", throttle_on=throttle_on["phase rule"])
@@ -264,6 +304,10 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     if random > 0:
         results["best random"] = [best_random(env_id, seed, bases, named, random, amplitude,
                                               knots, bar) for seed in seeds]
+    fitted: dict[str, Any] = {}
+    if shared > 0:
+        results["shared schedule"], fitted = shared_schedule(
+            env_id, seeds, tune_seeds[:shared_seeds], bases, named, shared, knots, bar)
 
     policies = {name: summary(res) for name, res in results.items()}
     best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
@@ -276,6 +320,15 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
                      "random_headroom": room,
                      "random_share_of_headroom": (room["mps"] / headroom["mps"]
                                                   if headroom["mps"] > 0 else math.nan)}
+    if shared > 0:
+        room, _ = compare(results["shared schedule"], results[best_rule])
+        base_name = fitted["base"]
+        over_base = (compare(results["shared schedule"], results[base_name])[0]
+                     if base_name is not None else None)
+        selection.update({"shared": fitted, "shared_headroom": room,
+                          "shared_share_of_headroom": (room["mps"] / headroom["mps"]
+                                                       if headroom["mps"] > 0 else math.nan),
+                          "shared_over_base": over_base})
     return {**selection, "seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
             "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
             "oracle_base_rule": " + ".join(bases) or None, "oracle_base_scores": base_scores,
@@ -360,6 +413,15 @@ def print_table(env_id: str, res: dict[str, Any]) -> None:
                      f"(+-{res['random']['amplitude']:g}) minus {res['best_simple_rule']}",
                      f"score, all seeds; {fmt(100 * res['random_share_of_headroom'], '.0f')} "
                      f"% of the oracle's headroom"))
+    if "shared_headroom" in res:
+        rows.append(("shared_headroom", f"one shared schedule (fitted on "
+                     f"{len(res['shared']['fit_seeds'])} tuning seeds) minus "
+                     f"{res['best_simple_rule']}",
+                     f"score, all seeds; {fmt(100 * res['shared_share_of_headroom'], '.0f')} "
+                     f"% of the oracle's headroom"))
+        if res["shared_over_base"] is not None:
+            rows.append(("shared_over_base", f"the shared schedule minus its base "
+                         f"({res['shared']['base']})", "score, all seeds"))
     rows += [(key, "slip feedback minus phase rule", what)
              for key, what in (("feedback_over_phase", "score, all seeds"),
                                ("feedback_over_phase_finished",
@@ -402,6 +464,14 @@ def main(argv: list[str] | None = None) -> int:
                          "of the headroom is selection alone; default 0, off)")
     ap.add_argument("--random-amplitude", type=float, default=0.1, metavar="A",
                     help="half-width of the --random draws, in p / p_max (default 0.1)")
+    ap.add_argument("--shared", type=int, default=0, metavar="BUDGET",
+                    help="also fit ONE residual schedule on the oracle's base for all seeds "
+                         "of an id (BUDGET candidates, each on --shared-seeds tuning "
+                         "seeds) and play it on the evaluation seeds ('shared schedule': "
+                         "a seed-blind oracle; default 0, off)")
+    ap.add_argument("--shared-seeds", type=int, default=30, metavar="N",
+                    help="tuning seeds (the first N of --tune-seeds) each --shared "
+                         "candidate is scored on (default 30)")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -424,6 +494,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.random < 0 or not 0.0 < args.random_amplitude <= 1.0:
         ap.error(f"--random {args.random} --random-amplitude {args.random_amplitude}: "
                  f"expected N >= 0 and 0 < A <= 1")
+    if args.shared and not (len(CONSTANT_GRID) + 16 <= args.shared
+                            and 1 <= args.shared_seeds <= d - c):
+        ap.error(f"--shared {args.shared} --shared-seeds {args.shared_seeds}: expected a "
+                 f"budget of at least {len(CONSTANT_GRID) + 16} candidates (the constants "
+                 f"and one population of 16) and 1 <= N <= the {d - c} tuning seeds")
     if args.random and args.oracle_base == "none":
         ap.error("--random draws residuals on the oracle's base rule: it needs an "
                  "--oracle-base other than none")
@@ -437,15 +512,18 @@ def main(argv: list[str] | None = None) -> int:
               + (args.oracle_base == "best")) * len(tune_seeds)
     n_eval = (5 + len(CONSTANT_GRID)) * len(seeds)
     searches = len(BASES) if args.oracle_base == "all" else 1
-    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + searches * (args.budget + args.random)
-                                     * len(seeds)),
+    n_shared = (searches * args.shared * min(args.shared_seeds, d - c) + len(seeds)
+                if args.shared else 0)
+    bar = tqdm(total=len(env_ids) * (n_tune + n_eval + n_shared
+                                     + searches * (args.budget + args.random) * len(seeds)),
                unit="ep", file=sys.stderr, disable=args.no_progress)
     out: dict[str, Any] = {}
     try:
         for env_id in env_ids:
             out[env_id] = headroom_of(env_id, seeds, tune_seeds, args.budget, args.knots,
                                       args.restarts, popsize, args.oracle_base, bar,
-                                      args.random, args.random_amplitude)
+                                      args.random, args.random_amplitude, args.shared,
+                                      args.shared_seeds)
     finally:
         bar.close()
     for env_id, res in out.items():

@@ -220,11 +220,12 @@ def run_episodes(env_id: str, seeds: Sequence[int], policy: SharePolicy,
         return runner.run(seeds, policy)
 
 
-def search_fitness(eps: Episodes, exit_distance: float) -> np.ndarray:
+def search_fitness(eps: Episodes, exit_distance: float | np.ndarray) -> np.ndarray:
     """What the schedule search maximises, per episode: the benchmark score (m/s, > 0) for
     a finish; for a failure ``travelled / exit_distance - 1`` in [-1, 0), below every
-    finish and higher the further the car got (see the module docstring)."""
-    covered = np.clip(eps.travelled / max(exit_distance, 1e-9), 0.0, 1.0)
+    finish and higher the further the car got (see the module docstring).
+    ``exit_distance`` (m) is one for every episode or one per episode."""
+    covered = np.clip(eps.travelled / np.maximum(exit_distance, 1e-9), 0.0, 1.0)
     return np.where(eps.finished, eps.score, covered - 1.0)
 
 
@@ -254,6 +255,74 @@ def schedule_policy(stations: np.ndarray, knots: np.ndarray,
     if callable(start):
         policy.start = start  # type: ignore[attr-defined]
     return policy
+
+
+class _Search:
+    """A constant grid, then CMA-ES with restarts, over knot vectors in [lo, hi]: the
+    search both oracles share.
+
+    ``fitness_of(x)`` scores a batch of candidates ``x`` (m, k) and returns their fitness
+    (m,) (what is maximised: :func:`search_fitness`, or its mean over seeds) and a dict of
+    per-candidate summaries (arrays (m,), ``score`` among them: the benchmark score), which
+    ``best`` keeps for the best candidate with its ``x`` and ``fitness``. ``used`` counts
+    candidates; ``history`` is (candidates used, best score so far).
+    """
+
+    def __init__(self, fitness_of: Callable[[np.ndarray],
+                                            tuple[np.ndarray, dict[str, np.ndarray]]],
+                 lo: float, hi: float, bar: Any = None) -> None:
+        self.fitness_of, self.lo, self.hi, self.bar = fitness_of, lo, hi, bar
+        self.used = 0
+        self.best: dict[str, Any] = {"fitness": -math.inf, "score": 0.0, "x": None}
+        self.history: list[tuple[int, float]] = []
+        self.best_constant = math.nan
+        self.best_constant_score = 0.0
+
+    def evaluate(self, x: np.ndarray) -> np.ndarray:
+        x = np.clip(np.asarray(x, dtype=np.float64), self.lo, self.hi)
+        fitness, summary = self.fitness_of(x)
+        self.used += x.shape[0]
+        k = int(np.argmax(fitness))
+        if fitness[k] > self.best["fitness"]:  # strict: the earlier (the grid) wins a tie
+            self.best = {"fitness": float(fitness[k]), "x": x[k].copy(),
+                         **{key: value[k].item() for key, value in summary.items()}}
+        self.history.append((self.used, self.best["score"]))
+        if self.bar is not None:
+            self.bar.update(x.shape[0])
+        return fitness
+
+    def run(self, knots: int, budget: int, popsize: int, restarts: int, rng_seed: int,
+            label: str) -> None:
+        """The grid of :data:`CONSTANT_GRID` (scaled to [lo, hi]), then ``restarts``
+        CMA-ES runs sharing what is left of ``budget`` candidates."""
+        import cma  # the optimiser: an optional dependency (extra "oracle")
+
+        lo, hi = self.lo, self.hi
+        grid = np.asarray(CONSTANT_GRID) * (hi - lo) + lo
+        grid_fitness = self.evaluate(np.repeat(grid[:, None], knots, axis=1))
+        k_const = int(np.argmax(grid_fitness))
+        # a finish's fitness is its score; a failure's is negative and scores 0
+        self.best_constant = float(grid[k_const])
+        self.best_constant_score = max(float(grid_fitness[k_const]), 0.0)
+        log.info("%s: best constant %.2f scores %.3f m/s", label, self.best_constant,
+                 self.best_constant_score)
+        rng = np.random.default_rng(rng_seed)
+        for r in range(restarts):
+            share = (budget - self.used) // (restarts - r)
+            if share < popsize:
+                continue
+            x0 = (np.full(knots, self.best_constant) if r == 0
+                  else rng.uniform(lo, hi, knots))
+            es = cma.CMAEvolutionStrategy(
+                x0, 0.3 * (hi - lo),
+                {"bounds": [lo, hi], "popsize": popsize, "verbose": -9,
+                 "seed": int(rng.integers(1, 2**31 - 1))})
+            stop_at = self.used + share
+            while self.used + popsize <= stop_at and not es.stop():
+                xs = es.ask()
+                es.tell(xs, (-self.evaluate(np.array(xs))).tolist())
+            log.info("%s: restart %d ends at %d candidates, best %.3f m/s (%s)", label, r,
+                     self.used, self.best["score"], es.stop() or "budget")
 
 
 def _check_int(name: str, value: Any, minimum: int, hint: str) -> int:
@@ -294,8 +363,6 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
     -------
     :class:`OracleResult` with the best schedule found and its score.
     """
-    import cma  # the optimiser: an optional dependency (extra "oracle")
-
     seed = _check_int("seed", seed, 0, "the scenario's reset seed")
     knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
     restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
@@ -310,7 +377,6 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
         raise ValueError(f"base = {base!r}: expected a callable (observation batch -> share "
                          f"in [0, 1]) or None")
     lo, hi = (-1.0, 1.0) if base is not None else (0.0, 1.0)
-    grid = np.asarray(CONSTANT_GRID) * (hi - lo) + lo
 
     bar = None
     if progress:
@@ -321,63 +387,149 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
         # the stations: evenly spaced distance travelled from the start to the exit line
         stations = np.linspace(0.0, runner.exit_distance(seed), knots)
 
-        used = 0
-        best = {"fitness": -math.inf, "score": 0.0, "x": None, "exit_speed": math.nan,
-                "outcome": ""}
-        history: list[tuple[int, float]] = []
-
-        def evaluate(x: np.ndarray) -> np.ndarray:
-            nonlocal used
-            x = np.clip(np.asarray(x, dtype=np.float64), lo, hi)
+        def fitness_of(x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
             eps = runner.run([seed] * x.shape[0], schedule_policy(stations, x, base))
-            used += x.shape[0]
-            fitness = search_fitness(eps, stations[-1])
-            k = int(np.argmax(fitness))
-            if fitness[k] > best["fitness"]:  # strict: the earlier (the grid) wins a tie
-                best.update(fitness=float(fitness[k]), score=float(eps.score[k]),
-                            x=x[k].copy(), exit_speed=float(eps.exit_speed[k]),
-                            outcome=str(eps.outcome[k]))
-            history.append((used, best["score"]))
-            if bar is not None:
-                bar.update(x.shape[0])
-            return fitness
+            return search_fitness(eps, stations[-1]), {
+                "score": eps.score, "exit_speed": eps.exit_speed, "outcome": eps.outcome}
 
-        grid_fitness = evaluate(np.repeat(grid[:, None], knots, axis=1))
-        k_const = int(np.argmax(grid_fitness))
-        # a finish's fitness is its score; a failure's is negative and scores 0
-        best_constant = float(grid[k_const])
-        best_constant_score = max(float(grid_fitness[k_const]), 0.0)
-        log.info("%s seed %d: best constant %.2f scores %.3f m/s", env_id, seed,
-                 best_constant, best_constant_score)
-
-        rng = np.random.default_rng(rng_seed)
-        for r in range(restarts):
-            share = (budget - used) // (restarts - r)
-            if share < popsize:
-                continue
-            x0 = (np.full(knots, best_constant) if r == 0
-                  else rng.uniform(lo, hi, knots))
-            es = cma.CMAEvolutionStrategy(
-                x0, 0.3 * (hi - lo),
-                {"bounds": [lo, hi], "popsize": popsize, "verbose": -9,
-                 "seed": int(rng.integers(1, 2**31 - 1))})
-            stop_at = used + share
-            while used + popsize <= stop_at and not es.stop():
-                xs = es.ask()
-                es.tell(xs, (-evaluate(np.array(xs))).tolist())
-            log.info("%s seed %d: restart %d ends at %d episodes, best %.3f m/s (%s)",
-                     env_id, seed, r, used, best["score"], es.stop() or "budget")
+        search = _Search(fitness_of, lo, hi, bar)
+        search.run(knots, budget, popsize, restarts, rng_seed, f"{env_id} seed {seed}")
     finally:
         runner.close()
         if bar is not None:
             bar.close()
+    best = search.best
     return OracleResult(env_id=env_id, seed=seed, stations=stations, knots=best["x"],
                         residual=base is not None, score=best["score"],
                         exit_speed=best["exit_speed"], outcome=best["outcome"],
-                        evaluations=used, best_constant=best_constant,
-                        best_constant_score=best_constant_score, history=history)
+                        evaluations=search.used, best_constant=search.best_constant,
+                        best_constant_score=search.best_constant_score,
+                        history=search.history)
 
 
-__all__ = ["CONSTANT_GRID", "Episodes", "LaneRunner", "OracleResult", "default_popsize",
-           "optimise_schedule",
+@dataclass(frozen=True)
+class SharedScheduleResult:
+    """The schedule :func:`optimise_shared_schedule` found: one for every seed of a scenario.
+
+    Attributes
+    ----------
+    env_id : the scenario.
+    seeds : the seeds it was fitted on.
+    fractions : (k,) share of each seed's road (start 0 to exit line 1) at the knots.
+    knots : (k,) schedule values there (share, or residual share on ``base``).
+    residual : whether the schedule is a residual on a closed-loop rule.
+    score : its mean benchmark score over ``seeds`` (m/s; failures score 0).
+    finished : the share of ``seeds`` it finishes.
+    evaluations : candidate schedules tried, each on every seed (the grid included).
+    best_constant, best_constant_score : the best constant of the grid and its mean score.
+    history : (candidates used, best mean score so far).
+    """
+
+    env_id: str
+    seeds: tuple[int, ...]
+    fractions: np.ndarray
+    knots: np.ndarray
+    residual: bool
+    score: float
+    finished: float
+    evaluations: int
+    best_constant: float
+    best_constant_score: float
+    history: list[tuple[int, float]] = field(default_factory=list)
+
+    def policy(self, exit_distances: np.ndarray, base: BaseRule | None = None) -> SharePolicy:
+        """The schedule as a :class:`LaneRunner` policy for lanes whose roads are
+        ``exit_distances`` (m) long: its knots at those fractions of each lane's road."""
+        return shared_policy(self.fractions, exit_distances, self.knots, base)
+
+
+def shared_policy(fractions: np.ndarray, exit_distances: np.ndarray, knots: np.ndarray,
+                  base: BaseRule | None = None) -> SharePolicy:
+    """:func:`schedule_policy` with its stations at ``fractions`` of each lane's own road
+    (``exit_distances`` (n,), m): one schedule fits roads of different lengths."""
+    inner = schedule_policy(fractions, knots, base)
+    length = np.asarray(exit_distances, dtype=np.float64)
+
+    def policy(obs: np.ndarray, travelled: np.ndarray) -> np.ndarray:
+        return inner(obs, travelled / length)
+
+    if hasattr(inner, "start"):
+        policy.start = inner.start  # type: ignore[attr-defined]
+    return policy
+
+
+def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
+                             options: Mapping[str, Any] | None = None, budget: int = 200,
+                             knots: int = 16, restarts: int = 1, popsize: int = 16,
+                             base: BaseRule | None = None, rng_seed: int = 0,
+                             progress: bool = False) -> SharedScheduleResult:
+    """The best single clutch schedule for every seed of a scenario: a seed-blind oracle.
+
+    :func:`optimise_schedule` fits a schedule to one seed, so its score includes what
+    replaying that very episode is worth. This fits one schedule p(s / s_exit) (knots at
+    fractions of each seed's road, which differ in length) to the mean of
+    :func:`search_fitness` over ``seeds``, with the same search (constant grid, then
+    CMA-ES): it knows the scenario's family, not the episode. Fit it on tuning seeds and
+    score it on others (:meth:`SharedScheduleResult.policy`).
+
+    Parameters
+    ----------
+    env_id, options : the scenario.
+    seeds : the seeds every candidate is scored on (its mean).
+    budget : candidate schedules in all (the constant grid included), each one episode per
+        seed: ``budget x len(seeds)`` episodes.
+    knots, restarts, base, rng_seed, progress : as :func:`optimise_schedule`.
+    popsize : CMA population (``popsize x len(seeds)`` lanes per batch).
+    """
+    seeds = tuple(_check_int("seed", s, 0, "a reset seed") for s in seeds)
+    if not seeds:
+        raise ValueError("seeds is empty: pass the seeds to fit the schedule on")
+    knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
+    restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
+    rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
+    popsize = _check_int("popsize", popsize, 2, "CMA-ES population")
+    n_grid = len(CONSTANT_GRID)
+    budget = _check_int("budget", budget, n_grid + popsize,
+                        f"{n_grid} constants plus at least one population of {popsize}")
+    lo, hi = (-1.0, 1.0) if base is not None else (0.0, 1.0)
+    fractions = np.linspace(0.0, 1.0, knots)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=budget, unit="schedule", desc=f"shared schedule {env_id}",
+                   leave=False)
+    runner = LaneRunner(env_id, options)
+    try:
+        lengths = np.array([runner.exit_distance(s) for s in seeds])
+        k = len(seeds)
+
+        def fitness_of(x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+            m = x.shape[0]  # lane c k + j: candidate c on seeds[j]
+            eps = runner.run(list(seeds) * m, shared_policy(
+                fractions, np.tile(lengths, m), np.repeat(x, k, axis=0), base))
+
+            def mean(a: np.ndarray) -> np.ndarray:
+                return a.reshape(m, k).mean(axis=1)
+
+            return mean(search_fitness(eps, np.tile(lengths, m))), {
+                "score": mean(eps.score), "finished": mean(eps.finished.astype(float))}
+
+        search = _Search(fitness_of, lo, hi, bar)
+        search.run(knots, budget, popsize, restarts, rng_seed, f"{env_id} shared")
+    finally:
+        runner.close()
+        if bar is not None:
+            bar.close()
+    best = search.best
+    return SharedScheduleResult(env_id=env_id, seeds=seeds, fractions=fractions,
+                                knots=best["x"], residual=base is not None,
+                                score=best["score"], finished=best["finished"],
+                                evaluations=search.used, best_constant=search.best_constant,
+                                best_constant_score=search.best_constant_score,
+                                history=search.history)
+
+
+__all__ = ["CONSTANT_GRID", "Episodes", "LaneRunner", "OracleResult", "SharedScheduleResult",
+           "default_popsize", "optimise_schedule", "optimise_shared_schedule",
+           "shared_policy",
            "run_episodes", "schedule_policy", "search_fitness"]

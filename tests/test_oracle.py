@@ -16,9 +16,11 @@ from lsdiff_env.oracle import (
     Episodes,
     LaneRunner,
     optimise_schedule,
+    optimise_shared_schedule,
     run_episodes,
     schedule_policy,
     search_fitness,
+    shared_policy,
 )
 
 ENV = "LSDiffCorner-v0"
@@ -163,6 +165,28 @@ def test_bad_arguments_raise_clear_errors(kwargs: dict, match: str) -> None:
         optimise_schedule(**args)
 
 
+def test_shared_schedule_is_one_schedule_for_every_seed_and_replays_to_its_mean() -> None:
+    """The seed-blind oracle: never below the best constant over the seeds, and its
+    schedule, placed along each seed's own road, replays to the mean score it reports."""
+    seeds = [3, 4, 5]
+    budget = len(CONSTANT_GRID) + 2 * POP
+    result = optimise_shared_schedule(ENV, seeds, SHORT, budget=budget, knots=3, popsize=POP)
+    with LaneRunner(ENV, SHORT) as runner:
+        lengths = np.array([runner.exit_distance(s) for s in seeds])
+        constants = [runner.run(seeds, shared_policy(result.fractions, lengths,
+                                                     np.full(3, c))).score.mean()
+                     for c in CONSTANT_GRID]
+        replay = runner.run(seeds, result.policy(lengths))
+    assert result.evaluations <= budget and result.seeds == tuple(seeds)
+    assert result.score >= max(constants) - 1e-9
+    assert replay.score.mean() == pytest.approx(result.score, abs=1e-9)
+    assert result.finished == pytest.approx(replay.finished.mean())
+    with pytest.raises(ValueError, match="seeds is empty"):
+        optimise_shared_schedule(ENV, [], SHORT)
+    with pytest.raises(ValueError, match="budget"):
+        optimise_shared_schedule(ENV, seeds, SHORT, budget=5)
+
+
 def test_unknown_env_id_is_named() -> None:
     with pytest.raises(Exception, match="NoSuchCorner"):
         optimise_schedule("NoSuchCorner-v0", SEED)
@@ -288,9 +312,35 @@ def test_headroom_best_random_is_selection_on_the_base_rule(
     assert again["score_mean"]["best random"] == res["score_mean"]["best random"]
 
 
+def test_headroom_shared_schedule_is_fitted_on_tuning_seeds_and_played_on_the_others(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    headroom = _headroom_module()
+    shared = len(CONSTANT_GRID) + 16
+    argv = ["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:2", "--budget",
+            str(len(CONSTANT_GRID) + POP), "--restarts", "1", "--popsize", str(POP),
+            "--oracle-base", "state_machine", "--shared", str(shared), "--shared-seeds", "2",
+            "--knots", "4", "--no-progress"]
+    assert headroom.main(argv) == 0
+    stdout = capsys.readouterr().out
+    assert "| shared schedule |" in stdout and "one shared schedule (fitted on 2" in stdout
+    res = json.loads(stdout.strip().splitlines()[-1])["envs"][ENV]
+    fitted = res["shared"]
+    assert fitted["fit_seeds"] == [0, 1] and fitted["base"] == "state machine"
+    assert fitted["budget"] == shared and len(fitted["knots"]) == 4
+    assert all(-1.0 <= k <= 1.0 for k in fitted["knots"])
+    # played on the evaluation seeds: its difference from its base is over those
+    assert res["shared_over_base"]["n"] == 2
+    assert math.isclose(res["shared_over_base"]["mps"], res["score_mean"]["shared schedule"]
+                        - res["score_mean"]["state machine"], abs_tol=1e-9)
+    assert math.isclose(res["shared_headroom"]["mps"], res["score_mean"]["shared schedule"]
+                        - res["best_simple_rule_mean_score"], abs_tol=1e-9)
+
+
 @pytest.mark.parametrize("argv, match", [
     (["--random", "4", "--random-amplitude", "0"], "--random-amplitude"),
     (["--random", "4", "--oracle-base", "none"], "--oracle-base"),
+    (["--shared", "5"], "--shared"),
+    (["--shared", "40", "--shared-seeds", "0"], "--shared-seeds"),
 ])
 def test_headroom_random_flags(argv: list[str], match: str,
                                capsys: pytest.CaptureFixture[str]) -> None:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
@@ -152,6 +153,11 @@ def test_hyperparams_yaml_and_validation(tmp_path: Path) -> None:
         load_hyperparams(DEFAULT_HYPERPARAMS, "Nope-v0")
     with pytest.raises(ValueError, match="unknown hyperparameter"):
         split_hyperparams({**hp, "n_stepz": 3})
+    # YAML 1.1 reads 3e-5 (no dot) as a string: it is still the number
+    assert split_hyperparams({**hp, "learning_rate": "3e-5"})[1]["learning_rate"] == 3e-5
+    with pytest.raises(ValueError, match="space after each colon"):
+        split_hyperparams({**hp, "policy_kwargs": yaml.safe_load(
+            "{net_arch:[64,64],log_std_init:-2.0}")})
     out = tmp_path / "x"
     assert train_cli.main(["--out", str(out), "--timesteps", "0"]) == 2
     assert train_cli.main(["--out", str(out), "--seed", "499999", "--n-envs", "4",
