@@ -66,7 +66,7 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "random": {"n": int, "amplitude": float},                       # with --random
         "random_headroom": {...},            # best random minus the best rule, paired
         "random_share_of_headroom": float,   # random_headroom / headroom (mean m/s)
-        "shared": {"budget": int, "fit_seeds": [int, ...], "base": str | null,
+        "shared": {"budget": int, "sigma": float, "fit_seeds": [int, ...], "base": str | null,
                    "fit_score": float, "knots": [float, ...]},                 # with --shared
         "shared_headroom": {...},            # shared schedule minus the best rule, paired
         "shared_share_of_headroom": float,   # shared_headroom / headroom (mean m/s)
@@ -249,8 +249,8 @@ def best_random(env_id: str, seed: int, bases: list[str], named: dict[str, Contr
 
 
 def shared_schedule(env_id: str, seeds: list[int], fit_seeds: list[int], bases: list[str],
-                    named: dict[str, Controller], budget: int, knots: int,
-                    bar: tqdm) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+                    named: dict[str, Controller], budget: int, knots: int, bar: tqdm,
+                    sigma: float = 0.3) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The seed-blind oracle: one residual schedule per base rule (a plain one without
     bases) fitted to ``fit_seeds``, the best by its fit score kept, played on ``seeds``.
     Returns its per-seed results and what it was fitted as."""
@@ -258,7 +258,7 @@ def shared_schedule(env_id: str, seeds: list[int], fit_seeds: list[int], bases: 
     for name in bases or [None]:
         base = None if name is None else ShareRule(named[name])
         fit = optimise_shared_schedule(env_id, fit_seeds, budget=budget, knots=knots,
-                                       base=base)
+                                       base=base, sigma=sigma)
         bar.update(fit.evaluations * len(fit_seeds))
         fits.append((name, base, fit))
     name, base, fit = max(fits, key=lambda f: f[2].score)  # the first of equals
@@ -270,14 +270,15 @@ def shared_schedule(env_id: str, seeds: list[int], fit_seeds: list[int], bases: 
                "base": name}
               for o, v, sc, seed in zip(eps.outcome, eps.exit_speed, eps.score, seeds,
                                         strict=True)]
-    return played, {"budget": budget, "fit_seeds": list(fit_seeds), "base": name,
+    return played, {"budget": budget, "sigma": sigma, "fit_seeds": list(fit_seeds),
+                    "base": name,
                     "fit_score": fit.score, "knots": [float(k) for k in fit.knots]}
 
 
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
                 knots: int, restarts: int, popsize: int, oracle_base: str,
                 bar: tqdm, random: int = 0, amplitude: float = 0.1, shared: int = 0,
-                shared_seeds: int = 30) -> dict[str, Any]:
+                shared_seeds: int = 30, shared_sigma: float = 0.3) -> dict[str, Any]:
     """Every policy on ``seeds`` of ``env_id`` and the headroom (see the module docstring)."""
     best_constant, throttle_on, tuned_score = tune(env_id, tune_seeds, bar)
     phase = make_controller("phase_rule", throttle_on=throttle_on["phase rule"])
@@ -307,7 +308,8 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     fitted: dict[str, Any] = {}
     if shared > 0:
         results["shared schedule"], fitted = shared_schedule(
-            env_id, seeds, tune_seeds[:shared_seeds], bases, named, shared, knots, bar)
+            env_id, seeds, tune_seeds[:shared_seeds], bases, named, shared, knots, bar,
+            shared_sigma)
 
     policies = {name: summary(res) for name, res in results.items()}
     best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
@@ -472,6 +474,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--shared-seeds", type=int, default=30, metavar="N",
                     help="tuning seeds (the first N of --tune-seeds) each --shared "
                          "candidate is scored on (default 30)")
+    ap.add_argument("--shared-sigma", type=float, default=0.3, metavar="S",
+                    help="CMA-ES's initial step of the --shared search, a share of the box's "
+                         "width (default 0.3, the oracle's)")
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -499,6 +504,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--shared {args.shared} --shared-seeds {args.shared_seeds}: expected a "
                  f"budget of at least {len(CONSTANT_GRID) + 16} candidates (the constants "
                  f"and one population of 16) and 1 <= N <= the {d - c} tuning seeds")
+    if not 0.0 < args.shared_sigma <= 1.0:
+        ap.error(f"--shared-sigma {args.shared_sigma}: expected 0 < S <= 1")
     if args.random and args.oracle_base == "none":
         ap.error("--random draws residuals on the oracle's base rule: it needs an "
                  "--oracle-base other than none")
@@ -523,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
             out[env_id] = headroom_of(env_id, seeds, tune_seeds, args.budget, args.knots,
                                       args.restarts, popsize, args.oracle_base, bar,
                                       args.random, args.random_amplitude, args.shared,
-                                      args.shared_seeds)
+                                      args.shared_seeds, args.shared_sigma)
     finally:
         bar.close()
     for env_id, res in out.items():

@@ -292,9 +292,10 @@ class _Search:
         return fitness
 
     def run(self, knots: int, budget: int, popsize: int, restarts: int, rng_seed: int,
-            label: str) -> None:
+            label: str, sigma: float = 0.3) -> None:
         """The grid of :data:`CONSTANT_GRID` (scaled to [lo, hi]), then ``restarts``
-        CMA-ES runs sharing what is left of ``budget`` candidates."""
+        CMA-ES runs sharing what is left of ``budget`` candidates, each starting with a
+        step of ``sigma`` times the box's width."""
         import cma  # the optimiser: an optional dependency (extra "oracle")
 
         lo, hi = self.lo, self.hi
@@ -314,7 +315,7 @@ class _Search:
             x0 = (np.full(knots, self.best_constant) if r == 0
                   else rng.uniform(lo, hi, knots))
             es = cma.CMAEvolutionStrategy(
-                x0, 0.3 * (hi - lo),
+                x0, sigma * (hi - lo),
                 {"bounds": [lo, hi], "popsize": popsize, "verbose": -9,
                  "seed": int(rng.integers(1, 2**31 - 1))})
             stop_at = self.used + share
@@ -462,6 +463,7 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
                              options: Mapping[str, Any] | None = None, budget: int = 200,
                              knots: int = 16, restarts: int = 1, popsize: int = 16,
                              base: BaseRule | None = None, rng_seed: int = 0,
+                             sigma: float = 0.3,
                              progress: bool = False) -> SharedScheduleResult:
     """The best single clutch schedule for every seed of a scenario: a seed-blind oracle.
 
@@ -480,6 +482,9 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
         seed: ``budget x len(seeds)`` episodes.
     knots, restarts, base, rng_seed, progress : as :func:`optimise_schedule`.
     popsize : CMA population (``popsize x len(seeds)`` lanes per batch).
+    sigma : CMA-ES's initial step, a share of the box's width (0.3, as the oracle's; a
+        small one searches near the best constant, which is the base rule itself for a
+        residual when no constant beats it).
     """
     seeds = tuple(_check_int("seed", s, 0, "a reset seed") for s in seeds)
     if not seeds:
@@ -488,6 +493,9 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
     restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
     rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
     popsize = _check_int("popsize", popsize, 2, "CMA-ES population")
+    if not 0.0 < sigma <= 1.0:
+        raise ValueError(f"sigma = {sigma!r}: expected CMA-ES's initial step as a share of "
+                         f"the box's width, 0 < sigma <= 1")
     n_grid = len(CONSTANT_GRID)
     budget = _check_int("budget", budget, n_grid + popsize,
                         f"{n_grid} constants plus at least one population of {popsize}")
@@ -515,7 +523,7 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
                 "score": mean(eps.score), "finished": mean(eps.finished.astype(float))}
 
         search = _Search(fitness_of, lo, hi, bar)
-        search.run(knots, budget, popsize, restarts, rng_seed, f"{env_id} shared")
+        search.run(knots, budget, popsize, restarts, rng_seed, f"{env_id} shared", sigma)
     finally:
         runner.close()
         if bar is not None:

@@ -185,6 +185,8 @@ def test_shared_schedule_is_one_schedule_for_every_seed_and_replays_to_its_mean(
         optimise_shared_schedule(ENV, [], SHORT)
     with pytest.raises(ValueError, match="budget"):
         optimise_shared_schedule(ENV, seeds, SHORT, budget=5)
+    with pytest.raises(ValueError, match="sigma"):
+        optimise_shared_schedule(ENV, seeds, SHORT, sigma=0.0)
 
 
 def test_unknown_env_id_is_named() -> None:
@@ -319,14 +321,14 @@ def test_headroom_shared_schedule_is_fitted_on_tuning_seeds_and_played_on_the_ot
     argv = ["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:2", "--budget",
             str(len(CONSTANT_GRID) + POP), "--restarts", "1", "--popsize", str(POP),
             "--oracle-base", "state_machine", "--shared", str(shared), "--shared-seeds", "2",
-            "--knots", "4", "--no-progress"]
+            "--shared-sigma", "0.05", "--knots", "4", "--no-progress"]
     assert headroom.main(argv) == 0
     stdout = capsys.readouterr().out
     assert "| shared schedule |" in stdout and "one shared schedule (fitted on 2" in stdout
     res = json.loads(stdout.strip().splitlines()[-1])["envs"][ENV]
     fitted = res["shared"]
     assert fitted["fit_seeds"] == [0, 1] and fitted["base"] == "state machine"
-    assert fitted["budget"] == shared and len(fitted["knots"]) == 4
+    assert fitted["budget"] == shared and fitted["sigma"] == 0.05 and len(fitted["knots"]) == 4
     assert all(-1.0 <= k <= 1.0 for k in fitted["knots"])
     # played on the evaluation seeds: its difference from its base is over those
     assert res["shared_over_base"]["n"] == 2
@@ -341,6 +343,7 @@ def test_headroom_shared_schedule_is_fitted_on_tuning_seeds_and_played_on_the_ot
     (["--random", "4", "--oracle-base", "none"], "--oracle-base"),
     (["--shared", "5"], "--shared"),
     (["--shared", "40", "--shared-seeds", "0"], "--shared-seeds"),
+    (["--shared", "40", "--shared-sigma", "0"], "--shared-sigma"),
 ])
 def test_headroom_random_flags(argv: list[str], match: str,
                                capsys: pytest.CaptureFixture[str]) -> None:
