@@ -204,17 +204,14 @@ def _headroom_module():
 def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     headroom = _headroom_module()
     out = tmp_path / "headroom.json"
-    budget = len(CONSTANT_GRID) + POP
-    assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
-                          str(budget), "--restarts", "1", "--popsize", str(POP), "--json",
-                          str(out), "--no-progress"]) == 0
+    assert headroom.main(_small_headroom("best", "0:1", "--json", str(out))) == 0
     stdout = capsys.readouterr().out
     assert "| oracle |" in stdout and "headroom, oracle minus" in stdout
     line = json.loads(stdout.strip().splitlines()[-1])
     assert line == json.loads(out.read_text())
     res = line["envs"][ENV]
     assert res["seeds"] == [1_000_000, 1_000_001] and res["tune_seeds"] == [0]
-    assert res["budget"] == budget and res["popsize"] == POP
+    assert res["budget"] == len(CONSTANT_GRID) + POP and res["popsize"] == POP
     names = {"open", "locked", "best constant", "clairvoyant constant", "phase rule",
              "slip feedback", "state machine", "oracle"}
     assert set(res["score_mean"]) == names
@@ -272,6 +269,13 @@ def test_headroom_bad_flags(argv: list[str], match: str,
     assert match in capsys.readouterr().err
 
 
+def _small_headroom(base: str, tune: str = "0:1", *extra: str) -> list[str]:
+    """headroom.py's flags for a quick run: 2 evaluation seeds, the smallest oracle."""
+    return ["--env", ENV, "--seeds", "0:2", "--tune-seeds", tune, "--budget",
+            str(len(CONSTANT_GRID) + POP), "--restarts", "1", "--popsize", str(POP),
+            "--oracle-base", base, *extra, "--no-progress"]
+
+
 @pytest.mark.parametrize("base, rules", [
     ("state_machine", ["state machine"]),
     ("all", ["phase rule", "slip feedback", "state machine"]),  # a search on each, per seed
@@ -279,10 +283,7 @@ def test_headroom_bad_flags(argv: list[str], match: str,
 def test_headroom_oracle_never_below_its_base_rules(base: str, rules: list[str],
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     headroom = _headroom_module()
-    budget = len(CONSTANT_GRID) + POP
-    assert headroom.main(["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget",
-                          str(budget), "--restarts", "1", "--popsize", str(POP),
-                          "--oracle-base", base, "--no-progress"]) == 0
+    assert headroom.main(_small_headroom(base)) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
     assert res["oracle_base"] == base and res["oracle_base_rule"] == " + ".join(rules)
     assert res["oracle_mean_score"] >= max(res["score_mean"][n] for n in rules)
@@ -291,10 +292,7 @@ def test_headroom_oracle_never_below_its_base_rules(base: str, rules: list[str],
 def test_headroom_best_random_is_selection_on_the_base_rule(
         capsys: pytest.CaptureFixture[str]) -> None:
     headroom = _headroom_module()
-    budget = len(CONSTANT_GRID) + POP
-    argv = ["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:1", "--budget", str(budget),
-            "--restarts", "1", "--popsize", str(POP), "--oracle-base", "state_machine",
-            "--random", "6", "--random-amplitude", "0.1", "--no-progress"]
+    argv = _small_headroom("state_machine", "0:1", "--random", "6", "--random-amplitude", "0.1")
     assert headroom.main(argv) == 0
     stdout = capsys.readouterr().out
     assert "best of 6 random residuals (+-0.1)" in stdout and "| best random |" in stdout
@@ -318,10 +316,8 @@ def test_headroom_shared_schedule_is_fitted_on_tuning_seeds_and_played_on_the_ot
         capsys: pytest.CaptureFixture[str]) -> None:
     headroom = _headroom_module()
     shared = len(CONSTANT_GRID) + 16
-    argv = ["--env", ENV, "--seeds", "0:2", "--tune-seeds", "0:2", "--budget",
-            str(len(CONSTANT_GRID) + POP), "--restarts", "1", "--popsize", str(POP),
-            "--oracle-base", "state_machine", "--shared", str(shared), "--shared-seeds", "2",
-            "--shared-sigma", "0.05", "--knots", "4", "--no-progress"]
+    argv = _small_headroom("state_machine", "0:2", "--shared", str(shared), "--shared-seeds",
+                           "2", "--shared-sigma", "0.05", "--knots", "4")
     assert headroom.main(argv) == 0
     stdout = capsys.readouterr().out
     assert "| shared schedule |" in stdout and "one shared schedule (fitted on 2" in stdout
