@@ -40,6 +40,11 @@ of ``n`` episodes, so that its state starts afresh with them.
 
 :func:`run_episodes` (and :class:`LaneRunner`) run any policy on a list of seeds, one lane
 per seed, and score the episodes the same way; ``benchmarks/headroom.py`` uses them.
+
+:func:`optimise_shared_schedule` is the seed-blind counterpart: ONE schedule for every
+seed of a scenario (knots at fractions of each seed's road), fitted by the same search to
+the mean over many seeds. It knows the scenario's family, not the episode, so what it
+gains over its base is what a per-scenario map could add without replaying the seed.
 """
 
 from __future__ import annotations
