@@ -104,6 +104,7 @@ from agents.rollout import run_episodes
 from agents.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS, calibration, eval_seeds
 from lsdiff_env.oracle import (
     CONSTANT_GRID,
+    SHARED_POPSIZE,
     LaneRunner,
     default_popsize,
     optimise_schedule,
@@ -271,8 +272,8 @@ def shared_schedule(env_id: str, seeds: list[int], fit_seeds: list[int], bases: 
               for o, v, sc, seed in zip(eps.outcome, eps.exit_speed, eps.score, seeds,
                                         strict=True)]
     return played, {"budget": budget, "sigma": sigma, "fit_seeds": list(fit_seeds),
-                    "base": name,
-                    "fit_score": fit.score, "knots": [float(k) for k in fit.knots]}
+                    "base": name, "fit_score": fit.score,
+                    "knots": [float(k) for k in fit.knots]}
 
 
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
@@ -315,10 +316,10 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
     best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
     headroom, headroom_finished = compare(oracle, results[best_rule])
     feedback, feedback_finished = compare(results["slip feedback"], results["phase rule"])
-    selection: dict[str, Any] = {}
+    references: dict[str, Any] = {}  # --random and --shared
     if random > 0:
         room, _ = compare(results["best random"], results[best_rule])
-        selection = {"random": {"n": random, "amplitude": amplitude},
+        references = {"random": {"n": random, "amplitude": amplitude},
                      "random_headroom": room,
                      "random_share_of_headroom": (room["mps"] / headroom["mps"]
                                                   if headroom["mps"] > 0 else math.nan)}
@@ -327,12 +328,12 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
         base_name = fitted["base"]
         over_base = (compare(results["shared schedule"], results[base_name])[0]
                      if base_name is not None else None)
-        selection.update({"shared": fitted, "shared_headroom": room,
+        references.update({"shared": fitted, "shared_headroom": room,
                           "shared_share_of_headroom": (room["mps"] / headroom["mps"]
                                                        if headroom["mps"] > 0 else math.nan),
                           "shared_over_base": over_base})
-    return {**selection, "seeds": seeds, "tune_seeds": tune_seeds, "budget": budget, "knots": knots,
-            "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
+    return {**references, "seeds": seeds, "tune_seeds": tune_seeds, "budget": budget,
+            "knots": knots, "restarts": restarts, "popsize": popsize, "oracle_base": oracle_base,
             "oracle_base_rule": " + ".join(bases) or None, "oracle_base_scores": base_scores,
             "best_constant": best_constant, "throttle_on": throttle_on, "policies": policies,
             "score_mean": {name: p["mean_score"] for name, p in policies.items()},
@@ -499,11 +500,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.random < 0 or not 0.0 < args.random_amplitude <= 1.0:
         ap.error(f"--random {args.random} --random-amplitude {args.random_amplitude}: "
                  f"expected N >= 0 and 0 < A <= 1")
-    if args.shared and not (len(CONSTANT_GRID) + 16 <= args.shared
-                            and 1 <= args.shared_seeds <= d - c):
+    min_shared = len(CONSTANT_GRID) + SHARED_POPSIZE
+    if args.shared and not (min_shared <= args.shared and 1 <= args.shared_seeds <= d - c):
         ap.error(f"--shared {args.shared} --shared-seeds {args.shared_seeds}: expected a "
-                 f"budget of at least {len(CONSTANT_GRID) + 16} candidates (the constants "
-                 f"and one population of 16) and 1 <= N <= the {d - c} tuning seeds")
+                 f"budget of at least {min_shared} candidates (the constants and one "
+                 f"population of {SHARED_POPSIZE}) and 1 <= N <= the {d - c} tuning seeds")
     if not 0.0 < args.shared_sigma <= 1.0:
         ap.error(f"--shared-sigma {args.shared_sigma}: expected 0 < S <= 1")
     if args.random and args.oracle_base == "none":

@@ -72,6 +72,8 @@ BaseRule = Callable[[np.ndarray], np.ndarray]
 
 #: constant schedules evaluated before the search (share, or residual share with ``base``)
 CONSTANT_GRID: tuple[float, ...] = tuple(np.round(np.linspace(0.0, 1.0, 11), 10))
+#: CMA population of the seed-blind oracle (each candidate is one lane per seed)
+SHARED_POPSIZE = 16
 I_DIST = OBS_NAMES.index("distance_to_exit")
 
 
@@ -466,7 +468,7 @@ def shared_policy(fractions: np.ndarray, exit_distances: np.ndarray, knots: np.n
 
 def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
                              options: Mapping[str, Any] | None = None, budget: int = 200,
-                             knots: int = 16, restarts: int = 1, popsize: int = 16,
+                             knots: int = 16, restarts: int = 1, popsize: int = SHARED_POPSIZE,
                              base: BaseRule | None = None, rng_seed: int = 0,
                              sigma: float = 0.3,
                              progress: bool = False) -> SharedScheduleResult:
@@ -542,7 +544,8 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
                                 history=search.history)
 
 
-__all__ = ["CONSTANT_GRID", "Episodes", "LaneRunner", "OracleResult", "SharedScheduleResult",
+__all__ = ["CONSTANT_GRID", "SHARED_POPSIZE", "Episodes", "LaneRunner", "OracleResult",
+           "SharedScheduleResult",
            "default_popsize", "optimise_schedule", "optimise_shared_schedule",
            "shared_policy",
            "run_episodes", "schedule_policy", "search_fitness"]
