@@ -38,7 +38,7 @@ def _envs(text: str | None) -> list[str] | None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface (every flag documented in ``--help``)."""
-    from agents.training import DEFAULT_HYPERPARAMS, TrainConfig
+    from agents.training import DEFAULT_HYPERPARAMS, RUN_DEFAULTS, TrainConfig
 
     d = TrainConfig()
     p = argparse.ArgumentParser(
@@ -69,15 +69,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hyperparam", "-H", type=_hyperparam, action="append", default=[],
                    metavar="KEY=VALUE", help="override one YAML hyperparameter (YAML value, "
                    "e.g. -H n_steps=64 -H 'policy_kwargs={net_arch: [16]}'); repeatable")
-    p.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq, metavar="STEPS",
+    kept = "; --resume keeps the run's own unless given"
+    p.add_argument("--checkpoint-freq", type=int, metavar="STEPS",
                    help="steps between checkpoints; a killed run loses at most this many "
-                        "(default: %(default)s)")
-    p.add_argument("--eval-freq", type=int, default=d.eval_freq, metavar="STEPS",
-                   help="steps between evaluations, 0 = none (default: %(default)s)")
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes,
-                   help="episodes per evaluation (default: %(default)s)")
-    p.add_argument("--n-eval-envs", type=int, default=d.n_eval_envs,
-                   help="lanes of the evaluation env (default: %(default)s)")
+                        f"(default: {RUN_DEFAULTS['checkpoint_freq']}{kept})")
+    p.add_argument("--eval-freq", type=int, metavar="STEPS",
+                   help=f"steps between evaluations, 0 = none (default: "
+                        f"{RUN_DEFAULTS['eval_freq']}{kept})")
+    p.add_argument("--eval-episodes", type=int,
+                   help=f"episodes per evaluation; with several ids a multiple of the "
+                        f"evaluation lanes (default: {RUN_DEFAULTS['eval_episodes']}, rounded "
+                        f"up to one{kept})")
+    p.add_argument("--n-eval-envs", type=int,
+                   help=f"lanes of the evaluation env per id (default: "
+                        f"{RUN_DEFAULTS['n_eval_envs']}{kept})")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from "
                    "its last checkpoint (model, VecNormalize statistics, step count)")
     p.add_argument("--device", default=d.device, help="torch device: cpu, cuda, cuda:N or "

@@ -98,6 +98,9 @@ LATEST = "latest.json"
 KEEP_CHECKPOINTS = 2
 #: rl-zoo3 keys that are not PPO constructor arguments
 _ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
+#: checkpoint and evaluation settings of a new run that does not set them
+RUN_DEFAULTS: dict[str, int] = {"checkpoint_freq": 50_000, "eval_freq": 25_000,
+                                "eval_episodes": 20, "n_eval_envs": 4}
 
 
 @dataclasses.dataclass
@@ -122,8 +125,14 @@ class TrainConfig:
     hyperparams : overrides of the YAML entry (e.g. ``{"n_steps": 64}``).
     checkpoint_freq : steps between checkpoints (at most this many are lost on a kill).
     eval_freq : steps between evaluations (0: none).
-    eval_episodes : episodes per evaluation.
-    n_eval_envs : lanes of the evaluation env.
+    eval_episodes : episodes per evaluation; with several ids a whole multiple of the
+        evaluation env's lanes (``n_eval_envs`` x ids), so every id weighs the same.
+    n_eval_envs : lanes of the evaluation env per id.
+
+    The four evaluation and checkpoint settings left ``None`` take :data:`RUN_DEFAULTS` in
+    a new run (``eval_episodes`` rounded up to a multiple of the lanes), and the run's own
+    settings (its ``training.json``) in a resumed one, so ``--resume DIR`` alone continues
+    the run on its own schedule.
     resume : a run directory to continue (then ``out`` must be it or ``None``).
     device : torch device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
     torch_threads : ``torch.set_num_threads`` (``None``: torch's default, one per core).
@@ -144,10 +153,10 @@ class TrainConfig:
     seed: int = 0
     config_file: Path = DEFAULT_HYPERPARAMS
     hyperparams: dict[str, Any] = dataclasses.field(default_factory=dict)
-    checkpoint_freq: int = 50_000
-    eval_freq: int = 25_000
-    eval_episodes: int = 20
-    n_eval_envs: int = 4
+    checkpoint_freq: int | None = None
+    eval_freq: int | None = None
+    eval_episodes: int | None = None
+    n_eval_envs: int | None = None
     resume: Path | None = None
     device: str = "cpu"
     torch_threads: int | None = 1
@@ -159,15 +168,16 @@ class TrainConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming a bad field and its allowed range."""
-        positive = {"checkpoint_freq": self.checkpoint_freq, "eval_episodes": self.eval_episodes,
-                    "n_eval_envs": self.n_eval_envs}
-        for key in ("timesteps", "n_envs", "torch_threads", "env_threads"):
+        positive = {}
+        for key in ("checkpoint_freq", "eval_episodes", "n_eval_envs", "timesteps", "n_envs",
+                    "torch_threads", "env_threads"):
             if getattr(self, key) is not None:
                 positive[key] = getattr(self, key)
         for key, value in positive.items():
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{key} = {value!r}: expected an integer >= 1")
-        if not isinstance(self.eval_freq, int) or self.eval_freq < 0:
+        if self.eval_freq is not None and (not isinstance(self.eval_freq, int)
+                                           or self.eval_freq < 0):
             raise ValueError(f"eval_freq = {self.eval_freq!r}: expected an integer >= 0 "
                              f"(0 disables evaluation)")
         if not isinstance(self.seed, int) or self.seed < 0:
@@ -582,6 +592,7 @@ def train(config: TrainConfig) -> Path:
         env_id, n_envs, seed = stored["env_id"], stored["n_envs"], stored["seed"]
         env_ids, residual = stored.get("envs") or [env_id], stored.get("residual")
         hp = stored["hyperparams"]
+        schedule = {k: stored.get(k, v) for k, v in RUN_DEFAULTS.items()}
         timesteps = config.timesteps or stored["timesteps"]
         resumed_from = int(state["num_timesteps"])
         wall_before = float(state["wall_time_s"])
@@ -601,10 +612,23 @@ def train(config: TrainConfig) -> Path:
         timesteps = config.timesteps or int(float(hp.get("n_timesteps", 0)))
         hp["n_timesteps"] = timesteps
         wall_before = 0.0
+        schedule = dict(RUN_DEFAULTS)
         if timesteps < 1:
             raise ValueError(f"timesteps = {timesteps}: pass --timesteps or set n_timesteps in "
                              f"{config.config_file}")
     lanes = n_envs * len(env_ids)
+    schedule = {k: schedule[k] if getattr(config, k) is None else getattr(config, k)
+                for k in RUN_DEFAULTS}
+    eval_lanes = schedule["n_eval_envs"] * len(env_ids)
+    if resumed_from is None and config.eval_episodes is None:  # every id weighs the same
+        schedule["eval_episodes"] = -(-schedule["eval_episodes"] // eval_lanes) * eval_lanes
+    if schedule["eval_freq"] > 0 and schedule["eval_episodes"] % eval_lanes:
+        raise ValueError(
+            f"eval_episodes = {schedule['eval_episodes']}: the evaluation env has {eval_lanes} "
+            f"lanes ({schedule['n_eval_envs']} per id x {len(env_ids)} ids), and "
+            f"stable-baselines3's evaluate_policy counts the episodes of each lane, so the ids "
+            f"would not weigh the same; use a multiple of {eval_lanes} (e.g. --eval-episodes "
+            f"{-(-schedule['eval_episodes'] // eval_lanes) * eval_lanes})")
     if seed + lanes > PPO_EVAL_SEED_BASE:
         raise ValueError(f"seed = {seed} with {lanes} lanes reaches the evaluation seeds "
                          f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - lanes}")
@@ -621,9 +645,7 @@ def train(config: TrainConfig) -> Path:
         "versions": versions(),
         "config": {"env_id": env_id, "envs": env_ids, "residual": residual,
                    "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
-                   "hyperparams": hp, "checkpoint_freq": config.checkpoint_freq,
-                   "eval_freq": config.eval_freq, "eval_episodes": config.eval_episodes,
-                   "n_eval_envs": config.n_eval_envs,
+                   "hyperparams": hp, **schedule,
                    "eval_seed_base": PPO_EVAL_SEED_BASE}}
     previous = _read_json(run_dir / TRAINING_JSON)
     record["history"] = previous.get("history", []) + ([{
@@ -632,7 +654,8 @@ def train(config: TrainConfig) -> Path:
     _replace_json(run_dir / TRAINING_JSON, record)
     clock = _WallClock(wall_before)
 
-    train_env, eval_env = _make_envs(env_ids, n_envs, seed, config.n_eval_envs, zoo, residual)
+    train_env, eval_env = _make_envs(env_ids, n_envs, seed, schedule["n_eval_envs"], zoo,
+                                     residual)
     tb_log = str(run_dir / "tb") if config.tensorboard else None
     if resumed_from is not None:
         train_env = VecNormalize.load(str(ckpt / VECNORM_FILE), train_env.venv)
@@ -644,14 +667,16 @@ def train(config: TrainConfig) -> Path:
                     tensorboard_log=tb_log, verbose=config.verbose, **ppo_kwargs)
     record["device"] = str(model.device)
     callbacks: list[BaseCallback] = [
-        CheckpointEveryCallback(run_dir, config.checkpoint_freq, train_env, clock, residual)]
-    if config.eval_freq > 0:
+        CheckpointEveryCallback(run_dir, schedule["checkpoint_freq"], train_env, clock,
+                                residual)]
+    if schedule["eval_freq"] > 0:
         best_dir = run_dir / "best"
         best_dir.mkdir(exist_ok=True)
         evaluate = ScoredEvalCallback(
             eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE, best_dir, train_env,
-            clock, residual, n_eval_episodes=config.eval_episodes,
-            eval_freq=max(1, config.eval_freq // lanes), deterministic=True, verbose=config.verbose)
+            clock, residual, n_eval_episodes=schedule["eval_episodes"],
+            eval_freq=max(1, schedule["eval_freq"] // lanes), deterministic=True,
+            verbose=config.verbose)
         # a resumed run keeps its best model unless it beats it
         evaluate.best_key = max([(r["mean_score"], r["mean_reward"])
                                  for r in read_evaluations(run_dir)], default=evaluate.best_key)
@@ -719,6 +744,15 @@ model files are rewritten from `DIR/training.json`).
 """
 
 
+def _shown_path(path: Path) -> str:
+    """``path`` as the published README shows it: relative to the working directory when it
+    lies under it (a run directory inside the repository), else as given."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> Path:
     """Copy a finished run into ``dest`` (default ``agents/pretrained/``) and record it.
 
@@ -766,12 +800,12 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
         eval_label="best evaluation" if best else "last evaluation",
         versions=", ".join(f"{k} {v}" for k, v in info.get("versions", {}).items()
                            if k != "platform"),
-        source=run_dir, which="best-evaluation" if best else "final",
+        source=_shown_path(run_dir), which="best-evaluation" if best else "final",
         hyperparams=yaml.safe_dump(info["config"]["hyperparams"], sort_keys=True)))
     logger.info("published %s into %s", source, dest)
     return dest
 
 
-__all__ = ["DEFAULT_HYPERPARAMS", "TrainConfig", "configure_threads", "latest_checkpoint",
-           "load_hyperparams", "plot_learning_curve", "publish", "save_checkpoint",
-           "split_hyperparams", "train"]
+__all__ = ["DEFAULT_HYPERPARAMS", "RUN_DEFAULTS", "TrainConfig", "configure_threads",
+           "latest_checkpoint", "load_hyperparams", "plot_learning_curve", "publish",
+           "save_checkpoint", "split_hyperparams", "train"]

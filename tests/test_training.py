@@ -28,9 +28,11 @@ from agents import ppo as ppo_module  # noqa: E402
 from agents.ppo import ModelDirError, PPOController, check_model_dir  # noqa: E402
 from agents.training import (  # noqa: E402
     DEFAULT_HYPERPARAMS,
+    TrainConfig,
     load_hyperparams,
     publish,
     split_hyperparams,
+    train,
 )
 from lsdiff_env.envs import OBS_NAMES  # noqa: E402
 
@@ -228,7 +230,21 @@ def test_resume_after_sigkill(tmp_path: Path) -> None:
     assert start + 256 <= info["num_timesteps"] < start + 256 + 128
     assert info["wall_time_s"] > state["wall_time_s"]
     assert info["history"][-1]["status"] == "running"  # the killed attempt
+    # --resume alone keeps the run's own schedule (it used to fall back to the defaults:
+    # a checkpoint every 50,000 steps and evaluations the run never asked for)
+    assert (info["config"]["checkpoint_freq"], info["config"]["eval_freq"]) == (freq, 0)
     PPOController(out)
+
+
+def test_suite_evaluation_weighs_every_id_the_same(tmp_path: Path) -> None:
+    """With several ids, SB3's evaluate_policy counts episodes per lane: a count that is not
+    a multiple of the lanes would leave out ids (20 episodes on 13 x 4 lanes scored 5 ids)."""
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match="use a multiple of 26"):
+        train(TrainConfig(out=out, envs=["LSDiffCorner-v0", "LSDiffHairpin-v0"], n_envs=1,
+                          timesteps=64, eval_episodes=20, n_eval_envs=13, tensorboard=False,
+                          progress_bar=False))
+    assert not (out / "checkpoints").exists()
 
 
 def test_ctrl_c_saves_the_model(tmp_path: Path) -> None:
