@@ -721,7 +721,7 @@ pickled code: load only files you trust.
 |---|---|
 | environments | {envs} |
 | policy | {policy} |
-| command | `{command}` |
+| command | {command} |
 | seed | {seed} |
 | timesteps | {num_timesteps:,} |
 | lanes (n_envs) | {n_envs} |
@@ -742,6 +742,14 @@ Hyperparameters (rl-zoo3 format, as trained):
 Publish another run with `python train.py --publish DIR` (this file, the manifest and the
 model files are rewritten from `DIR/training.json`).
 """
+
+
+def _commands(info: dict[str, Any]) -> str:
+    """The command lines of a run, first to last (a resumed run's history holds the
+    earlier attempts), as markdown code joined by "then"."""
+    lines = [h["command"] for h in info.get("history", []) if h.get("command")]
+    lines.append(info.get("command", []))
+    return ", then ".join(f"`{shlex.join(c)}`" for c in lines)
 
 
 def _shown_path(path: Path) -> str:
@@ -787,7 +795,7 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
         envs=", ".join(f"`{e}`" for e in info.get("envs") or [info["env_id"]]),
         policy=("plain" if base is None else f"residual over `{base}` (its action plus the "
                 f"policy's; agents/residual.py)"),
-        command=shlex.join(info.get("command", [])), seed=info["seed"],
+        command=_commands(info), seed=info["seed"],
         num_timesteps=int(steps or 0), n_envs=info.get("n_envs"),
         wall_time=str(_dt.timedelta(seconds=round(wall))), steps_per_s=info.get("steps_per_s"),
         cpu_count=threads.get("cpu_count"), torch_threads=threads.get("torch_threads"),

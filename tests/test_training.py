@@ -234,6 +234,10 @@ def test_resume_after_sigkill(tmp_path: Path) -> None:
     # a checkpoint every 50,000 steps and evaluations the run never asked for)
     assert (info["config"]["checkpoint_freq"], info["config"]["eval_freq"]) == (freq, 0)
     PPOController(out)
+    # a published resumed run names the run's first command and the resume, in order
+    readme = (publish(out, dest=tmp_path / "published") / "README.md").read_text()
+    first, resumed = readme.index(f"--out {out}"), readme.index(f"--resume {out}")
+    assert first < resumed
 
 
 def test_suite_evaluation_weighs_every_id_the_same(tmp_path: Path) -> None:
