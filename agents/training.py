@@ -561,6 +561,28 @@ def _make_envs(env_ids: list[str], n_envs: int, seed: int, n_eval_envs: int,
     return train_env, eval_env
 
 
+def _run_settings(config: TrainConfig, stored: dict[str, Any] | None,
+                  n_ids: int) -> dict[str, int]:
+    """The run's checkpoint and evaluation settings (the keys of :data:`RUN_DEFAULTS`):
+    ``config``'s where set, else the resumed run's ``stored`` config, else the defaults,
+    a default ``eval_episodes`` rounded up to a multiple of the evaluation lanes.
+    ValueError for a count that would weigh the ids unequally."""
+    given = {k: getattr(config, k) for k in RUN_DEFAULTS if getattr(config, k) is not None}
+    out = {**RUN_DEFAULTS, **(stored or {}), **given}
+    out = {k: out[k] for k in RUN_DEFAULTS}
+    lanes = out["n_eval_envs"] * n_ids
+    whole = -(-out["eval_episodes"] // lanes) * lanes  # the next multiple of the lanes
+    if stored is None and "eval_episodes" not in given:
+        out["eval_episodes"] = whole
+    if out["eval_freq"] > 0 and out["eval_episodes"] != whole:
+        raise ValueError(
+            f"eval_episodes = {out['eval_episodes']}: the evaluation env has {lanes} lanes "
+            f"({out['n_eval_envs']} per id x {n_ids} ids), and stable-baselines3's "
+            f"evaluate_policy counts the episodes of each lane, so the ids would not weigh "
+            f"the same; use a multiple of {lanes} (e.g. --eval-episodes {whole})")
+    return out
+
+
 def train(config: TrainConfig) -> Path:
     """Train (or resume) PPO as ``config`` says; return the model directory.
 
@@ -582,6 +604,7 @@ def train(config: TrainConfig) -> Path:
                          f"CUDA device: use --device cpu (or auto)")
 
     resumed_from: int | None = None
+    stored: dict[str, Any] | None = None  # a resumed run's own config
     if config.resume is not None:
         run_dir = Path(config.resume).resolve()
         stored = _read_json(run_dir / TRAINING_JSON).get("config")
@@ -592,7 +615,6 @@ def train(config: TrainConfig) -> Path:
         env_id, n_envs, seed = stored["env_id"], stored["n_envs"], stored["seed"]
         env_ids, residual = stored.get("envs") or [env_id], stored.get("residual")
         hp = stored["hyperparams"]
-        schedule = {k: stored.get(k, v) for k, v in RUN_DEFAULTS.items()}
         timesteps = config.timesteps or stored["timesteps"]
         resumed_from = int(state["num_timesteps"])
         wall_before = float(state["wall_time_s"])
@@ -612,23 +634,11 @@ def train(config: TrainConfig) -> Path:
         timesteps = config.timesteps or int(float(hp.get("n_timesteps", 0)))
         hp["n_timesteps"] = timesteps
         wall_before = 0.0
-        schedule = dict(RUN_DEFAULTS)
         if timesteps < 1:
             raise ValueError(f"timesteps = {timesteps}: pass --timesteps or set n_timesteps in "
                              f"{config.config_file}")
     lanes = n_envs * len(env_ids)
-    schedule = {k: schedule[k] if getattr(config, k) is None else getattr(config, k)
-                for k in RUN_DEFAULTS}
-    eval_lanes = schedule["n_eval_envs"] * len(env_ids)
-    if resumed_from is None and config.eval_episodes is None:  # every id weighs the same
-        schedule["eval_episodes"] = -(-schedule["eval_episodes"] // eval_lanes) * eval_lanes
-    if schedule["eval_freq"] > 0 and schedule["eval_episodes"] % eval_lanes:
-        raise ValueError(
-            f"eval_episodes = {schedule['eval_episodes']}: the evaluation env has {eval_lanes} "
-            f"lanes ({schedule['n_eval_envs']} per id x {len(env_ids)} ids), and "
-            f"stable-baselines3's evaluate_policy counts the episodes of each lane, so the ids "
-            f"would not weigh the same; use a multiple of {eval_lanes} (e.g. --eval-episodes "
-            f"{-(-schedule['eval_episodes'] // eval_lanes) * eval_lanes})")
+    settings = _run_settings(config, stored, len(env_ids))
     if seed + lanes > PPO_EVAL_SEED_BASE:
         raise ValueError(f"seed = {seed} with {lanes} lanes reaches the evaluation seeds "
                          f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - lanes}")
@@ -645,7 +655,7 @@ def train(config: TrainConfig) -> Path:
         "versions": versions(),
         "config": {"env_id": env_id, "envs": env_ids, "residual": residual,
                    "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
-                   "hyperparams": hp, **schedule,
+                   "hyperparams": hp, **settings,
                    "eval_seed_base": PPO_EVAL_SEED_BASE}}
     previous = _read_json(run_dir / TRAINING_JSON)
     record["history"] = previous.get("history", []) + ([{
@@ -654,7 +664,7 @@ def train(config: TrainConfig) -> Path:
     _replace_json(run_dir / TRAINING_JSON, record)
     clock = _WallClock(wall_before)
 
-    train_env, eval_env = _make_envs(env_ids, n_envs, seed, schedule["n_eval_envs"], zoo,
+    train_env, eval_env = _make_envs(env_ids, n_envs, seed, settings["n_eval_envs"], zoo,
                                      residual)
     tb_log = str(run_dir / "tb") if config.tensorboard else None
     if resumed_from is not None:
@@ -667,15 +677,15 @@ def train(config: TrainConfig) -> Path:
                     tensorboard_log=tb_log, verbose=config.verbose, **ppo_kwargs)
     record["device"] = str(model.device)
     callbacks: list[BaseCallback] = [
-        CheckpointEveryCallback(run_dir, schedule["checkpoint_freq"], train_env, clock,
+        CheckpointEveryCallback(run_dir, settings["checkpoint_freq"], train_env, clock,
                                 residual)]
-    if schedule["eval_freq"] > 0:
+    if settings["eval_freq"] > 0:
         best_dir = run_dir / "best"
         best_dir.mkdir(exist_ok=True)
         evaluate = ScoredEvalCallback(
             eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE, best_dir, train_env,
-            clock, residual, n_eval_episodes=schedule["eval_episodes"],
-            eval_freq=max(1, schedule["eval_freq"] // lanes), deterministic=True,
+            clock, residual, n_eval_episodes=settings["eval_episodes"],
+            eval_freq=max(1, settings["eval_freq"] // lanes), deterministic=True,
             verbose=config.verbose)
         # a resumed run keeps its best model unless it beats it
         evaluate.best_key = max([(r["mean_score"], r["mean_reward"])
