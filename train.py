@@ -87,13 +87,15 @@ def build_parser() -> argparse.ArgumentParser:
                    "its last checkpoint (model, VecNormalize statistics, step count)")
     p.add_argument("--device", default=d.device, help="torch device: cpu, cuda, cuda:N or "
                    "auto (default: %(default)s; the small MLP is usually fastest on cpu)")
-    p.add_argument("--torch-threads", type=int, default=d.torch_threads,
-                   help="torch.set_num_threads; 0 = torch's default of one per core "
-                        "(default: %(default)s, which leaves the cores to the env)")
-    p.add_argument("--env-threads", type=int, default=d.env_threads or 0,
-                   help="threads of the env's numba kernels (LSDIFF_NUM_THREADS); 0 = the "
-                        "env's own choice, which measures the fastest (default: %(default)s; "
-                        "see agents/training.py on threads)")
+    p.add_argument("--torch-threads", type=int,
+                   help=f"torch.set_num_threads; 0 = torch's default of one per core "
+                        f"(default: {RUN_DEFAULTS['torch_threads']}, which leaves the cores "
+                        f"to the env{kept})")
+    p.add_argument("--env-threads", type=int,
+                   help=f"threads of the env's numba kernels (LSDIFF_NUM_THREADS); 0 = the "
+                        f"env's own choice, which measures the fastest (default: "
+                        f"{RUN_DEFAULTS['env_threads']}{kept}; see agents/training.py on "
+                        f"threads)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
     p.add_argument("--verbose", type=int, default=d.verbose, choices=(0, 1, 2),
@@ -124,8 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed, config_file=args.config, hyperparams=dict(args.hyperparam),
             checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs,
-            resume=args.resume, device=args.device, torch_threads=args.torch_threads or None,
-            env_threads=args.env_threads or None, progress_bar=not args.no_progress,
+            resume=args.resume, device=args.device, torch_threads=args.torch_threads,
+            env_threads=args.env_threads, progress_bar=not args.no_progress,
             tensorboard=not args.no_tensorboard, verbose=args.verbose,
             command=["python", "train.py", *(sys.argv[1:] if argv is None else argv)])
         out = train(config)

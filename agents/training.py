@@ -98,9 +98,11 @@ LATEST = "latest.json"
 KEEP_CHECKPOINTS = 2
 #: rl-zoo3 keys that are not PPO constructor arguments
 _ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
-#: checkpoint and evaluation settings of a new run that does not set them
+#: checkpoint, evaluation and thread settings of a new run that does not set them (a
+#: thread count of 0 is the library's own default: torch's one per core, the env's ``auto``)
 RUN_DEFAULTS: dict[str, int] = {"checkpoint_freq": 50_000, "eval_freq": 25_000,
-                                "eval_episodes": 20, "n_eval_envs": 4}
+                                "eval_episodes": 20, "n_eval_envs": 4,
+                                "torch_threads": 1, "env_threads": 0}
 
 
 @dataclasses.dataclass
@@ -129,15 +131,15 @@ class TrainConfig:
         evaluation env's lanes (``n_eval_envs`` x ids), so every id weighs the same.
     n_eval_envs : lanes of the evaluation env per id.
 
-    The four evaluation and checkpoint settings left ``None`` take :data:`RUN_DEFAULTS` in
-    a new run (``eval_episodes`` rounded up to a multiple of the lanes), and the run's own
-    settings (its ``training.json``) in a resumed one, so ``--resume DIR`` alone continues
-    the run on its own schedule.
+    The evaluation, checkpoint and thread settings left ``None`` take :data:`RUN_DEFAULTS`
+    in a new run (``eval_episodes`` rounded up to a multiple of the lanes), and the run's
+    own settings (its ``training.json``) in a resumed one, so ``--resume DIR`` alone
+    continues the run on its own schedule and threads.
     resume : a run directory to continue (then ``out`` must be it or ``None``).
     device : torch device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
-    torch_threads : ``torch.set_num_threads`` (``None``: torch's default, one per core).
-    env_threads : threads of the env's kernels (``LSDIFF_NUM_THREADS``; ``None``: the env's
-        own choice, which measures the fastest count).
+    torch_threads : ``torch.set_num_threads`` (0: torch's default, one per core).
+    env_threads : threads of the env's kernels (``LSDIFF_NUM_THREADS``; 0: the env's own
+        choice, which measures the fastest count).
     progress_bar : show a progress bar (tqdm/rich).
     tensorboard : write TensorBoard logs to ``out/tb``.
     verbose : stable-baselines3 verbosity (0, 1, 2).
@@ -159,7 +161,7 @@ class TrainConfig:
     n_eval_envs: int | None = None
     resume: Path | None = None
     device: str = "cpu"
-    torch_threads: int | None = 1
+    torch_threads: int | None = None
     env_threads: int | None = None
     progress_bar: bool = True
     tensorboard: bool = True
@@ -169,13 +171,17 @@ class TrainConfig:
     def validate(self) -> None:
         """Raise ``ValueError`` naming a bad field and its allowed range."""
         positive = {}
-        for key in ("checkpoint_freq", "eval_episodes", "n_eval_envs", "timesteps", "n_envs",
-                    "torch_threads", "env_threads"):
+        for key in ("checkpoint_freq", "eval_episodes", "n_eval_envs", "timesteps", "n_envs"):
             if getattr(self, key) is not None:
                 positive[key] = getattr(self, key)
         for key, value in positive.items():
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{key} = {value!r}: expected an integer >= 1")
+        for key in ("torch_threads", "env_threads"):
+            value = getattr(self, key)
+            if value is not None and (not isinstance(value, int) or value < 0):
+                raise ValueError(f"{key} = {value!r}: expected an integer >= 0 (0: the "
+                                 f"library's default)")
         if self.eval_freq is not None and (not isinstance(self.eval_freq, int)
                                            or self.eval_freq < 0):
             raise ValueError(f"eval_freq = {self.eval_freq!r}: expected an integer >= 0 "
@@ -563,7 +569,8 @@ def _make_envs(env_ids: list[str], n_envs: int, seed: int, n_eval_envs: int,
 
 def _run_settings(config: TrainConfig, stored: dict[str, Any] | None,
                   n_ids: int) -> dict[str, int]:
-    """The run's checkpoint and evaluation settings (the keys of :data:`RUN_DEFAULTS`):
+    """The run's checkpoint, evaluation and thread settings (the keys of
+    :data:`RUN_DEFAULTS`):
     ``config``'s where set, else the resumed run's ``stored`` config, else the defaults,
     a default ``eval_episodes`` rounded up to a multiple of the evaluation lanes.
     ValueError for a count that would weigh the ids unequally."""
@@ -644,7 +651,8 @@ def train(config: TrainConfig) -> Path:
                          f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - lanes}")
     zoo, ppo_kwargs = split_hyperparams(hp)
     run_dir.mkdir(parents=True, exist_ok=True)
-    threads = configure_threads(config.torch_threads, config.env_threads)
+    threads = configure_threads(settings["torch_threads"] or None,
+                                settings["env_threads"] or None)
 
     record: dict[str, Any] = {
         "command": config.command or ["python", "-c", "agents.training.train(...)"],

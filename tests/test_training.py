@@ -35,6 +35,7 @@ from agents.training import (  # noqa: E402
     train,
 )
 from lsdiff_env.envs import OBS_NAMES  # noqa: E402
+from lsdiff_env.vehicle.threads import ENV_VAR  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
@@ -205,10 +206,10 @@ def _wait_for_checkpoint(proc: subprocess.Popen, out: Path, steps: int,
     pytest.fail(f"no checkpoint at {steps} steps within {timeout} s")
 
 
-def test_resume_after_sigkill(tmp_path: Path) -> None:
+def test_resume_after_sigkill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out, freq = tmp_path / "run", 256
     proc = _start(["--timesteps", "1000000", "--out", str(out), "--checkpoint-freq", str(freq),
-                   "--eval-freq", "0", *TINY])
+                   "--eval-freq", "0", "--env-threads", "1", *TINY])
     _wait_for_checkpoint(proc, out, 2 * freq)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
@@ -223,6 +224,7 @@ def test_resume_after_sigkill(tmp_path: Path) -> None:
         assert json.loads((ckpt / "state.json").read_text())["num_timesteps"] == int(
             ckpt.name.split("_")[1])
     start = state["num_timesteps"]
+    monkeypatch.delenv(ENV_VAR, raising=False)  # the resume sets it in this process
     assert train_cli.main(["--resume", str(out), "--timesteps", str(start + 256),
                            "--no-progress", "--no-tensorboard"]) == 0
     info = json.loads((out / "training.json").read_text())
@@ -233,6 +235,9 @@ def test_resume_after_sigkill(tmp_path: Path) -> None:
     # --resume alone keeps the run's own schedule (it used to fall back to the defaults:
     # a checkpoint every 50,000 steps and evaluations the run never asked for)
     assert (info["config"]["checkpoint_freq"], info["config"]["eval_freq"]) == (freq, 0)
+    # ... and its threads (the resume ran with the env kernels' own choice instead)
+    assert (info["config"]["env_threads"], info["threads"]["env_threads"]) == (1, "1")
+    assert info["config"]["torch_threads"] == info["threads"]["torch_threads"] == 1
     PPOController(out)
     # a published resumed run names the run's first command and the resume, in order
     readme = (publish(out, dest=tmp_path / "published") / "README.md").read_text()
