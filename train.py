@@ -77,9 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"steps between evaluations, 0 = none (default: "
                         f"{RUN_DEFAULTS['eval_freq']}{kept})")
     p.add_argument("--eval-episodes", type=int,
-                   help=f"episodes per evaluation; with several ids a multiple of the "
-                        f"evaluation lanes (default: {RUN_DEFAULTS['eval_episodes']}, rounded "
-                        f"up to one{kept})")
+                   help=f"episodes per evaluation, a multiple of the evaluation lanes "
+                        f"(--n-eval-envs x ids; default: {RUN_DEFAULTS['eval_episodes']}, "
+                        f"rounded up to one{kept})")
     p.add_argument("--n-eval-envs", type=int,
                    help=f"lanes of the evaluation env per id (default: "
                         f"{RUN_DEFAULTS['n_eval_envs']}{kept})")

@@ -73,8 +73,8 @@ class Controller(ABC):
         :param observation: shape ``(n_obs,)`` or ``(n, n_obs)``.
         :param state: the state this method returned last time (``None`` at the start).
         :param episode_start: bool per lane, True where an episode has just begun.
-        :param deterministic: accepted for compatibility; rule-based controllers are
-            deterministic anyway.
+        :param deterministic: the rule-based controllers are deterministic and ignore it;
+            ``ppo`` samples its policy's action distribution when it is False.
         :return: ``(action, state)``: action of shape ``(1,)`` or ``(n, 1)``, float32.
         """
         obs, single = as_obs_batch(observation)

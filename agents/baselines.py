@@ -36,12 +36,12 @@ THRESHOLD_FILES = {"phase_rule": PHASE_RULE_FILE, "slip_feedback": SLIP_FEEDBACK
 DEFAULT_THROTTLE_ON = 0.3
 
 
-def _check_unit(name: str, value: float) -> float:
-    """``value`` as a float in [0, 1], else ValueError naming ``name``."""
+def _check_unit(name: str, value: float, quantity: str = "a clutch force share p / p_max"
+                ) -> float:
+    """``value`` as a float in [0, 1], else ValueError naming ``name`` and the ``quantity``."""
     v = float(value)
     if not 0.0 <= v <= 1.0:
-        raise ValueError(f"{name} = {value!r} is out of range: expected a clutch force share "
-                         f"p / p_max in [0, 1]")
+        raise ValueError(f"{name} = {value!r} is out of range: expected {quantity} in [0, 1]")
     return v
 
 
@@ -158,7 +158,7 @@ def throttle_for(rule: str, throttle_on: float | None, env_id: str | None) -> fl
     elif env_id is not None:
         raise ValueError(f"{rule}: pass throttle_on = {throttle_on!r} or env_id = "
                          f"{env_id!r} (its tuned threshold), not both")
-    return _check_unit("throttle_on", throttle_on)
+    return _check_unit("throttle_on", throttle_on, "a throttle pedal position")
 
 
 class SlipFeedback(Controller):

@@ -348,7 +348,7 @@ def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
                     metavar="NAME:KEY=VALUE",
                     help="keyword argument for make_controller(NAME) (VALUE a Python "
                          "literal or a string), repeatable; e.g. passive:share=0.3 or "
-                         "ppo:path=runs/ppo/best_model.zip")
+                         "ppo:path=runs/ppo/best (a train.py run directory)")
     ap.add_argument("--telemetry", default=None, metavar="ID[:K]",
                     help="scenario of the telemetry plot: id and episode index K (default: "
                          "the first id, episode 0)")

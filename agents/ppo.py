@@ -191,6 +191,7 @@ class PPOController(Controller):
                                 f"base action): it was trained on another observation layout "
                                 f"or its manifest's 'base' is wrong; retrain it")
         self._obs_dtype = self.model.observation_space.dtype
+        self._deterministic = True  # predict's flag, for act
 
     def initial_state(self, n: int) -> Any:
         return None if self.base is None else self.base.initial_state(n)
@@ -202,13 +203,19 @@ class PPOController(Controller):
         """Observations ``(n, n_obs)`` as the policy saw them in training."""
         return self.vec_normalize.normalize_obs(np.asarray(obs, dtype=self._obs_dtype))
 
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        self._deterministic = bool(deterministic)
+        return super().predict(observation, state, episode_start, deterministic)
+
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         if self.base is None:
-            action, _ = self.model.predict(self.normalize(obs), deterministic=True)
+            action, _ = self.model.predict(self.normalize(obs),
+                                           deterministic=self._deterministic)
             return np.asarray(action, dtype=np.float32), state
         base_action, state = self.base.act(obs, state)
         residual, _ = self.model.predict(self.normalize(augment(obs, base_action)),
-                                         deterministic=True)
+                                         deterministic=self._deterministic)
         return combine(base_action, residual), state
 
 

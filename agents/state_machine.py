@@ -85,6 +85,7 @@ from lsdiff_env.vehicle.tyre import MIN_FRICTION_SHARE
 from .base import Controller, share_to_action
 from .baselines import _vehicle
 from .signals import Signals, signals
+from .suite import SUITE_IDS
 
 logger = logging.getLogger(__name__)
 
@@ -220,6 +221,9 @@ class StateMachineParams:
         """The parameters tuned for scenario ``env_id`` (``path``, written by
         ``tune_controllers.py --per-id``) over :meth:`tuned` (``base``); :meth:`tuned`
         alone where ``path`` is missing or has no entry for ``env_id``."""
+        if env_id not in SUITE_IDS:
+            raise ValueError(f"state_machine: env_id = {env_id!r} is not a registered id: "
+                             f"choose one of {', '.join(SUITE_IDS)}")
         params = cls.tuned(base)
         path = Path(path)
         table = json.loads(path.read_text()).get("per_id", {}) if path.exists() else {}

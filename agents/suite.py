@@ -56,15 +56,16 @@ def calibration(controller: str, env_id: str,
     rule's and slip feedback's throttle thresholds tuned for ``env_id`` (unless ``given``
     sets ``throttle_on``),
     the state machine's parameters tuned for ``env_id`` (unless ``given`` sets ``params``
-    or any field), ``env_id`` itself to PPO (a residual model's base takes that id's
-    calibration), and the car (``vehicle_of(env_id)``) that the model-based units (state
-    machine, yaw feedback) are programmed for (unless ``given`` sets ``vehicle``)."""
+    or ``env_id``; fields that ``given`` sets apply on top of them), ``env_id`` itself to
+    PPO (a residual model's base takes that id's calibration), and the car
+    (``vehicle_of(env_id)``) that the model-based units (state machine, yaw feedback) are
+    programmed for (unless ``given`` sets ``vehicle``)."""
     given = {} if given is None else given
     out: dict[str, Any] = {}
     if controller in ("phase_rule", "slip_feedback") and "throttle_on" not in given:
         out["env_id"] = env_id
-    if (controller == "state_machine" and not given) or (controller == "ppo"
-                                                          and "env_id" not in given):
+    if (controller == "state_machine" and not {"params", "env_id"} & set(given)) or (
+            controller == "ppo" and "env_id" not in given):
         out["env_id"] = env_id
     if controller in ("state_machine", "yaw_feedback") and "vehicle" not in given:
         out["vehicle"] = vehicle_of(env_id)

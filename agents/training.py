@@ -127,8 +127,8 @@ class TrainConfig:
     hyperparams : overrides of the YAML entry (e.g. ``{"n_steps": 64}``).
     checkpoint_freq : steps between checkpoints (at most this many are lost on a kill).
     eval_freq : steps between evaluations (0: none).
-    eval_episodes : episodes per evaluation; with several ids a whole multiple of the
-        evaluation env's lanes (``n_eval_envs`` x ids), so every id weighs the same.
+    eval_episodes : episodes per evaluation: a whole multiple of the evaluation env's
+        lanes (``n_eval_envs`` x ids), so every lane (and id) weighs the same.
     n_eval_envs : lanes of the evaluation env per id.
 
     The evaluation, checkpoint and thread settings left ``None`` take :data:`RUN_DEFAULTS`
@@ -585,9 +585,30 @@ def _run_settings(config: TrainConfig, stored: dict[str, Any] | None,
         raise ValueError(
             f"eval_episodes = {out['eval_episodes']}: the evaluation env has {lanes} lanes "
             f"({out['n_eval_envs']} per id x {n_ids} ids), and stable-baselines3's "
-            f"evaluate_policy counts the episodes of each lane, so the ids would not weigh "
-            f"the same; use a multiple of {lanes} (e.g. --eval-episodes {whole})")
+            f"evaluate_policy counts the episodes of each lane, so the lanes (and ids) "
+            f"would not weigh the same; use a multiple of {lanes} (e.g. --eval-episodes "
+            f"{whole})")
     return out
+
+
+#: what a run is (its env, policy and hyperparameters), fixed when it starts: the fields
+#: and their train.py flags
+_FIXED_ON_RESUME = {"env_id": "--env", "envs": "--envs", "residual": "--residual",
+                    "n_envs": "--n-envs", "seed": "--seed", "config_file": "--config",
+                    "hyperparams": "-H"}
+
+
+def _refuse_changes_on_resume(config: TrainConfig) -> None:
+    """ValueError where a resumed ``config`` sets a field of :data:`_FIXED_ON_RESUME` (a
+    resumed run keeps its own, so the value would be silently ignored)."""
+    default = TrainConfig()
+    changed = [f"{k} ({flag})" for k, flag in _FIXED_ON_RESUME.items()
+               if getattr(config, k) != getattr(default, k)]
+    if changed:
+        raise ValueError(f"{', '.join(changed)} set with resume = {config.resume}: a resumed "
+                         f"run keeps its own env, policy and hyperparameters (its "
+                         f"training.json); drop them, or start a new run with another out "
+                         f"directory")
 
 
 def train(config: TrainConfig) -> Path:
@@ -613,6 +634,7 @@ def train(config: TrainConfig) -> Path:
     resumed_from: int | None = None
     stored: dict[str, Any] | None = None  # a resumed run's own config
     if config.resume is not None:
+        _refuse_changes_on_resume(config)
         run_dir = Path(config.resume).resolve()
         stored = _read_json(run_dir / TRAINING_JSON).get("config")
         if not stored:

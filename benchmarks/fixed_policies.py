@@ -111,6 +111,10 @@ def main(argv: list[str] | None = None) -> int:
             kwargs[key] = ast.literal_eval(value)
         except (ValueError, SyntaxError):
             kwargs[key] = value
+    try:  # a bad id or option: a usage error now, not a traceback from the first batch
+        gym.make(args.env, **kwargs).close()
+    except (gym.error.Error, ValueError, TypeError) as err:
+        ap.error(f"--env {args.env!r} with options {kwargs}: {err}")
 
     policies: dict[str, Any] = {f"p={c:g}": 2.0 * c - 1.0 for c in CONSTANTS}
     policies["phase rule"] = PhaseRule()

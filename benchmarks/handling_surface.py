@@ -19,16 +19,23 @@ import numpy as np
 
 from lsdiff_env import get_preset
 from lsdiff_env.analysis import handling_surface
+from lsdiff_env.vehicle import PRESETS
 from lsdiff_env.vehicle.params import G_ACC
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n", type=int, default=40, help="grid points per axis")
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--preset", default="compact")
-    parser.add_argument("--diff", default="locked", choices=("locked", "open"))
-    args = parser.parse_args()
+    parser.add_argument("--n", type=int, default=40,
+                        help="grid points per axis, >= 2 (default: %(default)s)")
+    parser.add_argument("--repeat", type=int, default=5,
+                        help="timed runs after the warm-up, >= 1 (default: %(default)s)")
+    parser.add_argument("--preset", default="compact", choices=PRESETS,
+                        help="vehicle preset (default: %(default)s)")
+    parser.add_argument("--diff", default="locked", choices=("locked", "open"),
+                        help="differential (default: %(default)s)")
+    args = parser.parse_args(argv)
+    if args.n < 2 or args.repeat < 1:
+        parser.error(f"--n {args.n} --repeat {args.repeat}: expected n >= 2 and repeat >= 1")
     params = get_preset(args.preset)
     ay = np.linspace(0.02, 0.9, args.n) * G_ACC
     s = np.linspace(0.005, 0.25, args.n)

@@ -97,6 +97,27 @@ def tune_threshold(rule: str, env_ids: Sequence[str], seeds: list[int],
     return {"throttle_on": table, "score": scores, "grid": grid}
 
 
+def merge_thresholds(earlier: dict[str, Any], res: dict[str, Any],
+                     meta: dict[str, Any]) -> dict[str, Any]:
+    """The threshold file after tuning ``meta["envs"]``: ``res`` (:func:`tune_threshold`)
+    for those ids, ``earlier``'s file for every other id, in the suite's order, with
+    ``tuned_by`` giving each id's command, seeds and grid (an entry from before the file
+    recorded them gets ``earlier``'s own)."""
+    tuned_by = {e: earlier.get("tuned_by", {}).get(e) or {
+        "command": earlier.get("command"), "seeds": earlier.get("seeds"),
+        "grid": earlier.get("grid")} for e in earlier.get("throttle_on", {})}
+    tuned_by.update({e: {"command": meta["command"], "seeds": meta["seeds"],
+                         "grid": res["grid"]} for e in meta["envs"]})
+    ids = [e for e in SUITE_IDS if e in tuned_by]
+
+    def merged(key: str) -> dict[str, Any]:
+        table = {**earlier.get(key, {}), **res[key]}
+        return {e: table[e] for e in ids}
+
+    return {**meta, "envs": ids, "throttle_on": merged("throttle_on"),
+            "score": merged("score"), "grid": res["grid"], "tuned_by": tuned_by}
+
+
 def sm_params(x: np.ndarray) -> dict[str, float]:
     """Unit-box point ``x`` -> the tuned (and tied) StateMachineParams fields."""
     out = {name: float(lo + (hi - lo) * np.clip(xi, 0.0, 1.0))
@@ -219,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     for rule in rules:
         res = tune_threshold(rule, env_ids, seeds, grid, bar)
         path = args.out_dir / THRESHOLD_FILES[rule].name
-        path.write_text(json.dumps({**meta, **res}, indent=1) + "\n")
+        earlier = json.loads(path.read_text()) if path.exists() else {}
+        path.write_text(json.dumps(merge_thresholds(earlier, res, meta), indent=1) + "\n")
         tqdm.write(f"{rule} -> {path}", file=sys.stderr)
         print(f"\n{rule}:\n")
         print("| env id | tuned throttle_on | score (m/s) | worst on the grid (m/s) |")

@@ -552,3 +552,22 @@ def test_benchmark_help_runs_nothing(name: str, tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     assert "usage:" in out.stdout
     assert list(tmp_path.iterdir()) == []
+
+
+BENCHMARK_FLAGS = [
+    ("fixed_policies.py", ["--env", "Foo-v0"], ("--env 'Foo-v0'", "doesn't exist")),
+    ("fixed_policies.py", ["--option", "mu=7"], ("mu = 7", "out of range")),
+    ("handling_surface.py", ["--preset", "nope"], ("--preset", "invalid choice")),
+    ("handling_surface.py", ["--n", "0"], ("--n 0", "n >= 2")),
+]
+
+
+@pytest.mark.parametrize(("name", "argv", "words"), BENCHMARK_FLAGS)
+def test_benchmark_bad_flags(name: str, argv: list[str], words: tuple[str, ...],
+                             tmp_path: Path) -> None:
+    out = subprocess.run([sys.executable, str(BENCHMARKS / name), *argv], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(BENCHMARKS.parent)})
+    assert out.returncode == 2, out.stderr
+    missing = [w for w in words if w not in out.stderr]
+    assert not missing and "Traceback" not in out.stderr, out.stderr

@@ -315,5 +315,11 @@ def test_each_id_gets_its_calibration() -> None:
     assert calibration("state_machine", "LSDiffF1Corner-v0") == {"env_id": "LSDiffF1Corner-v0",
                                                                  "vehicle": "f1"}
     assert calibration("yaw_feedback", "LSDiffPowerOversteer-v0") == {"vehicle": "gt"}
-    assert calibration("state_machine", "LSDiffF1Corner-v0", {"vehicle": "sports"}) == {}
+    # a field or another car: the id's tuned parameters with that change on top
+    assert calibration("state_machine", "LSDiffF1Corner-v0", {"vehicle": "sports"}) == {
+        "env_id": "LSDiffF1Corner-v0"}
+    assert calibration("state_machine", "LSDiffF1Corner-v0", {"throttle_on": 0.4}) == {
+        "env_id": "LSDiffF1Corner-v0", "vehicle": "f1"}
+    assert calibration("state_machine", "LSDiffF1Corner-v0", {"params": None}) == {
+        "vehicle": "f1"}
     assert calibration("open", "LSDiffF1Corner-v0") == {}

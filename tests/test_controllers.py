@@ -285,6 +285,15 @@ def test_tuning_script_writes_files_the_controllers_load(tmp_path, capsys):
     for name in ("phase_rule", "slip_feedback"):
         rule = json.loads((tmp_path / f"{name}.json").read_text())
         assert rule["throttle_on"]["LSDiffCorner-v0"] in (0.2, 0.4)
+    # tuning another id adds its threshold and keeps the others' (it used to drop them)
+    assert module.main(["--controller", "phase_rule", "--envs", "LSDiffHairpin-v0", "--seeds",
+                        "1", "--throttle-grid", "0.3", "--out-dir", str(tmp_path),
+                        "--no-progress"]) == 0
+    rule = json.loads((tmp_path / "phase_rule.json").read_text())
+    assert rule["throttle_on"]["LSDiffHairpin-v0"] == 0.3
+    assert rule["throttle_on"]["LSDiffCorner-v0"] in (0.2, 0.4)
+    assert rule["tuned_by"]["LSDiffCorner-v0"]["grid"] == [0.2, 0.4]
+    assert list(rule["throttle_on"]) == ["LSDiffCorner-v0", "LSDiffHairpin-v0"]
     sm = json.loads((tmp_path / "state_machine.json").read_text())
     assert sm["score"] >= sm["default_score"]
     params = StateMachineParams.tuned(tmp_path / "state_machine.json")

@@ -99,6 +99,10 @@ def test_controller_normalises_as_in_training(run_dir: Path) -> None:
     expected, _ = ctrl.model.predict(norm, deterministic=True)
     np.testing.assert_array_equal(batch, expected)
     assert not np.allclose(norm, obs.astype(np.float32))  # statistics were applied
+    # deterministic=False samples the policy (stable-baselines3's meaning), True again not
+    sampled = np.stack([ctrl.predict(obs, deterministic=False)[0] for _ in range(3)])
+    assert not np.allclose(sampled[0], sampled[1]) and not np.allclose(sampled[1], sampled[2])
+    np.testing.assert_array_equal(ctrl.predict(obs)[0], batch)
     with pytest.raises(ValueError, match="shape"):
         ctrl.predict(np.zeros(N_OBS + 1))
 
@@ -166,6 +170,9 @@ def test_hyperparams_yaml_and_validation(tmp_path: Path) -> None:
     assert train_cli.main(["--out", str(out), "--seed", "499999", "--n-envs", "4",
                            "--timesteps", "8"]) == 2
     assert train_cli.main(["--resume", str(tmp_path)]) == 2  # no run there
+    # what a run is stays fixed on --resume: a flag that would be ignored is refused
+    with pytest.raises(ValueError, match=r"n_envs \(--n-envs\), hyperparams \(-H\) set"):
+        train(TrainConfig(resume=tmp_path, hyperparams={"learning_rate": 1e-5}, n_envs=2))
     import torch
 
     if not torch.cuda.is_available():
