@@ -3,7 +3,7 @@
 ``env_throughput()`` is the function ``benchmarks/throughput.py`` calls; run alone::
 
     python benchmarks/env_throughput.py [--steps 20000] [--sizes 64,1024]
-    python benchmarks/env_throughput.py --contended [--load torch|python] [--rounds 3]
+    python benchmarks/env_throughput.py --contended [--load torch|python] [--rounds 9]
 
 ``--contended`` measures the single env and the N = 64 vector env idle, then again beside a
 CPU-bound load process (a torch matmul loop using torch's default threads, as training
@@ -114,7 +114,7 @@ def _measure(steps: int, num_envs: int) -> dict[str, float]:
 
 
 def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64,
-              rounds: int = 3) -> dict[str, float]:
+              rounds: int = 9) -> dict[str, float]:
     """Single env and ``num_envs`` vector env, idle and beside the CPU-bound ``load``.
 
     ``rounds`` alternations of an idle and a contended measurement (the load started
@@ -162,9 +162,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="measure N = 64 idle and beside a CPU-bound load (see above)")
     ap.add_argument("--load", choices=sorted(LOADS), default="torch",
                     help="the CPU-bound load of --contended (default: torch matmul loop)")
-    ap.add_argument("--rounds", type=int, default=3,
+    ap.add_argument("--rounds", type=int, default=9,
                     help="--contended: idle / contended alternations, medians reported "
-                         "(default 3)")
+                         "(default: %(default)s)")
     args = ap.parse_args(argv)
     try:
         sizes = [int(x) for x in args.sizes.split(",") if x]
