@@ -359,8 +359,9 @@ def _ctrl_c_held() -> Iterator[None]:
     a RuntimeError from its writer, not as KeyboardInterrupt, so the run would end as a
     failure instead of saving; held, it lands between two whole files.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield  # signal handlers can only be set from the main thread
+    if (threading.current_thread() is not threading.main_thread()  # handlers: main only
+            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # nohup: no Ctrl-C to hold
+        yield
         return
     received: list[int] = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))

@@ -191,10 +191,17 @@ def test_help_documents_every_flag(capsys: pytest.CaptureFixture[str]) -> None:
         assert flag in text
 
 
+def _sigint_default() -> None:
+    """In the child before exec: SIGINT back to its default, so that Python raises
+    KeyboardInterrupt on it even when the tests run in a background job (which ignores it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args: list[str]) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_sigint_default)
 
 
 def _wait_for_checkpoint(proc: subprocess.Popen, out: Path, steps: int,
@@ -303,10 +310,19 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_the_write() -> None:
     from agents.training import _ctrl_c_held
 
     written = []
-    with pytest.raises(KeyboardInterrupt):
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with _ctrl_c_held():
+                os.kill(os.getpid(), signal.SIGINT)
+                written.append("model")  # still reached: the signal is held
+                written.append("stats")
+        assert written == ["model", "stats"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+        # a process that ignores SIGINT (nohup, a background job) goes on ignoring it
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         with _ctrl_c_held():
             os.kill(os.getpid(), signal.SIGINT)
-            written.append("model")  # still reached: the signal is held
-            written.append("stats")
-    assert written == ["model", "stats"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, outer)
