@@ -118,6 +118,8 @@ TYRES = [
     ("C", 2.5, ("TyreParams.C", "0 < C < 2")),
     ("E", 1.2, ("TyreParams.E", "E <= 1")),
     ("E", "flat", ("TyreParams.E = 'flat'", "number")),
+    ("model", True, ("TyreParams.model = True", "magic_formula")),  # was model 1
+    ("model", "pacejka", ("TyreParams.model = 'pacejka'", "magic_formula")),
 ]
 
 

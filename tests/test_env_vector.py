@@ -81,19 +81,33 @@ def test_lanes_equal_single_envs_with_reset_options_and_a_time_limit():
     assert truncations >= N and all(r != 25.0 for r in radii)  # later episodes: 30-70 m
 
 
-def test_vector_render_follows_lane_0_into_its_next_episode():
+def test_vector_render_gives_every_lane_and_follows_it_into_its_next_episode():
     pytest.importorskip("pygame")
     venv = LSDiffCornerVectorEnv(num_envs=2, render_mode="rgb_array", max_episode_steps=60)
     venv.reset(seed=0)
     first = venv.render()
-    for _ in range(62):  # lane 0 truncates at 60 and autoresets on the next step
+    # Gymnasium's vector contract: one frame per lane (it was lane 0's frame alone)
+    assert isinstance(first, tuple) and len(first) == 2
+    assert first[0].dtype == np.uint8 and first[0].ndim == 3 and first[0].shape[2] == 3
+    assert not np.array_equal(first[0], first[1])  # two roads, two cars
+    for _ in range(62):  # the lanes truncate at 60 and autoreset on the next step
         venv.step(np.zeros((2, 1), np.float32))
     second = venv.render()
-    assert first.shape == second.shape and first.dtype == np.uint8
-    assert venv._drawn is venv.batch.scenarios[0]  # the road of the new episode
-    assert len(venv._trace0) == 2  # restarted with the episode: its start and one step
+    assert [f.shape for f in second] == [f.shape for f in first]
+    assert all(d is s for d, s in zip(venv._drawn, venv.batch.scenarios, strict=True))
+    assert [len(t) for t in venv._traces] == [2, 2]  # restarted with the episode
+    venv.close()
     with pytest.raises(gym.error.ResetNeeded):
         LSDiffCornerVectorEnv(num_envs=2).step(np.zeros((2, 1), np.float32))
+
+
+def test_first_reset_must_start_every_lane():
+    venv = LSDiffCornerVectorEnv(num_envs=2)
+    with pytest.raises(ValueError, match="first reset"):
+        venv.reset(seed=0, options={"reset_mask": [True, False]})
+    venv.reset(seed=0)
+    obs, _ = venv.reset(seed=1, options={"reset_mask": [True, False]})  # later: fine
+    assert np.isfinite(obs).all()
 
 
 def test_same_step_autoreset_reports_final_obs():

@@ -55,3 +55,27 @@ def test_keys_documented_and_in_the_vector_env() -> None:
     venv.close()
     for key in ("clutch_heat", "mean_p"):
         assert info[key][0] == single[key]
+
+
+def test_episode_info_after_a_wrappers_time_limit_is_the_car_now() -> None:
+    """The docstring's advice for a shorter TimeLimit: ``episode_info()`` then gives the
+    same keys as the vector env's own "timeout" (it gave exit speed 0 and a negative
+    corner time)."""
+    limit, action = 200, np.zeros(1, np.float32)
+    env = gym.make("LSDiffCornerExit-v0", max_episode_steps=limit)
+    env.reset(seed=0)
+    for _ in range(limit):
+        _, _, term, trunc, _ = env.step(action)
+    assert trunc and not term
+    info = env.unwrapped.episode_info()
+    venv = gym.make_vec("LSDiffCornerExit-v0", num_envs=1, max_episode_steps=limit)
+    venv.reset(seed=0)
+    for _ in range(limit):
+        _, _, vterm, vtrunc, vinfo = venv.step(action[None])
+    assert vtrunc[0] and vinfo["outcome"][0] == "timeout"
+    assert info["outcome"] == "running"
+    for key in FINAL_INFO_KEYS[1:]:
+        assert info[key] == vinfo[key][0], key
+    assert info["exit_speed"] > 10.0 and info["corner_time"] >= 0.0
+    env.close()
+    venv.close()

@@ -185,3 +185,13 @@ def test_rolling_backwards_stays_finite_and_brakes_stop_it():
     assert car.state_is_finite()[0]
     assert abs(car.S[0, S_U]) < 0.05
     assert np.all(car.S[0, S_W11:S_W22 + 1] <= 0.0)  # stopped from below, never pushed forward
+
+
+def test_t_end_between_control_instants_stops_at_t_end():
+    """``t_end`` is the simulated time even when it falls inside a control interval: 15
+    physics steps for 15 ms (it ran to the next control instant, 20 ms), the same rows as
+    the first 15 of a longer run."""
+    tel = simulate(SPORTS, turn(0.02), 0.015)
+    longer = simulate(SPORTS, turn(0.02), 0.02)
+    assert len(tel.t) == 15 and len(longer.t) == 20
+    np.testing.assert_array_equal(tel.omega, longer.omega[:15])

@@ -61,6 +61,8 @@ from .kernel import (
     NOBS,
     NON_FINITE,
     OUTCOMES,
+    RUNNING,
+    TIMEOUT,
     WEIGHT_COLUMNS,
     reset_lane_kernel,
     step_parallel,
@@ -212,25 +214,24 @@ class CornerBatch:
 
     # ------------------------------------------------------------------------------------
     def final_info(self, i: int) -> dict[str, float | str]:
-        """Episode summary of lane ``i``: the keys :data:`FINAL_INFO_KEYS`."""
-        a = self.A[i]
+        """Episode summary of lane ``i``: the keys :data:`FINAL_INFO_KEYS`. For a lane that
+        the kernel has not ended (outcome "running", or "timeout" set by a step limit) the
+        exit speed and the end of ``corner_time`` are the car's speed and time now."""
+        a, st = self.A[i], self.vehicle.S[i]
         tc0 = a[A_CORNER_START_TIME]
         steps = max(a[A_CONTROL_STEPS], 1.0)
+        ended = int(self.outcome[i]) not in (RUNNING, TIMEOUT)
+        speed = a[A_EXIT_SPEED] if ended else math.hypot(st[S_U], st[S_V])
+        t_end = a[A_EXIT_TIME] if ended else st[S_T]
         return {
             "outcome": OUTCOMES[int(self.outcome[i])],
-            "exit_speed": float(a[A_EXIT_SPEED]),
-            "corner_time": float(a[A_EXIT_TIME] - tc0) if tc0 >= 0.0 else math.nan,
+            "exit_speed": float(speed),
+            "corner_time": float(t_end - tc0) if tc0 >= 0.0 else math.nan,
             "max_abs_beta": float(a[A_MAX_ABS_BETA]),
             "yaw_rate_rms_error": float(math.sqrt(a[A_YAW_ERROR_SQ_SUM] / steps)),
             "clutch_heat": float(self.vehicle.S[i, S_ECLUTCH] - a[A_E_CLUTCH_START]),
             "mean_p": float(a[A_P_SHARE_SUM] / steps),
         }
-
-    def running_summary(self, i: int) -> None:
-        """Fill lane ``i``'s exit speed and time with its current state (for a timeout)."""
-        st = self.vehicle.S[i]
-        self.A[i, A_EXIT_SPEED] = math.hypot(st[S_U], st[S_V])
-        self.A[i, A_EXIT_TIME] = st[S_T]
 
     def phase(self, i: int) -> str:
         """The driver's phase name in lane ``i``."""

@@ -249,7 +249,6 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
             info.update(b.final_info(0))
             self._episode_over = True
         elif max_steps is not None and self._steps == max_steps:
-            b.running_summary(0)
             b.outcome[0] = TIMEOUT
             info.update(b.final_info(0))
             b.outcome[0] = 0

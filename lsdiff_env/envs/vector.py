@@ -46,7 +46,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
         single env.
     autoreset_mode : ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (or their
         string values).
-    render_mode : None or "rgb_array" (draws lane 0).
+    render_mode : None or "rgb_array" (draws every lane).
     **options : the scenario options of ``LSDiffCornerEnv`` (same names and defaults).
 
     ``info`` of :meth:`step` holds ``reward_terms`` (a dict of (N,) arrays) and
@@ -103,9 +103,11 @@ class LSDiffCornerVectorEnv(VectorEnv):
         # for one episode; an autoreset starts the next one from the constructor's options
         self._lane_cfg = [self.config] * self.num_envs
         self._reset_once = False
-        self._renderer: Any = None
-        self._drawn: Any = None  # the scenario the renderer's road belongs to
-        self._trace0: deque[tuple[float, float]] = deque(maxlen=2000)  # lane 0's positions
+        # per lane: its renderer, the scenario whose road it draws, its past positions (m)
+        self._renderers: list[Any] = [None] * self.num_envs
+        self._drawn: list[Any] = [None] * self.num_envs
+        self._traces: list[deque[tuple[float, float]]] = [deque(maxlen=2000)
+                                                          for _ in range(self.num_envs)]
 
     @property
     def batch(self) -> CornerBatch:
@@ -141,6 +143,10 @@ class LSDiffCornerVectorEnv(VectorEnv):
             if mask.shape != (n,):
                 raise ValueError(f"options['reset_mask'] has shape {mask.shape}: expected ({n},)")
             lanes = np.flatnonzero(mask)
+            if not self._reset_once and not mask.all():
+                raise ValueError("options['reset_mask'] on the first reset(): every lane must "
+                                 "start an episode first; pass the mask from the second "
+                                 "reset on")
         cfg = self.config.with_options(options)
         for i in lanes:
             self._lane_cfg[i] = cfg
@@ -156,8 +162,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._lane_cfg[i] = self.config
         self._batch.reset_lane(i, self._rngs[i], self._lane_cfg[i])
         self._steps[i] = 0
-        if i == 0:
-            self._trace0.clear()
+        self._traces[i].clear()
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
@@ -174,7 +179,9 @@ class LSDiffCornerVectorEnv(VectorEnv):
         b.step(self._rngs if (b.noise_std > 0).any() else None)
         self._steps[~restarting] += 1
         if self.render_mode is not None:
-            self._trace0.append((b.vehicle.S[0, S_X], b.vehicle.S[0, S_Y]))
+            for trace, (x, y) in zip(self._traces, b.vehicle.S[:, [S_X, S_Y]].tolist(),
+                                     strict=True):
+                trace.append((x, y))
         rewards = np.where(restarting, 0.0, b.rew)
         terminated = (b.outcome != 0) & ~restarting
         # as gymnasium's TimeLimit: truncated at the limit even if also terminated
@@ -212,7 +219,6 @@ class LSDiffCornerVectorEnv(VectorEnv):
             out[k] = np.zeros(n)
         for i in np.flatnonzero(done):
             if timed_out[i]:
-                b.running_summary(int(i))
                 b.outcome[i] = TIMEOUT
             fi = b.final_info(int(i))
             for k in FINAL_INFO_KEYS:
@@ -222,26 +228,34 @@ class LSDiffCornerVectorEnv(VectorEnv):
         return out
 
     # ------------------------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        """Lane 0 as an RGB image (render_mode "rgb_array"), with its trace."""
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """Every lane as an RGB image with its trace (render_mode "rgb_array"), a tuple of
+        ``num_envs`` frames as Gymnasium's vector wrappers expect (``RecordVideo`` tiles
+        them)."""
         if self.render_mode is None:
             return None
         from .render import Renderer
 
-        sc = self._batch.scenarios[0]
-        if sc is None:
+        if not self._reset_once:
             raise gym.error.ResetNeeded("call reset() before render()")
-        if self._renderer is None or self._drawn is not sc:  # a new episode: a new road
-            if self._renderer is not None:
-                self._renderer.close()
-            self._renderer = Renderer(scene.track_drawing(self._batch, 0))
-            self._drawn = sc
-        return self._renderer.draw(scene.frame(self._batch, 0, self._trace0))
+        frames = []
+        for i, sc in enumerate(self._batch.scenarios):
+            if self._renderers[i] is None or self._drawn[i] is not sc:  # a new road
+                self._close_renderer(i)
+                self._renderers[i] = Renderer(scene.track_drawing(self._batch, i))
+                self._drawn[i] = sc
+            frames.append(self._renderers[i].draw(scene.frame(self._batch, i,
+                                                              self._traces[i])))
+        return tuple(frames)
+
+    def _close_renderer(self, i: int) -> None:
+        if self._renderers[i] is not None:
+            self._renderers[i].close()
+            self._renderers[i] = None
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        for i in range(self.num_envs):
+            self._close_renderer(i)
 
 
 _P = inspect.Parameter

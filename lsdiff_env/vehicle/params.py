@@ -296,6 +296,8 @@ class TyreParams:
     def __post_init__(self) -> None:
         model = self.model
         try:
+            if isinstance(model, bool):  # TyreModel(True) would be model 1
+                raise ValueError
             model = TyreModel[model.upper()] if isinstance(model, str) else TyreModel(model)
         except (KeyError, ValueError):
             raise ValueError(f"TyreParams.model = {self.model!r} is invalid: expected one of "

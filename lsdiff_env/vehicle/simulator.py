@@ -211,7 +211,8 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
     ----------
     params : the vehicle.
     inputs : ``inputs(t) -> Inputs``, called once per control interval (zero-order hold).
-    t_end : simulated time, s (its telemetry must fit in :data:`MAX_TELEMETRY_BYTES`).
+    t_end : simulated time, s, rounded up to whole physics steps (one telemetry row per
+        step; it must fit in :data:`MAX_TELEMETRY_BYTES`).
     dt : physics step, s, 1e-4..1e-2.
     control_dt : input hold interval, s (a whole number of physics steps, at most 1 s).
     initial_speed : straight-line start speed, m/s, 0..150 (wheels rolling, differential
@@ -248,8 +249,9 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
     car.reset_car(0, initial_speed, gear)
     car.C[0, C_MU11:C_MU22 + 1] = mu_wheels
     ke0 = kinetic_energy(params, car.S[0], gear)
-    n_ctrl = math.ceil(t_end / control_dt - 1e-9)
-    rows = np.zeros((1, n_ctrl * n_sub, NT))
+    n_steps = math.ceil(t_end / dt - 1e-9)  # the last control interval may be cut short
+    n_ctrl = math.ceil(n_steps / n_sub)
+    rows = np.zeros((1, n_steps, NT))
     for j in range(n_ctrl):
         t = j * control_dt
         inp = inputs(t)
@@ -262,7 +264,8 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
         car.C[0, C_THROTTLE] = inp.throttle
         car.C[0, C_MB11:C_MB22 + 1] = inp.brake
         car.C[0, C_PCMD] = inp.p
-        car.advance(n_sub, rows[:, j * n_sub:(j + 1) * n_sub])
+        block = rows[:, j * n_sub:(j + 1) * n_sub]
+        car.advance(block.shape[1], block)
         if not car.state_is_finite()[0]:
             raise FloatingPointError(
                 f"the simulation became non-finite at t = {t + control_dt:.3f} s; "
