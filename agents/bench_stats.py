@@ -126,9 +126,11 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
 
     The gain over the rule is the paired difference (:func:`paired_difference`) against
     the best rule's own episodes when every id's ``best_rule`` is a controller of this
-    run (``"interval": "paired"``), else the controller's mean score minus the file's
-    ``best_rule_score`` with the controller's t-interval (``"unpaired"``). Over the suite,
-    gains and headroom are means over the ids' episodes (every id has the same count).
+    run (``"interval": "paired"``), and the headroom is the oracle's score over those same
+    episodes; else the gain is the controller's mean score minus the file's
+    ``best_rule_score`` with the controller's t-interval, and the headroom the oracle's
+    over that score (``"unpaired"``). Over the suite, gains and headroom are means over
+    the ids' episodes (every id has the same count).
     """
     rule_run = {e: oracle[e]["best_rule"] in controllers for e in env_ids}
     for e in env_ids:
@@ -145,20 +147,21 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
                         oracle[e]["best_rule_score"])
 
     def share(name: str, ids: Sequence[str]) -> dict[str, Any]:
-        room = float(np.mean([oracle[e]["oracle_score"] - oracle[e]["best_rule_score"]
-                              for e in ids]))
         mine = _scores(episodes, name, ids)
         if all(rule_run[e] for e in ids):
             rule = np.concatenate([_scores(episodes, oracle[e]["best_rule"], [e]) for e in ids])
             d = paired_difference(mine, rule, DIRECTION["score"])
             gain, interval = {"mean": d["mean_diff"], "ci95": d["ci95"]}, "paired"
-        else:
-            rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
-            ci = mean_ci(mine)
-            gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
-                    "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
-            interval = "unpaired"
-        return {**headroom_share(gain, room), "interval": interval}
+            # the room over the same rule episodes as the gain (the file's rule score can
+            # differ: headroom.py tunes the threshold rules itself)
+            room = float(np.mean([oracle[e]["oracle_score"] for e in ids]) - np.mean(rule))
+            return {**headroom_share(gain, room), "interval": interval}
+        rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
+        room = float(np.mean([oracle[e]["oracle_score"] for e in ids])) - rule_mean
+        ci = mean_ci(mine)
+        gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
+                "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
+        return {**headroom_share(gain, room), "interval": "unpaired"}
 
     return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}
             for name in controllers}

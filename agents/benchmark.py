@@ -32,7 +32,8 @@ Statistics (all deterministic, :mod:`agents.bench_stats`):
   controller captures, ``(controller - best rule) / (oracle - best rule)`` on the mean
   score, per id and over the suite (the mean over ids); its interval is that of the gain
   ``controller - best rule`` (paired per episode when the best rule is one of the
-  controllers run, see :func:`agents.bench_stats.headroom`) over the headroom taken as fixed.
+  controllers run, the headroom then taken over the same rule episodes, see
+  :func:`agents.bench_stats.headroom`) over the headroom taken as fixed.
 
 Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``,
 identical for the same arguments (NaN written as ``null``)::
@@ -294,7 +295,7 @@ def markdown_tables(results: Mapping[str, Any]) -> str:
                   "| controller | " + " | ".join(env_ids) + " |",
                   "|---" * (len(env_ids) + 1) + "|",
                   "| (oracle - rule, m/s) | " + " | ".join(
-                      _num(head["oracle"][e]["oracle_score"] - head["oracle"][e]["best_rule_score"])
+                      _num(head["controllers"][names[0]]["by_env"][e]["headroom"])
                       for e in env_ids) + " |"]
         for c in names:
             shares = head["controllers"][c]["by_env"]

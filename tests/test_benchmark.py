@@ -202,8 +202,10 @@ def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     h = first["headroom"]["controllers"]["passive"]["by_env"]["LSDiffCorner-v0"]
     env = first["by_env"]["LSDiffCorner-v0"]
     gain = env["passive"]["score"]["mean"] - env["open"]["score"]["mean"]
-    assert h["interval"] == "paired" and h["headroom"] == 20.0
-    assert h["share"] == pytest.approx(gain / 20.0)
+    # the room over the same rule episodes as the gain, not the file's 20 m/s
+    room = 40.0 - env["open"]["score"]["mean"]
+    assert h["interval"] == "paired" and h["headroom"] == pytest.approx(room)
+    assert h["share"] == pytest.approx(gain / room)
     assert first["headroom"]["controllers"]["passive"]["suite"]["share"] == pytest.approx(
         h["share"])
     # a best rule that was not run: the controller's mean against the file's rule score
