@@ -102,7 +102,7 @@ def test_chi_closed_form_1_49() -> None:
     fa = 0.5 * a.rho * a.S * a.cx * u * u
     chi = (-m * v * r + COEF["Cm"] * c.ay * r / u + 2 * COEF["C1"] * c.alpha1 * c.delta + fa)
     chi /= 2 * COEF["C2"]
-    np.testing.assert_allclose(c.chi, chi, rtol=0.02)
+    np.testing.assert_allclose(c.chi, chi, rtol=4e-3)  # agrees to 8e-4
 
 
 def test_mz2_closed_form_1_46() -> None:
@@ -110,7 +110,7 @@ def test_mz2_closed_form_1_46() -> None:
     u = 15.0
     c = handling_curve(P, "speed", u, np.array([0.5, 1.5, 2.5]), tyres="linear")
     np.testing.assert_allclose(c.Mz2, (COEF["A"] / u**2 + COEF["Cm"] * c.chi) * c.ay,
-                               rtol=0.02)
+                               rtol=3e-3)  # agrees to 5e-4
 
 
 @pytest.mark.parametrize("u", [10.0, 25.0, 40.0])

@@ -81,7 +81,7 @@ def test_open_and_locked_differ() -> None:
     op = handling_curve(P, "speed", u, ay, tyres="linear", differential="open")
     np.testing.assert_allclose(op.Mz2, 0.0, atol=1e-6)
     np.testing.assert_allclose(lk.H - op.H, (F / u**2 + linear_coefficients(P)["G"] * lk.chi)
-                               * ay, rtol=0.02)
+                               * ay, rtol=3e-3)  # agrees to 6e-4
 
 
 def test_nonlinear_shares_constant_speed_asymptote() -> None:

@@ -59,8 +59,9 @@ def test_w_matches_grid_differences() -> None:
     assert surf.valid.all()
     da, ds = np.gradient(surf.H, ay, s)
     inner = (slice(1, -1), slice(1, -1))
-    np.testing.assert_allclose(surf.w[..., 0][inner], da[inner], rtol=0.01)
-    np.testing.assert_allclose(surf.w[..., 1][inner], ds[inner], rtol=0.01)
+    # central differences on this grid agree to 2e-4: 1e-3 leaves room, not regressions
+    np.testing.assert_allclose(surf.w[..., 0][inner], da[inner], rtol=1e-3)
+    np.testing.assert_allclose(surf.w[..., 1][inner], ds[inner], rtol=1e-3)
 
 
 def test_linear_tyres_w_is_kr_and_f_over_l() -> None:
@@ -69,8 +70,8 @@ def test_linear_tyres_w_is_kr_and_f_over_l() -> None:
     coef = linear_coefficients(P)
     surf = handling_surface(P, [0.05, 0.5], [0.02, 0.1], tyres="linear")
     assert surf.valid.all()
-    np.testing.assert_allclose(surf.w[..., 1], coef["F"] / L, rtol=0.03)
-    np.testing.assert_allclose(surf.w[..., 0], coef["K0"], rtol=0.05)
+    np.testing.assert_allclose(surf.w[..., 1], coef["F"] / L, rtol=3e-3)  # off by 5e-4
+    np.testing.assert_allclose(surf.w[..., 0], coef["K0"], rtol=0.02)  # off by 0.7 %: chi
 
 
 def test_open_differential_w_has_no_s_component() -> None:

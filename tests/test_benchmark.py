@@ -90,6 +90,14 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     # episodes: every controller on the same (id, seed) pairs, score from episode_score
     eps = res["episodes"]
     assert len(eps) == len(names) * len(env_ids) * len(seeds)
+    # the summary's interval by hand: Student t over the episodes' scores
+    from scipy import stats
+
+    x = np.array([e["score"] for e in eps if e["controller"] == "locked"])
+    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    assert res["summary"]["locked"]["score"]["mean"] == pytest.approx(x.mean())
+    assert res["summary"]["locked"]["score"]["ci95"] == pytest.approx(
+        [x.mean() - half, x.mean() + half])
     for name in names:
         assert [(e["env_id"], e["seed"]) for e in eps if e["controller"] == name] == [
             (env_id, seed) for env_id in env_ids for seed in seeds]

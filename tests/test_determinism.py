@@ -52,14 +52,18 @@ def test_same_seed_same_episode_in_a_spawned_process():
     assert episode_digest(8) != here
 
 
-@pytest.mark.parametrize("n_threads", ["1", "auto"])
+@pytest.mark.parametrize("n_threads", ["1", "2", "auto"])
 def test_parallel_vector_lanes_equal_single_envs(n_threads, monkeypatch):
-    """N >= PARALLEL_MIN_CARS lanes (parallel kernel when it is faster) against single envs,
-    for a few lanes, across autoresets."""
+    """N >= PARALLEL_MIN_CARS lanes (serial, parallel forced on 2 threads, and the
+    measured choice) against single envs, for a few lanes, across autoresets."""
+    if n_threads == "2" and threads.available_threads() < 2:
+        pytest.skip("the parallel kernel needs 2 cores")
     monkeypatch.setenv(threads.ENV_VAR, n_threads)
     n, steps, seed = PARALLEL_MIN_CARS, 300, 40
     venv = gym.make_vec("LSDiffCorner-v0", num_envs=n, vectorization_mode="vector_entry_point",
                         **OPTIONS)
+    if n_threads != "auto":
+        assert venv.unwrapped.batch._kernel.threads == int(n_threads)
     vobs, _ = venv.reset(seed=seed)
     lanes = (0, n // 2, n - 1)
     singles = {i: gym.make("LSDiffCorner-v0", **OPTIONS) for i in lanes}

@@ -54,12 +54,13 @@ def test_unlocked_axle_does_not_relock_while_the_speeds_part():
     assert tel.mode_switches == 3
 
 
-def test_batched_lanes_equal_single_cars_bit_for_bit():
-    n = PARALLEL_MIN_CARS + 8  # the parallel kernel
+def test_batched_lanes_equal_single_cars_bit_for_bit(parallel_kernels):
+    n = PARALLEL_MIN_CARS + 8  # the parallel kernel, forced on 2 threads
     rng = np.random.default_rng(3)
     steer, throttle = rng.uniform(-0.05, 0.05, n), rng.uniform(0, 1, n)
     p = rng.uniform(0, F1.differential.p_max * 0.01, n)
     batch = VehicleBatch(F1, n)
+    assert batch._advance.threads == parallel_kernels
     for i in range(n):
         batch.reset_car(i, 25.0, 3)
     batch.C[:, C_STEER], batch.C[:, C_THROTTLE], batch.C[:, C_PCMD] = steer, throttle, p

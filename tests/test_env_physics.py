@@ -128,19 +128,19 @@ def test_driver_goes_through_the_phases_in_order_and_brakes_before_the_corner():
 
 
 def test_driver_does_not_see_the_clutch_command():
-    # the driver's inputs hold no trace of the differential: command, applied force,
-    # clutch torque and mode may all change without changing what the driver does
+    # the driver's inputs hold no trace of the differential: command, applied force and
+    # clutch torque may all change without changing what the driver does (the
+    # differential's mode is not among driver_update's arguments)
     env = gym.make("LSDiffCorner-v0").unwrapped
     env.reset(seed=2)
     for _ in range(200):
         env.step(np.zeros(1, np.float32))
     b = env.batch
     outs = []
-    for p, tf, mode in ((0.0, 0.0, 0), (1.0e4, 350.0, 2)):
+    for p, tf in ((0.0, 0.0), (1.0e4, 350.0)):
         P, S, C = b.vehicle.P[0].copy(), b.vehicle.S[0].copy(), b.vehicle.C[0].copy()
         D, gear = b.D[0].copy(), b.vehicle.gear.copy()
         C[C_PCMD], S[S_PACT], S[S_TF] = p, p, tf
-        b.vehicle.mode[0] = mode
         driver_update(P, S, C, gear, 0, b.TR[0], b.NPTS[0], b.Q[0], D)
         outs.append((C[C_STEER], C[C_THROTTLE], C[C_MB11], gear[0], D[D_S], D[D_PHASE]))
     assert outs[0] == outs[1]

@@ -160,11 +160,13 @@ def test_sb3_adapter_terminal_observation_and_ppo():
     model.learn(64)
 
 
-def test_parallel_kernel_lanes_equal_single_envs():
-    """N >= 32 runs the prange kernel: still bit for bit equal to single envs."""
+def test_parallel_kernel_lanes_equal_single_envs(parallel_kernels):
+    """N >= 32 runs the prange kernel (forced on 2 threads): still bit for bit equal to
+    single envs."""
     n, steps = 32, 120
     acts = _actions(steps, n, seed=1)
     venv = LSDiffCornerVectorEnv(num_envs=n, **VARIANTS["LSDiffCorner-v0"])  # the mix
+    assert venv.batch._kernel.threads == parallel_kernels
     vobs, _ = venv.reset(seed=0)
     singles = [gym.make("LSDiffCorner-v0") for _ in range(n)]
     sobs = np.array([e.reset(seed=i)[0] for i, e in enumerate(singles)])

@@ -16,7 +16,7 @@ import lsdiff_env
 from lsdiff_env.envs.corner import LSDiffCornerEnv
 
 STEPS = 150  # control steps per example: past the braking point of most scenarios (3 s)
-FUZZ = settings(max_examples=25, deadline=None, derandomize=True,
+FUZZ = settings(max_examples=25, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow])
 SCALE = st.floats(0.9, 1.1)
 

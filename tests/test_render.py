@@ -214,6 +214,7 @@ def test_without_font_draws_no_text(monkeypatch):
     r = Renderer(corner_drawing(), W, H)
     img = r.draw(make_frame(hud={"speed": "1 m/s"}))
     assert img.shape == (H, W, 3)
+    np.testing.assert_array_equal(img, r.draw(make_frame(hud={})))  # the HUD drew nothing
     r.close()
 
 

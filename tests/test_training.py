@@ -35,7 +35,6 @@ from agents.training import (  # noqa: E402
     train,
 )
 from lsdiff_env.envs import OBS_NAMES  # noqa: E402
-from lsdiff_env.vehicle.threads import ENV_VAR  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
@@ -220,7 +219,8 @@ def _wait_for_checkpoint(proc: subprocess.Popen, out: Path, steps: int,
     pytest.fail(f"no checkpoint at {steps} steps within {timeout} s")
 
 
-def test_resume_after_sigkill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_resume_after_sigkill(tmp_path: Path) -> None:
+    """(The resume sets this process' thread settings: conftest.py puts them back.)"""
     out, freq = tmp_path / "run", 256
     proc = _start(["--timesteps", "1000000", "--out", str(out), "--checkpoint-freq", str(freq),
                    "--eval-freq", "0", "--env-threads", "1", *TINY])
@@ -230,7 +230,8 @@ def test_resume_after_sigkill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
     assert proc.returncode == -signal.SIGKILL
     state = json.loads((out / "checkpoints" / "latest.json").read_text())
     kept = sorted((out / "checkpoints").glob("step_*"))
-    assert kept[-1].name == state["checkpoint"]
+    # a kill between a checkpoint's rename and latest.json's update leaves it unnamed
+    assert state["checkpoint"] in [p.name for p in kept[-2:]]
     steps = [int(p.name.split("_")[1]) for p in kept]
     assert all(0 < b - a <= freq for a, b in zip(steps, steps[1:], strict=False))
     for ckpt in kept:  # complete and valid, whatever moment the kill hit
@@ -238,7 +239,6 @@ def test_resume_after_sigkill(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
         assert json.loads((ckpt / "state.json").read_text())["num_timesteps"] == int(
             ckpt.name.split("_")[1])
     start = state["num_timesteps"]
-    monkeypatch.delenv(ENV_VAR, raising=False)  # the resume sets it in this process
     assert train_cli.main(["--resume", str(out), "--timesteps", str(start + 256),
                            "--no-progress", "--no-tensorboard"]) == 0
     info = json.loads((out / "training.json").read_text())
@@ -321,8 +321,11 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_the_write() -> None:
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
         # a process that ignores SIGINT (nohup, a background job) goes on ignoring it
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        with _ctrl_c_held():
-            os.kill(os.getpid(), signal.SIGINT)
+        try:
+            with _ctrl_c_held():
+                os.kill(os.getpid(), signal.SIGINT)
+        except KeyboardInterrupt:  # would end the whole pytest session, not fail this test
+            pytest.fail("an ignored SIGINT raised KeyboardInterrupt after the write")
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, outer)

@@ -1,0 +1,38 @@
+"""Fixtures shared by the test modules: thread settings that no test leaks to the next."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterator
+
+import pytest
+
+from lsdiff_env.vehicle.threads import ENV_VAR, available_threads
+
+
+@pytest.fixture(autouse=True)
+def _restore_thread_settings() -> Iterator[None]:
+    """Put ``LSDIFF_NUM_THREADS`` and torch's thread count back after every test: an
+    in-process training run sets both (``agents.training.configure_threads``)."""
+    saved_env = os.environ.get(ENV_VAR)
+    torch = sys.modules.get("torch")
+    saved_torch = torch.get_num_threads() if torch is not None else None
+    yield
+    if saved_env is None:
+        os.environ.pop(ENV_VAR, None)
+    else:
+        os.environ[ENV_VAR] = saved_env
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(saved_torch or os.cpu_count() or 1)
+
+
+@pytest.fixture
+def parallel_kernels(monkeypatch: pytest.MonkeyPatch) -> int:
+    """Batches built in the test run their parallel kernels on 2 threads (skipped where
+    the process has one core); returns the thread count."""
+    if available_threads() < 2:
+        pytest.skip("the parallel kernels need 2 cores")
+    monkeypatch.setenv(ENV_VAR, "2")
+    return 2
