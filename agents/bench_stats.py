@@ -148,20 +148,19 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
 
     def share(name: str, ids: Sequence[str]) -> dict[str, Any]:
         mine = _scores(episodes, name, ids)
-        if all(rule_run[e] for e in ids):
+        paired = all(rule_run[e] for e in ids)
+        if paired:
             rule = np.concatenate([_scores(episodes, oracle[e]["best_rule"], [e]) for e in ids])
             d = paired_difference(mine, rule, DIRECTION["score"])
-            gain, interval = {"mean": d["mean_diff"], "ci95": d["ci95"]}, "paired"
-            # the room over the same rule episodes as the gain (the file's rule score can
-            # differ: headroom.py tunes the threshold rules itself)
-            room = float(np.mean([oracle[e]["oracle_score"] for e in ids]) - np.mean(rule))
-            return {**headroom_share(gain, room), "interval": interval}
-        rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
+            gain = {"mean": d["mean_diff"], "ci95": d["ci95"]}
+            rule_mean = float(np.mean(rule))  # the room over the gain's own rule episodes
+        else:
+            rule_mean = float(np.mean([oracle[e]["best_rule_score"] for e in ids]))
+            ci = mean_ci(mine)
+            gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
+                    "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
         room = float(np.mean([oracle[e]["oracle_score"] for e in ids])) - rule_mean
-        ci = mean_ci(mine)
-        gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
-                "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
-        return {**headroom_share(gain, room), "interval": "unpaired"}
+        return {**headroom_share(gain, room), "interval": "paired" if paired else "unpaired"}
 
     return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}
             for name in controllers}
