@@ -147,6 +147,10 @@ class PPOController(Controller):
     device : torch device for the policy (``"cpu"``, ``"cuda"``, ``"auto"``).
     env_id : the scenario whose calibration a residual model's base controller gets (the
         benchmark passes each id's); a plain model ignores it.
+    threads : torch threads for the policy's forward pass (``torch.set_num_threads``
+        while it runs, restored after; ``None``: leave torch's setting alone). The MLP is
+        far too small to gain from threads, and on a busy machine torch's default of one
+        per core made each forward pass 15 times slower (0.59 against 0.039 ms).
 
     Raises
     ------
@@ -157,8 +161,14 @@ class PPOController(Controller):
     name = "ppo"
 
     def __init__(self, path: str | Path | None = None, device: str = "cpu",
-                 env_id: str | None = None) -> None:
+                 env_id: str | None = None, threads: int | None = 1) -> None:
         from stable_baselines3 import PPO
+
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                    or threads < 1):
+            raise ValueError(f"ppo: threads = {threads!r}: expected a thread count >= 1 or None "
+                             f"(torch's own setting)")
+        self.threads = threads
 
         shipped = path is None
         self.path = check_model_dir(PRETRAINED_DIR if shipped else Path(path),
@@ -208,15 +218,26 @@ class PPOController(Controller):
         self._deterministic = bool(deterministic)
         return super().predict(observation, state, episode_start, deterministic)
 
-    def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
-        if self.base is None:
+    def _policy(self, obs: np.ndarray) -> np.ndarray:
+        """The policy's action for raw observations ``(n, n_obs)``, on ``threads`` torch
+        threads."""
+        import torch
+
+        before = torch.get_num_threads()
+        if self.threads is not None:
+            torch.set_num_threads(self.threads)
+        try:
             action, _ = self.model.predict(self.normalize(obs),
                                            deterministic=self._deterministic)
-            return np.asarray(action, dtype=np.float32), state
+        finally:
+            torch.set_num_threads(before)
+        return np.asarray(action, dtype=np.float32)
+
+    def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
+        if self.base is None:
+            return self._policy(obs), state
         base_action, state = self.base.act(obs, state)
-        residual, _ = self.model.predict(self.normalize(augment(obs, base_action)),
-                                         deterministic=self._deterministic)
-        return combine(base_action, residual), state
+        return combine(base_action, self._policy(augment(obs, base_action))), state
 
 
 __all__ = ["MANIFEST_FILE", "MODEL_FILE", "MODEL_FILES", "PRETRAINED_DIR", "VECNORM_FILE",

@@ -106,6 +106,26 @@ def test_controller_normalises_as_in_training(run_dir: Path) -> None:
         ctrl.predict(np.zeros(N_OBS + 1))
 
 
+def test_controller_runs_the_policy_on_its_own_thread_count(run_dir: Path) -> None:
+    import torch
+
+    obs = np.random.default_rng(1).normal(size=(5, N_OBS))
+    torch.set_num_threads(2)  # as torch's default on 2 cores (conftest restores it)
+    before = torch.get_num_threads()
+    seen: list[int] = []
+    ctrl = PPOController(run_dir)  # threads = 1 by default
+    inner = ctrl.model.policy._predict  # what stable-baselines3's predict runs under no_grad
+    ctrl.model.policy._predict = lambda *a, **k: (seen.append(torch.get_num_threads()),
+                                                   inner(*a, **k))[1]
+    action, _ = ctrl.predict(obs)
+    assert seen == [1] and torch.get_num_threads() == before  # set for the call, restored
+    untouched = PPOController(run_dir, threads=None)
+    np.testing.assert_array_equal(untouched.predict(obs)[0], action)
+    for bad in (0, -2, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="threads"):
+            PPOController(run_dir, threads=bad)
+
+
 def test_controller_refuses_bad_directories(run_dir: Path, tmp_path: Path) -> None:
     with pytest.raises(ModelDirError, match="does not exist"):
         PPOController(tmp_path / "nowhere")
