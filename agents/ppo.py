@@ -1,7 +1,7 @@
 """The PPO controller: a trained stable-baselines3 policy behind the :class:`Controller` API.
 
 A *model directory* (what :func:`agents.training.train` writes and
-:func:`agents.training.publish` copies into ``agents/pretrained/``) holds
+:func:`agents.publish.publish` copies into ``agents/pretrained/``) holds
 
 * ``model.zip``: the stable-baselines3 PPO model;
 * ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with (the

@@ -7,9 +7,11 @@ wrapped in ``VecMonitor`` and ``VecNormalize`` (observations, and rewards if the
 ``TrainConfig.residual`` trains a residual policy over a rule-based controller
 (:mod:`agents.residual`; the model directory's manifest records the base, which
 :class:`agents.ppo.PPOController` then runs underneath). Hyperparameters come from a
-YAML file in rl-zoo3's format (:data:`DEFAULT_HYPERPARAMS`, keyed by env id), which
-``python -m rl_zoo3.train --algo ppo --env ID --gym-packages lsdiff_env --conf-file
-agents/hyperparams/ppo.yml`` reads too.
+YAML file in rl-zoo3's format (:mod:`agents.zoo_config`: :data:`DEFAULT_HYPERPARAMS`,
+keyed by env id), which ``python -m rl_zoo3.train --algo ppo --env ID --gym-packages
+lsdiff_env --conf-file agents/hyperparams/ppo.yml`` reads too. The run directory's files
+are written by :mod:`agents.run_files`, each atomically; :func:`agents.publish.publish`
+ships a finished run as the pretrained model.
 
 The output directory ``DIR``::
 
@@ -50,54 +52,43 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import inspect
 import json
 import logging
 import os
 import platform
-import shlex
-import shutil
-import signal
-import threading
 import time
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
-from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from lsdiff_env.score import episode_score
 
-from .ppo import (
-    MANIFEST_FILE,
-    MODEL_FILE,
-    PRETRAINED_DIR,
-    VECNORM_FILE,
-    check_model_dir,
-    write_manifest,
+from .ppo import MODEL_FILE, VECNORM_FILE
+from .publish import publish
+from .run_files import (
+    CHECKPOINTS,
+    EVALUATIONS_FILE,
+    LATEST,
+    TRAINING_JSON,
+    ctrl_c_held,
+    latest_checkpoint,
+    plot_learning_curve,
+    read_evaluations,
+    read_json,
+    replace_json,
+    save_checkpoint,
+    save_model_files,
 )
 from .suite import PPO_EVAL_SEED_BASE, SUITE_IDS
 from .vec_env import make_suite_vec_env
+from .zoo_config import DEFAULT_HYPERPARAMS, load_hyperparams, split_hyperparams
 
 logger = logging.getLogger(__name__)
 
-#: the hyperparameter file shipped with the package (rl-zoo3 format)
-DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
-TRAINING_JSON = "training.json"
-EVALUATIONS_FILE = "evaluations.jsonl"
-CURVE_FILE = "learning_curve.png"
-CHECKPOINTS = "checkpoints"
-LATEST = "latest.json"
-#: checkpoints kept on disk (the newest ones)
-KEEP_CHECKPOINTS = 2
-#: rl-zoo3 keys that are not PPO constructor arguments
-_ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs"}
 #: checkpoint, evaluation and thread settings of a new run that does not set them (a
 #: thread count of 0 is the library's own default: torch's one per core, the env's ``auto``)
 RUN_DEFAULTS: dict[str, int] = {"checkpoint_freq": 50_000, "eval_freq": 25_000,
@@ -210,84 +201,6 @@ class TrainConfig:
                              f"continues in its own directory; omit out or make it the same")
 
 
-# ---------------------------------------------------------------- hyperparameters (YAML)
-
-def load_hyperparams(config_file: Path, env_id: str) -> dict[str, Any]:
-    """The entry for ``env_id`` of an rl-zoo3-format YAML file (or its ``default``)."""
-    config_file = Path(config_file)
-    if not config_file.is_file():
-        raise ValueError(f"hyperparameter file {config_file} does not exist (default: "
-                         f"{DEFAULT_HYPERPARAMS})")
-    entries = yaml.safe_load(config_file.read_text()) or {}
-    if not isinstance(entries, Mapping):
-        raise ValueError(f"{config_file}: expected a mapping of env id -> hyperparameters")
-    if env_id in entries:
-        return dict(entries[env_id])
-    if "default" in entries:
-        return dict(entries["default"])
-    raise ValueError(f"{config_file} has no entry for {env_id!r} (entries: "
-                     f"{', '.join(map(str, entries))}); add one or pass another --env")
-
-
-def _schedule(key: str, value: Any) -> Any:
-    """rl-zoo3's schedule strings: ``"lin_3e-4"`` decays linearly from 3e-4 to 0; a number
-    YAML 1.1 reads as a string (``3e-5``, which has no dot) is that number."""
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            pass
-        kind, _, start = value.partition("_")
-        if kind != "lin":
-            raise ValueError(f"{key} = {value!r}: expected a number or 'lin_<start>'")
-        return LinearSchedule(float(start), 0.0, 1.0)
-    return value
-
-
-def split_hyperparams(hp: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Split an rl-zoo3 entry into ``(zoo, ppo_kwargs)``.
-
-    ``zoo`` holds ``n_envs``, ``n_timesteps``, ``policy``, ``env_kwargs`` and
-    ``normalize_kwargs`` (``VecNormalize`` arguments, ``None`` if not normalised; as in
-    rl-zoo3 its ``gamma`` is the algorithm's); ``ppo_kwargs`` go to ``PPO(...)``.
-    """
-    hp = dict(hp)
-    normalize = hp.get("normalize", False)
-    if isinstance(normalize, bool):
-        normalize_kwargs = {} if normalize else None
-    elif isinstance(normalize, Mapping):
-        normalize_kwargs = dict(normalize)
-    else:
-        raise ValueError(f"normalize = {normalize!r}: write it as true/false or a YAML mapping "
-                         f"such as {{norm_obs: true, norm_reward: false}}")
-    if normalize_kwargs is not None and "gamma" in hp:
-        normalize_kwargs["gamma"] = hp["gamma"]
-    env_kwargs = hp.get("env_kwargs") or {}
-    if not isinstance(env_kwargs, Mapping):
-        raise ValueError(f"env_kwargs = {env_kwargs!r}: expected a YAML mapping")
-    zoo = {"n_envs": int(hp.get("n_envs", 1)), "n_timesteps": int(float(hp.get("n_timesteps", 0))),
-           "policy": hp.get("policy", "MlpPolicy"), "env_kwargs": dict(env_kwargs),
-           "normalize_kwargs": normalize_kwargs}
-    ppo_kwargs = {k: v for k, v in hp.items() if k not in _ZOO_KEYS}
-    allowed = set(inspect.signature(PPO.__init__).parameters) - {"self", "policy", "env"}
-    unknown = sorted(set(ppo_kwargs) - allowed)
-    if unknown:
-        raise ValueError(f"unknown hyperparameter(s) {', '.join(unknown)}: expected rl-zoo3 keys "
-                         f"({', '.join(sorted(_ZOO_KEYS))}) or PPO arguments")
-    if isinstance(ppo_kwargs.get("policy_kwargs"), str):
-        raise ValueError("policy_kwargs is a string: write it as a YAML mapping, e.g. "
-                         "{net_arch: [64, 64]}")
-    glued = [str(k) for k in ppo_kwargs.get("policy_kwargs") or {} if ":" in str(k)]
-    if glued:
-        raise ValueError(f"policy_kwargs has the key(s) {', '.join(map(repr, glued))}: YAML "
-                         f"needs a space after each colon, e.g. {{net_arch: [64, 64], "
-                         f"log_std_init: -2.0}}")
-    for key in ("learning_rate", "clip_range", "clip_range_vf"):
-        if key in ppo_kwargs:
-            ppo_kwargs[key] = _schedule(key, ppo_kwargs[key])
-    return zoo, ppo_kwargs
-
-
 # ---------------------------------------------------------------- threads, versions
 
 def configure_threads(torch_threads: int | None, env_threads: int | None) -> dict[str, Any]:
@@ -323,94 +236,6 @@ def versions() -> dict[str, str]:
         except PackageNotFoundError:
             out[package] = "not installed"
     return out
-
-
-# ---------------------------------------------------------------- atomic files
-
-def _replace_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=2, default=str)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _save_files(model: PPO, vec_normalize: VecNormalize, directory: Path,
-                base: str | None = None) -> None:
-    """Save the model and the statistics into ``directory``, each file atomically; the
-    manifest records the step count and, for a residual policy, its ``base`` controller."""
-    for name, save in ((MODEL_FILE, model.save), (VECNORM_FILE, vec_normalize.save)):
-        tmp = directory / f".{name}.tmp"
-        save(str(tmp))
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, directory / name)
-    write_manifest(directory, num_timesteps=int(model.num_timesteps),
-                   **({} if base is None else {"base": base}))
-
-
-@contextmanager
-def _ctrl_c_held() -> Iterator[None]:
-    """Hold Ctrl-C (SIGINT) while a checkpoint is written, then raise KeyboardInterrupt.
-
-    An interrupt in the middle of ``torch.save`` leaves a half-written zip and surfaces as
-    a RuntimeError from its writer, not as KeyboardInterrupt, so the run would end as a
-    failure instead of saving; held, it lands between two whole files.
-    """
-    if (threading.current_thread() is not threading.main_thread()  # handlers: main only
-            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # nohup: no Ctrl-C to hold
-        yield
-        return
-    received: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if received:
-        raise KeyboardInterrupt
-
-
-def save_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
-                    wall_time_s: float, base: str | None = None) -> Path:
-    """Write ``checkpoints/step_<N>`` (renamed into place whole) and point ``latest.json``
-    at it; keep the newest :data:`KEEP_CHECKPOINTS`. A Ctrl-C during the write is held
-    until the checkpoint is complete."""
-    with _ctrl_c_held():
-        return _write_checkpoint(Path(run_dir), model, vec_normalize, wall_time_s, base)
-
-
-def _write_checkpoint(run_dir: Path, model: PPO, vec_normalize: VecNormalize,
-                      wall_time_s: float, base: str | None) -> Path:
-    root = run_dir / CHECKPOINTS
-    root.mkdir(parents=True, exist_ok=True)
-    steps = int(model.num_timesteps)
-    final = root / f"step_{steps:012d}"
-    tmp = root / f".tmp_step_{steps:012d}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    _save_files(model, vec_normalize, tmp, base)
-    _replace_json(tmp / "state.json", {"num_timesteps": steps, "wall_time_s": wall_time_s})
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(tmp, final)
-    _replace_json(root / LATEST, {"checkpoint": final.name, "num_timesteps": steps,
-                                  "wall_time_s": wall_time_s})
-    for old in sorted(root.glob("step_*"))[:-KEEP_CHECKPOINTS]:
-        shutil.rmtree(old, ignore_errors=True)
-    return final
-
-
-def latest_checkpoint(run_dir: Path) -> tuple[Path, dict[str, Any]]:
-    """The newest complete checkpoint of a run and its ``latest.json``."""
-    latest = Path(run_dir) / CHECKPOINTS / LATEST
-    if not latest.is_file():
-        raise ValueError(f"{run_dir} has no checkpoint ({latest} missing): resume needs a run "
-                         f"of train.py that got past its first --checkpoint-freq steps")
-    state = json.loads(latest.read_text())
-    return check_model_dir(latest.parent / state["checkpoint"]), state
 
 
 # ---------------------------------------------------------------- callbacks
@@ -483,8 +308,8 @@ class ScoredEvalCallback(EvalCallback):
                 f.write(json.dumps(row) + "\n")
             if (row["mean_score"], row["mean_reward"]) > self.best_key:
                 self.best_key = (row["mean_score"], row["mean_reward"])
-                with _ctrl_c_held():
-                    _save_files(self.model, self.train_stats, self.best_dir, self.base)
+                with ctrl_c_held():
+                    save_model_files(self.model, self.train_stats, self.best_dir, self.base)
             logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %%",
                         row["timesteps"], row["mean_reward"], row["mean_score"],
                         100 * row["success_rate"])
@@ -499,56 +324,6 @@ class _WallClock:
 
     def __call__(self) -> float:
         return self.before + time.perf_counter() - self.start
-
-
-# ---------------------------------------------------------------- results
-
-def read_evaluations(run_dir: Path) -> list[dict[str, Any]]:
-    """The rows of ``evaluations.jsonl`` (empty if the run never evaluated)."""
-    path = Path(run_dir) / EVALUATIONS_FILE
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
-def plot_learning_curve(run_dir: Path) -> Path | None:
-    """Draw ``learning_curve.png`` (eval return and score vs timesteps); None if no evals."""
-    rows = read_evaluations(run_dir)
-    if not rows:
-        return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    steps = np.array([r["timesteps"] for r in rows])
-    fig, (ax_r, ax_s) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 5.6))
-    mean = np.array([r["mean_reward"] for r in rows])
-    std = np.array([r["std_reward"] for r in rows])
-    ax_r.plot(steps, mean, marker="o", ms=3, label="mean")
-    ax_r.fill_between(steps, mean - std, mean + std, alpha=0.25,
-                      label=f"± 1 std over {rows[-1]['episodes']} episodes")
-    ax_r.legend(loc="lower right")
-    ax_r.set_ylabel("eval mean return")
-    ax_s.plot(steps, [r["mean_score"] for r in rows], marker="o", ms=3, color="C1")
-    ax_s.set_ylabel("eval mean score (m/s)")
-    ax_s.set_xlabel("environment steps")
-    for ax in (ax_r, ax_s):
-        ax.grid(alpha=0.3)
-    info = _read_json(Path(run_dir) / TRAINING_JSON)
-    envs = info.get("envs") or [info.get("env_id", "")]
-    where = envs[0] if len(envs) == 1 else f"{len(envs)} scenarios"
-    base = f", residual over {info['residual']}" if info.get("residual") else ""
-    ax_r.set_title(f"PPO on {where}{base}")
-    fig.tight_layout()
-    path = Path(run_dir) / CURVE_FILE
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 # ---------------------------------------------------------------- train
@@ -637,7 +412,7 @@ def train(config: TrainConfig) -> Path:
     if config.resume is not None:
         _refuse_changes_on_resume(config)
         run_dir = Path(config.resume).resolve()
-        stored = _read_json(run_dir / TRAINING_JSON).get("config")
+        stored = read_json(run_dir / TRAINING_JSON).get("config")
         if not stored:
             raise ValueError(f"{run_dir / TRAINING_JSON} missing: {run_dir} is not a train.py "
                              f"run directory")
@@ -688,11 +463,11 @@ def train(config: TrainConfig) -> Path:
                    "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
                    "hyperparams": hp, **settings,
                    "eval_seed_base": PPO_EVAL_SEED_BASE}}
-    previous = _read_json(run_dir / TRAINING_JSON)
+    previous = read_json(run_dir / TRAINING_JSON)
     record["history"] = previous.get("history", []) + ([{
         k: previous.get(k) for k in ("command", "status", "started", "num_timesteps",
                                      "wall_time_s")}] if previous else [])
-    _replace_json(run_dir / TRAINING_JSON, record)
+    replace_json(run_dir / TRAINING_JSON, record)
     clock = _WallClock(wall_before)
 
     train_env, eval_env = _make_envs(env_ids, n_envs, seed, settings["n_eval_envs"], zoo,
@@ -734,125 +509,20 @@ def train(config: TrainConfig) -> Path:
         raise
     finally:
         # reached on success, Ctrl-C and errors alike: leave a loadable model behind
-        with _ctrl_c_held():
-            _save_files(model, train_env, run_dir, residual)
+        with ctrl_c_held():
+            save_model_files(model, train_env, run_dir, residual)
         save_checkpoint(run_dir, model, train_env, clock(), residual)
         record.update(status=status, num_timesteps=int(model.num_timesteps),
                       wall_time_s=round(clock(), 2),
                       steps_per_s=round((model.num_timesteps - (resumed_from or 0))
                                         / max(clock() - wall_before, 1e-9), 1),
                       evaluations=read_evaluations(run_dir)[-1:])
-        _replace_json(run_dir / TRAINING_JSON, record)
+        replace_json(run_dir / TRAINING_JSON, record)
         plot_learning_curve(run_dir)
         train_env.close()
         eval_env.close()
         logger.info("%s model (%d steps) saved in %s", status, model.num_timesteps, run_dir)
     return run_dir
-
-
-# ---------------------------------------------------------------- publish
-
-_README = """# The shipped PPO model
-
-`agents.make_controller("ppo")` loads `model.zip` and `vecnormalize.pkl` from this
-directory after checking them against the SHA-256 in `manifest.json`. Loading a model runs
-pickled code: load only files you trust.
-
-| | |
-|---|---|
-| environments | {envs} |
-| policy | {policy} |
-| command | {command} |
-| seed | {seed} |
-| timesteps | {num_timesteps:,} |
-| lanes (n_envs) | {n_envs} |
-| wall time | {wall_time} ({steps_per_s} steps/s) |
-| threads | {cpu_count} CPUs; torch {torch_threads}, env kernels {env_threads} |
-| device | {device} |
-| {eval_label} | {last_eval} |
-| versions | {versions} |
-| published from | `{source}` ({which} model) |
-
-![learning curve](learning_curve.png)
-
-Hyperparameters (rl-zoo3 format, as trained):
-
-```yaml
-{hyperparams}```
-
-Publish another run with `python train.py --publish DIR` (this file, the manifest and the
-model files are rewritten from `DIR/training.json`).
-"""
-
-
-def _commands(info: dict[str, Any]) -> str:
-    """The command lines of a run, first to last (a resumed run's history holds the
-    earlier attempts), as markdown code joined by "then"."""
-    lines = [h["command"] for h in info.get("history", []) if h.get("command")]
-    lines.append(info.get("command", []))
-    return ", then ".join(f"`{shlex.join(c)}`" for c in lines)
-
-
-def _shown_path(path: Path) -> str:
-    """``path`` as the published README shows it: relative to the working directory when it
-    lies under it (a run directory inside the repository), else as given."""
-    try:
-        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
-
-
-def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> Path:
-    """Copy a finished run into ``dest`` (default ``agents/pretrained/``) and record it.
-
-    Copies the model files (of ``run_dir``, or of ``run_dir/best`` with ``best=True``),
-    ``training.json`` and the learning curve, writes ``manifest.json`` (SHA-256 of the
-    model files) and ``README.md`` from ``training.json``.
-    """
-    run_dir = Path(run_dir).resolve()
-    source = check_model_dir(run_dir / "best" if best else run_dir)
-    info = _read_json(run_dir / TRAINING_JSON)
-    if not info:
-        raise ValueError(f"{run_dir / TRAINING_JSON} missing: publish the --out directory of a "
-                         f"train.py run")
-    dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    for name in (MODEL_FILE, VECNORM_FILE):
-        shutil.copyfile(source / name, dest / name)
-    shutil.copyfile(run_dir / TRAINING_JSON, dest / TRAINING_JSON)
-    if (run_dir / CURVE_FILE).is_file():
-        shutil.copyfile(run_dir / CURVE_FILE, dest / CURVE_FILE)
-    steps = _read_json(source / MANIFEST_FILE).get("num_timesteps", info.get("num_timesteps"))
-    base = info["config"].get("residual")
-    write_manifest(dest, num_timesteps=steps, env_id=info["env_id"], seed=info["seed"],
-                   **({} if base is None else {"base": base}))
-    evals = read_evaluations(run_dir) or info.get("evaluations") or [{}]
-    # the shipped model's own evaluation: the best one for --publish-best
-    last = (max(evals, key=lambda r: (r["mean_score"], r["mean_reward"]))
-            if best and evals[0] else evals[-1])
-    wall = float(info.get("wall_time_s", 0.0))
-    threads = info.get("threads", {})
-    (dest / "README.md").write_text(_README.format(
-        envs=", ".join(f"`{e}`" for e in info.get("envs") or [info["env_id"]]),
-        policy=("plain" if base is None else f"residual over `{base}` (its action plus the "
-                f"policy's; agents/residual.py)"),
-        command=_commands(info), seed=info["seed"],
-        num_timesteps=int(steps or 0), n_envs=info.get("n_envs"),
-        wall_time=str(_dt.timedelta(seconds=round(wall))), steps_per_s=info.get("steps_per_s"),
-        cpu_count=threads.get("cpu_count"), torch_threads=threads.get("torch_threads"),
-        env_threads=threads.get("env_threads"), device=info.get("device"),
-        last_eval=(f"return {last['mean_reward']:.2f}, score {last['mean_score']:.2f} m/s, "
-                   f"success {100 * last['success_rate']:.0f} % over {last['episodes']} "
-                   f"episodes at {last['timesteps']:,} steps"
-                   + (f", {_dt.timedelta(seconds=round(last['wall_time_s']))} into the run"
-                      if "wall_time_s" in last else "")) if last else "none",
-        eval_label="best evaluation" if best else "last evaluation",
-        versions=", ".join(f"{k} {v}" for k, v in info.get("versions", {}).items()
-                           if k != "platform"),
-        source=_shown_path(run_dir), which="best-evaluation" if best else "final",
-        hyperparams=yaml.safe_dump(info["config"]["hyperparams"], sort_keys=True)))
-    logger.info("published %s into %s", source, dest)
-    return dest
 
 
 __all__ = ["DEFAULT_HYPERPARAMS", "RUN_DEFAULTS", "TrainConfig", "configure_threads",

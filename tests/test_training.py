@@ -327,13 +327,13 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_the_write() -> None:
     RuntimeError; held, it is raised once the checkpoint is whole."""
     import os
 
-    from agents.training import _ctrl_c_held
+    from agents.run_files import ctrl_c_held
 
     written = []
     outer = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal
     try:
         with pytest.raises(KeyboardInterrupt):
-            with _ctrl_c_held():
+            with ctrl_c_held():
                 os.kill(os.getpid(), signal.SIGINT)
                 written.append("model")  # still reached: the signal is held
                 written.append("stats")
@@ -342,7 +342,7 @@ def test_ctrl_c_during_a_checkpoint_write_waits_for_the_write() -> None:
         # a process that ignores SIGINT (nohup, a background job) goes on ignoring it
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
-            with _ctrl_c_held():
+            with ctrl_c_held():
                 os.kill(os.getpid(), signal.SIGINT)
         except KeyboardInterrupt:  # would end the whole pytest session, not fail this test
             pytest.fail("an ignored SIGINT raised KeyboardInterrupt after the write")
