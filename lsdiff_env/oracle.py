@@ -240,7 +240,8 @@ def schedule_policy(stations: np.ndarray, knots: np.ndarray,
                     base: BaseRule | None = None) -> SharePolicy:
     """The policy of one schedule per lane: ``knots`` of shape (k,) (all lanes) or (n, k).
 
-    Share ``interp(s, stations, knots)``, or ``clip(base(obs) + interp(...), 0, 1)``.
+    Share ``interp(s, stations, knots)``, or ``base(obs) + interp(...)`` (unclipped here;
+    :class:`LaneRunner` clips every share to [0, 1] before it reaches the clutch).
     """
     stations = np.asarray(stations, dtype=np.float64)
     knots = np.atleast_2d(np.asarray(knots, dtype=np.float64))

@@ -25,6 +25,7 @@ import tomli_w
 import lsdiff_env
 from lsdiff_env import Inputs, simulate
 from lsdiff_env.analysis import (
+    SteadyStateSolver,
     handling_curve,
     handling_surface,
     handling_surfaces_uv,
@@ -34,8 +35,11 @@ from lsdiff_env.analysis import (
 )
 from lsdiff_env.analysis.cli import main as handling_main
 from lsdiff_env.envs.corner import check_action
-from lsdiff_env.scenario.driver import DriverParams
+from lsdiff_env.scenario.driver import DriverParams, grip_limit
+from lsdiff_env.scenario.track import CornerGeometry
+from lsdiff_env.vehicle.core import VehicleBatch
 from lsdiff_env.vehicle.io import load_params, params_from_dict, params_to_dict, save_params
+from lsdiff_env.vehicle.layout import NT
 
 SPORTS = lsdiff_env.get_preset("sports")
 NAN, INF = math.nan, math.inf
@@ -339,11 +343,56 @@ ANALYSIS = [
     (lambda: simulate(SPORTS, 5, 0.1), ("simulate.inputs = 5", "inputs(t) -> Inputs")),
     (lambda: understeer_gradient(np.zeros(3), "radius"), ("w", "length 2")),
     (lambda: understeer_gradient(np.zeros(2), "drift"), ("manoeuvre = 'drift'",)),
+    (lambda: steady_state(SPORTS, ay=3.0, u=-20.0), ("steady_state.u = -20.0", "> 0 m/s")),
+    (lambda: steady_state(SPORTS, ay=3.0, u=0.0), ("steady_state.u = 0.0", "> 0 m/s")),
+    (lambda: SteadyStateSolver(SPORTS, tol=NAN), ("tol = nan", "finite")),
+    (lambda: SteadyStateSolver(SPORTS, tol=0.0), ("tol = 0.0", "> 0")),
+    (lambda: SteadyStateSolver(SPORTS, mz2_loads="x"), ("mz2_loads = 'x'", "True or False")),
 ]
 
 
 @pytest.mark.parametrize(("call", "words"), ANALYSIS)
 def test_analysis_functions(call: Callable[[], Any], words: tuple[str, ...]) -> None:
+    expect(call, words)
+
+
+# --- building blocks under simulate and the env: the car batch, geometry, grip limit ------
+_CORNER = {"radius": 30.0, "turn_angle": 1.5, "direction": 1, "clothoid_share": 0.3,
+           "entry_length": 50.0, "exit_distance": 40.0, "half_width": 4.0}
+
+
+def _batch() -> VehicleBatch:
+    cars = VehicleBatch(SPORTS, 2)
+    cars.reset_car(0, 20.0, 2)
+    return cars
+
+
+BLOCKS = [
+    (lambda: _batch().advance(50, np.zeros((1, 2, NT))), ("telemetry is float64 (1, 2,",
+                                                          "shape (2, 50,")),
+    (lambda: _batch().advance(4, np.zeros((2, 4, NT), np.float32)), ("float32", "float64")),
+    (lambda: _batch().advance(0), ("n_sub = 0", ">= 1")),
+    (lambda: _batch().advance(2.5), ("n_sub = 2.5", "integer")),
+    (lambda: _batch().reset_car(1, NAN, 2), ("reset_car.speed = nan", "m/s")),
+    (lambda: _batch().reset_car(1, 200.0, 2), ("reset_car.speed = 200.0", "km/h")),
+    (lambda: _batch().reset_car(1, 20.0, 2.5), ("reset_car.gear = 2.5", "integer gear")),
+    (lambda: _batch().reset_car(1, 20.0, 2, p=-5.0), ("reset_car.p = -5.0", "N")),
+    (lambda: CornerGeometry(**{**_CORNER, "radius": -30.0}), ("CornerGeometry.radius = -30.0",
+                                                             "> 0 m")),
+    (lambda: CornerGeometry(**{**_CORNER, "turn_angle": 90.0}),
+     ("CornerGeometry.turn_angle = 90.0", "degrees")),
+    (lambda: CornerGeometry(**{**_CORNER, "clothoid_share": 1.5}),
+     ("clothoid_share = 1.5", "0 <= clothoid_share <= 1")),
+    (lambda: CornerGeometry(**{**_CORNER, "direction": 0}), ("direction = 0", "+1", "-1")),
+    (lambda: CornerGeometry(**{**_CORNER, "second_radius": 40.0}),
+     ("second_turn_angle = 0.0", "second corner")),
+    (lambda: grip_limit(SPORTS, NAN, 30.0), ("grip_limit.mu = nan", "finite")),
+    (lambda: grip_limit(SPORTS, 1.0, 0.0), ("grip_limit.radius = 0.0", "> 0 m")),
+]
+
+
+@pytest.mark.parametrize(("call", "words"), BLOCKS)
+def test_building_blocks(call: Callable[[], Any], words: tuple[str, ...]) -> None:
     expect(call, words)
 
 
@@ -372,6 +421,8 @@ MAKE = [
     ({"driver": {"overask": (1.0, 1e300)}}, ("driver['overask']", "out of range")),
     ({"wheels": 4}, ("unknown option(s) ['wheels']",)),
     ({"stall_speed": 15.0, "entry_speed": 10.0}, ("stall_speed", "entry_speed")),
+    ({"second_radius": 5.0, "track_width": 9.0}, ("second_radius = 5.0", "track_width = 9.0",
+                                                  "0.8 of each corner's radius")),
 ]
 
 
@@ -518,14 +569,19 @@ EXAMPLE_FLAGS = [
 
 
 @pytest.mark.parametrize(("name", "argv", "words"), EXAMPLE_FLAGS)
-def test_example_bad_flags(name: str, argv: list[str], words: tuple[str, ...],
+def test_example_bad_flags(name: str, argv: list[str], words: tuple[str, ...], tmp_path: Path,
+                           monkeypatch: pytest.MonkeyPatch,
                            capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)  # a regression that writes before failing writes here
     with pytest.raises(SystemExit) as info:
         _example(name).main(argv)
     assert info.value.code == 2
     err = capsys.readouterr().err
-    missing = [w for w in words if w not in err]
-    assert not missing, f"stderr {err!r} lacks {missing}"
+    assert "error:" in err, err
+    message = err.split("error:", 1)[1]  # the usage line before it names every flag
+    missing = [w for w in words if w not in message]
+    assert not missing, f"stderr {err!r} lacks {missing} after 'error:'"
+    assert list(tmp_path.iterdir()) == []  # a bad flag writes nothing
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in EXAMPLES.glob("*.py")))

@@ -270,9 +270,24 @@ def test_lock_torque_estimate_tracks_the_simulated_clutch_torque():
 def test_one_episode_per_controller_on_the_corner():
     ctrls = [agents.make_controller(n) for n in RULES]
     infos = run_episodes(ctrls, "LSDiffCorner-v0", [0])
+    by_name = {}
     for name, (fi,) in zip(RULES, infos, strict=True):
         assert fi["outcome"] in ("exit", "spin", "off_track", "stalled", "timeout"), name
         assert np.isfinite(fi["score"]) and fi["seed"] == 0
+        # the score is the exit speed on an exit, else 0 m/s (docs/model.md, section 13.6)
+        assert fi["score"] == (fi["exit_speed"] if fi["outcome"] == "exit" else 0.0), name
+        assert 0.0 <= fi["mean_p"] <= 1.0 and fi["clutch_heat"] >= 0.0, name
+        by_name[name] = fi
+    # open: p = 0 throughout, so Tf = 0 and no clutch slip energy (sections 8, 10)
+    assert by_name["open"]["mean_p"] == 0.0 and by_name["open"]["clutch_heat"] == 0.0
+    # locked: p commanded at p_max; only the actuator's 30 ms lag from p = 0 at the reset
+    # keeps the mean below one (section 9)
+    assert by_name["locked"]["mean_p"] > 0.9
+    # passive's default share is 0: the open differential, the same episode exactly
+    assert by_name["passive"] == by_name["open"]
+    # the closed-loop rules do use the clutch, but less than a locked one
+    for name in ("phase_rule", "slip_feedback", "yaw_feedback", "state_machine"):
+        assert 0.0 < by_name[name]["mean_p"] < by_name["locked"]["mean_p"], name
 
 
 def test_tuning_script_writes_files_the_controllers_load(tmp_path, capsys):

@@ -11,6 +11,7 @@ import multiprocessing as mp
 import gymnasium as gym
 import numpy as np
 import pytest
+from lane_checks import assert_lanes_equal_single_envs
 
 import lsdiff_env  # noqa: F401 - registers the ids
 from lsdiff_env.vehicle import threads
@@ -59,28 +60,17 @@ def test_parallel_vector_lanes_equal_single_envs(n_threads, monkeypatch):
     if n_threads == "2" and threads.available_threads() < 2:
         pytest.skip("the parallel kernel needs 2 cores")
     monkeypatch.setenv(threads.ENV_VAR, n_threads)
-    n, steps, seed = PARALLEL_MIN_CARS, 300, 40
+    # long enough for every compared lane to end an episode and autoreset
+    n, steps, seed = PARALLEL_MIN_CARS, 700, 40
     venv = gym.make_vec("LSDiffCorner-v0", num_envs=n, vectorization_mode="vector_entry_point",
                         **OPTIONS)
     if n_threads != "auto":
         assert venv.unwrapped.batch._kernel.threads == int(n_threads)
-    vobs, _ = venv.reset(seed=seed)
     lanes = (0, n // 2, n - 1)
     singles = {i: gym.make("LSDiffCorner-v0", **OPTIONS) for i in lanes}
-    sobs = {i: e.reset(seed=seed + i)[0] for i, e in singles.items()}
     acts = np.random.default_rng(1).uniform(-1.1, 1.1, size=(steps, n, 1)).astype(np.float32)
-    pending = dict.fromkeys(lanes, False)
-    for k in range(steps):
-        vobs, vrew, vterm, vtrunc, _ = venv.step(acts[k])
-        for i, e in singles.items():
-            if pending[i]:  # NEXT_STEP autoreset: this step reset the lane
-                sobs[i], _ = e.reset()
-                pending[i] = False
-            else:
-                sobs[i], r, term, trunc, _ = e.step(acts[k, i])
-                assert (vrew[i], vterm[i], vtrunc[i]) == (r, term, trunc), (k, i)
-                pending[i] = term or trunc
-            assert np.array_equal(vobs[i], sobs[i]), (k, i)
+    run = assert_lanes_equal_single_envs(venv, singles, acts, seed)
+    assert all(run.resets[i] >= 1 for i in lanes), run
 
 
 def test_deepcopy_mid_episode_continues_identically():

@@ -153,14 +153,20 @@ def test_reset_options_validated_and_applied_for_one_episode():
 
 
 def test_timeout_reports_outcome():
-    if "LSDiffCornerShort-v0" not in gym.registry:
-        gym.register("LSDiffCornerShort-v0", entry_point="lsdiff_env.envs.corner:LSDiffCornerEnv",
-                     max_episode_steps=10)
-    env = gym.make("LSDiffCornerShort-v0")
-    env.reset(seed=0)
-    for _ in range(10):
-        *_, term, trunc, info = env.step(np.zeros(1, np.float32))
-    assert trunc and not term and info["outcome"] == "timeout"
+    """An id registered with a short ``max_episode_steps``: the env knows its last step
+    and reports "timeout" there.  The id is removed again: the registry is global."""
+    assert "LSDiffCornerShort-v0" not in gym.registry
+    gym.register("LSDiffCornerShort-v0", entry_point="lsdiff_env.envs.corner:LSDiffCornerEnv",
+                 max_episode_steps=10)
+    try:
+        env = gym.make("LSDiffCornerShort-v0")
+        env.reset(seed=0)
+        for _ in range(10):
+            *_, term, trunc, info = env.step(np.zeros(1, np.float32))
+        assert trunc and not term and info["outcome"] == "timeout"
+    finally:
+        del gym.registry["LSDiffCornerShort-v0"]
+    assert "LSDiffCornerShort-v0" not in gym.registry
 
 
 def test_rgb_array_render():
@@ -221,9 +227,21 @@ def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
     # fixed options draw nothing: the corner of a seed is the same with or without ranges
     plain = draw_scenario(np.random.default_rng(3), CornerConfig())
     assert plain.geometry == a[3].geometry and plain.mu == a[3].mu
+    # the env draws them per episode from its seed, inside the ranges, and uses them
     env = gym.make("LSDiffCorner-v0", actuator_tau=(0.01, 0.08), sensor_noise=(0.0, 0.02))
-    env.reset(seed=1)
-    env.step(np.zeros(1, np.float32))
+    drawn = []
+    for seed in (1, 2, 3):
+        env.reset(seed=seed)
+        env.step(np.zeros(1, np.float32))
+        batch = env.unwrapped.batch
+        sc = batch.scenarios[0]
+        assert 0.01 <= sc.actuator_tau <= 0.08 and 0.0 <= sc.sensor_noise <= 0.02
+        assert batch.noise_std[0] == sc.sensor_noise
+        drawn.append((sc.actuator_tau, sc.sensor_noise))
+    assert len({tau for tau, _ in drawn}) == len({noise for _, noise in drawn}) == 3
+    env.reset(seed=2)
+    sc = env.unwrapped.batch.scenarios[0]
+    assert (sc.actuator_tau, sc.sensor_noise) == drawn[1]  # the same seed, the same draw
     with pytest.raises(ValueError, match="driver\\['overask'\\]"):
         CornerConfig(driver={"overask": (2.0, 1.0)})
     with pytest.raises(ValueError, match="actuator_tau"):

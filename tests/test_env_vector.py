@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
+from lane_checks import assert_lanes_equal_single_envs
 
 from lsdiff_env.envs import LSDiffCornerVectorEnv
 from lsdiff_env.envs.registration import VARIANTS  # noqa: F401
@@ -25,31 +26,11 @@ def test_make_vec_uses_the_native_vector_env():
 
 def test_vector_lanes_equal_single_envs_bit_for_bit():
     """Lane i seeded seed + i == a single env seeded seed + i, across autoresets."""
-    acts = _actions(STEPS, N)
     venv = gym.make_vec("LSDiffCorner-v0", num_envs=N, sensor_noise=0.02)
-    vobs, _ = venv.reset(seed=10)
-    singles = [gym.make("LSDiffCorner-v0", sensor_noise=0.02) for _ in range(N)]
-    sobs = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
-    pending = [False] * N
-    ends = 0
-    for k in range(STEPS):
-        for i in range(N):
-            assert np.array_equal(vobs[i], sobs[i]), (k, i)
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts[k])
-        for i, e in enumerate(singles):
-            if pending[i]:  # NEXT_STEP autoreset: the vector lane resets now
-                sobs[i], _ = e.reset()
-                pending[i] = False
-                assert vrew[i] == 0.0 and not vterm[i]
-                continue
-            sobs[i], r, term, trunc, info = e.step(acts[k, i])
-            assert vrew[i] == r and vterm[i] == term and vtrunc[i] == trunc
-            if term or trunc:
-                pending[i] = True
-                ends += 1
-                assert vinfo["outcome"][i] == info["outcome"]
-                assert vinfo["exit_speed"][i] == info["exit_speed"]
-    assert ends >= N  # every lane went through at least one autoreset
+    singles = {i: gym.make("LSDiffCorner-v0", sensor_noise=0.02) for i in range(N)}
+    run = assert_lanes_equal_single_envs(venv, singles, _actions(STEPS, N), seed=10)
+    # every lane went through at least one autoreset
+    assert {i for i, n in run.resets.items() if n > 0} == set(range(N)), run
 
 
 def test_lanes_equal_single_envs_with_reset_options_and_a_time_limit():
@@ -57,28 +38,13 @@ def test_lanes_equal_single_envs_with_reset_options_and_a_time_limit():
     reset(), starts from the constructor's options); truncation as gymnasium's TimeLimit;
     every reward term equal."""
     limit, steps = 120, 400
-    acts = _actions(steps, N, seed=1)
     venv = gym.make_vec("LSDiffCorner-v0", num_envs=N, max_episode_steps=limit)
-    vobs, _ = venv.reset(seed=20, options={"radius": 25.0})
-    singles = [gym.make("LSDiffCorner-v0", max_episode_steps=limit) for _ in range(N)]
-    sobs = [e.reset(seed=20 + i, options={"radius": 25.0})[0] for i, e in enumerate(singles)]
-    pending, truncations = [False] * N, 0
-    for k in range(steps):
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(acts[k])
-        for i, e in enumerate(singles):
-            if pending[i]:
-                sobs[i], _ = e.reset()
-                pending[i] = False
-            else:
-                sobs[i], r, term, trunc, info = e.step(acts[k, i])
-                assert (vrew[i], vterm[i], vtrunc[i]) == (r, term, trunc), (k, i)
-                for name, value in info["reward_terms"].items():
-                    assert vinfo["reward_terms"][name][i] == value
-                pending[i] = term or trunc
-                truncations += trunc
-            assert np.array_equal(vobs[i], sobs[i]), (k, i)
+    singles = {i: gym.make("LSDiffCorner-v0", max_episode_steps=limit) for i in range(N)}
+    run = assert_lanes_equal_single_envs(venv, singles, _actions(steps, N, seed=1), seed=20,
+                                         options={"radius": 25.0})
     radii = [sc.geometry.radius for sc in venv.unwrapped.batch.scenarios]
-    assert truncations >= N and all(r != 25.0 for r in radii)  # later episodes: 30-70 m
+    assert all(run.truncations[i] >= 1 for i in range(N)), run  # every lane hit the limit
+    assert all(r != 25.0 for r in radii)  # later episodes: 30-70 m
 
 
 def test_vector_render_gives_every_lane_and_follows_it_into_its_next_episode():
@@ -164,14 +130,7 @@ def test_parallel_kernel_lanes_equal_single_envs(parallel_kernels):
     """N >= 32 runs the prange kernel (forced on 2 threads): still bit for bit equal to
     single envs."""
     n, steps = 32, 120
-    acts = _actions(steps, n, seed=1)
     venv = LSDiffCornerVectorEnv(num_envs=n, **VARIANTS["LSDiffCorner-v0"])  # the mix
     assert venv.batch._kernel.threads == parallel_kernels
-    vobs, _ = venv.reset(seed=0)
-    singles = [gym.make("LSDiffCorner-v0") for _ in range(n)]
-    sobs = np.array([e.reset(seed=i)[0] for i, e in enumerate(singles)])
-    assert np.array_equal(vobs, sobs)
-    for k in range(steps):
-        vobs, *_ = venv.step(acts[k])
-        sobs = np.array([e.step(acts[k, i])[0] for i, e in enumerate(singles)])
-        assert np.array_equal(vobs, sobs), k
+    singles = {i: gym.make("LSDiffCorner-v0") for i in range(n)}
+    assert_lanes_equal_single_envs(venv, singles, _actions(steps, n, seed=1), seed=0)

@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 from scipy import stats
@@ -190,7 +191,7 @@ def test_shared_schedule_is_one_schedule_for_every_seed_and_replays_to_its_mean(
 
 
 def test_unknown_env_id_is_named() -> None:
-    with pytest.raises(Exception, match="NoSuchCorner"):
+    with pytest.raises(gymnasium.error.NameNotFound, match="`NoSuchCorner` doesn't exist"):
         optimise_schedule("NoSuchCorner-v0", SEED)
 
 
@@ -257,16 +258,25 @@ def test_suite_mean_headroom_pools_the_per_id_standard_errors() -> None:
     assert math.isnan(headroom.suite_mean(out, "headroom")["pct"])
 
 
+def _usage_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    """Run headroom.py on bad flags: argparse's usage error (exit status 2); returns the
+    message after "error:" (the usage line before it names every flag, so it proves nothing)."""
+    with pytest.raises(SystemExit) as exit_info:
+        _headroom_module().main(argv + ["--no-progress"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "error:" in err
+    return err.split("error:", 1)[1]
+
+
 @pytest.mark.parametrize("argv, match", [
-    (["--seeds", "5:2"], "--seeds"),
-    (["--env", "Nope-v0"], "Nope-v0"),
-    (["--budget", "3"], "--budget"),
+    (["--seeds", "5:2"], "--seeds '5:2': expected 0 <= A < B"),
+    (["--env", "Nope-v0"], "--env 'Nope-v0': unknown id(s) Nope-v0"),
+    (["--budget", "3"], "--budget 3: the oracle needs at least"),
 ])
 def test_headroom_bad_flags(argv: list[str], match: str,
                             capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit):
-        _headroom_module().main(argv + ["--no-progress"])
-    assert match in capsys.readouterr().err
+    assert match in _usage_error(argv, capsys)
 
 
 def _small_headroom(base: str, tune: str = "0:1", *extra: str) -> list[str]:
@@ -335,14 +345,14 @@ def test_headroom_shared_schedule_is_fitted_on_tuning_seeds_and_played_on_the_ot
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--random", "4", "--random-amplitude", "0"], "--random-amplitude"),
-    (["--random", "4", "--oracle-base", "none"], "--oracle-base"),
-    (["--shared", "5"], "--shared"),
-    (["--shared", "40", "--shared-seeds", "0"], "--shared-seeds"),
-    (["--shared", "40", "--shared-sigma", "0"], "--shared-sigma"),
+    (["--random", "4", "--random-amplitude", "0"],
+     "--random 4 --random-amplitude 0.0: expected N >= 0 and 0 < A <= 1"),
+    (["--random", "4", "--oracle-base", "none"], "needs an --oracle-base other than none"),
+    (["--shared", "5"], "--shared 5 --shared-seeds 30: expected a budget of at least"),
+    (["--shared", "40", "--shared-seeds", "0"],
+     "--shared 40 --shared-seeds 0: expected a budget of at least"),
+    (["--shared", "40", "--shared-sigma", "0"], "--shared-sigma 0.0: expected 0 < S <= 1"),
 ])
 def test_headroom_random_flags(argv: list[str], match: str,
                                capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit):
-        _headroom_module().main(argv + ["--no-progress"])
-    assert match in capsys.readouterr().err
+    assert match in _usage_error(argv, capsys)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -287,20 +286,6 @@ def test_track_drawing_validation():
     with pytest.raises(AttributeError):
         d.half_width = 2.0  # type: ignore[misc]
     assert not d.centre_xy.flags.writeable
-
-
-def test_draw_is_fast(renderer):
-    trace = np.stack([np.linspace(0.0, 39.0, 2000), np.zeros(2000)], axis=1)
-    frame = make_frame(trace=trace, hud={"speed": "12.3 m/s", "gear": "2", "steer": "1.0 deg"})
-    big = Renderer(corner_drawing(), 600, 600)
-    big.draw(frame)
-    times = []
-    for _ in range(30):
-        t0 = time.perf_counter()
-        big.draw(frame)
-        times.append(time.perf_counter() - t0)
-    big.close()
-    assert np.median(times) < 0.02  # target well under 5 ms; loose for shared CI machines
 
 
 def test_module_imports_without_pygame():

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import importlib.util
 import json
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 import numpy as np
@@ -102,14 +104,16 @@ def test_ppo_gets_the_scenario_and_bad_training_options_are_refused() -> None:
 
 
 @pytest.fixture(scope="module")
-def residual_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def residual_run(tmp_path_factory: pytest.TempPathFactory,
+                 thread_settings_kept: Callable[[], AbstractContextManager[None]]) -> Path:
     """A tiny residual run on two ids, then resumed for 128 more steps."""
     out = tmp_path_factory.mktemp("residual") / "run"
-    assert train_cli.main(["--timesteps", "256", "--out", str(out), "--checkpoint-freq", "128",
-                           "--eval-freq", "128", "--eval-episodes", "2", "--n-eval-envs",
-                           "1", *TINY]) == 0
-    assert train_cli.main(["--resume", str(out), "--timesteps", "384", "--no-progress",
-                           "--no-tensorboard"]) == 0
+    with thread_settings_kept():
+        assert train_cli.main(["--timesteps", "256", "--out", str(out), "--checkpoint-freq",
+                               "128", "--eval-freq", "128", "--eval-episodes", "2",
+                               "--n-eval-envs", "1", *TINY]) == 0
+        assert train_cli.main(["--resume", str(out), "--timesteps", "384", "--no-progress",
+                               "--no-tensorboard"]) == 0
     return out
 
 

@@ -8,7 +8,7 @@ import os
 import pickle
 import subprocess
 import sys
-import time
+import types
 from pathlib import Path
 
 import gymnasium as gym
@@ -136,75 +136,98 @@ def test_unwritable_cache_folder_falls_back_with_one_warning(tmp_path):
 
 
 # --- threads ------------------------------------------------------------------------------
-def _sleeper(seconds: float, calls: list[str], name: str):
-    def kernel(*args):  # busy, as a kernel is: a sleep would hand the core to others
+def _recorder(calls: list[str], name: str):
+    """A kernel that only records its calls (for the tests that fix the choice)."""
+    def kernel(*args):
         calls.append(name)
-        end = time.perf_counter() + seconds
-        while time.perf_counter() < end:
-            pass
     return kernel
 
 
-@pytest.mark.skipif(threads.available_threads() < 2, reason="needs two cores")
-@pytest.mark.parametrize("slow", ["parallel", "serial"])
-def test_chooser_settles_on_the_faster_kernel_and_rarely_probes_the_other(slow, monkeypatch):
-    monkeypatch.delenv(threads.ENV_VAR, raising=False)
-    calls: list[str] = []
-    fast_s, slow_s = 0.0, 0.002
-    chooser = KernelChooser(_sleeper(slow_s if slow == "serial" else fast_s, calls, "serial"),
-                            _sleeper(slow_s if slow == "parallel" else fast_s, calls,
-                                     "parallel"), n_items=64, min_items=32)
-    for _ in range(400):
-        chooser()
-    fast = "serial" if slow == "parallel" else "parallel"
-    assert chooser.threads == (1 if fast == "serial" else chooser.candidates[-1])
-    assert calls[-200:].count(slow) <= 5
+class _FakeClock:
+    """``time.perf_counter`` for the chooser: time moves only when a fake kernel runs, by
+    its fixed cost, so the chooser's measurements and decisions are exact."""
 
+    def __init__(self) -> None:
+        self.now = 0.0
 
-@pytest.mark.skipif(threads.available_threads() < 2, reason="needs two cores")
-def test_chooser_leaves_a_kernel_that_slows_down_without_waiting_for_a_probe(monkeypatch):
-    monkeypatch.delenv(threads.ENV_VAR, raising=False)
-    calls: list[str] = []
-    cost = {"serial": 0.001, "parallel": 0.0003}
+    def perf_counter(self) -> float:
+        return self.now
 
-    def kernel(name):
+    def kernel(self, name: str, cost: dict[str, float], calls: list[str]):
         def run(*args):
             calls.append(name)
-            end = time.perf_counter() + cost[name]
-            while time.perf_counter() < end:
-                pass
+            self.now += cost[name]
         return run
 
-    chooser = KernelChooser(kernel("serial"), kernel("parallel"), n_items=64, min_items=32)
+
+@pytest.fixture
+def fake_clock(monkeypatch: pytest.MonkeyPatch) -> _FakeClock:
+    """The chooser measures on a :class:`_FakeClock` and chooses between serial and 2
+    threads, whatever this machine's cores and load (the fake kernels run no numba, so
+    the thread count is not set)."""
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
+    clock = _FakeClock()
+    monkeypatch.setattr(threads, "time", types.SimpleNamespace(perf_counter=clock.perf_counter))
+    monkeypatch.setattr(threads, "available_threads", lambda: 2)
+    monkeypatch.setattr(threads, "set_num_threads", lambda k: None)
+    monkeypatch.setattr(threads, "_pool_pid", None)  # the fake parallel "launch" sets it
+    return clock
+
+
+@pytest.mark.parametrize("slow", ["parallel", "serial"])
+def test_chooser_settles_on_the_faster_kernel_and_rarely_probes_the_other(slow, fake_clock):
+    calls: list[str] = []
+    fast = "serial" if slow == "parallel" else "parallel"
+    cost = {fast: 0.0005, slow: 0.002}
+    chooser = KernelChooser(fake_clock.kernel("serial", cost, calls),
+                            fake_clock.kernel("parallel", cost, calls), n_items=64,
+                            min_items=32)
+    assert chooser.candidates == [1, 2]
+    for _ in range(400):
+        chooser()
+    assert chooser.threads == (1 if fast == "serial" else 2)
+    assert 1 <= calls[-200:].count(slow) <= 5  # still probed, but rarely
+
+
+def test_chooser_leaves_a_kernel_that_slows_down_without_waiting_for_a_probe(fake_clock):
+    calls: list[str] = []
+    cost = {"serial": 0.001, "parallel": 0.0003}
+    chooser = KernelChooser(fake_clock.kernel("serial", cost, calls),
+                            fake_clock.kernel("parallel", cost, calls), n_items=64,
+                            min_items=32)
     for _ in range(1500):  # idle: parallel wins and the probes back off to PROBE_MAX
         chooser()
-    assert chooser.threads > 1 and chooser._gap == threads.PROBE_MAX
-    # a load arrives: the parallel kernel waits for its descheduled threads (20x slower
-    # here, so that a serial probe the test's own load slowed a few times still wins)
+    assert chooser.threads == 2 and chooser._gap == threads.PROBE_MAX
+    assert chooser._until_probe > 200  # no probe is due in the 200 calls below
+    # a load arrives: the parallel kernel waits for its descheduled threads
     cost["parallel"] = 0.02
     calls.clear()
     for _ in range(200):
         chooser()
     assert chooser.threads == 1
-    assert calls.count("parallel") <= 50  # not the ~1000 calls until the next probe
+    # so the running mean of the parallel calls, passing serial's cost, made the switch
+    # after a few calls; the parallel calls after that are the (new, frequent) probes
+    first_serial = calls.index("serial")
+    assert 1 <= first_serial <= 50 and set(calls[:first_serial]) == {"parallel"}
+    assert calls.count("parallel") <= 50
 
 
 def test_thread_count_override_and_its_errors(monkeypatch):
     calls: list[str] = []
     monkeypatch.setenv(threads.ENV_VAR, "1")
-    chooser = KernelChooser(_sleeper(0, calls, "serial"), _sleeper(0, calls, "parallel"), 64, 32)
+    chooser = KernelChooser(_recorder(calls, "serial"), _recorder(calls, "parallel"), 64, 32)
     for _ in range(50):
         chooser()
     assert set(calls) == {"serial"}
     monkeypatch.setenv(threads.ENV_VAR, "many")
     with pytest.raises(ValueError, match="LSDIFF_NUM_THREADS"):
-        KernelChooser(_sleeper(0, calls, "serial"), _sleeper(0, calls, "parallel"), 64, 32)
+        KernelChooser(_recorder(calls, "serial"), _recorder(calls, "parallel"), 64, 32)
 
 
 def test_small_batches_always_run_serial(monkeypatch):
     monkeypatch.delenv(threads.ENV_VAR, raising=False)
     calls: list[str] = []
-    chooser = KernelChooser(_sleeper(0, calls, "serial"), _sleeper(0, calls, "parallel"), 4, 32)
+    chooser = KernelChooser(_recorder(calls, "serial"), _recorder(calls, "parallel"), 4, 32)
     for _ in range(20):
         chooser()
     assert set(calls) == {"serial"}

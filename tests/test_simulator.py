@@ -16,6 +16,11 @@ def turn(steer, throttle=0.4, p=0.0):
 
 
 def test_straight_line_gives_no_lateral_motion_and_no_mode_switch():
+    """Qualitative: left-right symmetry. With no steer the symmetric car has equal left and
+    right forces, so v = r = 0 exactly [4.1-4.3] and the locked torque
+    Tf = (Fx22 - Fx21) R2 hd / ld [4.35] is zero, below any ks p: the axle never leaves
+    LOCKED (docs/model.md section 8, "at a reset ... on a straight line Tf = 0"); the
+    automatic gearbox shifts up (section 6.3)."""
     tel = simulate(SPORTS, lambda t: Inputs(throttle=1.0, p=5000.0), 6.0, initial_speed=10.0)
     assert np.all(tel.v == 0.0) and np.all(tel.r == 0.0)
     assert tel.mode_switches == 0 and np.all(tel.mode == DiffMode.LOCKED)
@@ -24,6 +29,9 @@ def test_straight_line_gives_no_lateral_motion_and_no_mode_switch():
 
 
 def test_mirrored_steer_mirrors_v_r_and_swaps_left_and_right():
+    """Qualitative: mirror symmetry about the car's x-z plane (docs/model.md section 1):
+    steer -delta gives the same u, opposite v and r, wheels 11 <-> 12 and 21 <-> 22
+    swapped, and SLIP_21 <-> SLIP_22."""
     left = simulate(SPORTS, turn(0.03, p=3000.0), 4.0)
     right = simulate(SPORTS, turn(-0.03, p=3000.0), 4.0)
     np.testing.assert_allclose(right.u, left.u, rtol=1e-12)
@@ -47,6 +55,9 @@ def test_open_differential_sends_equal_torques():
 
 
 def test_huge_clutch_force_keeps_the_axle_locked():
+    """The locked limit of the FSM (docs/model.md section 8, "Limits"): with a huge p the
+    guard |Tf| > ks p never trips, so the axle stays on the rigid-axle equation [4.34] with
+    W21 = W22 [4.36, 4.37] while the clutch carries the locked torque of [4.35]."""
     strong = dataclasses.replace(SPORTS.differential, p_max=1e9)
     params = dataclasses.replace(SPORTS, differential=strong)
     tel = simulate(params, turn(0.08, throttle=1.0, p=1e9), 5.0, initial_speed=12.0)
@@ -56,8 +67,10 @@ def test_huge_clutch_force_keeps_the_axle_locked():
 
 
 def test_locked_axle_in_a_left_turn_favours_the_inner_wheel():
-    # equal speeds, shorter inner path: more drive slip on the inner wheel, Fx21 > Fx22,
-    # an understeering yaw moment Mz2 = (Fx22 - Fx21) t2/2 < 0 (sections 1.2, 4.6)
+    """Qualitative sign of the locked axle's yaw moment (docs/model.md section 5; thesis
+    sections 1.2, 4.6): equal speeds, shorter inner path, so more drive slip on the inner
+    wheel, Fx21 > Fx22, an understeering Mz2 = (Fx22 - Fx21) t2/2 < 0, and a negative locked
+    torque Tf = (Fx22 - Fx21) R2 hd / ld [4.35]."""
     tel = simulate(SPORTS, turn(0.02, throttle=0.3, p=SPORTS.differential.p_max), 5.0,
                    initial_speed=20.0)
     late = tel.t > 3.0
@@ -66,6 +79,9 @@ def test_locked_axle_in_a_left_turn_favours_the_inner_wheel():
 
 
 def test_full_braking_from_30_m_s_stops_without_nan_or_reverse_spin():
+    """Locked-wheel braking: the Magic Formula (docs/model.md section 3.2, [1.25-1.29]) as
+    s -> inf gives Ft -> D sin(C pi/2), D = mu Fz [1.26], so the car decelerates at about
+    mu g sin(C pi/2); brakes never spin a wheel backwards (section 7)."""
     mu_g = SPORTS.tyres.front.friction(SPORTS.static_loads()[0]) * 9.81
     tel = simulate(SPORTS, lambda t: Inputs(brake=SPORTS.brakes.wheel_torques(1.0)), 6.0,
                    initial_speed=30.0, auto_shift=False, initial_gear=3)
@@ -80,6 +96,9 @@ def test_full_braking_from_30_m_s_stops_without_nan_or_reverse_spin():
 
 
 def test_best_braking_reaches_about_mu_g():
+    """The peak of the Magic Formula is D = mu Fz [1.26] (docs/model.md section 3.2): the best
+    pedal decelerates at about mu g (mu at the static front load; load transfer and the
+    load-dependent mu keep it approximate)."""
     mu_g = SPORTS.tyres.front.friction(SPORTS.static_loads()[0]) * 9.81
     best = 0.0
     for pedal in (0.45, 0.5, 0.55, 0.6, 0.65):
@@ -90,6 +109,8 @@ def test_best_braking_reaches_about_mu_g():
 
 
 def test_standstill_stays_at_rest_and_launches_forward():
+    """The low-speed slips of docs/model.md section 3.1, den = max(|W R|, V_reg): finite
+    forces at rest (a car at rest with no inputs stays there) and a launch from W = 0."""
     rest = simulate(SPORTS, lambda t: Inputs(), 2.0, initial_speed=0.0, initial_gear=1)
     assert np.isfinite(rest.u).all() and np.abs(rest.u).max() < 1e-6
     launch = simulate(SPORTS, lambda t: Inputs(throttle=0.5), 2.0, initial_speed=0.0,
@@ -98,6 +119,9 @@ def test_standstill_stays_at_rest_and_launches_forward():
 
 
 def test_load_transfer_follows_the_true_lateral_acceleration():
+    """Vertical loads [4.11-4.15] with the true accelerations (docs/model.md section 4):
+    lateral transfers m B1 ay and m B2 ay per side [1.37, 4.12] with ay = dv/dt + u r, not
+    u r, and the front axle load m g a2/l - m h ax/l + bal Fz_aero [1.39, 4.13, 4.15]."""
     # spin the car: in a slide u r overstates ay; loads follow ay = dv/dt + u r
     # (docs/model.md, section 4)
     tel = simulate(SPORTS, turn(0.15, throttle=1.0, p=SPORTS.differential.p_max), 4.0,
@@ -109,7 +133,8 @@ def test_load_transfer_follows_the_true_lateral_acceleration():
     np.testing.assert_allclose(dfz, m * b2 * tel.ay[inside], rtol=1e-9, atol=1e-6)
     np.testing.assert_allclose(0.5 * (tel.Fz[inside, 1] - tel.Fz[inside, 0]),
                                m * b1 * tel.ay[inside], rtol=1e-9, atol=1e-6)
-    # longitudinal transfer [4.14]: the front axle loses m h ax / l (plus its aero share)
+    # longitudinal transfer [4.13], with the true ax: the front axle loses m h ax / l
+    # (and gets its aero share)
     c, a = SPORTS.chassis, SPORTS.aero
     down = 0.5 * a.rho * a.S * a.cz * tel.u**2
     front = m * 9.81 * c.a2 / c.l - m * c.h * tel.ax / c.l + a.balance * down
@@ -120,6 +145,8 @@ def test_load_transfer_follows_the_true_lateral_acceleration():
 
 
 def test_inputs_are_called_once_per_control_interval_and_validated():
+    """Zero-order hold of the inputs over a control interval (docs/model.md section 10,
+    "Control rate"), and input validation (section 2)."""
     calls = []
 
     def inputs(t):
@@ -144,6 +171,7 @@ def energy_residual(tel):
 
 
 def test_energy_balance_with_clutch_slip():
+    """The energy accounts of docs/model.md section 10 (shift losses: section 6.3)."""
     # engine work = kinetic energy change + tyre, clutch (|Tf| ld/(2 hd) |W21 - W22|),
     # brake, aero and shift losses; checks the driveline signs of [4.28] and [4.35].
     # The residual is the O(dt) error of the Euler step: it must halve with dt, which a
@@ -164,6 +192,8 @@ def test_energy_balance_with_clutch_slip():
 
 
 def test_frictionless_road_gives_no_tyre_force_and_bad_mu_is_rejected():
+    """Road friction scale mu_road = 0 (docs/model.md section 3.2): D = 0, no tyre force, so
+    only the aero drag Fa = 0.5 rho S cx u |u| (section 4) slows the car."""
     tel = simulate(SPORTS, lambda t: Inputs(brake=SPORTS.brakes.wheel_torques(1.0)), 0.5,
                    initial_speed=20.0, mu=0.0)
     assert np.all(tel.Fx == 0.0) and np.all(tel.Fy == 0.0)
@@ -173,6 +203,9 @@ def test_frictionless_road_gives_no_tyre_force_and_bad_mu_is_rejected():
 
 
 def test_rolling_backwards_stays_finite_and_brakes_stop_it():
+    """Reverse rotation: the slips of docs/model.md section 3.1 use |W R|, so W < 0 stays
+    finite; a brake opposes the rotation and stops a wheel at zero, never spinning it the
+    other way (section 7)."""
     from lsdiff_env.vehicle.core import VehicleBatch
     from lsdiff_env.vehicle.layout import C_MB11, C_MB22, S_U, S_W11, S_W22
 

@@ -15,6 +15,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 import numpy as np
@@ -48,12 +50,14 @@ TINY = ["--n-envs", "4", "--seed", "3", "-H", "n_steps=32", "-H", "batch_size=64
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def run_dir(tmp_path_factory: pytest.TempPathFactory,
+            thread_settings_kept: Callable[[], AbstractContextManager[None]]) -> Path:
     """One finished run of train.py (in process): 1024 steps, evaluated twice."""
     out = tmp_path_factory.mktemp("ppo") / "run"
-    rc = train_cli.main(["--timesteps", "1024", "--out", str(out), "--checkpoint-freq", "256",
-                         "--eval-freq", "512", "--eval-episodes", "2", "--n-eval-envs", "2",
-                         *[a for a in TINY if a != "--no-tensorboard"]])
+    with thread_settings_kept():
+        rc = train_cli.main(["--timesteps", "1024", "--out", str(out), "--checkpoint-freq",
+                             "256", "--eval-freq", "512", "--eval-episodes", "2",
+                             "--n-eval-envs", "2", *[a for a in TINY if a != "--no-tensorboard"]])
     assert rc == 0
     return out
 

@@ -33,6 +33,10 @@ def _with_tyres(model: TyreModel) -> lsdiff_env.VehicleParams:
 
 
 def test_saturating_linear_is_the_slip_stiffness_up_to_the_friction_limit() -> None:
+    """The comparison law of docs/model.md section 3.3, Ft = min(BCD s, mu Fz) (secant Ft/s
+    returned), with BCD = q3 sin(2 atan(Fz/q4)) [1.27] and mu = q1 Fz + q2 [1.26] of the
+    Magic Formula (section 3.2); no force on a lifted tyre or a road with mu_road <= 0, and
+    mu_road scales the limit, not the stiffness (section 3.2)."""
     bcd, peak = TYRE.slip_stiffness(FZ), TYRE.friction(FZ) * FZ
     s_sat = peak / bcd
     for s in (0.0, 0.3 * s_sat, 0.999 * s_sat):

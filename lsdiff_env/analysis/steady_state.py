@@ -198,7 +198,8 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     """Every steady-state quantity at the scaled unknowns ``x`` (see module docstring).
 
     Returns an (N_OUT,) array indexed by the ``O_*`` constants (:data:`OUT_NAMES`);
-    ``O_INVALID`` is 1 where the unknowns leave the domain (s <= 0, u <= 0, a rolling speed <= 0).
+    ``O_INVALID`` is 1 where the unknowns leave the domain: no forward speed (u <= 0; outside
+    ``MODE_U_DELTA`` also ay <= 0 or s <= 0, which give none) or a rolling speed <= 0.
     """
     q = np.zeros(N_OUT)
     m, l = P[I_M], P[I_L]
@@ -404,6 +405,11 @@ class SteadyStateSolver:
         check_vehicle(params)
         if not check_number("analysis", "mu", mu) > 0:
             raise ValueError(f"mu = {mu!r}: expected a positive road friction scale")
+        if not isinstance(mz2_loads, bool | np.bool_):
+            raise ValueError(f"mz2_loads = {mz2_loads!r}: expected True or False")
+        if not check_number("analysis", "tol", tol) > 0:
+            raise ValueError(f"tol = {tol!r}: expected a residual tolerance > 0 (forces over "
+                             f"m g; default 1e-9)")
         self.params = params
         self.differential, self.tyres, self.slips = differential, tyres, slips
         self.P = pack(params, tyres, slips, differential, mu, mz2_loads)
@@ -448,7 +454,7 @@ class SteadyStateSolver:
             return np.array([beta, x1, chi - half, chi + half, z1, z2])
         return np.array([beta, x1, chi, z1, z2])
 
-    def _domain_ok(self, mode: int, p1: float, p2: float) -> bool:
+    def _domain_ok(self, p1: float, p2: float) -> bool:
         # every mode's fixed pair is positive in a left turn: (ay, s), (u, delta),
         # (ay, delta), (s, delta)
         return math.isfinite(p1) and math.isfinite(p2) and p1 > 0 and p2 > 0
@@ -461,7 +467,7 @@ class SteadyStateSolver:
         when the warm start fails, the linear-tyre guess is tried.
         """
         nan = np.full(self.n, np.nan)
-        if not self._domain_ok(mode, p1, p2):
+        if not self._domain_ok(p1, p2):
             return PointSolution(nan, np.full(N_OUT, np.nan), REASON_OUTSIDE_DOMAIN)
         starts = [] if x0 is None or not np.all(np.isfinite(x0)) else [np.asarray(x0, float)]
         starts.append(self.guess(mode, p1, p2))
@@ -546,6 +552,9 @@ def steady_state(params: VehicleParams, *, ay: float | None = None, s: float | N
     for name, value in given.items():
         check_number("steady_state", name, value)
     l = check_vehicle(params).chassis.l  # noqa: E741
+    if "u" in given and not given["u"] > 0:
+        raise ValueError(f"steady_state.u = {given['u']!r} is invalid: expected a forward speed "
+                         f"> 0 m/s (a left turn; mirror a right turn)")
     if "R" in given:
         if not given["R"] > 0:
             raise ValueError(f"R = {given['R']!r}: expected a turning radius > 0 m")

@@ -255,13 +255,18 @@ class CornerConfig:
                              f"driver's period must be a fixed whole number of physics steps "
                              f"(physics_dt = {self.physics_dt} s)")
         # cross-checks between options
-        min_radius = self.radius if isinstance(self.radius, float) else self.radius[0]
         max_width = self.track_width if isinstance(self.track_width, float) else (
             self.track_width[1])
-        if max_width / 2 >= 0.8 * min_radius:
-            raise ValueError(f"options radius = {self.radius} and track_width = "
-                             f"{self.track_width} are incompatible: half the road must stay "
-                             f"below 0.8 R (the road's inner edge would fold over)")
+        for name in ("radius", "second_radius"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            min_radius = value if isinstance(value, float) else value[0]
+            if max_width / 2 >= 0.8 * min_radius:
+                raise ValueError(f"options {name} = {value} and track_width = "
+                                 f"{self.track_width} are incompatible: half the road must "
+                                 f"stay below 0.8 of each corner's radius (the road's inner "
+                                 f"edge would fold over)")
         if self.sideslip_threshold >= self.spin_sideslip:
             raise ValueError(f"option sideslip_threshold = {self.sideslip_threshold} must be "
                              f"below spin_sideslip = {self.spin_sideslip} (rad)")

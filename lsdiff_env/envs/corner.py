@@ -118,8 +118,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
 
     {reward_terms}
 
-    The ``speed`` term pays the score as it is earned, so the return of an episode is
-    weight x (score - entry speed) / grip speed plus the small shaping terms: over fixed,
+    The ``speed`` term pays the score as it is earned, so the return of an episode that
+    ends at the exit line or fails is weight x (score - entry speed) / grip speed plus the
+    small shaping terms (one cut by the time limit keeps its last speed in place of the
+    score's 0): over fixed,
     feedback and oracle policies on fixed seeds the return orders episodes as the score
     does (``tests/test_reward_ranking.py``).
 

@@ -37,8 +37,10 @@ TERMS: tuple[RewardTerm, ...] = (
                "the benchmark score paid as it is earned: weight x (v_k - v_{k-1}) / "
                "grip-limit speed of the (final) arc, v_k the car's speed (m/s) after step k, "
                "the exit speed at the exit line, and 0 when the episode fails. Over an "
-               "episode it sums to weight x (score - entry speed) / grip speed, so the "
-               "return ranks episodes like :func:`lsdiff_env.episode_score`, and the credit "
+               "episode that ends at the exit line or fails it sums to weight x (score - "
+               "entry speed) / grip speed (one cut by the time limit: to its last speed "
+               "instead of the score's 0), so the return ranks episodes like "
+               ":func:`lsdiff_env.episode_score`, and the credit "
                "for speed comes when the speed is gained, not seconds later at the exit "
                "line."),
     RewardTerm("yaw_rate", 0.1,

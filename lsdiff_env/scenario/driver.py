@@ -249,6 +249,10 @@ def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
         q[FIRST_DRIVER_COLUMN + k] = getattr(d, f.name)
 
 
+_MU_RANGE = Range(0.0, math.inf, "", "road friction scale", open_lo=True)
+_RADIUS_RANGE = Range(0.0, math.inf, "m", "turn radius in m", open_lo=True)
+
+
 def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, float]:
     """Grip-limit speed of a steady turn of ``radius`` m on road friction ``mu``.
 
@@ -263,6 +267,8 @@ def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, 
     mu_eff : the effective lateral friction v^2 / R / (g + qz v^2 / m) at v_grip, with
         qz = 0.5 rho S cz: the driver's grip estimate for any other curvature.
     """
+    check_in_range("grip_limit", "mu", mu, _MU_RANGE)
+    check_in_range("grip_limit", "radius", radius, _RADIUS_RANGE)
     c, a = params.chassis, params.aero
     qz = a.half_rho_s * a.cz
     f01, f02 = params.static_loads()
@@ -306,12 +312,15 @@ def corner_speed(kappa: float, mu_eff: float, qzm: float, g: float, v_cap: float
 def fill_speed_profile(table: np.ndarray, n: int, mu_eff: float, qzm: float, g: float,
                        aggressiveness: float, brake_share: float, v_entry: float,
                        s_apex: float) -> None:
-    """The driver's target speed (column TR_V_REF) up to the apex.
+    """The driver's target speed (column TR_V_REF, m/s) along the road.
 
-    ``aggressiveness * corner_speed(kappa)`` where the road curves, reached by braking
-    backwards at ``brake_share`` of the friction circle left over by the lateral
-    acceleration v^2 kappa (trail braking); never above ``v_entry``.  Past the apex the
-    column holds the apex speed (the driver is on the throttle there).
+    Before the apex (``s_apex``, m): ``aggressiveness * corner_speed(kappa)`` where the
+    road curves, reached by braking backwards at ``brake_share`` of the friction circle
+    left over by the lateral acceleration v^2 kappa (trail braking), never above
+    ``v_entry`` (m/s).  From the apex on: the lowest of those corner speeds from there to
+    the end of the table, which grows far above any real speed on the exit straight (the
+    driver is on the throttle there and this column is only a cap).  ``mu_eff``: the
+    effective friction, ``qzm`` (1/m): downforce coefficient over mass, ``g`` (m/s^2).
     """
     j_apex = min(int(s_apex / DS), n - 1)
     v_next = 1e9

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..vehicle._jit import jit
+from ..vehicle.params import Range, check_in_range
 
 DS = 0.5  # m, spacing of the centreline table
 #: columns of the centreline table: position, heading, curvature, driver's target speed
@@ -33,6 +34,20 @@ TR_NAMES = ("x", "y", "heading", "kappa", "v_ref")
 TR_X, TR_Y, TR_HEADING, TR_KAPPA, TR_V_REF = range(len(TR_NAMES))
 NTR = len(TR_NAMES)
 TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs road ahead)
+
+
+_GEOMETRY_RANGES = {
+    "radius": Range(0.0, math.inf, "m", "arc radius in m", open_lo=True),
+    "turn_angle": Range(0.0, math.pi, "rad", "heading change in rad: is it in degrees?",
+                        open_lo=True),
+    "clothoid_share": Range(0.0, 1.0, "", "share of the turn in the clothoids"),
+    "entry_length": Range(0.0, math.inf, "m", "entry straight in m"),
+    "exit_distance": Range(0.0, math.inf, "m", "corner end to exit line in m"),
+    "half_width": Range(0.0, math.inf, "m", "half the road width in m", open_lo=True),
+    "second_radius": Range(0.0, math.inf, "m", "second arc radius in m (0: none)"),
+    "second_turn_angle": Range(0.0, math.pi, "rad", "heading change in rad: is it in degrees?"),
+    "link_length": Range(0.0, math.inf, "m", "straight between the corners in m"),
+}
 
 
 @dataclass(frozen=True)
@@ -69,6 +84,19 @@ class CornerGeometry:
     second_radius: float = 0.0
     second_turn_angle: float = 0.0
     link_length: float = 0.0
+
+    def __post_init__(self) -> None:
+        """Refuse a geometry outside its documented ranges (it would give stations out of
+        order or NaN), naming the field, its value, unit and range."""
+        for name, rng in _GEOMETRY_RANGES.items():
+            check_in_range("CornerGeometry", name, getattr(self, name), rng)
+        if self.direction not in (-1, 1):
+            raise ValueError(f"CornerGeometry.direction = {self.direction!r} is invalid: "
+                             f"expected +1 (left turn) or -1 (right turn)")
+        if self.is_chicane and not 0.0 < self.second_turn_angle <= math.pi:
+            raise ValueError(f"CornerGeometry.second_turn_angle = {self.second_turn_angle!r} "
+                             f"rad is invalid: expected 0 < second_turn_angle <= pi rad for a "
+                             f"second corner")
 
     @property
     def is_chicane(self) -> bool:

@@ -8,6 +8,7 @@ The single environment is the N = 1 case of the same code, so the two can never 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -30,7 +31,7 @@ from .layout import (
     S_W22,
     pack_params,
 )
-from .params import VehicleParams
+from .params import Range, VehicleParams, check_in_range
 from .threads import KernelChooser
 
 PARALLEL_MIN_CARS = 32  # below this many cars, thread start-up costs more than it saves
@@ -56,6 +57,15 @@ def advance_parallel(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarr
 
 
 _NO_TELEMETRY = np.zeros((1, 1, NT))
+
+#: a car's start speed: 150 m/s is 540 km/h, beyond any road or racing car, so a speed in
+#: km/h is often refused
+SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
+#: the same for a car set down rolling backwards (negative) too
+ROLLING_RANGE = Range(-150.0, 150.0, "m/s", "speed in m/s, negative rolling backwards: is it "
+                      "in km/h?")
+#: the clutch normal force
+CLUTCH_RANGE = Range(0.0, math.inf, "N", "clutch normal force in N")
 
 
 class VehicleBatch:
@@ -98,14 +108,19 @@ class VehicleBatch:
         self.P[i] = pack_params(params, self.actuator)
 
     def reset_car(self, i: int, speed: float, gear: int, p: float = 0.0) -> None:
-        """Car ``i`` driving straight at ``speed`` m/s, wheels rolling, in ``gear``.
+        """Car ``i`` driving straight at ``speed`` m/s (negative: backwards), wheels rolling, in
+        ``gear``; ``p`` is the clutch force in N.
 
         The differential starts LOCKED (equal wheel speeds, consistent with any p: the
         locked clutch torque is zero on a straight line) and the actuator at ``p``.
         """
         prm = self.params[i]
-        if not 1 <= gear <= prm.driveline.n_gears:
-            raise ValueError(f"gear = {gear} is invalid: expected 1..{prm.driveline.n_gears}")
+        check_in_range("reset_car", "speed", speed, ROLLING_RANGE)
+        check_in_range("reset_car", "p", p, CLUTCH_RANGE)
+        if (isinstance(gear, bool) or not isinstance(gear, int | np.integer)
+                or not 1 <= gear <= prm.driveline.n_gears):
+            raise ValueError(f"reset_car.gear = {gear!r} is invalid: expected an integer gear "
+                             f"1..{prm.driveline.n_gears}")
         self.S[i] = 0.0
         self.S[i, S_U] = speed
         self.S[i, S_W11] = self.S[i, S_W12] = speed / prm.tyres.front.radius
@@ -120,9 +135,23 @@ class VehicleBatch:
     def advance(self, n_sub: int, telemetry: np.ndarray | None = None) -> None:
         """Advance all cars ``n_sub`` physics steps with the current inputs ``C``.
 
-        ``telemetry``, if given, has shape (N, n_sub, NT) and receives one row per step.
+        ``telemetry``, if given, is a C-contiguous float64 array of shape (N, n_sub, NT)
+        and receives one row per step (the compiled kernel does not check bounds, so any
+        other array is refused here).
         """
+        if isinstance(n_sub, bool) or not isinstance(n_sub, int | np.integer) or n_sub < 1:
+            raise ValueError(f"advance: n_sub = {n_sub!r} is invalid: expected an integer "
+                             f"number of physics steps >= 1")
         record = telemetry is not None
+        if record and not (isinstance(telemetry, np.ndarray)
+                           and telemetry.shape == (self.n, n_sub, NT)
+                           and telemetry.dtype == np.float64
+                           and telemetry.flags.c_contiguous and telemetry.flags.writeable):
+            got = (f"{telemetry.dtype} {telemetry.shape}" if isinstance(telemetry, np.ndarray)
+                   else type(telemetry).__name__)
+            raise ValueError(f"advance: telemetry is {got}: expected a writeable C-contiguous "
+                             f"float64 array of shape ({self.n}, {n_sub}, {NT}), e.g. "
+                             f"np.zeros((n, n_sub, NT))")
         tel = telemetry if record else _NO_TELEMETRY
         self._advance(self.P, self.S, self.C, self.mode, self.gear, int(n_sub), self.dt, tel,
                       record)

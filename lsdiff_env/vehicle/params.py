@@ -141,7 +141,7 @@ _CHASSIS_RANGES = {
 _TYRE_RANGES = {
     # presets 0.30-0.33 m; kart tyres about 0.13 m, tractor tyres below 1.5 m
     "radius": Range(0.1, 1.5, "m", "rolling radius in m: is it in mm or cm, or a diameter?"),
-    # presets -6e-5 to -2.5e-5 1/N; at -1e-3 the friction is gone at about 1 kN (per kN: -0.025)
+    # presets -6e-5 to -2.0e-5 1/N; at -1e-3 the friction is gone at about 1 kN (per kN: -0.025)
     "q1": Range(-1e-3, 0.0, "1/N", "friction falls with load: q1 < 0, per N (not per kN)",
                 open_hi=True),
     # presets 1.10-1.85; a road or racing tyre's peak friction stays below 4
@@ -188,7 +188,7 @@ _DRIVELINE_RANGES = {
 }
 # engine map speeds: presets 105-1990 rad/s; a map in rpm (up to 6800, say) is refused
 _ENGINE_SPEED = Range(0.0, 3000.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
-# full-throttle torques: presets up to 420 N m; a truck engine about 3000 N m
+# full-throttle torques: presets up to 672 N m (gt); a truck engine about 3000 N m
 _ENGINE_TORQUE = Range(0.0, 1e4, "N m", "full-throttle torque in N m")
 # gear ratios: presets 0.8-4.06; a truck's crawler gear is below 20
 _GEAR_RATIO = Range(0.2, 20.0, "", "gearbox ratios (engine speed over output speed)")
@@ -197,10 +197,11 @@ _DIFFERENTIAL_RANGES = {
     # pinion geometry: presets 0.08 / 0.04 m; a value in mm is 1000 times larger
     "ld": Range(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
     "hd": Range(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
-    # clutch capacity k = n mu r: presets 0.03-0.044 m; 20 plates, mu 0.2, r 0.15 m give 0.6
+    # clutch capacity k = n mu r: presets 0.03-0.04 m (static 1.1 times that); 20 plates,
+    # mu 0.2, r 0.15 m give 0.6
     "kc": Range(0.0, 1.0, "m", "kinetic capacity (torque per N of clamp force) in m",
                 open_lo=True),
-    # presets 15-20 kN; a value in kN is refused; the top admits a spool (a huge p_max)
+    # presets 15-32 kN; a value in kN is refused; the top admits a spool (a huge p_max)
     "p_max": Range(100.0, 1e9, "N", "largest clamp force in N: is it in kN?"),
     # lock threshold: presets 0.05 rad/s
     "eps": Range(0.0, 10.0, "rad/s", "lock threshold in rad/s", open_lo=True),
@@ -450,11 +451,6 @@ class Differential:
         _check_ranges(self, _DIFFERENTIAL_RANGES)
         check_in_range("Differential", "ks", self.ks,
                        Range(self.kc, 1.0, "m", f"static capacity >= kinetic kc = {self.kc}"))
-
-    @property
-    def max_torque_difference(self) -> float:
-        """Largest locked wheel-torque difference ks p_max ld/hd, N m [4.24]."""
-        return self.ks * self.p_max * self.ld / self.hd
 
 
 @dataclass(frozen=True)

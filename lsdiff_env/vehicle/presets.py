@@ -105,8 +105,9 @@ def f1() -> VehicleParams:
     with variable parameters", Vehicle System Dynamics 52 (2014): m = 660 kg,
     Iz = 450 kg m^2, a = 1.8 m, b = 1.6 m, h = 0.30 m, track 1.46 m, A = 1.5 m^2, cd = 0.9,
     cl = 3.0 (aero balance 0.45 front).  Engine: a 2.4 l V8 of the thesis' era,
-    about 290 N m up to 19000 rpm (560 kW); 7 gears.  Tyres: slicks with peak friction about
-    1.7 and high slip stiffness.  Inertias: wheels 0.7-0.9 kg m^2, small flywheel.
+    about 290 N m, up to 19000 rpm (537 kW there, its peak power); 7 gears.  Tyres: slicks
+    with peak friction about 1.7 and high slip stiffness.  Inertias: wheels 0.7-0.9 kg m^2,
+    small flywheel.
     """
     return VehicleParams(
         name="f1",
