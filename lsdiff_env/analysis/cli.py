@@ -66,7 +66,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--diff", default="locked", choices=("locked", "open"),
                    help="rear differential (default: locked)")
     p.add_argument("--tyres", default="nonlinear", choices=("nonlinear", "linear"),
-                   help="Magic Formula [1.27] or linear [1.30] tyres")
+                   help="nonlinear: each tyre's own force law (the Magic Formula [1.27] "
+                        "unless the parameter file says otherwise), or linear [1.30] tyres")
     p.add_argument("--slips", default=None, choices=("exact", "linearised"),
                    help="tyre slips [1.20, 1.21] or [1.24]; default: linearised with linear "
                         "tyres, exact with the Magic Formula")

@@ -189,7 +189,8 @@ def handling_curve(params: VehicleParams, manoeuvre: Manoeuvre, value: float,
     ay : lateral accelerations, m/s^2, > 0 (left turn); solved in increasing order with
         continuation, returned in the order given.
     differential : ``"locked"`` or ``"open"``.
-    tyres : ``"nonlinear"`` (Magic Formula [1.27]) or ``"linear"`` [1.30].
+    tyres : ``"nonlinear"`` (each tyre's own force law, its ``model``: the Magic Formula
+        [1.27] by default) or ``"linear"`` [1.30].
     slips : ``"exact"`` [1.20, 1.21] or ``"linearised"`` [1.24]; None = linearised for
         linear tyres, exact for the Magic Formula.
     mu : road friction scale.

@@ -373,6 +373,7 @@ class PointSolution:
 
     @property
     def ok(self) -> bool:
+        """Whether the point is a valid steady state (its reason is ``REASON_OK``)."""
         return self.reason == REASON_OK
 
 
@@ -383,7 +384,8 @@ class SteadyStateSolver:
     ----------
     params : the vehicle.
     differential : ``"locked"`` or ``"open"``.
-    tyres : ``"nonlinear"`` (Magic Formula [1.27]) or ``"linear"`` [1.30].
+    tyres : ``"nonlinear"`` (each tyre's own force law, its ``model``: the Magic Formula
+        [1.27] by default) or ``"linear"`` [1.30].
     slips : ``"exact"`` [1.20, 1.21] or ``"linearised"`` [1.24]; None picks linearised for
         linear tyres and exact for the Magic Formula.
     mu : road friction scale (scales the Magic Formula's D).

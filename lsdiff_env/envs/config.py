@@ -321,10 +321,12 @@ class CornerConfig:
 
     @property
     def driver_params(self) -> DriverParams:
+        """The driver model's parameters (the defaults with the ``driver`` option applied)."""
         return self._driver
 
     @property
     def weights(self) -> dict[str, float]:
+        """The reward weights, one per term (the defaults with ``reward_weights`` applied)."""
         return dict(self._weights)
 
     def vehicle_params(self) -> VehicleParams:
@@ -443,6 +445,7 @@ class Scenario:
     mix_index: int = -1
 
     def summary(self) -> dict[str, float | str]:
+        """The drawn scenario in a few numbers (SI units: m, rad, m/s), for ``info`` and logs."""
         g = self.geometry
         return {"radius": g.radius, "turn_angle": g.turn_angle,
                 "direction": "left" if g.direction > 0 else "right", "mu": self.mu,

@@ -217,6 +217,8 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: draw a scenario from ``options`` over the env's config (seeded
+        by ``seed``); return the first observation and ``info`` (the scenario summary)."""
         super().reset(seed=seed)
         self._episode_cfg = self.config.with_options(options)
         sc = self._batch.reset_lane(0, self.np_random, self._episode_cfg)
@@ -233,6 +235,8 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return self._batch.obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One control interval with the clutch command ``action`` (shape (1,), in [-1, 1]:
+        p = (a + 1) / 2 p_max); ResetNeeded before ``reset`` and after the episode's end."""
         if getattr(self, "_episode_over", True):
             raise gym.error.ResetNeeded(self._reset_needed_message())
         b = self._batch
@@ -286,6 +290,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return scene.frame(self._batch, 0, self._trace)
 
     def render(self) -> np.ndarray | None:
+        """The current frame: an RGB array (``rgb_array``), or drawn to a window (``human``)."""
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None: pass render_mode="
                             "'rgb_array' or 'human' to gym.make")
@@ -303,6 +308,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         return image
 
     def close(self) -> None:
+        """Close the renderer's window, if any."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

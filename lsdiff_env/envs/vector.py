@@ -166,6 +166,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
+        """One control interval of every lane with ``actions`` (num_envs, 1) in [-1, 1];
+        lanes that ended reset as ``autoreset_mode`` says."""
         if not self._reset_once:
             raise gym.error.ResetNeeded("call reset() before step()")
         b = self._batch
@@ -254,6 +256,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._renderers[i] = None
 
     def close_extras(self, **kwargs: Any) -> None:
+        """Close every lane's renderer window."""
         for i in range(self.num_envs):
             self._close_renderer(i)
 

@@ -36,6 +36,7 @@ class Range(NamedTuple):
     open_hi: bool = False
 
     def describe(self, name: str) -> str:
+        """The range as text for an error message, e.g. ``0 < m <= 1e+05 kg``."""
         lo_op = "<" if self.open_lo else "<="
         hi_op = "<" if self.open_hi else "<="
         if math.isinf(self.hi):
@@ -45,6 +46,7 @@ class Range(NamedTuple):
         return f"{text} {self.unit}".rstrip()
 
     def contains(self, x: float) -> bool:
+        """Whether ``x`` lies inside the range (its open ends excluded)."""
         above = x > self.lo if self.open_lo else x >= self.lo
         below = x < self.hi if self.open_hi else x <= self.hi
         return above and below
@@ -278,11 +280,12 @@ class Chassis:
 class TyreParams:
     """Isotropic Magic Formula tyre of one axle [thesis 1.25-1.29, 4.6-4.10].
 
-    ``mu = q1 Fz + q2`` is the peak friction coefficient at load Fz (q1 < 0 < q2),
-    ``BCD = q3 sin(2 atan(Fz / q4))`` the slip stiffness (N per unit slip), C the shape
-    factor and E the curvature factor (E <= 1).  ``radius`` is the rolling radius R1 or R2, m.
-    ``model`` selects the force law (:class:`~lsdiff_env.vehicle.tyre.TyreModel`, a member,
-    its value or its name): the Magic Formula by default.
+    ``mu = q1 Fz + q2`` is the peak friction coefficient at load Fz (q1 < 0 < q2; q1 in
+    1/N), ``BCD = q3 sin(2 atan(Fz / q4))`` the slip stiffness (N per unit slip; q3 and q4
+    in N), C the shape factor and E the curvature factor (E <= 1).  ``radius`` is the
+    rolling radius R1 or R2, m.  ``model`` selects the force law
+    (:class:`~lsdiff_env.vehicle.tyre.TyreModel`, a member, its value or its name): the
+    Magic Formula by default.
     """
 
     radius: float
@@ -341,7 +344,8 @@ class Aero:
 
     ``balance`` is the front share of the downforce (our choice; the thesis only says
     downforce adds to the loads); ``drag_height`` the height of the drag line above the
-    ground (0 = the thesis' choice, no pitching moment), m.
+    ground (0 = the thesis' choice, no pitching moment), m.  ``S`` frontal area, m^2; ``cx``,
+    ``cz`` drag and downforce coefficients (dimensionless); ``rho`` air density, kg/m^3.
     """
 
     S: float
@@ -367,8 +371,9 @@ class Driveline:
     The engine torque at full throttle is the piecewise-linear curve
     ``engine_torque(engine_speed)`` (N m over rad/s, held flat outside the table); at
     throttle psi the engine gives ``psi * T_full - (1 - psi) * T_drag`` with the closed-throttle
-    drag ``T_drag = drag_torque0 + drag_coeff * We`` (engine braking).  Above ``rev_limit``
-    the fuel is cut (only the drag torque remains).  The overall ratio of gear g is
+    drag ``T_drag = drag_torque0 + drag_coeff * We`` (engine braking; N m and N m s/rad).
+    Above ``rev_limit`` (rad/s; ``idle_speed`` likewise) the fuel is cut (only the drag
+    torque remains).  The overall ratio of gear g is
     ``tau = 1 / (gear_ratios[g-1] * final_drive)`` (case speed over engine speed, < 1).
 
     Inertias: Je flywheel (engine, clutch, gearbox), Jc differential case, Ja one rear
@@ -417,6 +422,7 @@ class Driveline:
 
     @property
     def n_gears(self) -> int:
+        """Number of forward gears."""
         return len(self.gear_ratios)
 
     def tau(self, gear: int) -> float:

@@ -101,6 +101,8 @@ class Telemetry:
 
     @classmethod
     def from_rows(cls, rows: np.ndarray, energy: dict[str, float], switches: int) -> Telemetry:
+        """Telemetry from the kernel's rows ``(n_steps, NT)`` (columns :data:`TEL_NAMES`),
+        the energy balance (J) and the number of differential mode switches."""
         col = {name: rows[:, j] for j, name in enumerate(TEL_NAMES)}
 
         def wheels(prefix: str) -> np.ndarray:
