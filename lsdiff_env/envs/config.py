@@ -26,6 +26,7 @@ from ..scenario.track import CornerGeometry
 from ..vehicle import VehicleParams, get_preset
 from ..vehicle.params import G_ACC
 from ..vehicle.presets import PRESETS
+from .doc_tables import markdown_table
 from .reward import DEFAULT_WEIGHTS
 
 Range = float | tuple[float, float]
@@ -397,14 +398,7 @@ def options_doc(extra: tuple[tuple[str, str, str, str], ...] = ()) -> str:
     rows = [(f.name, f.metadata["option"].type_name, _default_text(f),
              _description(f.metadata["option"])) for f in option_fields()]
     rows += list(extra)
-    head = ("Parameter", "Type", "Default", "Description")
-    widths = [max(len(r[k]) for r in [head, *rows]) for k in range(4)]
-
-    def line(cells: tuple[str, ...]) -> str:
-        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)) + " |"
-
-    return "\n".join([line(head), "|" + "|".join("-" * (w + 2) for w in widths) + "|",
-                      *(line(r) for r in rows)])
+    return markdown_table(("Parameter", "Type", "Default", "Description"), rows)
 
 
 def options_signature(leading: tuple[inspect.Parameter, ...]) -> inspect.Signature:

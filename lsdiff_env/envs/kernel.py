@@ -67,6 +67,7 @@ from ..vehicle.layout import (
     S_X,
     S_Y,
 )
+from .doc_tables import markdown_table
 from .reward import (
     CLUTCH_ENERGY_SCALE,
     NTERM,
@@ -133,14 +134,7 @@ NOBS = len(OBS)
 def observations_doc() -> str:
     """The Markdown table of the observation (index, name, scale, meaning) from :data:`OBS`."""
     rows = [(str(k), o.name, o.scale, o.meaning) for k, o in enumerate(OBS)]
-    head = ("idx", "name", "scale", "meaning")
-    widths = [max(len(r[c]) for r in [head, *rows]) for c in range(4)]
-
-    def line(cells: tuple[str, ...]) -> str:
-        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)) + " |"
-
-    return "\n".join([line(head), "|" + "|".join("-" * (w + 2) for w in widths) + "|",
-                      *(line(r) for r in rows)])
+    return markdown_table(("idx", "name", "scale", "meaning"), rows)
 
 
 NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACTION
