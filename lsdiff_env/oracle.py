@@ -51,7 +51,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -348,6 +349,44 @@ def default_popsize(knots: int) -> int:
     return max(32, 4 + int(3 * math.log(knots)))
 
 
+def _search_settings(knots: Any, restarts: Any, rng_seed: Any, popsize: Any, budget: Any,
+                     base: BaseRule | None) -> tuple[int, int, int, int, int]:
+    """The search's settings checked (ValueError naming a bad one): knots, restarts,
+    rng_seed, popsize (None: :func:`default_popsize`) and a budget that holds the constant
+    grid and one population."""
+    knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
+    restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
+    rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
+    if popsize is None:
+        popsize = default_popsize(knots)
+    popsize = _check_int("popsize", popsize, 2, "CMA-ES population, lanes per batch")
+    n_grid = len(CONSTANT_GRID)
+    budget = _check_int("budget", budget, n_grid + popsize,
+                        f"{n_grid} constants plus at least one population of {popsize}")
+    if base is not None and not callable(base):
+        raise ValueError(f"base = {base!r}: expected a callable (observation batch -> share "
+                         f"in [0, 1]) or None")
+    return knots, restarts, rng_seed, popsize, budget
+
+
+@contextmanager
+def _search_run(env_id: str, options: Mapping[str, Any] | None, budget: int, progress: bool,
+                unit: str, desc: str) -> Iterator[tuple[LaneRunner, Any]]:
+    """The lane runner of a search and its tqdm bar over ``budget`` (None without
+    ``progress``), both closed on exit."""
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=budget, unit=unit, desc=desc, leave=False)
+    runner = LaneRunner(env_id, options)
+    try:
+        yield runner, bar
+    finally:
+        runner.close()
+        if bar is not None:
+            bar.close()
+
+
 def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None = None,
                       budget: int = 2000, knots: int = 16, restarts: int = 3,
                       popsize: int | None = None, base: BaseRule | None = None,
@@ -373,26 +412,11 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
     :class:`OracleResult` with the best schedule found and its score.
     """
     seed = _check_int("seed", seed, 0, "the scenario's reset seed")
-    knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
-    restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
-    rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
-    if popsize is None:
-        popsize = default_popsize(knots)
-    popsize = _check_int("popsize", popsize, 2, "CMA-ES population, lanes per batch")
-    n_grid = len(CONSTANT_GRID)
-    budget = _check_int("budget", budget, n_grid + popsize,
-                        f"{n_grid} constants plus at least one population of {popsize}")
-    if base is not None and not callable(base):
-        raise ValueError(f"base = {base!r}: expected a callable (observation batch -> share "
-                         f"in [0, 1]) or None")
+    knots, restarts, rng_seed, popsize, budget = _search_settings(
+        knots, restarts, rng_seed, popsize, budget, base)
     lo, hi = (-1.0, 1.0) if base is not None else (0.0, 1.0)
-
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=budget, unit="ep", desc=f"oracle {env_id} seed {seed}", leave=False)
-    runner = LaneRunner(env_id, options)
-    try:
+    with _search_run(env_id, options, budget, progress, "ep",
+                     f"oracle {env_id} seed {seed}") as (runner, bar):
         # the stations: evenly spaced distance travelled from the start to the exit line
         stations = np.linspace(0.0, runner.exit_distance(seed), knots)
 
@@ -403,10 +427,6 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
 
         search = _Search(fitness_of, lo, hi, bar)
         search.run(knots, budget, popsize, restarts, rng_seed, f"{env_id} seed {seed}")
-    finally:
-        runner.close()
-        if bar is not None:
-            bar.close()
     best = search.best
     return OracleResult(env_id=env_id, seed=seed, stations=stations, knots=best["x"],
                         residual=base is not None, score=best["score"],
@@ -497,25 +517,15 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
     seeds = tuple(_check_int("seed", s, 0, "a reset seed") for s in seeds)
     if not seeds:
         raise ValueError("seeds is empty: pass the seeds to fit the schedule on")
-    knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
-    restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
-    rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
-    popsize = _check_int("popsize", popsize, 2, "CMA-ES population")
+    knots, restarts, rng_seed, popsize, budget = _search_settings(
+        knots, restarts, rng_seed, popsize, budget, base)
     if not 0.0 < sigma <= 1.0:
         raise ValueError(f"sigma = {sigma!r}: expected CMA-ES's initial step as a share of "
                          f"the box's width, 0 < sigma <= 1")
-    n_grid = len(CONSTANT_GRID)
-    budget = _check_int("budget", budget, n_grid + popsize,
-                        f"{n_grid} constants plus at least one population of {popsize}")
     lo, hi = (-1.0, 1.0) if base is not None else (0.0, 1.0)
     fractions = np.linspace(0.0, 1.0, knots)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=budget, unit="schedule", desc=f"shared schedule {env_id}",
-                   leave=False)
-    runner = LaneRunner(env_id, options)
-    try:
+    with _search_run(env_id, options, budget, progress, "schedule",
+                     f"shared schedule {env_id}") as (runner, bar):
         lengths = np.array([runner.exit_distance(s) for s in seeds])
         k = len(seeds)
 
@@ -532,10 +542,6 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
 
         search = _Search(fitness_of, lo, hi, bar)
         search.run(knots, budget, popsize, restarts, rng_seed, f"{env_id} shared", sigma)
-    finally:
-        runner.close()
-        if bar is not None:
-            bar.close()
     best = search.best
     return SharedScheduleResult(env_id=env_id, seeds=seeds, fractions=fractions,
                                 knots=best["x"], residual=base is not None,
