@@ -245,6 +245,10 @@ def schedule_policy(stations: np.ndarray, knots: np.ndarray,
     :class:`LaneRunner` clips every share to [0, 1] before it reaches the clutch).
     """
     stations = np.asarray(stations, dtype=np.float64)
+    if stations.ndim != 1 or stations.size < 2 or not (np.all(np.isfinite(stations))
+                                                      and np.all(np.diff(stations) > 0)):
+        raise ValueError(f"stations = {stations!r}: expected at least 2 finite distances "
+                         f"(m), strictly increasing")
     knots = np.atleast_2d(np.asarray(knots, dtype=np.float64))
     if knots.shape[1] != stations.size:
         raise ValueError(f"knots have {knots.shape[1]} columns for {stations.size} stations")

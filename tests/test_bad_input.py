@@ -34,10 +34,13 @@ from lsdiff_env.analysis import (
     understeer_gradient,
 )
 from lsdiff_env.analysis.cli import main as handling_main
+from lsdiff_env.analysis.handling import w_from_manoeuvres
 from lsdiff_env.envs.corner import check_action
+from lsdiff_env.oracle import schedule_policy
 from lsdiff_env.scenario.driver import DriverParams, grip_limit
 from lsdiff_env.scenario.track import CornerGeometry
 from lsdiff_env.vehicle.core import VehicleBatch
+from lsdiff_env.vehicle.driveline import automatic_gear, gear_for_speed
 from lsdiff_env.vehicle.io import load_params, params_from_dict, params_to_dict, save_params
 from lsdiff_env.vehicle.layout import NT
 
@@ -388,6 +391,11 @@ BLOCKS = [
      ("second_turn_angle = 0.0", "second corner")),
     (lambda: grip_limit(SPORTS, NAN, 30.0), ("grip_limit.mu = nan", "finite")),
     (lambda: grip_limit(SPORTS, 1.0, 0.0), ("grip_limit.radius = 0.0", "> 0 m")),
+    (lambda: gear_for_speed(SPORTS, NAN), ("gear_for_speed.speed = nan", "m/s")),
+    (lambda: automatic_gear(SPORTS, 2, NAN), ("automatic_gear.we = nan", "rad/s")),
+    (lambda: w_from_manoeuvres(NAN, 0.1, 20.0, 2.5), ("w_from_manoeuvres.k_radius = nan",)),
+    (lambda: schedule_policy([0.0], [0.1]), ("stations", "at least 2")),
+    (lambda: schedule_policy([0.0, 0.0], [0.1, 0.2]), ("stations", "strictly increasing")),
 ]
 
 

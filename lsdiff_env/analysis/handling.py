@@ -377,6 +377,9 @@ def w_from_manoeuvres(k_radius: float, k_speed: float, u: float,
     that of a constant-speed test at speed ``u`` (m/s), both through the same (ay, s):
     w_a = Ks, w_s = u^2 (Ku - Ks) / l.
     """
+    for name, value in (("k_radius", k_radius), ("k_speed", k_speed), ("u", u),
+                        ("wheelbase", wheelbase)):
+        check_number("w_from_manoeuvres", name, value)
     if not (u > 0 and wheelbase > 0):
         raise ValueError(f"u = {u!r} and wheelbase = {wheelbase!r} must be positive")
     return float(k_radius), float(u * u * (k_speed - k_radius) / wheelbase)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from ._jit import jit
@@ -19,9 +17,7 @@ from .layout import (
     P_NMAP,
     P_REVLIM,
 )
-
-if TYPE_CHECKING:
-    from .params import VehicleParams
+from .params import VehicleParams, check_number
 
 
 @jit
@@ -62,6 +58,7 @@ def engine_torque(P: np.ndarray, we: float, throttle: float) -> float:
 def gear_for_speed(params: VehicleParams, speed: float, rev_share: float = 0.7) -> int:
     """Lowest gear whose engine speed at road ``speed`` (m/s) stays below
     ``rev_share`` of the rev limit (wheels rolling without slip): the starting gear."""
+    check_number("gear_for_speed", "speed", speed, "m/s")
     d = params.driveline
     w_wheel = speed / params.tyres.rear.radius
     for gear in range(1, d.n_gears + 1):
@@ -75,6 +72,7 @@ def automatic_gear(params: VehicleParams, gear: int, we: float, up_share: float 
     """Gear after a simple automatic shift rule: up above ``up_share`` of the rev limit,
     down when the engine would stay below ``up_share`` after the downshift and is now under
     ``down_share`` of it.  ``we`` is the engine speed in rad/s."""
+    check_number("automatic_gear", "we", we, "rad/s")
     d = params.driveline
     if we > up_share * d.rev_limit and gear < d.n_gears:
         return gear + 1
