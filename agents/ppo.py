@@ -164,11 +164,11 @@ class PPOController(Controller):
                  env_id: str | None = None, threads: int | None = 1) -> None:
         from stable_baselines3 import PPO
 
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
-                                    or threads < 1):
+        if threads is not None and (isinstance(threads, bool)
+                                    or not isinstance(threads, int | np.integer) or threads < 1):
             raise ValueError(f"ppo: threads = {threads!r}: expected a thread count >= 1 or None "
                              f"(torch's own setting)")
-        self.threads = threads
+        self.threads = None if threads is None else int(threads)
 
         shipped = path is None
         self.path = check_model_dir(PRETRAINED_DIR if shipped else Path(path),
@@ -221,16 +221,19 @@ class PPOController(Controller):
     def _policy(self, obs: np.ndarray) -> np.ndarray:
         """The policy's action for raw observations ``(n, n_obs)``, on ``threads`` torch
         threads."""
+        if self.threads is None:
+            return self._forward(obs)
         import torch
 
         before = torch.get_num_threads()
-        if self.threads is not None:
-            torch.set_num_threads(self.threads)
+        torch.set_num_threads(self.threads)
         try:
-            action, _ = self.model.predict(self.normalize(obs),
-                                           deterministic=self._deterministic)
+            return self._forward(obs)
         finally:
             torch.set_num_threads(before)
+
+    def _forward(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(self.normalize(obs), deterministic=self._deterministic)
         return np.asarray(action, dtype=np.float32)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:

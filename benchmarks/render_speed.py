@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--steps {args.steps}: expected at least 1")
     try:
         res = render_speed(args.steps)
-    except gym.error.DependencyNotInstalled as exc:
+    except (ImportError, gym.error.DependencyNotInstalled) as exc:  # pygame missing
         print(f"render_speed.py: {exc}", file=sys.stderr)
         return 1
     ratio = res["render_ms"] / res["step_ms"]

@@ -521,6 +521,8 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
     seeds = tuple(_check_int("seed", s, 0, "a reset seed") for s in seeds)
     if not seeds:
         raise ValueError("seeds is empty: pass the seeds to fit the schedule on")
+    popsize = _check_int("popsize", popsize, 2, "CMA-ES population: candidates per batch, "
+                         "each played on every seed")
     knots, restarts, rng_seed, popsize, budget = _search_settings(
         knots, restarts, rng_seed, popsize, budget, base)
     if not 0.0 < sigma <= 1.0:

@@ -377,7 +377,7 @@ BLOCKS = [
     (lambda: _batch().advance(0), ("n_sub = 0", ">= 1")),
     (lambda: _batch().advance(2.5), ("n_sub = 2.5", "integer")),
     (lambda: _batch().reset_car(1, NAN, 2), ("reset_car.speed = nan", "m/s")),
-    (lambda: _batch().reset_car(1, 200.0, 2), ("reset_car.speed = 200.0", "km/h")),
+    (lambda: _batch().reset_car(1, 2000.0, 2), ("reset_car.speed = 2000.0", "1000 m/s")),
     (lambda: _batch().reset_car(1, 20.0, 2.5), ("reset_car.gear = 2.5", "integer gear")),
     (lambda: _batch().reset_car(1, 20.0, 2, p=-5.0), ("reset_car.p = -5.0", "N")),
     (lambda: CornerGeometry(**{**_CORNER, "radius": -30.0}), ("CornerGeometry.radius = -30.0",

@@ -124,7 +124,8 @@ def test_controller_runs_the_policy_on_its_own_thread_count(run_dir: Path) -> No
     action, _ = ctrl.predict(obs)
     assert seen == [1] and torch.get_num_threads() == before  # set for the call, restored
     untouched = PPOController(run_dir, threads=None)
-    np.testing.assert_array_equal(untouched.predict(obs)[0], action)
+    np.testing.assert_allclose(untouched.predict(obs)[0], action, rtol=1e-6)  # BLAS split
+    assert PPOController(run_dir, threads=np.int64(2)).threads == 2
     for bad in (0, -2, 1.5, True, "2"):
         with pytest.raises(ValueError, match="threads"):
             PPOController(run_dir, threads=bad)
