@@ -139,7 +139,8 @@ class VehicleBatch:
         and receives one row per step (the compiled kernel does not check bounds, so any
         other array is refused here).
         """
-        if isinstance(n_sub, bool) or not isinstance(n_sub, int | np.integer) or n_sub < 1:
+        # an exact type test first: this runs on every call (a bool's type is bool: refused)
+        if (type(n_sub) is not int and not isinstance(n_sub, np.integer)) or n_sub < 1:
             raise ValueError(f"advance: n_sub = {n_sub!r} is invalid: expected an integer "
                              f"number of physics steps >= 1")
         record = telemetry is not None
