@@ -58,11 +58,9 @@ def advance_parallel(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarr
 
 _NO_TELEMETRY = np.zeros((1, 1, NT))
 
-#: a car's start speed: 150 m/s is 540 km/h, beyond any road or racing car, so a speed in
-#: km/h is often refused
-SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
 #: the speed a car may be set down at (negative: rolling backwards); wider than
-#: SPEED_RANGE, since an environment may start a fast custom car above 150 m/s
+#: ``simulate``'s start speeds, since an environment may start a fast custom car above
+#: 150 m/s
 ROLLING_RANGE = Range(-1000.0, 1000.0, "m/s", "speed in m/s, negative rolling backwards")
 #: the clutch normal force
 CLUTCH_RANGE = Range(0.0, math.inf, "N", "clutch normal force in N")

@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .core import CLUTCH_RANGE, SPEED_RANGE, VehicleBatch
+from .core import CLUTCH_RANGE, VehicleBatch
 from .driveline import automatic_gear, gear_for_speed
 from .layout import (
     C_MB11,
@@ -138,6 +138,8 @@ STEER_RANGE = Range(-1.0, 1.0, "rad", "road-wheel steer in rad (57 deg): is it i
 THROTTLE_RANGE = Range(0.0, 1.0, "", "throttle position, 0 = closed, 1 = full")
 DT_RANGE = Range(1e-4, 1e-2, "s", "physics step in s: the explicit step needs 0.1-10 ms")
 CONTROL_DT_RANGE = Range(1e-4, 1.0, "s", "input hold interval in s: is it in ms?")
+# 150 m/s is 540 km/h, beyond any road or racing car; a speed in km/h is often refused
+SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
 MAX_TELEMETRY_BYTES = 2**30  # 1 GiB of telemetry rows: about 30 min at dt = 1 ms
 
 
