@@ -89,29 +89,6 @@ def test_uv_command(tmp_path: Path) -> None:
     assert out.read_bytes()[:4] == PNG
 
 
-@pytest.mark.parametrize("argv, msg", [
-    (["curves", "--manoeuvre", "speed", "--values", "ten"], "not a comma-separated"),
-    (["curves", "--manoeuvre", "drift", "--values", "10"], "invalid choice"),
-    (["surface", "--preset", "bus"], "invalid choice"),
-    (["surface", "--n-ay", "1"], "at least 2"),
-])
-def test_bad_flags_are_named(argv: list[str], msg: str,
-                             capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
-    assert msg in capsys.readouterr().err
-
-
-def test_bad_values_are_named(capsys: pytest.CaptureFixture[str]) -> None:
-    for argv, msg in ((["curves", "--manoeuvre", "speed", "--values", "-5"], "speed value = -5.0"),
-                      (["uv", "--u", "30,10"], "--u")):
-        with pytest.raises(SystemExit) as info:
-            main(argv)
-        assert info.value.code == 2
-        assert msg in capsys.readouterr().err
-
-
 def test_plots_write_pngs(tmp_path: Path) -> None:
     ay = np.linspace(0.5, 8.0, 12)
     curves = [handling_curve(P, "radius", r, ay) for r in (15.0, 40.0, 100.0)]
@@ -123,10 +100,3 @@ def test_plots_write_pngs(tmp_path: Path) -> None:
                       ("uv", plot_uv_surfaces(uv))):
         path = save_figure(fig, tmp_path / "sub" / f"{name}.png")
         assert path.read_bytes()[:4] == PNG and path.stat().st_size > 10_000
-
-
-def test_cli_reports_bad_option_values_without_a_traceback(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["surface", "--preset", "compact", "--mu", "-1", "--no-progress"])
-    assert info.value.code == 2
-    assert "mu = -1.0" in capsys.readouterr().err

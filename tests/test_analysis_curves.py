@@ -152,21 +152,3 @@ def test_curve_keeps_input_order_and_outside_domain() -> None:
     assert c.H[1] < c.H[3] < c.H[0]
     d = c.to_dict()
     assert d["H"][2] is None and d["reasons"][0] == "ok"
-
-
-@pytest.mark.parametrize("kwargs, match", [
-    ({"manoeuvre": "slalom", "value": 1.0}, "manoeuvre = 'slalom'"),
-    ({"manoeuvre": "speed", "value": -3.0}, "speed value = -3.0"),
-    ({"manoeuvre": "steer", "value": 2.0}, "steer value = 2.0"),
-    ({"manoeuvre": "speed", "value": 20.0, "tyres": "soft"}, "tyres = 'soft'"),
-    ({"manoeuvre": "speed", "value": 20.0, "differential": "viscous"}, "'viscous'"),
-    ({"manoeuvre": "speed", "value": 20.0, "slips": "approx"}, "slips = 'approx'"),
-])
-def test_bad_arguments_name_the_value(kwargs: dict, match: str) -> None:
-    with pytest.raises(ValueError, match=match):
-        handling_curve(P, ay=[1.0], **kwargs)
-
-
-def test_ay_must_be_finite() -> None:
-    with pytest.raises(ValueError, match="non-finite"):
-        handling_curve(P, "speed", 20.0, [1.0, float("nan")])

@@ -35,6 +35,8 @@ from lsdiff_env.analysis import (
 )
 from lsdiff_env.analysis.cli import main as handling_main
 from lsdiff_env.analysis.handling import w_from_manoeuvres
+from lsdiff_env.envs import LSDiffCornerVectorEnv
+from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.corner import check_action
 from lsdiff_env.oracle import schedule_policy
 from lsdiff_env.scenario.driver import DriverParams, grip_limit
@@ -61,19 +63,20 @@ def expect(thunk: Callable[[], Any], words: tuple[str, ...],
 # --- vehicle parameters ------------------------------------------------------------------
 # (group, field, value, words): dataclasses.replace on the sports preset's group
 PARAMS = [
-    ("chassis", "m", 1.5, ("Chassis.m = 1.5", "kg", "50 <= m <= 50000", "tonnes")),
+    ("chassis", "m", 1.5, ("Chassis.m = 1.5", "kg", "expected 50 <= m <= 50000", "tonnes")),
     ("chassis", "m", 1.5e6, ("Chassis.m", "kg", "50000")),
     ("chassis", "m", True, ("Chassis.m = True", "number in kg", "bool")),
     ("chassis", "m", "heavy", ("Chassis.m = 'heavy'", "number in kg", "str")),
     ("chassis", "m", None, ("Chassis.m = None", "number in kg")),
     ("chassis", "m", NAN, ("Chassis.m = nan", "finite")),
     ("chassis", "J", -1.0, ("Chassis.J = -1.0", "kg m^2")),
+    ("chassis", "J", NAN, ("Chassis.J = nan", "expected a finite number in kg m^2")),
     ("chassis", "a1", 1350.0, ("Chassis.a1 = 1350.0", " m ", "mm")),
     ("chassis", "a2", 0.0, ("Chassis.a2", "0.1 <= a2 <= 10 m")),
     ("chassis", "t1", 1560.0, ("Chassis.t1 = 1560.0", "0.3 <= t1 <= 3.5 m", "mm")),
     ("chassis", "t2", 158.0, ("Chassis.t2", "0.3 <= t2 <= 3.5 m")),
     ("chassis", "h", 480.0, ("Chassis.h", "0.05 <= h <= 3 m")),
-    ("chassis", "d1", 0.9, ("Chassis.d1", "d1 < h")),
+    ("chassis", "d1", 0.9, ("Chassis.d1", "expected 0 <= d1 < h")),
     ("chassis", "d2", "low", ("Chassis.d2", "number in m")),
     ("chassis", "k_phi1", 70.0, ("Chassis.k_phi1", "N m/rad", "kN")),
     ("chassis", "k_phi2", INF, ("Chassis.k_phi2", "finite")),
@@ -81,6 +84,7 @@ PARAMS = [
     ("aero", "cx", -0.3, ("Aero.cx", "0 <= cx <= 3")),
     ("aero", "cz", 30.0, ("Aero.cz", "0 <= cz <= 6")),
     ("aero", "balance", 1.2, ("Aero.balance", "0 <= balance <= 1")),
+    ("aero", "balance", -0.1, ("Aero.balance = -0.1", "expected 0 <= balance <= 1")),
     ("aero", "rho", 1200.0, ("Aero.rho", "kg/m^3")),
     ("aero", "drag_height", -1.0, ("Aero.drag_height", " m ")),
     ("driveline", "rev_limit", 8000.0, ("Driveline.rev_limit = 8000.0", "rad/s", "rpm")),
@@ -105,13 +109,14 @@ PARAMS = [
     ("differential", "ld", 80.0, ("Differential.ld", " m ", "mm")),
     ("differential", "hd", 0.0, ("Differential.hd", "0.005 <= hd <= 0.5 m")),
     ("differential", "kc", 0.0, ("Differential.kc", "0 < kc <= 1 m")),
-    ("differential", "ks", 0.01, ("Differential.ks", "kinetic kc")),
-    ("differential", "p_max", 20.0, ("Differential.p_max = 20.0", " N ", "kN")),
+    ("differential", "ks", 0.01, ("Differential.ks", "expected 0.04 <= ks", "kinetic kc")),
+    ("differential", "p_max", 20.0, ("Differential.p_max = 20.0", " N ", "expected 100 <= p_max",
+                                      "kN")),
     ("differential", "eps", 0.0, ("Differential.eps", "rad/s")),
     ("differential", "actuator_tau", 30.0, ("Differential.actuator_tau", " s ", "ms")),
     ("differential", "actuator_rate", 0.0, ("Differential.actuator_rate", "N/s")),
     ("brakes", "max_torque", 8.0, ("Brakes.max_torque = 8.0", "N m", "kN m")),
-    ("brakes", "front_bias", 1.5, ("Brakes.front_bias", "0 <= front_bias <= 1")),
+    ("brakes", "front_bias", 1.5, ("Brakes.front_bias", "expected 0 <= front_bias <= 1")),
 ]
 
 TYRES = [
@@ -144,6 +149,8 @@ def test_tyre_parameters(name: str, value: Any, words: tuple[str, ...]) -> None:
     ({"chassis": SPORTS.aero}, ("VehicleParams.chassis", "expected a Chassis")),
     ({"name": 3}, ("VehicleParams.name", "string")),
     ({"tyres": SPORTS.tyres.front}, ("VehicleParams.tyres", "expected a Tyres")),
+    ({"chassis": dataclasses.replace(SPORTS.chassis, m=30000.0)},
+     ("tyres.front: static load 73575 N", "q1 Fz + q2 reaches zero", "make q1 closer to 0")),
 ])
 def test_vehicle_groups(change: dict[str, Any], words: tuple[str, ...]) -> None:
     expect(lambda: dataclasses.replace(SPORTS, **change), words)
@@ -161,6 +168,8 @@ def test_numpy_numbers_are_numbers() -> None:
 def test_presets_validate_and_wrong_axle_type_is_named() -> None:
     for name in lsdiff_env.PRESETS:
         assert lsdiff_env.get_preset(name).name == name
+    expect(lambda: lsdiff_env.get_preset("tractor"),
+           ("unknown vehicle preset 'tractor'", "compact, sports, gt, f1"))
     expect(lambda: dataclasses.replace(SPORTS.tyres, rear=1.0), ("Tyres.rear", "TyreParams"))
 
 
@@ -255,6 +264,10 @@ def test_toml_files(tmp_path: Path) -> None:
     save_params(SPORTS, good)
     assert load_params(good) == SPORTS  # the guards refuse nothing valid
     expect(lambda: params_from_dict([1, 2]), ("expected a table of parameter groups",))
+    expect(lambda: params_from_dict(_edit(_set("chassis", "mass", 1.0))),
+           ("[chassis] has unknown keys ['mass']", "check the spelling"))
+    expect(lambda: params_from_dict(_edit(_drop("brakes"))),
+           ("lacks the tables ['brakes']", "save_params"))
 
 
 # --- simulate and Inputs -----------------------------------------------------------------
@@ -275,6 +288,7 @@ SIM = [
     ({"initial_gear": True}, ("simulate.initial_gear = True", "integer")),
     ({"mu": -0.5}, ("simulate.mu", "friction scale")),
     ({"mu": (1.0, 1.0)}, ("simulate.mu", "4 values")),
+    ({"mu": NAN}, ("simulate.mu = nan", "finite road friction scale >= 0")),
     ({"params": "sports"}, ("params = 'sports'", "VehicleParams")),
 ]
 
@@ -396,6 +410,12 @@ BLOCKS = [
     (lambda: w_from_manoeuvres(NAN, 0.1, 20.0, 2.5), ("w_from_manoeuvres.k_radius = nan",)),
     (lambda: schedule_policy([0.0], [0.1]), ("stations", "at least 2")),
     (lambda: schedule_policy([0.0, 0.0], [0.1, 0.2]), ("stations", "strictly increasing")),
+    (lambda: SPORTS.driveline.tau(9), ("gear = 9", "expected 1..6")),
+    (lambda: SPORTS.brakes.wheel_torques(1.5), ("brake pedal = 1.5", "0 <= pedal <= 1")),
+    (lambda: CornerConfig(driver={"overask": (2.0, 1.0)}),
+     ("option driver['overask'] = (2.0, 1.0)", "low <= high")),
+    (lambda: CornerConfig(actuator_tau=(0.0, 0.1)),
+     ("option actuator_tau = (0.0, 0.1)", "0.001 <= low <= high <= 2.0 s")),
 ]
 
 
@@ -431,6 +451,21 @@ MAKE = [
     ({"stall_speed": 15.0, "entry_speed": 10.0}, ("stall_speed", "entry_speed")),
     ({"second_radius": 5.0, "track_width": 9.0}, ("second_radius = 5.0", "track_width = 9.0",
                                                   "0.8 of each corner's radius")),
+    ({"radius": (8.0, 20.0), "track_width": 14.0},
+     ("radius = (8.0, 20.0)", "track_width = 14.0", "0.8 of each corner's radius")),
+    ({"mu": NAN}, ("option mu = nan", "0.1 <= low <= high <= 1.5")),
+    ({"spin_sideslip": 0.2}, ("option spin_sideslip = 0.2",
+                              "0.4363323129985824 <= value <= 1.5707963267948966 rad")),
+    ({"spin_heading": math.pi}, ("option spin_heading = 3.14159",
+                                 "<= value <= 2.9670597283903604 rad")),
+    ({"sideslip_threshold": 0.6, "spin_sideslip": 0.5},
+     ("option sideslip_threshold = 0.6", "0.0 <= value <= 0.5 rad")),
+    ({"driver": {"upshift": (0.8, 0.95), "downshift": (0.75, 0.9)}},
+     ("DriverParams.upshift = 0.8", "downshift = 0.9", "downshift < upshift")),
+    ({"driver": {"update_dt": 0.0015}}, ("option driver['update_dt'] = 0.0015",
+                                         "whole number of physics steps", "physics_dt = 0.001 s")),
+    ({"driver": {"update_dt": (0.01, 0.02)}}, ("option driver['update_dt']",
+                                               "fixed whole number of physics steps")),
 ]
 
 
@@ -505,6 +540,26 @@ VECTOR = [
 def test_vector_env_arguments(kwargs: dict[str, Any], words: tuple[str, ...]) -> None:
     expect(lambda: gym.make_vec("LSDiffCorner-v0", vectorization_mode="vector_entry_point",
                                 **kwargs), words)
+
+
+@pytest.fixture(scope="module")
+def vec_env() -> LSDiffCornerVectorEnv:
+    vec = LSDiffCornerVectorEnv(num_envs=2)
+    vec.reset(seed=0)
+    yield vec
+    vec.close()
+
+
+VECTOR_STEP = [
+    (np.zeros((3, 1)), ("actions have shape (3, 1)", "expected (2, 1)")),
+    (np.array([[0.0], [NAN]]), ("action [0.0, nan] is not finite", "[-1, 1]")),
+]
+
+
+@pytest.mark.parametrize(("action", "words"), VECTOR_STEP)
+def test_vector_step_actions(vec_env: LSDiffCornerVectorEnv, action: Any,
+                             words: tuple[str, ...]) -> None:
+    expect(lambda: vec_env.step(action), words)
 
 
 def test_vector_reset_seeds() -> None:

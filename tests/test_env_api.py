@@ -112,15 +112,6 @@ def test_every_variant_registered_and_runs(env_id):
         assert np.all(np.isfinite(obs)) and math.isfinite(r)
 
 
-@pytest.mark.parametrize("action", [np.array([np.nan], np.float32), np.array([np.inf]),
-                                    np.zeros(2, np.float32), np.zeros((1, 1)), "x"])
-def test_bad_actions_raise(action):
-    env = gym.make("LSDiffCorner-v0").unwrapped
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match="action"):
-        env.step(action)
-
-
 def test_out_of_range_actions_are_clipped():
     env = gym.make("LSDiffCorner-v0").unwrapped
     a, _ = _rollout(env, 2, action=5.0, n=30)
@@ -128,28 +119,12 @@ def test_out_of_range_actions_are_clipped():
     assert np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"vehicle": "bus"}, "vehicle"), ({"radius": -3.0}, "radius"),
-    ({"radius": (70.0, 30.0)}, "radius"), ({"mu": float("nan")}, "mu"),
-    ({"direction": "up"}, "direction"), ({"spin_sideslip": 0.2}, "spin_sideslip"),
-    ({"control_hz": 33.0}, "control_hz"), ({"reward_weights": {"exit_speed": 1.0}}, "reward"),
-    ({"driver": {"gain": 1.0}}, "driver"), ({"split_mu": 0.0}, "split_mu"),
-])
-def test_bad_options_raise_naming_the_option(kwargs, match):
-    with pytest.raises(ValueError, match=match):
-        gym.make("LSDiffCorner-v0", **kwargs)
-
-
-def test_reset_options_validated_and_applied_for_one_episode():
+def test_reset_options_applied_for_one_episode():
     env = gym.make("LSDiffCorner-v0").unwrapped
     _, info = env.reset(seed=0, options={"radius": 25.0, "direction": "right", "mu": 0.6})
     assert info["scenario"]["radius"] == 25.0 and info["scenario"]["direction"] == "right"
     _, info = env.reset()
     assert 30.0 <= info["scenario"]["radius"] <= 70.0
-    with pytest.raises(ValueError, match="unknown option"):
-        env.reset(options={"radious": 30.0})
-    with pytest.raises(ValueError, match="control_hz"):
-        env.reset(options={"control_hz": 100.0})
 
 
 def test_timeout_reports_outcome():
@@ -242,10 +217,6 @@ def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
     env.reset(seed=2)
     sc = env.unwrapped.batch.scenarios[0]
     assert (sc.actuator_tau, sc.sensor_noise) == drawn[1]  # the same seed, the same draw
-    with pytest.raises(ValueError, match="driver\\['overask'\\]"):
-        CornerConfig(driver={"overask": (2.0, 1.0)})
-    with pytest.raises(ValueError, match="actuator_tau"):
-        CornerConfig(actuator_tau=(0.0, 0.1))
 
 
 def test_an_episode_without_noise_has_none_after_one_with_noise():
@@ -265,16 +236,3 @@ def test_reset_options_replace_ranged_driver_parameters():
         drawn = draw_scenario(np.random.default_rng(0), cfg).driver.overask
         assert drawn == (2.0 if fixed is None else (1.0 if isinstance(fixed, DriverParams)
                                                      else 1.2))
-
-
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"driver": {"upshift": (0.8, 0.95), "downshift": (0.75, 0.9)}}, "upshift"),
-    ({"driver": {"update_dt": 0.0015}}, "update_dt"),
-    ({"driver": {"update_dt": (0.01, 0.02)}}, "update_dt"),
-    ({"radius": (8.0, 20.0), "track_width": 14.0}, "track_width"),
-    ({"sideslip_threshold": 0.6, "spin_sideslip": 0.5}, "sideslip_threshold"),
-    ({"spin_heading": math.pi}, "spin_heading"),
-])
-def test_inconsistent_options_are_rejected(kwargs, match):
-    with pytest.raises(ValueError, match=match):
-        gym.make("LSDiffCorner-v0", **kwargs)

@@ -7,7 +7,7 @@ import pytest
 
 import lsdiff_env  # noqa: F401
 from lsdiff_env.envs import LSDiffCornerVectorEnv
-from lsdiff_env.scenario.driver import D_PHASE, D_S, DriverParams, driver_update
+from lsdiff_env.scenario.driver import D_PHASE, D_S, driver_update
 from lsdiff_env.vehicle.layout import (
     C_MB11,
     C_PCMD,
@@ -144,10 +144,3 @@ def test_driver_does_not_see_the_clutch_command():
         driver_update(P, S, C, gear, 0, b.TR[0], b.NPTS[0], b.Q[0], D)
         outs.append((C[C_STEER], C[C_THROTTLE], C[C_MB11], gear[0], D[D_S], D[D_PHASE]))
     assert outs[0] == outs[1]
-
-
-def test_driver_params_validated():
-    with pytest.raises(ValueError, match="max_steer"):
-        DriverParams(max_steer=0.0)
-    with pytest.raises(ValueError, match="upshift"):
-        DriverParams(upshift=0.3, downshift=0.4)

@@ -90,17 +90,6 @@ def test_same_step_autoreset_reports_final_obs():
     pytest.fail("no episode ended")
 
 
-def test_vector_bad_actions_raise():
-    venv = LSDiffCornerVectorEnv(num_envs=2)
-    venv.reset(seed=0)
-    with pytest.raises(ValueError, match="shape"):
-        venv.step(np.zeros((3, 1)))
-    with pytest.raises(ValueError, match="finite"):
-        venv.step(np.array([[0.0], [np.nan]]))
-    with pytest.raises(ValueError, match="num_envs"):
-        LSDiffCornerVectorEnv(num_envs=0)
-
-
 def test_sb3_adapter_terminal_observation_and_ppo():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO

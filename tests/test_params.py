@@ -1,11 +1,10 @@
-"""Vehicle parameters: validation, presets, TOML round trip."""
-
-import dataclasses
+"""Vehicle parameters: presets, TOML round trip, derived quantities (their validation is in
+test_bad_input.py)."""
 
 import pytest
 
 import lsdiff_env
-from lsdiff_env.vehicle.io import load_params, params_from_dict, params_to_dict, save_params
+from lsdiff_env.vehicle.io import load_params, save_params
 
 
 @pytest.mark.parametrize("name", lsdiff_env.PRESETS)
@@ -31,66 +30,10 @@ def test_f1_preset_has_the_published_figures():
     assert (a.S, a.cx, a.cz) == (1.5, 0.9, 3.0)
 
 
-def test_unknown_preset_lists_the_names():
-    with pytest.raises(ValueError, match="compact, sports, gt, f1"):
-        lsdiff_env.get_preset("tractor")
-
-
-@pytest.mark.parametrize(
-    ("group", "field", "value", "message"),
-    [
-        ("chassis", "m", -1.0, "Chassis.m = -1.0"),
-        ("chassis", "d1", 0.9, "Chassis.d1"),
-        ("chassis", "J", float("nan"), "Chassis.J"),
-        ("differential", "ks", 0.01, "Differential.ks"),
-        ("differential", "p_max", 0.0, "Differential.p_max"),
-        ("brakes", "front_bias", 1.5, "Brakes.front_bias"),
-        ("aero", "balance", -0.1, "Aero.balance"),
-    ],
-)
-def test_bad_values_name_the_field_value_and_range(group, field, value, message):
-    params = lsdiff_env.get_preset("sports")
-    with pytest.raises(ValueError, match=message) as info:
-        dataclasses.replace(getattr(params, group), **{field: value})
-    assert "expected" in str(info.value)
-
-
-@pytest.mark.parametrize(("field", "value"), [("q1", 0.0), ("q1", 1e-5), ("q3", -1.0),
-                                               ("E", 1.2), ("C", 2.5), ("radius", 0.0)])
-def test_bad_tyre_coefficients_are_rejected(field, value):
-    tyre = lsdiff_env.get_preset("sports").tyres.rear
-    with pytest.raises(ValueError, match=f"TyreParams.{field}"):
-        dataclasses.replace(tyre, **{field: value})
-
-
-def test_gearbox_validation():
+def test_gearbox_tau_is_clutch_over_engine_speed():
     d = lsdiff_env.get_preset("sports").driveline
-    with pytest.raises(ValueError, match="gear_ratios"):
-        dataclasses.replace(d, gear_ratios=(1.0, 2.0))
-    with pytest.raises(ValueError, match="engine_torque"):
-        dataclasses.replace(d, engine_torque=(1.0, 2.0))
-    with pytest.raises(ValueError, match="gear = 9"):
-        d.tau(9)
     assert d.tau(1) == pytest.approx(1.0 / (d.gear_ratios[0] * d.final_drive))
     assert d.tau(1) < 1.0  # tau = Wc/We is below one (docs/model.md, section 1)
-
-
-def test_tyre_load_range_is_checked_against_the_static_load():
-    params = lsdiff_env.get_preset("sports")
-    heavy = dataclasses.replace(params.chassis, m=30000.0)
-    with pytest.raises(ValueError, match="q1 Fz \\+ q2 reaches zero"):
-        dataclasses.replace(params, chassis=heavy)
-
-
-def test_toml_errors_name_the_problem():
-    data = params_to_dict(lsdiff_env.get_preset("sports"))
-    data["chassis"]["mass"] = 1.0
-    with pytest.raises(ValueError, match="unknown keys \\['mass'\\]"):
-        params_from_dict(data)
-    del data["chassis"]["mass"]
-    del data["brakes"]
-    with pytest.raises(ValueError, match="brakes"):
-        params_from_dict(data)
 
 
 def test_load_transfer_coefficients_match_4_12():
@@ -108,5 +51,3 @@ def test_brake_pedal_maps_to_wheel_torques_with_the_bias():
     front, _, rear, _ = b.wheel_torques(1.0)
     assert 2 * (front + rear) == pytest.approx(b.max_torque)
     assert front / (front + rear) == pytest.approx(b.front_bias)
-    with pytest.raises(ValueError, match="pedal = 1.5"):
-        b.wheel_torques(1.5)

@@ -144,9 +144,9 @@ def test_load_transfer_follows_the_true_lateral_acceleration():
     assert np.all(np.abs(tel.ay) < 1.3 * 9.81 * 1.15)
 
 
-def test_inputs_are_called_once_per_control_interval_and_validated():
+def test_inputs_are_called_once_per_control_interval():
     """Zero-order hold of the inputs over a control interval (docs/model.md section 10,
-    "Control rate"), and input validation (section 2)."""
+    "Control rate"); input validation (section 2) is in test_bad_input.py."""
     calls = []
 
     def inputs(t):
@@ -155,12 +155,6 @@ def test_inputs_are_called_once_per_control_interval_and_validated():
 
     tel = simulate(SPORTS, inputs, 1.0, dt=1e-3, control_dt=0.02)
     assert len(calls) == 50 and len(tel.t) == 1000
-    with pytest.raises(ValueError, match="steer"):
-        simulate(SPORTS, lambda t: Inputs(steer=float("nan")), 0.1)
-    with pytest.raises(ValueError, match="control_dt"):
-        simulate(SPORTS, lambda t: Inputs(), 0.1, control_dt=0.0155)
-    with pytest.raises(ValueError, match="brake"):
-        simulate(SPORTS, lambda t: Inputs(brake=(-1.0, 0.0, 0.0, 0.0)), 0.1)
 
 
 def energy_residual(tel):
@@ -191,15 +185,13 @@ def test_energy_balance_with_clutch_slip():
     assert 1.6 < residual[1e-3] / residual[5e-4] < 2.4
 
 
-def test_frictionless_road_gives_no_tyre_force_and_bad_mu_is_rejected():
+def test_frictionless_road_gives_no_tyre_force():
     """Road friction scale mu_road = 0 (docs/model.md section 3.2): D = 0, no tyre force, so
     only the aero drag Fa = 0.5 rho S cx u |u| (section 4) slows the car."""
     tel = simulate(SPORTS, lambda t: Inputs(brake=SPORTS.brakes.wheel_torques(1.0)), 0.5,
                    initial_speed=20.0, mu=0.0)
     assert np.all(tel.Fx == 0.0) and np.all(tel.Fy == 0.0)
     assert tel.u[-1] > 19.5  # only drag slows it
-    with pytest.raises(ValueError, match="mu"):
-        simulate(SPORTS, lambda t: Inputs(), 0.1, mu=float("nan"))
 
 
 def test_rolling_backwards_stays_finite_and_brakes_stop_it():
