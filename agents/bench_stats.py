@@ -103,15 +103,40 @@ def compare(episodes: Sequence[Mapping[str, Any]], controller: str,
             for m in PAIRED_METRICS}
 
 
-def headroom_share(gain: Mapping[str, Any], room: float) -> dict[str, Any]:
+def headroom_share(gain: Mapping[str, Any], room: float,
+                   room_half: float | None = None) -> dict[str, Any]:
     """Share ``gain / room`` of the headroom ``room`` = oracle - best rule (m/s) that a
-    controller's ``gain`` over the rule (``{"mean", "ci95"}``, m/s) captures; the interval
-    maps the gain's. ``share`` and ``ci95`` are None where there is no headroom."""
+    controller's ``gain`` over the rule (``{"mean", "ci95"}``, m/s) captures.
+
+    With ``room_half``, the half-width (m/s) of the headroom's own 95 % interval, the
+    share's interval is Fieller's for a ratio of two uncertain means: every theta with
+    ``(gain - theta room)^2 <= h_gain^2 + theta^2 h_room^2`` (each mean's half-width from
+    its own t-interval), treating gain and headroom as independent. Both are measured
+    against the same rule episodes, so their covariance (which needs the oracle's
+    per-seed scores) is most likely positive, and leaving it out widens the interval: it
+    errs on the safe side. The interval is None (unbounded) where the headroom's own
+    interval reaches 0. Without ``room_half`` the headroom is taken as fixed and the
+    interval is the gain's over it, narrower than it should be. ``share`` and ``ci95``
+    are None where there is no headroom.
+    """
+    room_ci = None if room_half is None else [room - room_half, room + room_half]
+    out: dict[str, Any] = {"share": None, "ci95": None, "headroom": room,
+                           "headroom_ci95": room_ci}
     if not room > 0.0 or gain["mean"] is None:
-        return {"share": None, "ci95": None, "headroom": room}
-    ci = gain["ci95"]
-    return {"share": gain["mean"] / room, "headroom": room,
-            "ci95": None if ci is None else [ci[0] / room, ci[1] / room]}
+        return out
+    g, ci = gain["mean"], gain["ci95"]
+    out["share"] = g / room
+    if ci is None:
+        return out
+    if room_half is None:
+        out["ci95"] = [ci[0] / room, ci[1] / room]
+        return out
+    h_gain = 0.5 * (ci[1] - ci[0])
+    a = room * room - room_half * room_half  # > 0: the headroom's interval excludes 0
+    if a > 0.0:
+        root = math.sqrt(h_gain * h_gain * a + room_half * room_half * g * g)
+        out["ci95"] = [(g * room - root) / a, (g * room + root) / a]
+    return out
 
 
 def _scores(episodes: Sequence[Mapping[str, Any]], controller: str,
@@ -130,7 +155,10 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
     episodes; else the gain is the controller's mean score minus the file's
     ``best_rule_score`` with the controller's t-interval, and the headroom the oracle's
     over that score (``"unpaired"``). Over the suite, gains and headroom are means over
-    the ids' episodes (every id has the same count).
+    the ids' episodes (every id has the same count), so the suite's share is a ratio of
+    pooled means, not a mean of the ids' shares. Where the oracle entries carry
+    ``headroom_half`` (the half-width of the headroom's 95 % interval, m/s), the share's
+    interval includes the headroom's uncertainty (:func:`headroom_share`).
     """
     rule_run = {e: oracle[e]["best_rule"] in controllers for e in env_ids}
     for e in env_ids:
@@ -160,7 +188,12 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
             gain = {"mean": None if ci["mean"] is None else ci["mean"] - rule_mean,
                     "ci95": None if ci["ci95"] is None else [v - rule_mean for v in ci["ci95"]]}
         room = float(np.mean([oracle[e]["oracle_score"] for e in ids])) - rule_mean
-        return {**headroom_share(gain, room), "interval": "paired" if paired else "unpaired"}
+        halves = [oracle[e].get("headroom_half") for e in ids]
+        # the ids' headroom estimates are independent: the mean's half-width adds in squares
+        room_half = (None if any(h is None for h in halves)
+                     else math.sqrt(sum(h * h for h in halves)) / len(ids))
+        return {**headroom_share(gain, room, room_half),
+                "interval": "paired" if paired else "unpaired"}
 
     return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}
             for name in controllers}

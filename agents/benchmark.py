@@ -30,10 +30,15 @@ Statistics (all deterministic, :mod:`agents.bench_stats`):
   time, sideslip, yaw-rate error and clutch heat; ``mean_p`` has no direction);
 * with ``--oracle FILE`` (see :func:`read_oracle`), the share of the oracle's headroom a
   controller captures, ``(controller - best rule) / (oracle - best rule)`` on the mean
-  score, per id and over the suite (the mean over ids); its interval is that of the gain
-  ``controller - best rule`` (paired per episode when the best rule is one of the
-  controllers run, the headroom then taken over the same rule episodes, see
-  :func:`agents.bench_stats.headroom`) over the headroom taken as fixed.
+  score, per id and over the suite (a ratio of the means over all the ids' episodes, not
+  a mean of the ids' shares); the gain ``controller - best rule`` is paired per episode
+  when the best rule is one of the controllers run, the headroom then taken over the same
+  rule episodes (see :func:`agents.bench_stats.headroom`). Its interval is Fieller's for a
+  ratio, from the gain's interval and the headroom's own (the file's ``ci95_mps``),
+  treating the two as independent, which widens it (their covariance is most likely
+  positive; :func:`agents.bench_stats.headroom_share`); ``null`` where the headroom's
+  interval reaches 0. A file without ``ci95_mps`` gives the gain's interval over a fixed
+  headroom.
 
 Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``,
 identical for the same arguments (NaN written as ``null``)::
@@ -51,8 +56,8 @@ identical for the same arguments (NaN written as ``null``)::
      "config": {"controllers", "controller_args", "env_ids", "episodes", "seed", "seeds",
                 "reference", "oracle", "confidence", "interval", "telemetry"}}
 
-with SHARE ``{"share": float, "ci95": [low, high], "headroom": m/s, "interval": "paired" |
-"unpaired"}``; and, unless
+with SHARE ``{"share": float, "ci95": [low, high] | null, "headroom": m/s,
+"headroom_ci95": [low, high] | null, "interval": "paired" | "unpaired"}``; and, unless
 ``--no-plots``, ``OUT/metrics.png`` (bars with intervals) and ``OUT/telemetry.png`` (one
 scenario driven by every controller, see :mod:`agents.bench_plots`).
 """
@@ -133,7 +138,9 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
 
     Every id of ``env_ids`` must be present with exactly ``seeds`` (the headroom must be
     measured on the same episodes). Returns ``{env_id: {"oracle_score",
-    "best_rule_score", "best_rule"}}`` (``best_rule`` with underscores, so "phase rule"
+    "best_rule_score", "best_rule", "headroom_half"}}`` (``headroom_half``: half the width
+    of the entry's ``headroom.ci95_mps``, m/s, None without it; ``best_rule`` with
+    underscores, so "phase rule"
     names the ``phase_rule`` controller); anything else raises ``ValueError`` naming the
     problem.
     """
@@ -173,8 +180,25 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
                 raise ValueError(f"--oracle {path}: envs[{env_id!r}][{field!r}] = {value!r}: "
                                  f"expected a finite number (mean score, m/s)")
             row[key] = float(value)
+        row["headroom_half"] = _headroom_half(entry.get("headroom"), env_id, path)
         out[env_id] = row
     return out
+
+
+def _headroom_half(headroom: Any, env_id: str, path: Path) -> float | None:
+    """Half-width (m/s) of the headroom's 95 % interval in a headroom.py entry
+    (``{"ci95_mps": [lo, hi], ...}``); None where the file has none (the share's interval
+    then takes the headroom as fixed)."""
+    if headroom is None:
+        return None
+    ci = headroom.get("ci95_mps") if isinstance(headroom, dict) else None
+    if not (isinstance(ci, list) and len(ci) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in ci) and ci[0] <= ci[1]):
+        raise ValueError(f"--oracle {path}: envs[{env_id!r}]['headroom'] = {headroom!r}: "
+                         f"expected {{'ci95_mps': [low, high], ...}} (m/s), as headroom.py "
+                         f"writes it")
+    return 0.5 * (float(ci[1]) - float(ci[0]))
 
 
 def _parse_seeds(value: Any, path: Path) -> list[int]:
@@ -246,6 +270,15 @@ def _fmt(stat: Mapping[str, Any] | None) -> str:
     return text
 
 
+def _fmt_share(share: Mapping[str, Any]) -> str:
+    """A headroom share with its interval ("unbounded" where the headroom's reaches 0)."""
+    text = _fmt({"mean": share["share"], "ci95": share["ci95"]})
+    room_ci = share.get("headroom_ci95")
+    if share["share"] is not None and share["ci95"] is None and room_ci is not None:
+        text += " [unbounded]"
+    return text
+
+
 def _fmt_diff(stat: Mapping[str, Any]) -> str:
     return _fmt({"mean": stat["mean_diff"], "ci95": stat["ci95"]})
 
@@ -280,7 +313,7 @@ def markdown_tables(results: Mapping[str, Any]) -> str:
                     f"{_fmt_diff(p['exit_speed'])} |")
         if head:
             h = head["controllers"][c]["suite"]
-            row += f" {_fmt({'mean': h['share'], 'ci95': h['ci95']})} |"
+            row += f" {_fmt_share(h)} |"
         lines.append(row)
     env_ids = list(results["by_env"])
     lines += ["", "Mean score (m/s) [95 % CI] per scenario id.", "",
@@ -291,7 +324,8 @@ def markdown_tables(results: Mapping[str, Any]) -> str:
     if head:
         lines += ["", "Share of the oracle's headroom over the best simple rule captured, "
                   "(controller - rule) / (oracle - rule) on the mean score [95 % CI; paired "
-                  "per episode where the best rule was run].", "",
+                  "per episode where the best rule was run; Fieller's interval with the "
+                  "headroom's own uncertainty, unbounded where that reaches 0].", "",
                   "| controller | " + " | ".join(env_ids) + " |",
                   "|---" * (len(env_ids) + 1) + "|",
                   "| (oracle - rule, m/s) | " + " | ".join(
@@ -300,7 +334,7 @@ def markdown_tables(results: Mapping[str, Any]) -> str:
         for c in names:
             shares = head["controllers"][c]["by_env"]
             lines.append(f"| {c} | " + " | ".join(
-                _fmt({"mean": shares[e]["share"], "ci95": shares[e]["ci95"]}) for e in env_ids)
+                _fmt_share(shares[e]) for e in env_ids)
                 + " |")
     lines += ["", "Intervals: Student t over episodes (paired: over per-episode differences)."]
     return "\n".join(lines) + "\n"

@@ -226,6 +226,53 @@ def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     assert h["share"] == pytest.approx((env["passive"]["score"]["mean"] - 20.0) / 20.0)
 
 
+def test_headroom_interval_carries_each_ids_headroom_uncertainty() -> None:
+    # two ids, the best rule ("open") run: per id and over the suite, the share's
+    # interval is Fieller's with the headroom's half-width, which over the suite adds in
+    # squares over the (independent) ids: sqrt(0.3^2 + 0.4^2) / 2 = 0.25
+    episodes = [{"env_id": e, "controller": c, "seed": k, "outcome": "exit",
+                 "score": base + bonus + 0.1 * k}
+                for e, base in (("A", 20.0), ("B", 30.0))
+                for c, bonus in (("open", 0.0), ("mine", 1.0 + 0.05 * (e == "B")))
+                for k in range(4)]
+    for ep in episodes:  # a noisy gain: the mine - open differences are not all equal
+        if ep["controller"] == "mine" and ep["seed"] == 1:
+            ep["score"] += 0.4
+    oracle = {"A": {"oracle_score": 22.15, "best_rule_score": 20.15, "best_rule": "open",
+                    "headroom_half": 0.3},
+              "B": {"oracle_score": 33.15, "best_rule_score": 30.15, "best_rule": "open",
+                    "headroom_half": 0.4}}
+    out = bench_stats.headroom(episodes, ["open", "mine"], ["A", "B"], oracle)["mine"]
+    assert out["suite"]["interval"] == "paired"
+    for ids, share, half in ((["A"], out["by_env"]["A"], 0.3), (["B"], out["by_env"]["B"], 0.4),
+                             (["A", "B"], out["suite"], 0.25)):
+        mine = [e["score"] for e in episodes if e["controller"] == "mine" and e["env_id"] in ids]
+        rule = [e["score"] for e in episodes if e["controller"] == "open" and e["env_id"] in ids]
+        gain = bench_stats.paired_difference(mine, rule, 1)
+        room = float(np.mean([oracle[e]["oracle_score"] for e in ids]) - np.mean(rule))
+        expected = bench_stats.headroom_share({"mean": gain["mean_diff"], "ci95": gain["ci95"]},
+                                              room, half)
+        assert share["headroom_ci95"] == pytest.approx([room - half, room + half])
+        assert share["ci95"] == pytest.approx(expected["ci95"])
+        fixed = [v / room for v in gain["ci95"]]
+        assert share["ci95"][0] < fixed[0] and share["ci95"][1] > fixed[1]
+
+
+def test_read_oracle_takes_the_headroom_interval(tmp_path: Path) -> None:
+    seeds = eval_seeds(0, 2)
+    entry = {"seeds": list(seeds), "oracle_mean_score": 30.0,
+             "best_simple_rule_mean_score": 29.0, "best_simple_rule": "slip feedback",
+             "headroom": {"n": 2, "mps": 1.0, "ci95_mps": [0.4, 1.6]}}
+    path = tmp_path / "oracle.json"
+    path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": entry}}))
+    row = benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
+    assert row["headroom_half"] == pytest.approx(0.6) and row["best_rule"] == "slip_feedback"
+    path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry, "headroom": {
+        "ci95_mps": [1.6, 0.4]}}}}))
+    with pytest.raises(ValueError, match="ci95_mps"):
+        benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)
+
+
 def test_paired_difference_by_hand() -> None:
     x = [3.0, 5.0, 4.0, 6.0, math.nan]
     ref = [1.0, 2.0, 4.0, 3.0, 1.0]
@@ -245,9 +292,21 @@ def test_paired_difference_by_hand() -> None:
 
 
 def test_headroom_share_by_hand() -> None:
-    h = bench_stats.headroom_share({"mean": 2.0, "ci95": [1.0, 3.0]}, room=4.0)
-    assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0}
+    gain = {"mean": 2.0, "ci95": [1.0, 3.0]}
+    h = bench_stats.headroom_share(gain, room=4.0)  # a headroom taken as fixed
+    assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0, "headroom_ci95": None}
     assert bench_stats.headroom_share({"mean": 2.0, "ci95": None}, room=0.0)["share"] is None
+    # Fieller's interval with the headroom's own half-width 1: the thetas with
+    # (2 - 4 theta)^2 <= 1 + theta^2, i.e. (8 -+ sqrt(19)) / 15
+    h = bench_stats.headroom_share(gain, room=4.0, room_half=1.0)
+    assert h["share"] == 0.5 and h["headroom_ci95"] == [3.0, 5.0]
+    assert h["ci95"] == pytest.approx([(8 - math.sqrt(19)) / 15, (8 + math.sqrt(19)) / 15])
+    for theta in h["ci95"]:  # the bounds solve the inequality with equality
+        assert (2 - 4 * theta) ** 2 == pytest.approx(1 + theta ** 2)
+    assert h["ci95"][0] < 0.25 and h["ci95"][1] > 0.75  # wider than with a fixed headroom
+    # a headroom whose own interval reaches 0 bounds no share
+    h = bench_stats.headroom_share(gain, room=4.0, room_half=5.0)
+    assert h["share"] == 0.5 and h["ci95"] is None and h["headroom_ci95"] == [-1.0, 9.0]
 
 
 @pytest.mark.parametrize(("flags", "message"), [
