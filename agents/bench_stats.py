@@ -103,25 +103,44 @@ def compare(episodes: Sequence[Mapping[str, Any]], controller: str,
             for m in PAIRED_METRICS}
 
 
-def headroom_share(gain: Mapping[str, Any], room: float,
-                   room_half: float | None = None) -> dict[str, Any]:
+def headroom_share(gain: Mapping[str, Any], room: float, room_half: float | None = None,
+                   pairs: tuple[np.ndarray, np.ndarray] | None = None,
+                   confidence: float = CONFIDENCE) -> dict[str, Any]:
     """Share ``gain / room`` of the headroom ``room`` = oracle - best rule (m/s) that a
     controller's ``gain`` over the rule (``{"mean", "ci95"}``, m/s) captures.
 
-    With ``room_half``, the half-width (m/s) of the headroom's own 95 % interval, the
-    share's interval is Fieller's for a ratio of two uncertain means: every theta with
-    ``(gain - theta room)^2 <= h_gain^2 + theta^2 h_room^2`` (each mean's half-width from
-    its own t-interval), treating gain and headroom as independent. Both are measured
-    against the same rule episodes, so their covariance (which needs the oracle's
-    per-seed scores) is most likely positive, and leaving it out widens the interval: it
-    errs on the safe side. The interval is None (unbounded) where the headroom's own
-    interval reaches 0. Without ``room_half`` the headroom is taken as fixed and the
-    interval is the gain's over it, narrower than it should be. ``share`` and ``ci95``
-    are None where there is no headroom.
+    The interval is Fieller's for a ratio of two uncertain means, in the best form the
+    data allow:
+
+    * ``pairs``, the per-episode gains and headrooms ``(g_i, room_i)`` (the oracle's
+      per-seed scores known): every theta with ``(mean g - theta mean room)^2 <=
+      t^2 var(g_i - theta room_i) / n``, their covariance included (``interval_kind``
+      ``"fieller paired"``);
+    * ``room_half``, the half-width of the headroom's own 95 % interval (m/s): every
+      theta with ``(gain - theta room)^2 <= h_gain^2 + theta^2 h_room^2``, treating gain
+      and headroom as independent (``"fieller independent"``). Both are measured against
+      the same rule episodes, so their covariance is most likely positive and leaving it
+      out widens the interval;
+    * neither: the gain's interval over a headroom taken as fixed (``"fixed
+      headroom"``), narrower than it should be.
+
+    The interval is None (unbounded) where the headroom's own interval reaches 0.
+    ``share`` and ``ci95`` are None where there is no headroom.
     """
-    room_ci = None if room_half is None else [room - room_half, room + room_half]
     out: dict[str, Any] = {"share": None, "ci95": None, "headroom": room,
-                           "headroom_ci95": room_ci}
+                           "headroom_ci95": None, "interval_kind": "fixed headroom"}
+    if pairs is not None:
+        g_i, r_i = (np.asarray(a, dtype=float) for a in pairs)
+        n = g_i.size
+        t = float(stats.t.ppf(0.5 + confidence / 2, n - 1))
+        cov = np.cov(g_i, r_i, ddof=1)
+        q = t * t / n
+        room_half = t * math.sqrt(cov[1, 1] / n)
+        out["interval_kind"] = "fieller paired"
+    elif room_half is not None:
+        out["interval_kind"] = "fieller independent"
+    if room_half is not None:
+        out["headroom_ci95"] = [room - room_half, room + room_half]
     if not room > 0.0 or gain["mean"] is None:
         return out
     g, ci = gain["mean"], gain["ci95"]
@@ -131,11 +150,18 @@ def headroom_share(gain: Mapping[str, Any], room: float,
     if room_half is None:
         out["ci95"] = [ci[0] / room, ci[1] / room]
         return out
-    h_gain = 0.5 * (ci[1] - ci[0])
-    a = room * room - room_half * room_half  # > 0: the headroom's interval excludes 0
-    if a > 0.0:
-        root = math.sqrt(h_gain * h_gain * a + room_half * room_half * g * g)
-        out["ci95"] = [(g * room - root) / a, (g * room + root) / a]
+    if pairs is not None:  # a theta^2 + b theta + c <= 0
+        a = room * room - q * cov[1, 1]
+        b = -2.0 * (g * room - q * cov[0, 1])
+        c = g * g - q * cov[0, 0]
+    else:
+        h_gain = 0.5 * (ci[1] - ci[0])
+        a = room * room - room_half * room_half
+        b = -2.0 * g * room
+        c = g * g - h_gain * h_gain
+    if a > 0.0:  # the headroom's interval excludes 0: a bounded interval
+        root = math.sqrt(max(b * b - 4.0 * a * c, 0.0))
+        out["ci95"] = [(-b - root) / (2.0 * a), (-b + root) / (2.0 * a)]
     return out
 
 
@@ -156,9 +182,11 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
     ``best_rule_score`` with the controller's t-interval, and the headroom the oracle's
     over that score (``"unpaired"``). Over the suite, gains and headroom are means over
     the ids' episodes (every id has the same count), so the suite's share is a ratio of
-    pooled means, not a mean of the ids' shares. Where the oracle entries carry
-    ``headroom_half`` (the half-width of the headroom's 95 % interval, m/s), the share's
-    interval includes the headroom's uncertainty (:func:`headroom_share`).
+    pooled means, not a mean of the ids' shares. Where the oracle entries carry the
+    oracle's per-seed scores (``oracle_scores``, in the episodes' seed order) and the gain
+    is paired, the share's interval is paired per episode; else, where they carry
+    ``headroom_half`` (the half-width of the headroom's 95 % interval, m/s), it includes
+    the headroom's uncertainty as independent of the gain's (:func:`headroom_share`).
     """
     rule_run = {e: oracle[e]["best_rule"] in controllers for e in env_ids}
     for e in env_ids:
@@ -192,7 +220,16 @@ def headroom(episodes: Sequence[Mapping[str, Any]], controllers: Sequence[str],
         # the ids' headroom estimates are independent: the mean's half-width adds in squares
         room_half = (None if any(h is None for h in halves)
                      else math.sqrt(sum(h * h for h in halves)) / len(ids))
-        return {**headroom_share(gain, room, room_half),
+        pairs = None
+        if paired and all(oracle[e].get("oracle_scores") is not None for e in ids):
+            for e in ids:  # the oracle's seeds in the episodes' order
+                order = [r["seed"] for r in select(episodes, name, e)]
+                if order != list(oracle[e].get("seeds", order)):
+                    raise ValueError(f"{e}: the episodes' seeds are not the oracle file's "
+                                     f"seeds in order; cannot pair them")
+            best = np.concatenate([oracle[e]["oracle_scores"] for e in ids])
+            pairs = (mine - rule, best - rule)
+        return {**headroom_share(gain, room, room_half, pairs),
                 "interval": "paired" if paired else "unpaired"}
 
     return {name: {"suite": share(name, env_ids), "by_env": {e: share(name, [e]) for e in env_ids}}

@@ -34,11 +34,11 @@ Statistics (all deterministic, :mod:`agents.bench_stats`):
   a mean of the ids' shares); the gain ``controller - best rule`` is paired per episode
   when the best rule is one of the controllers run, the headroom then taken over the same
   rule episodes (see :func:`agents.bench_stats.headroom`). Its interval is Fieller's for a
-  ratio, from the gain's interval and the headroom's own (the file's ``ci95_mps``),
-  treating the two as independent, which widens it (their covariance is most likely
-  positive; :func:`agents.bench_stats.headroom_share`); ``null`` where the headroom's
-  interval reaches 0. A file without ``ci95_mps`` gives the gain's interval over a fixed
-  headroom.
+  ratio (:func:`agents.bench_stats.headroom_share`): paired per episode where the file
+  holds the oracle's per-seed scores (``oracle_scores``) and the best rule was run; else
+  from the gain's interval and the headroom's own (``ci95_mps``) as independent, which
+  widens it; ``null`` where the headroom's interval reaches 0. A file with neither gives
+  the gain's interval over a fixed headroom. SHARE's ``interval_kind`` says which.
 
 Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``,
 identical for the same arguments (NaN written as ``null``)::
@@ -57,7 +57,8 @@ identical for the same arguments (NaN written as ``null``)::
                 "reference", "oracle", "confidence", "interval", "telemetry"}}
 
 with SHARE ``{"share": float, "ci95": [low, high] | null, "headroom": m/s,
-"headroom_ci95": [low, high] | null, "interval": "paired" | "unpaired"}``; and, unless
+"headroom_ci95": [low, high] | null, "interval": "paired" | "unpaired", "interval_kind":
+"fieller paired" | "fieller independent" | "fixed headroom"}``; and, unless
 ``--no-plots``, ``OUT/metrics.png`` (bars with intervals) and ``OUT/telemetry.png`` (one
 scenario driven by every controller, see :mod:`agents.bench_plots`).
 """
@@ -138,9 +139,10 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
 
     Every id of ``env_ids`` must be present with exactly ``seeds`` (the headroom must be
     measured on the same episodes). Returns ``{env_id: {"oracle_score",
-    "best_rule_score", "best_rule", "headroom_half"}}`` (``headroom_half``: half the width
-    of the entry's ``headroom.ci95_mps``, m/s, None without it; ``best_rule`` with
-    underscores, so "phase rule"
+    "best_rule_score", "best_rule", "headroom_half", "oracle_scores", "seeds"}}``
+    (``headroom_half``: half the width of the entry's ``headroom.ci95_mps``, m/s, and
+    ``oracle_scores`` the oracle's per-seed scores, each None where the file has none;
+    ``best_rule`` with underscores, so "phase rule"
     names the ``phase_rule`` controller); anything else raises ``ValueError`` naming the
     problem.
     """
@@ -181,6 +183,9 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
                                  f"expected a finite number (mean score, m/s)")
             row[key] = float(value)
         row["headroom_half"] = _headroom_half(entry.get("headroom"), env_id, path)
+        row["oracle_scores"] = _oracle_scores(entry.get("oracle_scores"), len(file_seeds),
+                                              env_id, path)
+        row["seeds"] = file_seeds
         out[env_id] = row
     return out
 
@@ -199,6 +204,19 @@ def _headroom_half(headroom: Any, env_id: str, path: Path) -> float | None:
                          f"expected {{'ci95_mps': [low, high], ...}} (m/s), as headroom.py "
                          f"writes it")
     return 0.5 * (float(ci[1]) - float(ci[0]))
+
+
+def _oracle_scores(value: Any, n: int, env_id: str, path: Path) -> list[float] | None:
+    """The oracle's per-seed scores of a headroom.py entry (m/s, in its seeds' order);
+    None where the file predates them."""
+    if value is None:
+        return None
+    if not (isinstance(value, list) and len(value) == n
+            and all(isinstance(v, int | float) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in value)):
+        raise ValueError(f"--oracle {path}: envs[{env_id!r}]['oracle_scores'] must be {n} "
+                         f"finite scores (m/s), one per seed, as headroom.py writes them")
+    return [float(v) for v in value]
 
 
 def _parse_seeds(value: Any, path: Path) -> list[int]:

@@ -60,6 +60,8 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
         "best_simple_rule": str,             # its name among the policies
         "best_simple_rule_mean_score": float,
         "oracle_mean_score": float,
+        "oracle_scores": [float, ...],       # per evaluation seed, in "seeds" order (m/s)
+        "best_simple_rule_scores": [float, ...],   # the best simple rule's, the same way
         "headroom": {"n": int, "mps": float, "pct": float,
                      "ci95_mps": [lo, hi], "ci95_pct": [lo, hi]},
         "headroom_finished": {...same keys, over the seeds both finish...},
@@ -340,6 +342,10 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
             "best_simple_rule": best_rule,
             "best_simple_rule_mean_score": policies[best_rule]["mean_score"],
             "oracle_mean_score": policies["oracle"]["mean_score"],
+            # per evaluation seed, in ``seeds`` order: what a paired interval of a share of
+            # the headroom needs (lsdiff-bench --oracle)
+            "oracle_scores": [float(v) for v in scores(oracle)],
+            "best_simple_rule_scores": [float(v) for v in scores(results[best_rule])],
             "headroom": headroom, "headroom_finished": headroom_finished,
             "feedback_over_phase": feedback, "feedback_over_phase_finished": feedback_finished}
 

@@ -10,6 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from scipy import stats
 
 from agents import bench_stats, benchmark
 from agents.base import OBS_INDEX, Controller, share_to_action
@@ -258,6 +259,25 @@ def test_headroom_interval_carries_each_ids_headroom_uncertainty() -> None:
         assert share["ci95"][0] < fixed[0] and share["ci95"][1] > fixed[1]
 
 
+def test_paired_fieller_interval_is_the_set_of_ratios_the_t_test_keeps() -> None:
+    # per-episode gains and headrooms, correlated: the interval is every theta for which
+    # the paired t-test of g_i - theta room_i does not reject a mean of 0
+    rng = np.random.default_rng(0)
+    room_i = 2.0 + rng.normal(0.0, 1.0, 40)
+    g_i = 0.4 * room_i + rng.normal(0.0, 0.3, 40)
+    gain = bench_stats.mean_ci(g_i)
+    h = bench_stats.headroom_share(gain, float(room_i.mean()), pairs=(g_i, room_i))
+    assert h["interval_kind"] == "fieller paired"
+    kept = [th for th in np.linspace(0.0, 1.0, 20001)
+            if stats.ttest_1samp(g_i - th * room_i, 0.0).pvalue >= 0.05]
+    assert h["ci95"] == pytest.approx([kept[0], kept[-1]], abs=1e-4)
+    assert h["ci95"][0] < h["share"] < h["ci95"][1]
+    # the covariance counts: the same data shuffled (independent) give a wider interval
+    wide = bench_stats.headroom_share(gain, float(room_i.mean()),
+                                      pairs=(g_i, rng.permutation(room_i)))
+    assert wide["ci95"][1] - wide["ci95"][0] > 1.5 * (h["ci95"][1] - h["ci95"][0])
+
+
 def test_read_oracle_takes_the_headroom_interval(tmp_path: Path) -> None:
     seeds = eval_seeds(0, 2)
     entry = {"seeds": list(seeds), "oracle_mean_score": 30.0,
@@ -267,6 +287,14 @@ def test_read_oracle_takes_the_headroom_interval(tmp_path: Path) -> None:
     path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": entry}}))
     row = benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
     assert row["headroom_half"] == pytest.approx(0.6) and row["best_rule"] == "slip_feedback"
+    assert row["oracle_scores"] is None and row["seeds"] == list(seeds)
+    path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry,
+                                                             "oracle_scores": [30.5, 29.5]}}}))
+    row = benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
+    assert row["oracle_scores"] == [30.5, 29.5]
+    path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry, "oracle_scores": [1.0]}}}))
+    with pytest.raises(ValueError, match="oracle_scores"):
+        benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)
     path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry, "headroom": {
         "ci95_mps": [1.6, 0.4]}}}}))
     with pytest.raises(ValueError, match="ci95_mps"):
@@ -294,7 +322,8 @@ def test_paired_difference_by_hand() -> None:
 def test_headroom_share_by_hand() -> None:
     gain = {"mean": 2.0, "ci95": [1.0, 3.0]}
     h = bench_stats.headroom_share(gain, room=4.0)  # a headroom taken as fixed
-    assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0, "headroom_ci95": None}
+    assert h == {"share": 0.5, "ci95": [0.25, 0.75], "headroom": 4.0, "headroom_ci95": None,
+                 "interval_kind": "fixed headroom"}
     assert bench_stats.headroom_share({"mean": 2.0, "ci95": None}, room=0.0)["share"] is None
     # Fieller's interval with the headroom's own half-width 1: the thetas with
     # (2 - 4 theta)^2 <= 1 + theta^2, i.e. (8 -+ sqrt(19)) / 15
