@@ -190,6 +190,13 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
     return out
 
 
+def _finite_numbers(value: Any, n: int) -> bool:
+    """Whether ``value`` is a list of ``n`` finite real numbers (JSON numbers, no bools)."""
+    return isinstance(value, list) and len(value) == n and all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        for v in value)
+
+
 def _headroom_half(headroom: Any, env_id: str, path: Path) -> float | None:
     """Half-width (m/s) of the headroom's 95 % interval in a headroom.py entry
     (``{"ci95_mps": [lo, hi], ...}``); None where the file has none (the share's interval
@@ -197,9 +204,7 @@ def _headroom_half(headroom: Any, env_id: str, path: Path) -> float | None:
     if headroom is None:
         return None
     ci = headroom.get("ci95_mps") if isinstance(headroom, dict) else None
-    if not (isinstance(ci, list) and len(ci) == 2
-            and all(isinstance(v, int | float) and not isinstance(v, bool)
-                    and math.isfinite(v) for v in ci) and ci[0] <= ci[1]):
+    if not (_finite_numbers(ci, 2) and ci[0] <= ci[1]):
         raise ValueError(f"--oracle {path}: envs[{env_id!r}]['headroom'] = {headroom!r}: "
                          f"expected {{'ci95_mps': [low, high], ...}} (m/s), as headroom.py "
                          f"writes it")
@@ -211,9 +216,7 @@ def _oracle_scores(value: Any, n: int, env_id: str, path: Path) -> list[float] |
     None where the file predates them."""
     if value is None:
         return None
-    if not (isinstance(value, list) and len(value) == n
-            and all(isinstance(v, int | float) and not isinstance(v, bool)
-                    and math.isfinite(v) for v in value)):
+    if not _finite_numbers(value, n):
         raise ValueError(f"--oracle {path}: envs[{env_id!r}]['oracle_scores'] must be {n} "
                          f"finite scores (m/s), one per seed, as headroom.py writes them")
     return [float(v) for v in value]
