@@ -30,7 +30,7 @@ def _envs(text: str | None) -> list[str] | None:
     if text is None:
         return None
     if text == "suite":
-        from agents.suite import SUITE_IDS
+        from agents.bench.suite import SUITE_IDS
 
         return list(SUITE_IDS)
     return [e.strip() for e in text.split(",") if e.strip()]

@@ -15,7 +15,7 @@ commands:
 A zero-mean initial policy starts at the base controller, so training explores around a
 controller that already finishes the corner instead of around random clutch forces. The
 base keeps its own state (hysteresis, timers) and gets each id's calibration
-(:func:`agents.suite.calibration`), as in the benchmark.
+(:func:`agents.bench.suite.calibration`), as in the benchmark.
 
 Training uses :class:`agents.vec_env.ResidualVecEnv`; :class:`agents.ppo.PPOController`
 applies the same two functions when a model directory records a ``base`` controller.
@@ -34,8 +34,8 @@ DEFAULT_BASE = "state_machine"
 def make_base(name: str, env_id: str | None) -> Controller:
     """The base controller ``name`` with the calibration the benchmark gives it on ``env_id``
     (its tuned parameters and car; the suite-wide ones for ``env_id=None``)."""
+    from .bench.suite import calibration
     from .registry import make_controller
-    from .suite import calibration
 
     return make_controller(name, **({} if env_id is None else calibration(name, env_id)))
 

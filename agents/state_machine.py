@@ -84,8 +84,8 @@ from lsdiff_env.vehicle.tyre import MIN_FRICTION_SHARE
 
 from .base import Controller, share_to_action
 from .baselines import _vehicle
+from .bench.suite import SUITE_IDS
 from .signals import Signals, signals
-from .suite import SUITE_IDS
 
 logger = logging.getLogger(__name__)
 

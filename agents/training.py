@@ -24,7 +24,7 @@ The output directory ``DIR``::
     tb/                                          TensorBoard logs
 
 Seeds: training lane i starts from ``seed + i``, the evaluation env's lane i from
-:data:`agents.suite.PPO_EVAL_SEED_BASE` ``+ i`` and is reseeded before every evaluation, so
+:data:`agents.bench.suite.PPO_EVAL_SEED_BASE` ``+ i`` and is reseeded before every evaluation, so
 every evaluation sees the same episodes and none of them is a training or reported episode.
 
 Checkpoints are written every ``checkpoint_freq`` steps into a fresh directory that is
@@ -67,6 +67,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from lsdiff_env.score import episode_score
 
+from .bench.suite import PPO_EVAL_SEED_BASE, SUITE_IDS
 from .ppo import MODEL_FILE, VECNORM_FILE
 from .publish import publish
 from .run_files import (
@@ -83,7 +84,6 @@ from .run_files import (
     save_checkpoint,
     save_model_files,
 )
-from .suite import PPO_EVAL_SEED_BASE, SUITE_IDS
 from .vec_env import make_suite_vec_env
 from .zoo_config import DEFAULT_HYPERPARAMS, load_hyperparams, split_hyperparams
 

@@ -23,6 +23,7 @@ import pytest
 import tomli_w
 
 import lsdiff_env
+from agents.bench.oracle import schedule_policy
 from lsdiff_env import Inputs, simulate
 from lsdiff_env.analysis import (
     SteadyStateSolver,
@@ -38,7 +39,6 @@ from lsdiff_env.analysis.handling import w_from_manoeuvres
 from lsdiff_env.envs import LSDiffCornerVectorEnv
 from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.corner import check_action
-from lsdiff_env.oracle import schedule_policy
 from lsdiff_env.scenario.driver import DriverParams, grip_limit
 from lsdiff_env.scenario.track import CornerGeometry
 from lsdiff_env.vehicle.core import VehicleBatch

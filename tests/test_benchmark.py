@@ -1,4 +1,4 @@
-"""``lsdiff-bench`` (agents.benchmark): the CLI end to end, results.json, statistics, errors."""
+"""``lsdiff-bench`` (agents.bench.cli): the CLI end to end, results.json, statistics, errors."""
 
 from __future__ import annotations
 
@@ -12,11 +12,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from agents import bench_stats, benchmark
 from agents.base import OBS_INDEX, Controller, share_to_action
-from agents.bench_plots import record_telemetry
-from agents.rollout import run_episodes
-from agents.suite import eval_seeds
+from agents.bench import cli as benchmark
+from agents.bench import oracle_file
+from agents.bench import stats as bench_stats
+from agents.bench.plots import record_telemetry
+from agents.bench.rollout import run_episodes
+from agents.bench.suite import eval_seeds
 from lsdiff_env import episode_score
 
 ENVS = "LSDiffCorner-v0,LSDiffHairpin-v0"
@@ -285,20 +287,20 @@ def test_read_oracle_takes_the_headroom_interval(tmp_path: Path) -> None:
              "headroom": {"n": 2, "mps": 1.0, "ci95_mps": [0.4, 1.6]}}
     path = tmp_path / "oracle.json"
     path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": entry}}))
-    row = benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
+    row = oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
     assert row["headroom_half"] == pytest.approx(0.6) and row["best_rule"] == "slip_feedback"
     assert row["oracle_scores"] is None and row["seeds"] == list(seeds)
     path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry,
                                                              "oracle_scores": [30.5, 29.5]}}}))
-    row = benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
+    row = oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds)["LSDiffCorner-v0"]
     assert row["oracle_scores"] == [30.5, 29.5]
     path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry, "oracle_scores": [1.0]}}}))
     with pytest.raises(ValueError, match="oracle_scores"):
-        benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)
+        oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds)
     path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": {**entry, "headroom": {
         "ci95_mps": [1.6, 0.4]}}}}))
     with pytest.raises(ValueError, match="ci95_mps"):
-        benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)
+        oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds)
 
 
 def test_paired_difference_by_hand() -> None:
@@ -387,7 +389,7 @@ def test_out_must_be_a_folder_and_oracle_strict(tmp_path: Path,
     ]:
         path.write_text(json.dumps(data))
         with pytest.raises(ValueError, match=message):
-            benchmark.read_oracle(path, ["LSDiffCorner-v0"], seeds)
+            oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds)
 
 
 def test_help_documents_every_flag(capsys: pytest.CaptureFixture[str]) -> None:
@@ -405,7 +407,7 @@ def test_each_id_gets_its_calibration() -> None:
     """The threshold rules play each id with the threshold tuned for it, the state machine
     with its parameters tuned for it, the model-based units with that id's car, unless the
     user sets them (--controller-arg)."""
-    from agents.suite import calibration
+    from agents.bench.suite import calibration
 
     assert calibration("phase_rule", "LSDiffHairpin-v0") == {"env_id": "LSDiffHairpin-v0"}
     assert calibration("phase_rule", "LSDiffHairpin-v0", {"throttle_on": 0.2}) == {}

@@ -1,11 +1,9 @@
 """Controllers: the registry, the predict interface, each rule's documented behaviour,
 the eq. 4.33 lock torque estimate, one episode each, and the tuning script end to end."""
 
-import importlib.util
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -13,7 +11,8 @@ import pytest
 
 import agents
 from agents.base import OBS_INDEX
-from agents.rollout import run_episodes
+from agents.bench import tuning
+from agents.bench.rollout import run_episodes
 from agents.signals import signals
 from agents.state_machine import (
     BRAKING,
@@ -40,7 +39,6 @@ from lsdiff_env.vehicle.layout import S_TF
 RULES = ["open", "locked", "passive", "phase_rule", "slip_feedback", "yaw_feedback",
          "state_machine"]
 SPORTS = get_preset("sports")
-TUNE_SCRIPT = Path(__file__).parents[1] / "benchmarks" / "tune_controllers.py"
 
 
 def obs(u=20.0, dw=0.0, yaw_rate=0.0, kappa=0.0, throttle=0.0, brake=0.0, ay=0.0, ax=0.0,
@@ -291,9 +289,7 @@ def test_one_episode_per_controller_on_the_corner():
 
 
 def test_tuning_script_writes_files_the_controllers_load(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("tune_controllers", TUNE_SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = tuning
     assert module.main(["--envs", "LSDiffCorner-v0", "--seeds", "1", "--budget", "2", "--popsize",
                  "2", "--throttle-grid", "0.2,0.4", "--out-dir", str(tmp_path),
                  "--no-progress"]) == 0
@@ -318,9 +314,7 @@ def test_tuning_script_writes_files_the_controllers_load(tmp_path, capsys):
 
 def test_per_id_tuning_writes_a_calibration_the_state_machine_loads(tmp_path, capsys,
                                                                     monkeypatch):
-    spec = importlib.util.spec_from_file_location("tune_controllers", TUNE_SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = tuning
     start = StateMachineParams(throttle_on=0.35, throttle_off=0.2)
     (tmp_path / "state_machine.json").write_text(json.dumps({"params": start.to_dict()}))
     assert module.main(["--controller", "state_machine", "--per-id", "--envs",

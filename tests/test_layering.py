@@ -55,5 +55,5 @@ def test_environment_does_not_import_stable_baselines3_or_torch(env_id: str) -> 
     body = (f"import gymnasium as gym, numpy as np; e = gym.make('lsdiff_env:{env_id}'); "
             "e.reset(seed=0); e.step(np.zeros(1, np.float32)); "
             f"v = gym.make_vec('{env_id}', num_envs=2, vectorization_mode='vector_entry_point'); "
-            "v.reset(seed=0); import lsdiff_env.oracle")
+            "v.reset(seed=0); import agents.bench.oracle")
     assert _loaded(body, ("stable_baselines3", "torch")) == []

@@ -1,8 +1,7 @@
-"""The oracle (lsdiff_env.oracle) and benchmarks/headroom.py, on short scenarios."""
+"""The oracle (agents.bench.oracle) and benchmarks/headroom.py, on short scenarios."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -12,7 +11,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from lsdiff_env.oracle import (
+from agents.bench import headroom
+from agents.bench.oracle import (
     CONSTANT_GRID,
     Episodes,
     LaneRunner,
@@ -29,7 +29,6 @@ ENV = "LSDiffCorner-v0"
 SHORT = {"radius": 35.0, "turn_angle": 1.0, "exit_distance": 15.0, "direction": "left"}
 SEED = 3
 POP = 8  # a small CMA population keeps the tests fast
-HEADROOM = Path(__file__).parents[1] / "benchmarks" / "headroom.py"
 
 
 def test_schedule_interpolates_per_lane() -> None:
@@ -195,15 +194,7 @@ def test_unknown_env_id_is_named() -> None:
         optimise_schedule("NoSuchCorner-v0", SEED)
 
 
-def _headroom_module():
-    spec = importlib.util.spec_from_file_location("headroom", HEADROOM)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    headroom = _headroom_module()
     out = tmp_path / "headroom.json"
     assert headroom.main(_small_headroom("best", "0:1", "--json", str(out))) == 0
     stdout = capsys.readouterr().out
@@ -237,15 +228,15 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
                         - res["score_mean"]["phase rule"], abs_tol=1e-9)
     assert "slip feedback minus phase rule" in stdout
     # lsdiff-bench --oracle reads exactly this file
-    from agents.benchmark import read_oracle
-    from agents.suite import eval_seeds
+    from agents.bench.suite import eval_seeds
+
+    from agents.bench.oracle_file import read_oracle
     entry = read_oracle(out, [ENV], eval_seeds(0, 2))[ENV]
     assert entry["oracle_score"] == res["oracle_mean_score"]
     assert entry["best_rule"] == res["best_simple_rule"].replace(" ", "_")
 
 
 def test_suite_mean_headroom_pools_the_per_id_standard_errors() -> None:
-    headroom = _headroom_module()
     t = stats.t.ppf(0.975, 59)
     # two ids of 60 seeds: +1 % with standard error 0.5, +3 % with standard error 1.0
     out = {"A": {"headroom": {"n": 60, "pct": 1.0, "ci95_pct": [1.0 - 0.5 * t, 1.0 + 0.5 * t]}},
@@ -262,7 +253,7 @@ def _usage_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
     """Run headroom.py on bad flags: argparse's usage error (exit status 2); returns the
     message after "error:" (the usage line before it names every flag, so it proves nothing)."""
     with pytest.raises(SystemExit) as exit_info:
-        _headroom_module().main(argv + ["--no-progress"])
+        headroom.main(argv + ["--no-progress"])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert "error:" in err
@@ -292,7 +283,6 @@ def _small_headroom(base: str, tune: str = "0:1", *extra: str) -> list[str]:
 ])
 def test_headroom_oracle_never_below_its_base_rules(base: str, rules: list[str],
                                                     capsys: pytest.CaptureFixture[str]) -> None:
-    headroom = _headroom_module()
     assert headroom.main(_small_headroom(base)) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["envs"][ENV]
     assert res["oracle_base"] == base and res["oracle_base_rule"] == " + ".join(rules)
@@ -301,7 +291,6 @@ def test_headroom_oracle_never_below_its_base_rules(base: str, rules: list[str],
 
 def test_headroom_best_random_is_selection_on_the_base_rule(
         capsys: pytest.CaptureFixture[str]) -> None:
-    headroom = _headroom_module()
     argv = _small_headroom("state_machine", "0:1", "--random", "6", "--random-amplitude", "0.1")
     assert headroom.main(argv) == 0
     stdout = capsys.readouterr().out
@@ -324,7 +313,6 @@ def test_headroom_best_random_is_selection_on_the_base_rule(
 
 def test_headroom_shared_schedule_is_fitted_on_tuning_seeds_and_played_on_the_others(
         capsys: pytest.CaptureFixture[str]) -> None:
-    headroom = _headroom_module()
     shared = len(CONSTANT_GRID) + 16
     argv = _small_headroom("state_machine", "0:2", "--shared", str(shared), "--shared-seeds",
                            "2", "--shared-sigma", "0.05", "--knots", "4")

@@ -19,11 +19,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from agents.bench.rollout import run_episodes  # noqa: E402
+from agents.bench.suite import calibration  # noqa: E402
 from agents.ppo import ModelDirError, PPOController  # noqa: E402
 from agents.residual import augment, combine, make_base  # noqa: E402
-from agents.rollout import run_episodes  # noqa: E402
 from agents.state_machine import StateMachine, StateMachineParams  # noqa: E402
-from agents.suite import calibration  # noqa: E402
 from agents.training import TrainConfig  # noqa: E402
 from agents.vec_env import ConcatVecEnv, make_sb3_vec_env, make_suite_vec_env  # noqa: E402
 from lsdiff_env import episode_score  # noqa: E402

@@ -20,9 +20,9 @@ from scipy.stats import spearmanr
 
 import agents
 from agents.base import OBS_INDEX, Controller, share_to_action
-from agents.rollout import run_episodes
+from agents.bench.oracle import optimise_schedule
+from agents.bench.rollout import run_episodes
 from lsdiff_env.envs.kernel import DIST_SCALE
-from lsdiff_env.oracle import optimise_schedule
 
 SEEDS = (0, 1, 2, 3)
 POLICIES = (("open", {}), ("passive", {"share": 0.1}), ("passive", {"share": 0.3}),

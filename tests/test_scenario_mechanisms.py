@@ -122,7 +122,7 @@ def test_gt_stability_tests_crash_every_fixed_rule_but_not_state_feedback(env_id
     rule (lock on the rear speed difference, release on a yaw-rate excess) fewer than any
     of them."""
     from agents import make_controller
-    from agents.rollout import run_episodes
+    from agents.bench.rollout import run_episodes
 
     ctrls = [make_controller("open"), make_controller("locked"),
              make_controller("phase_rule", env_id=env_id),

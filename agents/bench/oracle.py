@@ -59,8 +59,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .envs.kernel import DIST_SCALE, OBS_BOUND, OBS_NAMES
-from .score import episode_score
+from lsdiff_env.envs.kernel import DIST_SCALE, OBS_BOUND, OBS_NAMES
+from lsdiff_env.score import episode_score
 
 log = logging.getLogger(__name__)
 

@@ -15,9 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 import lsdiff_env
+from agents.base import Controller
 from lsdiff_env.envs.batch import FINAL_INFO_KEYS
-
-from .base import Controller
 
 
 def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
@@ -28,7 +27,7 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
     Parameters
     ----------
     controllers : one controller, or several that all play the same ``seeds``.
-    env_id : a registered id (``agents.suite.SUITE_IDS``).
+    env_id : a registered id (``agents.bench.suite.SUITE_IDS``).
     seeds : the episodes' seeds (the lane playing ``seeds[k]`` is reset with it).
     options : scenario options for ``gym.make_vec``.
     progress : an object with ``update(n)`` (a tqdm bar), told of every finished episode.
