@@ -56,16 +56,8 @@ class ThrottleLock(Controller):
         return share_to_action((state >= self.dwell).astype(float)), state
 
 
-@pytest.fixture(autouse=True)
-def with_stateful_controller(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The registry's controllers plus ``throttle_lock`` (stateful, local to this test)."""
-    names, make = benchmark._registry()
-
-    def make_any(name: str, **kwargs: Any) -> Controller:
-        return ThrottleLock(**kwargs) if name == "throttle_lock" else make(name, **kwargs)
-
-    monkeypatch.setattr(benchmark, "_registry",
-                        lambda: (lambda: [*names(), "throttle_lock"], make_any))
+#: the stateful controller above, as a user's module:attr spec with a display name
+THROTTLE_LOCK = "throttle_lock=test_benchmark:ThrottleLock"
 
 
 def _run(out: Path, *extra: str, controllers: str = "open,locked,phase_rule", envs: str = ENVS,
@@ -121,10 +113,12 @@ def test_cli_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
         assert p["score"]["better"] + p["score"]["worse"] <= 1.0
         assert p["mean_p"]["better"] is None
     assert set(res["by_env"]) == set(env_ids)
-    assert res["config"]["seeds"] == seeds and res["config"]["controllers"] == names
+    assert res["config"]["seeds"] == seeds and res["config"]["names"] == names
     # table on stdout and in summary.md; the plots are PNGs
     assert "| phase_rule |" in stdout and "(reference)" in stdout
-    assert stdout in (tmp_path / "summary.md").read_text()
+    assert max(len(line) for line in stdout.splitlines()) <= 100  # --wide for every metric
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| phase_rule |" in summary and "yaw_rate_rms_error" in summary
     for png in ("metrics.png", "telemetry.png"):
         assert (tmp_path / png).read_bytes()[:4] == PNG
 
@@ -146,8 +140,9 @@ def test_vector_episodes_equal_single_env_episodes(tmp_path: Path) -> None:
     """A lane plays the single env's episode of its seed: same outcome, return, mean p
     and clutch heat; the telemetry replays it too."""
     res = _run(tmp_path, "--no-plots", "--controller-arg", "passive:share=0.3",
-               controllers="throttle_lock,passive", envs="LSDiffHairpin-v0", episodes=2)
-    _, registry = benchmark._registry()
+               controllers=f"{THROTTLE_LOCK},passive", envs="LSDiffHairpin-v0", episodes=2)
+    from agents.registry import make_controller as registry
+
     make = {"throttle_lock": ThrottleLock, "passive": lambda: registry("passive", share=0.3)}
     for e in res["episodes"]:
         single = _single_env_episode(e["env_id"], make[e["controller"]](), e["seed"])
@@ -201,9 +196,10 @@ def test_same_seed_same_json_and_oracle_headroom(tmp_path: Path) -> None:
     args = ("--seed", "3", "--no-plots", "--oracle", str(tmp_path / "oracle.json"))
     kw = {"controllers": "open,passive", "envs": "LSDiffCorner-v0", "episodes": 2}
     first = _run(tmp_path / "a", *args, "--controller-arg", "passive:share=0.3", **kw)
-    _run(tmp_path / "b", *args, "--controller-arg", "passive:share=0.3", **kw)
-    assert (tmp_path / "a" / "results.json").read_bytes() == (
-        tmp_path / "b" / "results.json").read_bytes()
+    first_bytes = (tmp_path / "a" / "results.json").read_bytes()
+    _run(tmp_path / "a", *args, "--controller-arg", "passive:share=0.3", **kw)  # the same command
+    assert (tmp_path / "a" / "results.json").read_bytes() == first_bytes
+    assert first["provenance"]["command"].startswith("lsdiff-bench --controllers open,passive")
     other = _run(tmp_path / "c", "--seed", "4", "--no-plots", **kw)
     assert other["episodes"] != first["episodes"]
     # reference defaults to the first listed when state_machine is not run
@@ -346,16 +342,17 @@ def test_headroom_share_by_hand() -> None:
     (["--envs", "LSDiffMoon-v0"], "LSDiffMoon-v0"),
     (["--episodes", "0"], "--episodes 0"),
     (["--seed", "-1"], "--seed -1"),
-    (["--reference", "locked"], "--reference 'locked'"),
+    (["--reference", "locked"], "reference 'locked' is not among"),
     (["--oracle", "missing.json"], "missing.json"),
     (["--controller-arg", "open:oops"], "open:oops"),
-    (["--controller-arg", "locked:share=1"], "'locked' is not in --controllers"),
+    (["--controller-arg", "locked:share=1"], "'locked' is not among the controllers"),
     (["--telemetry", "LSDiffCorner-v0:9"], "episode index"),
     (["--episodes", "many"], "many"),
 ])
 def test_bad_flags_are_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                     flags: list[str], message: str) -> None:
-    argv = {"--controllers": "open,throttle_lock", "--episodes": "2", "--envs": "LSDiffCorner-v0",
+    argv = {"--controllers": f"open,{THROTTLE_LOCK}", "--episodes": "2",
+            "--envs": "LSDiffCorner-v0",
             "--out": str(tmp_path / "out")}
     for flag, value in zip(flags[::2], flags[1::2], strict=True):
         argv[flag] = value

@@ -8,6 +8,12 @@ and final-info value, and of the telemetry, must equal the hashes stored in
 
 A change that is *meant* to alter behaviour (new defaults, a new driver law) regenerates
 the file with ``python tests/test_episode_hashes.py --write`` and says why in its commit.
+
+The file also binds the hashes to the benchmark's ``SUITE_VERSION``
+(``agents/bench/suite.py``): ``suite_versions`` maps each version to the digest of the
+hashes, the suite's ids and its first reported seed. ``--write`` refuses to store changed
+episodes under a version that already names other ones, so a change of behaviour cannot
+land without a new suite version (and results of the two are never merged).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 import pytest
 
 import lsdiff_env
+from agents.bench.suite import EVAL_SEED_BASE, SUITE_IDS, SUITE_VERSION
 from lsdiff_env.envs.registration import VARIANTS
 
 DATA = Path(__file__).parent / "data" / "episode_hashes.json"
@@ -86,9 +93,39 @@ def test_simulate_bit_identical_to_stored() -> None:
     assert _telemetry_hash() == stored["simulate/step_steer_f1"]
 
 
+def suite_digest(hashes: dict[str, str]) -> str:
+    """SHA-256 of the episode hashes, the suite's ids and its first reported seed."""
+    body = {k: v for k, v in hashes.items() if k != "suite_versions"}
+    text = json.dumps([sorted(body.items()), list(SUITE_IDS), EVAL_SEED_BASE])
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_suite_version_names_these_episodes() -> None:
+    """The stored hashes (checked against the code above) are SUITE_VERSION's episodes."""
+    stored = json.loads(DATA.read_text())
+    versions = stored.get("suite_versions", {})
+    assert versions.get(SUITE_VERSION) == suite_digest(stored), (
+        f"the stored episodes are not those of SUITE_VERSION {SUITE_VERSION!r}: bump "
+        f"SUITE_VERSION in agents/bench/suite.py, then python {__file__} --write")
+
+
+def test_suite_digest_changes_with_any_episode() -> None:
+    stored = {k: v for k, v in json.loads(DATA.read_text()).items() if k != "suite_versions"}
+    key = next(iter(stored))
+    assert suite_digest({**stored, key: "0" * 64}) != suite_digest(stored)
+
+
 if __name__ == "__main__":
     if "--write" not in sys.argv:
         sys.exit(f"usage: python {sys.argv[0]} --write  (regenerates {DATA})")
+    hashes = current_hashes()
+    versions = json.loads(DATA.read_text()).get("suite_versions", {}) if DATA.exists() else {}
+    digest = suite_digest(hashes)
+    if versions.get(SUITE_VERSION, digest) != digest:
+        sys.exit(f"the episodes changed but SUITE_VERSION is still {SUITE_VERSION!r}: bump it "
+                 f"in agents/bench/suite.py (and say why in CHANGELOG.md), then rerun")
+    versions[SUITE_VERSION] = digest
     DATA.parent.mkdir(exist_ok=True)
-    DATA.write_text(json.dumps(current_hashes(), indent=1, sort_keys=True) + "\n")
+    DATA.write_text(json.dumps({**hashes, "suite_versions": versions}, indent=1,
+                               sort_keys=True) + "\n")
     print(f"wrote {DATA}")

@@ -3,9 +3,14 @@
 Usage::
 
     lsdiff-bench --controllers open,locked,phase_rule,state_machine,ppo \\
-        --episodes 60 --seed 0 --out results/bench
+        --episodes 60 --seed 0 --out runs/bench
+    lsdiff-bench --controllers state_machine,mine=my_pkg.policies:policy,sb3:runs/sac \\
+        --episodes 120 --seed 0 --out runs/mine
 
-(or ``python -m agents.benchmark ...``). Every controller plays exactly the same episodes:
+(or ``python -m agents.benchmark ...``; :func:`agents.benchmark.evaluate` from Python).
+A controller is a built-in name, ``module.path:attr``, a plugin's entry-point name,
+``sb3:PATH``, ``onnx:PATH`` or ``torchscript:PATH``, each optionally ``DISPLAY=``-prefixed
+(:mod:`agents.bench.specs`). Every controller plays exactly the same episodes:
 episode k of each scenario id (default :data:`agents.bench.suite.SUITE_IDS`) starts from seed
 ``eval_seeds(S, N)[k]`` (:func:`agents.bench.suite.eval_seeds`). The episodes of one id, every
 controller on every seed, are the lanes of one native vector env, each lane reset once with
@@ -40,21 +45,30 @@ Statistics (all deterministic, :mod:`agents.bench.stats`):
   widens it; ``null`` where the headroom's interval reaches 0. A file with neither gives
   the gain's interval over a fixed headroom. SHARE's ``interval_kind`` says which.
 
-Output: a markdown table on stdout and in ``OUT/summary.md``; ``OUT/results.json``,
-identical for the same arguments (NaN written as ``null``)::
+Output: a markdown table on stdout (100 columns; ``--wide``: every metric and id), every
+table in ``OUT/summary.md``; ``OUT/results.json``, identical for the same arguments on
+the same installation (NaN written as ``null``; the JSON Schema ships as
+``agents/bench/results.schema.json``)::
 
-    {"summary": {controller: {"success_rate": float,
+    {"schema_version": 2, "suite_version": str,   # agents.bench.suite.SUITE_VERSION
+     "complete": bool, "env_ids_completed": [env_id, ...],
+     "error": null | {"controller", "env_id", "seeds", "message"},   # what stopped a run
+     "provenance": {"package", "version", "git_commit", "python", "numpy", "numba",
+                    "scipy", "gymnasium", "torch", "stable-baselines3", "command"},
+     "units": {METRIC or "success_rate": unit},
+     "summary": {controller: {"success_rate": float,
                               METRIC: {"mean": float, "ci95": [low, high]}, ...}},
      "by_env": {env_id: {controller: (as in summary)}},
      "paired": {"reference": name,
-                "suite": {controller: {METRIC or "success": {"mean_diff": float,
+                "suite": {controller: {METRIC or "success_rate": {"mean_diff": float,
                           "ci95": [low, high], "better": float, "worse": float, "n": int}}},
                 "by_env": {env_id: {controller: (as in suite)}}},
      "headroom": {"oracle": {env_id: (read_oracle's entry)},          # with --oracle only
                   "controllers": {controller: {"suite": SHARE, "by_env": {env_id: SHARE}}}},
      "episodes": [{"env_id", "controller", "seed", "outcome", METRIC: float, ...}, ...],
-     "config": {"controllers", "controller_args", "env_ids", "episodes", "seed", "seeds",
-                "reference", "oracle", "confidence", "interval", "telemetry"}}
+     "config": {"controllers" (the specs), "names", "controller_args", "env_ids",
+                "episodes", "seed", "seeds", "reference", "oracle", "confidence",
+                "interval", "telemetry"}}
 
 with SHARE ``{"share": float, "ci95": [low, high] | null, "headroom": m/s,
 "headroom_ci95": [low, high] | null, "interval": "paired" | "unpaired", "interval_kind":
@@ -67,60 +81,19 @@ from __future__ import annotations
 
 import argparse
 import ast
-import json
 import logging
-import shlex
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.base import Controller
-from agents.bench.oracle_file import read_oracle
-from agents.bench.results import build_results, markdown_tables
-from agents.bench.rollout import run_episodes
-from agents.bench.stats import CONFIDENCE, METRICS
-from agents.bench.suite import SUITE_IDS, calibration, eval_seeds
+from agents.bench.evaluate import IncompleteRunError, _command, evaluate
+from agents.bench.results import markdown_tables
+from agents.bench.specs import ENTRY_POINT_GROUP, SpecError
+from agents.bench.suite import SUITE_IDS
 
 log = logging.getLogger(__name__)
-
-DEFAULT_REFERENCE = "state_machine"
-
-
-# ----------------------------------------------------------------------------------------
-# running episodes
-def run_suite(controllers: Mapping[str, Mapping[str, Controller]], env_ids: Sequence[str],
-              seeds: Sequence[int], progress: bool = True) -> list[dict[str, Any]]:
-    """Every controller on every id's episodes (:func:`agents.bench.rollout.run_episodes`: the
-    controllers of one id are lanes of one native vector env). ``controllers[env_id]``
-    maps each name to the controller calibrated for that id.
-
-    Returns one record per episode, ordered by id, controller and seed: ``env_id``,
-    ``controller``, ``seed``, ``outcome`` and the metrics of :data:`METRICS`.
-    """
-    from tqdm.auto import tqdm
-
-    episodes: list[dict[str, Any]] = []
-    total = sum(len(controllers[e]) for e in env_ids) * len(seeds)
-    with tqdm(total=total, unit="episode", desc="lsdiff-bench", disable=not progress) as bar:
-        for env_id in env_ids:
-            bar.set_postfix_str(env_id)
-            infos = run_episodes(list(controllers[env_id].values()), env_id, seeds,
-                                 progress=bar)
-            for name, runs in zip(controllers[env_id], infos, strict=True):
-                episodes += [{"env_id": env_id, "controller": name, "seed": fi["seed"],
-                              "outcome": str(fi["outcome"]),
-                              **{m: float(fi[m]) for m in METRICS}} for fi in runs]
-    return episodes
-
-
-# ----------------------------------------------------------------------------------------
-# command line
-def _registry() -> tuple[Callable[[], Sequence[str]], Callable[..., Controller]]:
-    from agents.registry import list_controllers, make_controller
-
-    return list_controllers, make_controller
 
 
 def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
@@ -132,11 +105,17 @@ def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
                     "results.json and plots in --out.",
         epilog="Seeds: episode k of each id uses agents.bench.suite.eval_seeds(S, N)[k] = "
                "EVAL_SEED_BASE + S + k, apart from every tuning and training seed. "
-               "The --oracle file's fields are documented in agents.bench.oracle_file.read_oracle; "
-               "the statistics in the agents.bench.cli module docstring.")
-    ap.add_argument("--controllers", required=True, metavar="NAME,NAME",
-                    help="comma-separated controller names: "
-                         + (", ".join(known) or "agents.list_controllers()"))
+               "The --oracle file's fields are documented in "
+               "agents.bench.oracle_file.read_oracle; the statistics in the "
+               "agents.bench.cli module docstring. Loading a controller from a module, a "
+               "plugin, an sb3 zip or a TorchScript file runs its code: use files you "
+               "trust.")
+    ap.add_argument("--controllers", required=True, metavar="SPEC,SPEC",
+                    help="comma-separated controllers, each [DISPLAY=]SPEC with SPEC a "
+                         "built-in (" + (", ".join(known) or "agents.list_controllers()")
+                         + f"), module.path:attr, a plugin registered under the entry-point "
+                         f"group {ENTRY_POINT_GROUP}, sb3:PATH, onnx:PATH or "
+                         f"torchscript:PATH")
     ap.add_argument("--episodes", type=int, required=True, metavar="N",
                     help="episodes per scenario id (>= 1; >= 2 for confidence intervals)")
     ap.add_argument("--seed", type=int, default=0, metavar="S",
@@ -148,20 +127,22 @@ def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
                     help="scenario ids to run (default: the whole suite, "
                          + ", ".join(SUITE_IDS) + ")")
     ap.add_argument("--reference", default=None, metavar="NAME",
-                    help=f"controller the others are paired against (default "
-                         f"{DEFAULT_REFERENCE} if listed, else the first listed)")
+                    help="controller the others are paired against (default "
+                         "state_machine if listed, else the first listed)")
     ap.add_argument("--oracle", type=Path, default=None, metavar="FILE",
                     help="headroom.py's JSON line on the same seeds: report the share of "
                          "the oracle's headroom over the best simple rule each controller "
                          "captures")
     ap.add_argument("--controller-arg", action="append", default=[],
                     metavar="NAME:KEY=VALUE",
-                    help="keyword argument for make_controller(NAME) (VALUE a Python "
+                    help="keyword argument for the controller shown as NAME (VALUE a Python "
                          "literal or a string), repeatable; e.g. passive:share=0.3 or "
                          "ppo:path=runs/ppo/best (a train.py run directory)")
     ap.add_argument("--telemetry", default=None, metavar="ID[:K]",
                     help="scenario of the telemetry plot: id and episode index K (default: "
                          "the first id, episode 0)")
+    ap.add_argument("--wide", action="store_true",
+                    help="print every metric and the per-id tables (always in summary.md)")
     ap.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     return ap
@@ -171,21 +152,20 @@ def _split(text: str) -> list[str]:
     return [item.strip() for item in text.split(",") if item.strip()]
 
 
-def _controller_kwargs(ap: argparse.ArgumentParser, items: Sequence[str],
-                       names: Sequence[str]) -> dict[str, dict[str, Any]]:
-    kwargs: dict[str, dict[str, Any]] = {n: {} for n in names}
+def _controller_kwargs(ap: argparse.ArgumentParser,
+                       items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``--controller-arg NAME:KEY=VALUE`` items by display name (NAME may hold ':')."""
+    kwargs: dict[str, dict[str, Any]] = {}
     for item in items:
-        name, sep, rest = item.partition(":")
-        key, eq, raw = rest.partition("=")
-        if not (sep and eq and key.strip().isidentifier()):
+        left, eq, raw = item.partition("=")
+        name, sep, key = left.rpartition(":")
+        if not (sep and eq and name and key.strip().isidentifier()):
             ap.error(f"--controller-arg {item!r}: expected NAME:KEY=VALUE")
-        if name not in kwargs:
-            ap.error(f"--controller-arg {item!r}: {name!r} is not in --controllers")
         try:
             value = ast.literal_eval(raw)
         except (ValueError, SyntaxError):
             value = raw
-        kwargs[name][key.strip()] = value
+        kwargs.setdefault(name, {})[key.strip()] = value
     return kwargs
 
 
@@ -204,19 +184,16 @@ def _telemetry_choice(ap: argparse.ArgumentParser, text: str | None, env_ids: Se
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark CLI (see ``lsdiff-bench --help``); returns the exit status."""
-    list_controllers, make_controller = _registry()
-    known = list(list_controllers())
-    ap = build_parser(known)
+    """Run the benchmark CLI (see ``lsdiff-bench --help``); returns the exit status: 0, 2 for
+    a usage error, 1 for a run a controller stopped (its partial results written)."""
+    from agents.registry import list_controllers
+
+    ap = build_parser(list_controllers())
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    names = _split(args.controllers)
-    bad = [n for n in names if n not in known]
-    if not names or bad:
-        ap.error(f"--controllers {args.controllers!r}: unknown {', '.join(map(repr, bad))}; "
-                 f"choose from {', '.join(known)}" if bad else "--controllers: none given")
-    if len(set(names)) != len(names):
-        ap.error(f"--controllers {args.controllers!r}: a controller is listed twice")
+    specs = _split(args.controllers)
+    if not specs:
+        ap.error("--controllers: none given")
     env_ids = list(SUITE_IDS) if args.envs is None else _split(args.envs)
     bad = [e for e in env_ids if e not in SUITE_IDS]
     if not env_ids or bad or len(set(env_ids)) != len(env_ids):
@@ -228,58 +205,27 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--seed {args.seed}: expected an integer >= 0")
     if args.out.exists() and not args.out.is_dir():
         ap.error(f"--out {args.out}: exists and is not a folder")
-    reference = args.reference or (DEFAULT_REFERENCE if DEFAULT_REFERENCE in names
-                                   else names[0])
-    if reference not in names:
-        ap.error(f"--reference {reference!r} is not in --controllers ({', '.join(names)})")
-    seeds = eval_seeds(args.seed, args.episodes)
-    oracle = None
-    if args.oracle is not None:
-        try:
-            oracle = read_oracle(args.oracle, env_ids, seeds)
-        except ValueError as err:
-            ap.error(str(err))
     telemetry = _telemetry_choice(ap, args.telemetry, env_ids, args.episodes)
-    kwargs = _controller_kwargs(ap, args.controller_arg, names)
-    controllers: dict[str, dict[str, Controller]] = {}
-    for env_id in env_ids:  # each id gets its own calibration (tuned threshold, the car)
-        controllers[env_id] = {}
-        for name in names:
-            kw = {**calibration(name, env_id, kwargs[name]), **kwargs[name]}
-            try:
-                controllers[env_id][name] = make_controller(name, **kw)
-            except (TypeError, ValueError, OSError, ImportError) as err:
-                ap.error(f"controller {name!r} with {kw}: {err}")
-
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        ap.error(f"--out {args.out}: cannot create the folder ({err.strerror})")
-
     t0 = time.perf_counter()
-    episodes = run_suite(controllers, env_ids, seeds, progress=not args.no_progress)
-    config = {"controllers": names, "controller_args": kwargs, "env_ids": env_ids,
-              "episodes": args.episodes, "seed": args.seed, "seeds": seeds,
-              "reference": reference, "oracle": None if args.oracle is None else str(args.oracle),
-              "confidence": CONFIDENCE, "interval": "student-t",
-              "telemetry": {"env_id": telemetry[0], "seed": seeds[telemetry[1]]}}
-    results = build_results(episodes, names, env_ids, reference, oracle, config)
-    table = markdown_tables(results)
-    command = shlex.join(["lsdiff-bench", *(sys.argv[1:] if argv is None else argv)])
-    (args.out / "summary.md").write_text(f"# lsdiff-bench\n\n`{command}`\n\n{table}")
-    (args.out / "results.json").write_text(
-        json.dumps(results, indent=1, allow_nan=False) + "\n")
-    if not args.no_plots:
-        from agents.bench import plots as bench_plots
-
-        bench_plots.plot_metrics(results, args.out / "metrics.png")
-        traces = {name: bench_plots.record_telemetry(telemetry[0], c, seeds[telemetry[1]])
-                  for name, c in controllers[telemetry[0]].items()}
-        bench_plots.plot_telemetry(traces, args.out / "telemetry.png",
-                                   title=f"{telemetry[0]}, seed {seeds[telemetry[1]]}")
-    print(table, end="")
-    log.info("%d episodes in %.1f s; wrote %s", len(episodes), time.perf_counter() - t0,
-             args.out)
+    try:
+        results = evaluate(specs, envs=env_ids, episodes=args.episodes, seed=args.seed,
+                           out=args.out, reference=args.reference, oracle=args.oracle,
+                           controller_args=_controller_kwargs(ap, args.controller_arg),
+                           plots=not args.no_plots, progress=not args.no_progress,
+                           telemetry=telemetry, command=_command(argv))
+    except IncompleteRunError as err:
+        print(markdown_tables(err.results, wide=args.wide), end="")
+        print(f"lsdiff-bench: error: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:
+        ap.error(f"--out {args.out}: cannot create the folder or write in it ({err.strerror})")
+    except (SpecError, ValueError) as err:
+        ap.error(str(err))
+    print(markdown_tables(results, wide=args.wide), end="")
+    if not args.wide:
+        print("(every metric and every id: --wide, or summary.md in the --out folder)")
+    log.info("%d episodes in %.1f s; wrote %s", len(results["episodes"]),
+             time.perf_counter() - t0, args.out)
     return 0
 
 

@@ -23,9 +23,15 @@ METRICS: tuple[str, ...] = ("score", "exit_speed", "corner_time", "max_abs_beta"
 #: +1 higher is better, -1 lower is better, 0 no direction (paired better/worse shares)
 DIRECTION: dict[str, int] = {"score": 1, "exit_speed": 1, "corner_time": -1,
                              "max_abs_beta": -1, "yaw_rate_rms_error": -1, "mean_p": 0,
-                             "clutch_heat": -1, "return": 1, "success": 1}
-#: metrics of the paired comparison (``success``: 1 if the episode ends at the exit line)
-PAIRED_METRICS: tuple[str, ...] = ("success", *METRICS)
+                             "clutch_heat": -1, "return": 1, "success_rate": 1}
+#: the unit of every metric (``1``: dimensionless; ``mean_p`` is p / p_max)
+UNITS: dict[str, str] = {"success_rate": "1", "score": "m/s", "exit_speed": "m/s",
+                         "corner_time": "s", "max_abs_beta": "rad",
+                         "yaw_rate_rms_error": "rad/s", "mean_p": "1", "clutch_heat": "J",
+                         "return": "1"}
+#: metrics of the paired comparison (``success_rate``: 1 if the episode ends at the exit
+#: line, else 0, per episode)
+PAIRED_METRICS: tuple[str, ...] = ("success_rate", *METRICS)
 CONFIDENCE = 0.95
 # ----------------------------------------------------------------------------------------
 # statistics
@@ -71,15 +77,16 @@ def paired_difference(values: Sequence[float], reference: Sequence[float], direc
 
 
 def metric_values(records: Sequence[Mapping[str, Any]], metric: str) -> np.ndarray:
-    """``metric`` of each record as floats (None -> NaN; ``success``: 1.0 at the exit)."""
-    if metric == "success":
+    """``metric`` of each record as floats (None -> NaN; ``success_rate``: 1.0 at the
+    exit, else 0.0)."""
+    if metric == "success_rate":
         return np.array([float(r["outcome"] == "exit") for r in records])
     return np.array([np.nan if r[metric] is None else r[metric] for r in records], dtype=float)
 
 
 def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """``{"success_rate": float, METRIC: mean_ci(...)}`` over ``records``."""
-    out: dict[str, Any] = {"success_rate": float(metric_values(records, "success").mean())}
+    out: dict[str, Any] = {"success_rate": float(metric_values(records, "success_rate").mean())}
     for metric in METRICS:
         out[metric] = mean_ci(metric_values(records, metric))
     return out

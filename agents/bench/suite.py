@@ -2,7 +2,7 @@
 
 The suite is every registered scenario id (:data:`lsdiff_env.envs.VARIANTS`), so a new
 registered scenario joins the benchmark. Seeds are split so that nothing is ever tuned on
-the episodes it is reported on:
+the episodes it is reported on (:data:`SUITE_VERSION` names the episodes themselves):
 
 * :data:`TUNE_SEEDS`: rule tuning (phase-rule threshold, state-machine gains) and any
   other search; training of PPO draws its episodes from RNG streams seeded below
@@ -22,6 +22,11 @@ from lsdiff_env.envs.config import CornerConfig
 
 #: scenario ids of the benchmark suite
 SUITE_IDS: tuple[str, ...] = tuple(VARIANTS)
+#: version of the suite's episodes: bumped whenever any episode of the suite changes (the
+#: dynamics, the driver, a scenario's draw, the reward or score, the ids or the seeds), so
+#: that results of different versions are never compared. ``tests/test_episode_hashes.py``
+#: guards it: its stored episode hashes are bound to this version.
+SUITE_VERSION = "1"
 #: seeds for tuning rule-based controllers (and any other search)
 TUNE_SEEDS = range(0, 100_000)
 #: first seed of the evaluation env during PPO training (model selection, not reporting)
