@@ -14,7 +14,7 @@ from typing import Any
 from .envs.registration import register_envs
 from .score import FAILURE_SCORE, episode_score
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _VEHICLE = ("Aero", "Brakes", "Chassis", "Differential", "DiffMode", "Driveline", "Inputs",
             "PRESETS", "Telemetry", "TyreParams", "Tyres", "VehicleParams", "get_preset",
