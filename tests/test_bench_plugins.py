@@ -118,29 +118,44 @@ def test_module_specs_end_to_end(tmp_path: Path, policies: str) -> None:
     assert by["sm"] == by["state_machine"]
 
 
-def test_entry_point_plugin_through_the_installed_cli(tmp_path: Path) -> None:
-    """A package that registers a controller under ``lsdiff_env.controllers``: found by
-    name by the ``lsdiff-bench`` command of a fresh process."""
+def _doc_block(after: str) -> str:
+    """The indented code block that follows the line ending with ``after`` in
+    docs/your-policy.md."""
+    lines = (ROOT / "docs" / "your-policy.md").read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.rstrip().endswith(after)) + 2
+    block = []
+    for line in lines[start:]:
+        if line and not line.startswith("    "):
+            break
+        block.append(line[4:])
+    return "\n".join(block).strip() + "\n"
+
+
+def test_the_documented_entry_point_plugin_through_a_fresh_cli(tmp_path: Path) -> None:
+    """docs/your-policy.md's plugin, as written there, installed as a distribution (its
+    dist-info with the entry point), found by name by lsdiff-bench in a fresh process."""
     site = tmp_path / "site"
-    (site / "lsdiff_plugin_demo").mkdir(parents=True)
-    (site / "lsdiff_plugin_demo" / "__init__.py").write_text(POLICIES)
-    dist = site / "lsdiff_plugin_demo-0.1.dist-info"
+    (site / "my_lsd").mkdir(parents=True)
+    (site / "my_lsd" / "__init__.py").write_text("")
+    (site / "my_lsd" / "control.py").write_text(_doc_block("in `my_lsd/control.py`:"))
+    toml = _doc_block("In its `pyproject.toml`:")
+    group, entry = toml.splitlines()[0], toml.splitlines()[1]
+    assert group == '[project.entry-points."lsdiff_env.controllers"]'
+    name, target = (part.strip().strip('"') for part in entry.split("="))
+    dist = site / "my_lsd-0.1.dist-info"
     dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: lsdiff-plugin-demo\n"
-                                   "Version: 0.1\n")
-    (dist / "entry_points.txt").write_text("[lsdiff_env.controllers]\n"
-                                           "demo_half = lsdiff_plugin_demo:half\n")
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-lsd\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(f"[lsdiff_env.controllers]\n{name} = {target}\n")
     env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{ROOT}"}
     out = tmp_path / "out"
     done = subprocess.run([sys.executable, "-m", "agents.benchmark", "--controllers",
-                           "passive,demo_half", "--controller-arg", "passive:share=0.5",
-                           "--episodes", "1", "--envs", ENV, "--out", str(out),
-                           "--no-progress", "--no-plots"], capture_output=True, text=True,
-                          env=env, cwd=tmp_path, timeout=600)
+                           f"open,{name}", "--episodes", "1", "--envs", ENV, "--out",
+                           str(out), "--no-progress", "--no-plots"], capture_output=True,
+                          text=True, env=env, cwd=tmp_path, timeout=600)
     assert done.returncode == 0, done.stderr
     res = json.loads((out / "results.json").read_text())
-    scores = {e["controller"]: e["score"] for e in res["episodes"]}
-    assert scores["demo_half"] == scores["passive"]
+    assert res["complete"] and res["config"]["names"] == ["open", "my_lsd"]
+    assert res["summary"]["my_lsd"]["mean_p"]["mean"] > 0.0  # it used the clutch
     help_text = subprocess.run([sys.executable, "-m", "agents.benchmark", "--help"],
                                capture_output=True, text=True, env=env, timeout=120).stdout
     assert "lsdiff_env.controllers" in help_text
