@@ -1,7 +1,9 @@
 #!/usr/bin/env python
-"""Train PPO on an LSDiff environment (a thin wrapper of :func:`agents.training.train`).
+"""Train PPO, A2C, SAC or TD3 on an LSDiff environment (a thin wrapper of
+:func:`agents.training.train`).
 
     python train.py --timesteps 2000000 --n-envs 16 --seed 0 --out runs/ppo
+    python train.py --algo sac --out runs/sac      # hyperparameters: agents/hyperparams/sac.yml
     python train.py --resume runs/ppo              # after a crash, a kill or Ctrl-C
     python train.py --publish runs/ppo             # ship it in agents/pretrained/
 
@@ -38,18 +40,23 @@ def _envs(text: str | None) -> list[str] | None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface (every flag documented in ``--help``)."""
-    from agents.training import DEFAULT_HYPERPARAMS, RUN_DEFAULTS, TrainConfig
+    from agents.training import ALGOS, RUN_DEFAULTS, TrainConfig
 
     d = TrainConfig()
     p = argparse.ArgumentParser(
-        description="Train stable-baselines3 PPO on the native LSDiff vector env "
-                    "(VecNormalize, evaluation on its own seeds, atomic checkpoints).",
+        description="Train a stable-baselines3 PPO, A2C, SAC or TD3 policy on the native "
+                    "LSDiff vector env (VecNormalize, evaluation on its own seeds, atomic "
+                    "checkpoints; SAC and TD3's hold the replay buffer).",
         epilog="Output: DIR/model.zip and DIR/vecnormalize.pkl (agents.make_controller('ppo', "
                "path=DIR) loads them), DIR/best/, DIR/checkpoints/, DIR/training.json, "
                "DIR/learning_curve.png, DIR/tb/ (tensorboard --logdir DIR/tb). "
                "Ctrl-C saves the model; --resume DIR continues a killed or interrupted run.")
     p.add_argument("--out", type=Path, help="output directory (required unless --resume or "
                    "--publish)")
+    p.add_argument("--algo", default=d.algo, choices=tuple(ALGOS),
+                   help="stable-baselines3 algorithm; its hyperparameters come from "
+                        "agents/hyperparams/ALGO.yml unless --config (default: %(default)s; "
+                        "--resume keeps the run's own)")
     p.add_argument("--timesteps", type=int, help="total environment steps (default: the "
                    "YAML's n_timesteps; with --resume: the run's total)")
     p.add_argument("--n-envs", type=int, help="vector env lanes (default: the YAML's n_envs)")
@@ -63,9 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--residual", metavar="BASE", help="train a residual policy over the "
                    "rule-based controller BASE (e.g. state_machine): its action is added to "
                    "BASE's, calibrated per id (agents/residual.py; default: a plain policy)")
-    p.add_argument("--config", type=Path, default=DEFAULT_HYPERPARAMS,
-                   help="hyperparameters, rl-zoo3 YAML format (default: "
-                        "agents/hyperparams/ppo.yml)")
+    p.add_argument("--config", type=Path, default=d.config_file,
+                   help="hyperparameters, rl-zoo3 YAML format, keys checked against "
+                        "--algo's class (default: the algorithm's own, "
+                        "agents/hyperparams/ALGO.yml)")
     p.add_argument("--hyperparam", "-H", type=_hyperparam, action="append", default=[],
                    metavar="KEY=VALUE", help="override one YAML hyperparameter (YAML value, "
                    "e.g. -H n_steps=64 -H 'policy_kwargs={net_arch: [16]}'); repeatable")
@@ -121,8 +129,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"published {args.publish} into {dest}")
             return 0
         config = TrainConfig(
-            out=args.out, env_id=args.env, envs=_envs(args.envs), residual=args.residual,
-            timesteps=args.timesteps, n_envs=args.n_envs,
+            out=args.out, algo=args.algo, env_id=args.env, envs=_envs(args.envs),
+            residual=args.residual, timesteps=args.timesteps, n_envs=args.n_envs,
             seed=args.seed, config_file=args.config, hyperparams=dict(args.hyperparam),
             checkpoint_freq=args.checkpoint_freq, eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs,

@@ -1,12 +1,15 @@
-"""The PPO controller: a trained stable-baselines3 policy behind the :class:`Controller` API.
+"""The ``ppo`` controller: a trained stable-baselines3 policy behind the :class:`Controller`
+API, of any algorithm ``train.py --algo`` trains (PPO, A2C, SAC, TD3).
 
 A *model directory* (what :func:`agents.training.train` writes and
 :func:`agents.publish.publish` copies into ``agents/pretrained/``) holds
 
-* ``model.zip``: the stable-baselines3 PPO model;
+* ``model.zip``: the stable-baselines3 model;
 * ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with (the
   observation mean and variance, the clip range);
-* ``manifest.json``: the SHA-256 of those two files (and where they came from).
+* ``manifest.json``: the SHA-256 of those two files (and where they came from), and the
+  algorithm (``"algo": "sac"``; a manifest without one, such as the shipped model's, is
+  PPO), which picks the class that loads ``model.zip``.
 
 .. warning::
    Loading a model **runs pickled code**: ``model.zip`` holds cloudpickled objects and
@@ -44,7 +47,9 @@ from .residual import augment, combine, make_base
 logger = logging.getLogger(__name__)
 
 #: model directory shipped with the package
-PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained" / "ppo"
+#: the shipped residual model over the state machine (the ``ppo_residual`` controller)
+PRETRAINED_RESIDUAL_DIR = PRETRAINED_DIR.with_name("ppo_residual")
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 MANIFEST_FILE = "manifest.json"
@@ -137,13 +142,29 @@ def write_manifest(directory: Path, **extra: Any) -> Path:
     return path
 
 
+def manifest_algo(directory: Path) -> str:
+    """The algorithm of a model directory as its manifest records it (``"ppo"`` when the
+    manifest, or its ``algo``, is absent: the runs of train.py before ``--algo``)."""
+    manifest = Path(directory) / MANIFEST_FILE
+    data = json.loads(manifest.read_text()) if manifest.is_file() else {}
+    algo = data.get("algo", "ppo") if isinstance(data, dict) else "ppo"
+    from .zoo_config import ALGOS
+
+    if algo not in ALGOS:
+        raise ModelDirError(f"{manifest} records algo = {algo!r}: expected one of "
+                            f"{', '.join(ALGOS)} (the algorithms train.py --algo trains)")
+    return algo
+
+
 class PPOController(Controller):
-    """A trained PPO policy (deterministic actions) as a controller.
+    """A trained policy (deterministic actions) as a controller: PPO, or the A2C, SAC or
+    TD3 model of a ``train.py --algo`` run (the manifest's ``algo`` says which).
 
     Parameters
     ----------
     path : model directory (``model.zip`` and ``vecnormalize.pkl``); ``None`` loads the
-        model shipped in ``agents/pretrained/`` (checked against its recorded SHA-256).
+        model shipped in ``agents/pretrained/ppo/`` (checked against its recorded SHA-256;
+        ``ppo_residual``: ``agents/pretrained/ppo_residual/``).
     device : torch device for the policy (``"cpu"``, ``"cuda"``, ``"auto"``).
     env_id : the scenario whose calibration a residual model's base controller gets (the
         benchmark passes each id's); a plain model ignores it.
@@ -162,8 +183,6 @@ class PPOController(Controller):
 
     def __init__(self, path: str | Path | None = None, device: str = "cpu",
                  env_id: str | None = None, threads: int | None = 1) -> None:
-        from stable_baselines3 import PPO
-
         if threads is not None and (isinstance(threads, bool)
                                     or not isinstance(threads, int | np.integer) or threads < 1):
             raise ValueError(f"ppo: threads = {threads!r}: expected a thread count >= 1 or None "
@@ -171,18 +190,26 @@ class PPOController(Controller):
         self.threads = None if threads is None else int(threads)
 
         shipped = path is None
-        self.path = check_model_dir(PRETRAINED_DIR if shipped else Path(path),
+        self.path = check_model_dir(self.shipped_dir() if shipped else Path(path),
                                     require_manifest=shipped)
+        from .zoo_config import algo_class, is_off_policy
+
+        self.algo = manifest_algo(self.path)
         # the stored schedules are not needed to act: avoid unpickling them
-        custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        custom: dict[str, Any] = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0,
+                                  "clip_range": lambda _: 0.0}
+        if is_off_policy(self.algo):
+            custom["buffer_size"] = 1  # acting needs no replay buffer: allocate a tiny one
         try:
-            self.model = PPO.load(self.path / MODEL_FILE, device=device, custom_objects=custom)
+            self.model = algo_class(self.algo).load(self.path / MODEL_FILE, device=device,
+                                                    custom_objects=custom)
             with open(self.path / VECNORM_FILE, "rb") as f:
                 self.vec_normalize = pickle.load(f)
         except Exception as exc:  # a zip or pickle that is not ours
             raise ModelDirError(f"cannot load the model in {self.path}: {exc}; the files are not "
-                                f"a stable-baselines3 PPO model and its VecNormalize statistics "
-                                f"(re-run train.py or re-publish the run)") from exc
+                                f"a stable-baselines3 {self.algo.upper()} model and its "
+                                f"VecNormalize statistics (re-run train.py or re-publish the "
+                                f"run)") from exc
         if not hasattr(self.vec_normalize, "normalize_obs"):
             raise ModelDirError(f"{self.path / VECNORM_FILE} holds a "
                                 f"{type(self.vec_normalize).__name__}, not VecNormalize "
@@ -202,6 +229,12 @@ class PPOController(Controller):
                                 f"or its manifest's 'base' is wrong; retrain it")
         self._obs_dtype = self.model.observation_space.dtype
         self._deterministic = True  # predict's flag, for act
+
+    @staticmethod
+    def shipped_dir() -> Path:
+        """The model loaded when no ``path`` is given: ``agents/pretrained/ppo/``, a policy
+        trained from scratch on the whole suite."""
+        return PRETRAINED_DIR
 
     def initial_state(self, n: int) -> Any:
         return None if self.base is None else self.base.initial_state(n)
@@ -243,6 +276,20 @@ class PPOController(Controller):
         return combine(base_action, self._policy(augment(obs, base_action))), state
 
 
-__all__ = ["MANIFEST_FILE", "MODEL_FILE", "MODEL_FILES", "PRETRAINED_DIR", "VECNORM_FILE",
-           "ModelDirError", "PPOController", "check_model_dir", "file_hashes", "sha256_file",
-           "write_manifest"]
+class ResidualPPOController(PPOController):
+    """The ``ppo_residual`` controller: :class:`PPOController` whose default model is the
+    shipped residual policy over the state machine (``agents/pretrained/ppo_residual/``,
+    ``train.py --residual state_machine``); the same parameters."""
+
+    name = "ppo_residual"
+
+    @staticmethod
+    def shipped_dir() -> Path:
+        """``agents/pretrained/ppo_residual/``."""
+        return PRETRAINED_RESIDUAL_DIR
+
+
+__all__ = ["MANIFEST_FILE", "MODEL_FILE", "MODEL_FILES", "PRETRAINED_DIR",
+           "PRETRAINED_RESIDUAL_DIR", "VECNORM_FILE", "ModelDirError", "PPOController",
+           "ResidualPPOController", "check_model_dir", "file_hashes", "manifest_algo",
+           "sha256_file", "write_manifest"]

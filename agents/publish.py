@@ -1,6 +1,8 @@
-"""Publish a training run as the shipped model: copy its files into ``agents/pretrained/``
-with a SHA-256 manifest and a README written from its ``training.json`` (``python train.py
---publish DIR``)."""
+"""Publish a training run as a shipped model: copy its files into ``agents/pretrained/ppo/``
+(a residual run: ``agents/pretrained/ppo_residual/``) with a SHA-256 manifest and a README
+written from its ``training.json`` (``python train.py --publish DIR``). A run of any
+algorithm (``train.py --algo``) publishes the same way; the manifest records it
+(``"algo"``), and ``make_controller("ppo")`` (``"ppo_residual"``) loads it."""
 
 from __future__ import annotations
 
@@ -17,22 +19,25 @@ from .ppo import (
     MANIFEST_FILE,
     MODEL_FILE,
     PRETRAINED_DIR,
+    PRETRAINED_RESIDUAL_DIR,
     VECNORM_FILE,
     check_model_dir,
+    manifest_algo,
     write_manifest,
 )
 from .run_files import CURVE_FILE, TRAINING_JSON, read_evaluations, read_json
 
 logger = logging.getLogger(__name__)
 
-_README = """# The shipped PPO model
+_README = """# The shipped {algo_title} model
 
-`agents.make_controller("ppo")` loads `model.zip` and `vecnormalize.pkl` from this
+`agents.make_controller("{controller}")` loads `model.zip` and `vecnormalize.pkl` from this
 directory after checking them against the SHA-256 in `manifest.json`. Loading a model runs
 pickled code: load only files you trust.
 
 | | |
 |---|---|
+| algorithm | {algo_title} (stable-baselines3) |
 | environments | {envs} |
 | policy | {policy} |
 | command | {command} |
@@ -75,8 +80,10 @@ def _shown_path(path: Path) -> str:
         return str(path)
 
 
-def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> Path:
-    """Copy a finished run into ``dest`` (default ``agents/pretrained/``) and record it.
+def publish(run_dir: Path, dest: Path | None = None, best: bool = False) -> Path:
+    """Copy a finished run into ``dest`` and record it: by default the model the ``ppo``
+    controller loads (``agents/pretrained/ppo/``), or for a residual run the one
+    ``ppo_residual`` loads (``agents/pretrained/ppo_residual/``).
 
     Copies the model files (of ``run_dir``, or of ``run_dir/best`` with ``best=True``),
     ``training.json`` and the learning curve, writes ``manifest.json`` (SHA-256 of the
@@ -88,6 +95,9 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
     if not info:
         raise ValueError(f"{run_dir / TRAINING_JSON} missing: publish the --out directory of a "
                          f"train.py run")
+    base = info["config"].get("residual")
+    if dest is None:
+        dest = PRETRAINED_DIR if base is None else PRETRAINED_RESIDUAL_DIR
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     for name in (MODEL_FILE, VECNORM_FILE):
@@ -96,9 +106,10 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
     if (run_dir / CURVE_FILE).is_file():
         shutil.copyfile(run_dir / CURVE_FILE, dest / CURVE_FILE)
     steps = read_json(source / MANIFEST_FILE).get("num_timesteps", info.get("num_timesteps"))
-    base = info["config"].get("residual")
-    write_manifest(dest, num_timesteps=steps, env_id=info["env_id"], seed=info["seed"],
-                   **({} if base is None else {"base": base}))
+    # the model's own manifest names its algorithm (a run from before --algo: PPO)
+    algo = manifest_algo(source)
+    write_manifest(dest, algo=algo, num_timesteps=steps, env_id=info["env_id"],
+                   seed=info["seed"], **({} if base is None else {"base": base}))
     evals = read_evaluations(run_dir) or info.get("evaluations") or [{}]
     # the shipped model's own evaluation: the best one for --publish-best
     last = (max(evals, key=lambda r: (r["mean_score"], r["mean_reward"]))
@@ -106,6 +117,7 @@ def publish(run_dir: Path, dest: Path = PRETRAINED_DIR, best: bool = False) -> P
     wall = float(info.get("wall_time_s", 0.0))
     threads = info.get("threads", {})
     (dest / "README.md").write_text(_README.format(
+        algo_title=algo.upper(), controller="ppo" if base is None else "ppo_residual",
         envs=", ".join(f"`{e}`" for e in info.get("envs") or [info["env_id"]]),
         policy=("plain" if base is None else f"residual over `{base}` (its action plus the "
                 f"policy's; agents/residual.py)"),

@@ -23,6 +23,7 @@ _FACTORIES: dict[str, str] = {
     "yaw_feedback": "agents.baselines:YawFeedback",
     "state_machine": "agents.state_machine:StateMachine",
     "ppo": "agents.ppo:PPOController",
+    "ppo_residual": "agents.ppo:ResidualPPOController",
 }
 
 
@@ -37,7 +38,8 @@ def _factory(name: str) -> Any:
         return getattr(import_module(module), attr)
     except ImportError as exc:
         raise ImportError(f"controller {name!r} needs {module} ({exc}); is it installed "
-                          f"(the 'ppo' controller needs torch and stable-baselines3)?") from exc
+                          f"(the 'ppo' controller needs torch and stable-baselines3: "
+                          f"pip install -e \".[rl]\" in the lsdiff-env checkout)?") from exc
 
 
 def make_controller(name: str, **kwargs: Any) -> Controller:

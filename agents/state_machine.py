@@ -303,6 +303,8 @@ class StateMachine(Controller):
         as the phase rule loads its threshold tuned for it; only with ``params=None``.
     **overrides : individual :class:`StateMachineParams` fields on top of ``params``.
 
+    Notes
+    -----
     The state is a float array ``(n, 4)``: phase index (:data:`PHASES`), time in the phase
     (s), time since the phase's own condition last held (s) and the traction law's
     locking demand.

@@ -1,23 +1,31 @@
-"""PPO training: :func:`train` (a :class:`TrainConfig` in, a model directory out).
+"""Training: :func:`train` (a :class:`TrainConfig` in, a model directory out).
 
-stable-baselines3's PPO runs on the native vector env through :mod:`agents.vec_env`,
-wrapped in ``VecMonitor`` and ``VecNormalize`` (observations, and rewards if the YAML's
-``normalize`` says so). ``TrainConfig.envs`` trains on several scenario ids at once
-(``n_envs`` lanes of each, one batch: :func:`agents.vec_env.make_suite_vec_env`), and
-``TrainConfig.residual`` trains a residual policy over a rule-based controller
-(:mod:`agents.residual`; the model directory's manifest records the base, which
-:class:`agents.ppo.PPOController` then runs underneath). Hyperparameters come from a
-YAML file in rl-zoo3's format (:mod:`agents.zoo_config`: :data:`DEFAULT_HYPERPARAMS`,
-keyed by env id), which ``python -m rl_zoo3.train --algo ppo --env ID --gym-packages
-lsdiff_env --conf-file agents/hyperparams/ppo.yml`` reads too. The run directory's files
-are written by :mod:`agents.run_files`, each atomically; :func:`agents.publish.publish`
-ships a finished run as the pretrained model.
+``TrainConfig.algo`` (``train.py --algo``) picks the stable-baselines3 algorithm: ``ppo``
+(the default), ``a2c``, ``sac`` or ``td3`` (:data:`agents.zoo_config.ALGOS`). It runs on
+the native vector env through :mod:`agents.vec_env`, wrapped in ``VecMonitor`` and
+``VecNormalize`` (observations, and rewards if the YAML's ``normalize`` says so; SAC and
+TD3 keep raw observations in their replay buffer and normalise each batch with the current
+statistics). ``TrainConfig.envs`` trains on several scenario ids at once (``n_envs`` lanes
+of each, one batch: :func:`agents.vec_env.make_suite_vec_env`), and
+``TrainConfig.residual`` trains a residual policy over a rule-based controller, with any of
+the algorithms (:mod:`agents.residual`: the env wrapper and the controller do the residual
+arithmetic, the algorithm only sees a longer observation; the model directory's manifest
+records the base, which :class:`agents.ppo.PPOController` then runs underneath).
+Hyperparameters come from a YAML file per algorithm in rl-zoo3's format
+(:mod:`agents.zoo_config`: ``agents/hyperparams/<algo>.yml``, keyed by env id, every key an
+rl-zoo3 key or an argument of that algorithm's class), which ``python -m rl_zoo3.train
+--algo ALGO --env ID --gym-packages lsdiff_env --conf-file agents/hyperparams/ALGO.yml``
+reads too. The run directory's files are written by :mod:`agents.run_files`, each
+atomically; every manifest records the algorithm (``"algo"``), so that
+:class:`agents.ppo.PPOController` (``make_controller("ppo", path=DIR)``) loads a run of
+any of them; :func:`agents.publish.publish` ships a finished run as the pretrained model.
 
 The output directory ``DIR``::
 
     model.zip, vecnormalize.pkl, manifest.json   final (or Ctrl-C) model: PPOController(DIR)
     best/                                        best evaluation so far (by score)
-    checkpoints/step_<N>/, checkpoints/latest.json   the last checkpoints (resume)
+    checkpoints/step_<N>/, checkpoints/latest.json   the last checkpoints (resume); SAC and
+                                                 TD3's hold the replay buffer too
     evaluations.jsonl                            one line per evaluation
     learning_curve.png                           eval return and score vs timesteps
     training.json                                command, seed, timesteps, wall time, versions
@@ -31,13 +39,17 @@ Checkpoints are written every ``checkpoint_freq`` steps into a fresh directory t
 renamed into place, then ``latest.json`` is replaced (``os.replace``): a run killed at any
 moment (even SIGKILL) leaves a complete checkpoint and loses at most one interval.
 ``resume`` continues from it (model, VecNormalize statistics, step count, accumulated wall
-time); the training env is reseeded, so a resumed run is not bit-identical to an
-uninterrupted one. On Ctrl-C (``KeyboardInterrupt``) the model is saved (final files and a
-checkpoint) before the exception propagates.
+time, and an off-policy algorithm's replay buffer: ``checkpoints/step_<N>/replay_buffer.pkl``,
+checked against the size and SHA-256 in its ``state.json`` and recorded in
+``training.json`` as ``resumed_replay_buffer``, so a resumed SAC run learns on from the
+data it had, without a second ``learning_starts`` warm-up); the training env is reseeded,
+so a resumed run is not bit-identical to an uninterrupted one. On Ctrl-C
+(``KeyboardInterrupt``) the model is saved (final files and a checkpoint) before the
+exception propagates.
 
 Threads: the rollout (the env's numba kernels) and the update (torch) alternate in one
 process. torch's default of one thread per core is the "other work" that slows the env's
-parallel kernels (and the MLP is far too small to gain from threads), so ``torch_threads``
+parallel kernels (and PPO's MLP is far too small to gain from threads), so ``torch_threads``
 defaults to 1; ``env_threads`` (``LSDIFF_NUM_THREADS``) defaults to the env's own choice,
 which measures the fastest thread count while it runs (:mod:`lsdiff_env.vehicle.threads`).
 ``python benchmarks/ppo_threads.py`` times each setting: on a 2-core machine shared with
@@ -61,8 +73,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from lsdiff_env.score import episode_score
@@ -77,6 +89,7 @@ from .run_files import (
     TRAINING_JSON,
     ctrl_c_held,
     latest_checkpoint,
+    load_checkpoint_replay_buffer,
     plot_learning_curve,
     read_evaluations,
     read_json,
@@ -85,7 +98,16 @@ from .run_files import (
     save_model_files,
 )
 from .vec_env import make_suite_vec_env
-from .zoo_config import DEFAULT_HYPERPARAMS, load_hyperparams, split_hyperparams
+from .zoo_config import (
+    ALGOS,
+    DEFAULT_HYPERPARAMS,
+    algo_class,
+    check_algo,
+    hyperparams_file,
+    is_off_policy,
+    load_hyperparams,
+    split_hyperparams,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -103,6 +125,8 @@ class TrainConfig:
     Attributes
     ----------
     out : output (model) directory; created if absent.
+    algo : the stable-baselines3 algorithm, one of :data:`agents.zoo_config.ALGOS`
+        (``ppo``, ``a2c``, ``sac``, ``td3``).
     env_id : registered LSDiff id: the YAML's key, and the id trained on unless ``envs``.
     envs : ids to train on together, ``n_envs`` lanes each (``None``: ``env_id`` alone);
         the evaluation env has ``n_eval_envs`` lanes of each.
@@ -114,7 +138,8 @@ class TrainConfig:
     n_envs : vector env lanes per id (``None``: the YAML's ``n_envs``).
     seed : training seed (lane i of the batch starts from ``seed + i``; below the eval
         seeds).
-    config_file : rl-zoo3-format YAML with the hyperparameters.
+    config_file : rl-zoo3-format YAML with the hyperparameters (``None``: the algorithm's
+        own, ``agents/hyperparams/<algo>.yml``).
     hyperparams : overrides of the YAML entry (e.g. ``{"n_steps": 64}``).
     checkpoint_freq : steps between checkpoints (at most this many are lost on a kill).
     eval_freq : steps between evaluations (0: none).
@@ -138,13 +163,14 @@ class TrainConfig:
     """
 
     out: Path | None = None
+    algo: str = "ppo"
     env_id: str = "LSDiffCorner-v0"
     envs: list[str] | None = None
     residual: str | None = None
     timesteps: int | None = None
     n_envs: int | None = None
     seed: int = 0
-    config_file: Path = DEFAULT_HYPERPARAMS
+    config_file: Path | None = None
     hyperparams: dict[str, Any] = dataclasses.field(default_factory=dict)
     checkpoint_freq: int | None = None
     eval_freq: int | None = None
@@ -161,6 +187,8 @@ class TrainConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming a bad field and its allowed range."""
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo = {self.algo!r}: expected one of {', '.join(ALGOS)}")
         positive = {}
         for key in ("checkpoint_freq", "eval_episodes", "n_eval_envs", "timesteps", "n_envs"):
             if getattr(self, key) is not None:
@@ -241,7 +269,13 @@ def versions() -> dict[str, str]:
 # ---------------------------------------------------------------- callbacks
 
 class CheckpointEveryCallback(BaseCallback):
-    """Save a checkpoint whenever the step count crosses a multiple of ``freq``."""
+    """Save a checkpoint whenever the step count crosses a multiple of ``freq``.
+
+    An on-policy model is saved in the step that crosses it. An off-policy one (SAC, TD3)
+    is saved at the end of its rollout (``train_freq`` steps; one step with the shipped
+    YAMLs) instead: stable-baselines3 calls ``on_step`` before it stores the step's
+    transitions, so a checkpoint written there would count a step its replay buffer lacks.
+    """
 
     def __init__(self, run_dir: Path, freq: int, vec_normalize: VecNormalize,
                  clock: _WallClock, base: str | None = None) -> None:
@@ -249,16 +283,26 @@ class CheckpointEveryCallback(BaseCallback):
         self.run_dir, self.freq = run_dir, freq
         self.vec_normalize, self.clock, self.base = vec_normalize, clock, base
         self._next = 0
+        self._after_rollout = False
 
     def _on_training_start(self) -> None:
         self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
+        self._after_rollout = isinstance(self.model, OffPolicyAlgorithm)
 
-    def _on_step(self) -> bool:
+    def _save_if_due(self) -> None:
         if self.model.num_timesteps >= self._next:
             save_checkpoint(self.run_dir, self.model, self.vec_normalize, self.clock(),
                             self.base)
             self._next = (self.model.num_timesteps // self.freq + 1) * self.freq
+
+    def _on_step(self) -> bool:
+        if not self._after_rollout:
+            self._save_if_due()
         return True
+
+    def _on_rollout_end(self) -> None:
+        if self._after_rollout:
+            self._save_if_due()
 
 
 class ScoredEvalCallback(EvalCallback):
@@ -367,9 +411,9 @@ def _run_settings(config: TrainConfig, stored: dict[str, Any] | None,
     return out
 
 
-#: what a run is (its env, policy and hyperparameters), fixed when it starts: the fields
-#: and their train.py flags
-_FIXED_ON_RESUME = {"env_id": "--env", "envs": "--envs", "residual": "--residual",
+#: what a run is (its algorithm, env, policy and hyperparameters), fixed when it starts: the
+#: fields and their train.py flags
+_FIXED_ON_RESUME = {"algo": "--algo", "env_id": "--env", "envs": "--envs", "residual": "--residual",
                     "n_envs": "--n-envs", "seed": "--seed", "config_file": "--config",
                     "hyperparams": "-H"}
 
@@ -382,16 +426,17 @@ def _refuse_changes_on_resume(config: TrainConfig) -> None:
                if getattr(config, k) != getattr(default, k)]
     if changed:
         raise ValueError(f"{', '.join(changed)} set with resume = {config.resume}: a resumed "
-                         f"run keeps its own env, policy and hyperparameters (its "
+                         f"run keeps its own algorithm, env, policy and hyperparameters (its "
                          f"training.json); drop them, or start a new run with another out "
                          f"directory")
 
 
 def train(config: TrainConfig) -> Path:
-    """Train (or resume) PPO as ``config`` says; return the model directory.
+    """Train (or resume) ``config.algo`` as ``config`` says; return the model directory.
 
-    The returned directory holds ``model.zip`` and ``vecnormalize.pkl``
-    (:class:`agents.ppo.PPOController` loads it), ``training.json`` and the learning curve.
+    The returned directory holds ``model.zip``, ``vecnormalize.pkl`` and ``manifest.json``
+    (:class:`agents.ppo.PPOController` loads it, whatever the algorithm),
+    ``training.json`` and the learning curve.
 
     Raises
     ------
@@ -417,6 +462,7 @@ def train(config: TrainConfig) -> Path:
             raise ValueError(f"{run_dir / TRAINING_JSON} missing: {run_dir} is not a train.py "
                              f"run directory")
         ckpt, state = latest_checkpoint(run_dir)
+        algo = check_algo(stored.get("algo", "ppo"))  # runs from before --algo are PPO
         env_id, n_envs, seed = stored["env_id"], stored["n_envs"], stored["seed"]
         env_ids, residual = stored.get("envs") or [env_id], stored.get("residual")
         hp = stored["hyperparams"]
@@ -431,9 +477,10 @@ def train(config: TrainConfig) -> Path:
         if (run_dir / CHECKPOINTS / LATEST).exists() or (run_dir / MODEL_FILE).exists():
             raise ValueError(f"{run_dir} already holds a run: continue it with --resume "
                              f"{run_dir} or choose another --out")
-        env_id, seed = config.env_id, config.seed
+        algo, env_id, seed = config.algo, config.env_id, config.seed
         env_ids, residual = config.envs or [env_id], config.residual
-        hp = {**load_hyperparams(config.config_file, env_id), **config.hyperparams}
+        config_file = config.config_file or hyperparams_file(algo)
+        hp = {**load_hyperparams(config_file, env_id), **config.hyperparams}
         n_envs = config.n_envs or int(hp.get("n_envs", 1))
         hp["n_envs"] = n_envs
         timesteps = config.timesteps or int(float(hp.get("n_timesteps", 0)))
@@ -441,25 +488,25 @@ def train(config: TrainConfig) -> Path:
         wall_before = 0.0
         if timesteps < 1:
             raise ValueError(f"timesteps = {timesteps}: pass --timesteps or set n_timesteps in "
-                             f"{config.config_file}")
+                             f"{config_file}")
     lanes = n_envs * len(env_ids)
     settings = _run_settings(config, stored, len(env_ids))
     if seed + lanes > PPO_EVAL_SEED_BASE:
         raise ValueError(f"seed = {seed} with {lanes} lanes reaches the evaluation seeds "
                          f"({PPO_EVAL_SEED_BASE}+): use seed < {PPO_EVAL_SEED_BASE - lanes}")
-    zoo, ppo_kwargs = split_hyperparams(hp)
+    zoo, _ = split_hyperparams(hp, algo)  # checked before anything is written
     run_dir.mkdir(parents=True, exist_ok=True)
     threads = configure_threads(settings["torch_threads"] or None,
                                 settings["env_threads"] or None)
 
     record: dict[str, Any] = {
         "command": config.command or ["python", "-c", "agents.training.train(...)"],
-        "env_id": env_id, "envs": env_ids, "residual": residual, "seed": seed,
+        "algo": algo, "env_id": env_id, "envs": env_ids, "residual": residual, "seed": seed,
         "timesteps": timesteps, "n_envs": n_envs, "status": "running",
         "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "resumed_from": resumed_from, "device": config.device, "threads": threads,
         "versions": versions(),
-        "config": {"env_id": env_id, "envs": env_ids, "residual": residual,
+        "config": {"algo": algo, "env_id": env_id, "envs": env_ids, "residual": residual,
                    "n_envs": n_envs, "seed": seed, "timesteps": timesteps,
                    "hyperparams": hp, **settings,
                    "eval_seed_base": PPO_EVAL_SEED_BASE}}
@@ -473,14 +520,23 @@ def train(config: TrainConfig) -> Path:
     train_env, eval_env = _make_envs(env_ids, n_envs, seed, settings["n_eval_envs"], zoo,
                                      residual)
     tb_log = str(run_dir / "tb") if config.tensorboard else None
+    cls = algo_class(algo)
     if resumed_from is not None:
         train_env = VecNormalize.load(str(ckpt / VECNORM_FILE), train_env.venv)
-        model = PPO.load(ckpt / MODEL_FILE, env=train_env, device=config.device,
+        model = cls.load(ckpt / MODEL_FILE, env=train_env, device=config.device,
                          tensorboard_log=tb_log, verbose=config.verbose)
-        logger.info("resuming %s at %d of %d steps", run_dir, resumed_from, timesteps)
+        if is_off_policy(algo):  # the data it learns from, or it would start from nothing
+            buffer = load_checkpoint_replay_buffer(model, ckpt)
+            record["resumed_replay_buffer"] = {k: buffer[k] for k in ("size", "transitions")}
+            logger.info("replay buffer restored: %d transitions", buffer["transitions"])
+        logger.info("resuming %s (%s) at %d of %d steps", run_dir, algo, resumed_from,
+                    timesteps)
     else:
-        model = PPO(zoo["policy"], train_env, seed=seed, device=config.device,
-                    tensorboard_log=tb_log, verbose=config.verbose, **ppo_kwargs)
+        # action noise has the env's action dimensions (rl-zoo3 builds it from the env too)
+        _, algo_kwargs = split_hyperparams(hp, algo,
+                                           n_actions=int(np.prod(train_env.action_space.shape)))
+        model = cls(zoo["policy"], train_env, seed=seed, device=config.device,
+                    tensorboard_log=tb_log, verbose=config.verbose, **algo_kwargs)
     record["device"] = str(model.device)
     callbacks: list[BaseCallback] = [
         CheckpointEveryCallback(run_dir, settings["checkpoint_freq"], train_env, clock,
@@ -502,7 +558,7 @@ def train(config: TrainConfig) -> Path:
     try:
         model.learn(total_timesteps=max(0, timesteps - model.num_timesteps),
                     callback=CallbackList(callbacks), progress_bar=config.progress_bar,
-                    reset_num_timesteps=resumed_from is None, tb_log_name="ppo")
+                    reset_num_timesteps=resumed_from is None, tb_log_name=algo)
         status = "finished"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -521,10 +577,11 @@ def train(config: TrainConfig) -> Path:
         plot_learning_curve(run_dir)
         train_env.close()
         eval_env.close()
-        logger.info("%s model (%d steps) saved in %s", status, model.num_timesteps, run_dir)
+        logger.info("%s %s model (%d steps) saved in %s", status, algo, model.num_timesteps,
+                    run_dir)
     return run_dir
 
 
-__all__ = ["DEFAULT_HYPERPARAMS", "RUN_DEFAULTS", "TrainConfig", "configure_threads",
-           "latest_checkpoint", "load_hyperparams", "plot_learning_curve", "publish",
-           "save_checkpoint", "split_hyperparams", "train"]
+__all__ = ["ALGOS", "DEFAULT_HYPERPARAMS", "RUN_DEFAULTS", "TrainConfig", "configure_threads",
+           "hyperparams_file", "latest_checkpoint", "load_hyperparams", "plot_learning_curve",
+           "publish", "save_checkpoint", "split_hyperparams", "train"]

@@ -33,7 +33,7 @@ try:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvWrapper
 except ImportError as exc:  # pragma: no cover - optional dependency
     raise ImportError("the stable-baselines3 adapter needs stable-baselines3: "
-                      "pip install 'lsdiff-env[rl]'") from exc
+                      'pip install -e ".[rl]" in the lsdiff-env checkout') from exc
 
 from gymnasium.vector import AutoresetMode
 

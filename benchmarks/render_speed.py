@@ -3,7 +3,7 @@
 Steps one episode of the flagship with a constant clutch command and renders a frame after
 every step; prints the median time of a frame and of a step (ms), their ratio measured in
 this one run (these machines are noisy), frames/s, and one JSON line
-(``{"render_speed": {...}}``). Needs pygame (``pip install 'lsdiff-env[render]'``).
+(``{"render_speed": {...}}``). Needs pygame (``pip install -e ".[render]"``).
 
     python benchmarks/render_speed.py [--steps 300]
 """

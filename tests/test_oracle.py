@@ -228,9 +228,8 @@ def test_headroom_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
                         - res["score_mean"]["phase rule"], abs_tol=1e-9)
     assert "slip feedback minus phase rule" in stdout
     # lsdiff-bench --oracle reads exactly this file
-    from agents.bench.suite import eval_seeds
-
     from agents.bench.oracle_file import read_oracle
+    from agents.bench.suite import eval_seeds
     entry = read_oracle(out, [ENV], eval_seeds(0, 2))[ENV]
     assert entry["oracle_score"] == res["oracle_mean_score"]
     assert entry["best_rule"] == res["best_simple_rule"].replace(" ", "_")

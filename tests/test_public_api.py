@@ -4,6 +4,7 @@ the shipped PPO model, the linear bicycle signals and the precompile command."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import subprocess
 import sys
@@ -73,13 +74,20 @@ def test_bicycle_yaw_rate_is_u_delta_over_l_plus_k_u2() -> None:
     assert k > 0 and np.all(np.abs(bicycle_yaw_rate(sig, car)) < np.abs(u * steer / l))
 
 
-def test_the_shipped_model_passes_its_checksum_and_acts() -> None:
+@pytest.mark.parametrize(("name", "residual"), [("ppo", False), ("ppo_residual", True)])
+def test_the_shipped_models_pass_their_checksum_and_act(name: str, residual: bool) -> None:
+    """``ppo`` is a policy trained from scratch, ``ppo_residual`` one over the state
+    machine; each ships with its checksum, command and learning curve."""
     pytest.importorskip("stable_baselines3")
     import agents
-    from agents.ppo import PRETRAINED_DIR, check_model_dir
+    from agents.ppo import check_model_dir
 
-    check_model_dir(PRETRAINED_DIR, require_manifest=True)
-    ppo = agents.make_controller("ppo", env_id="LSDiffCorner-v0")
+    ppo = agents.make_controller(name, env_id="LSDiffCorner-v0")
+    check_model_dir(ppo.path, require_manifest=True)
+    assert (ppo.base_name == "state_machine") == residual
+    info = json.loads((ppo.path / "training.json").read_text())
+    assert info["num_timesteps"] > 0 and info["wall_time_s"] > 0 and "command" in info
+    assert (ppo.path / "learning_curve.png").is_file()
     from lsdiff_env.envs import OBS_NAMES
 
     obs = np.zeros((3, len(OBS_NAMES)), np.float32)

@@ -297,7 +297,7 @@ def test_module_imports_without_pygame():
         "try:\n"
         "    Renderer(d)\n"
         "except ImportError as e:\n"
-        "    assert \"pip install 'lsdiff-env[render]'\" in str(e), e\n"
+        "    assert 'pip install -e \".[render]\"' in str(e), e\n"
         "    print('ok')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 
 from agents import make_controller
+from agents.bench.oracle_file import read_oracle
 from agents.bench.rollout import run_episodes
 from agents.bench.suite import SUITE_IDS, calibration, eval_seeds
-from agents.bench.oracle_file import read_oracle
 
 ORACLE_FILE = Path(__file__).parents[1] / "benchmarks" / "results" / "headroom_suite.json"
 #: lsdiff-bench's default --seed and --episodes, which the file's seeds must match

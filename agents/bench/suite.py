@@ -70,7 +70,7 @@ def calibration(controller: str, env_id: str,
     if controller in ("phase_rule", "slip_feedback") and "throttle_on" not in given:
         out["env_id"] = env_id
     if (controller == "state_machine" and not {"params", "env_id"} & set(given)) or (
-            controller == "ppo" and "env_id" not in given):
+            controller in ("ppo", "ppo_residual") and "env_id" not in given):
         out["env_id"] = env_id
     if controller in ("state_machine", "yaw_feedback") and "vehicle" not in given:
         out["vehicle"] = vehicle_of(env_id)

@@ -2,8 +2,8 @@
 
 Angles are drawn in degrees and lateral accelerations in g (the thesis' axes: ay/g up,
 alpha1 - alpha2 across).  Every function returns the :class:`matplotlib.figure.Figure`;
-``save_figure`` writes a PNG.  matplotlib is imported here only (``pip install
-lsdiff-env[plots]``), never by the solver.
+``save_figure`` writes a PNG.  matplotlib is imported here only (``pip install -e
+".[plots]"`` in a checkout), never by the solver.
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ def _pyplot():
     try:
         import matplotlib.pyplot as plt
     except ImportError as exc:  # pragma: no cover - matplotlib is in the plots extra
-        raise ImportError("plots need matplotlib: pip install 'lsdiff-env[plots]'") from exc
+        raise ImportError('plots need matplotlib: pip install -e ".[plots]" in the '
+                          'lsdiff-env checkout (or pip install matplotlib)') from exc
     return plt
 
 

@@ -11,7 +11,7 @@ car, the trace and the text. :meth:`Renderer.draw` never touches the display, so
 ``render_mode="rgb_array"`` works headless; only :meth:`Renderer.show` opens a window.
 
 pygame is imported lazily, when a :class:`Renderer` is built, so this module imports
-without it. Install it with ``pip install 'lsdiff-env[render]'``.
+without it. Install it from a checkout with ``pip install -e ".[render]"``.
 
 Wheel-slip colour map (see :data:`SLIP_COLOUR_STOPS` and :func:`slip_colour`): the
 combined slip magnitude ``|s|`` (dimensionless) is mapped piecewise linearly through
@@ -38,7 +38,8 @@ __all__ = [
     "slip_colour",
 ]
 
-_PYGAME_MISSING = "rendering needs pygame: pip install 'lsdiff-env[render]'"
+_PYGAME_MISSING = ('rendering needs pygame: pip install -e ".[render]" in the lsdiff-env '
+                   'checkout (or pip install pygame)')
 
 FRAME_KEYS: tuple[str, ...] = (
     "x",

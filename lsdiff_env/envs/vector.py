@@ -49,6 +49,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
     render_mode : None or "rgb_array" (draws every lane).
     **options : the scenario options of ``LSDiffCornerEnv`` (same names and defaults).
 
+    Notes
+    -----
     ``info`` of :meth:`step` holds ``reward_terms`` (a dict of (N,) arrays) and
     ``phase`` (N,) driver phase indices, each with a ``_key`` mask of the lanes that were
     stepped; lanes whose episode ended carry the final keys
