@@ -8,7 +8,7 @@ all.  So those five are also compiled ahead of time, with numba's own ``numba.py
 a CPython extension module in the compile-cache folder (:data:`ENTRY_POINTS` gives their
 explicit signatures; the module is built the first time it is missing, or by ``python -m
 lsdiff_env.precompile``: a cold start of one environment builds it instead of compiling
-those kernels for numba, about 10 s either way).  A process that finds
+those kernels for numba, about 20 s either way).  A process that finds
 the module imports it (milliseconds) and numba only if it needs another kernel (the vector
 env's parallel step, ``simulate``, the steady-state solver).
 
@@ -23,6 +23,13 @@ the compiled code.
 ``LSDIFF_NATIVE=0`` turns the module off.  Building it needs a C compiler; if the build
 fails, one warning says why, a marker in the cache folder keeps later starts from retrying
 (``python -m lsdiff_env.precompile`` retries) and everything runs through numba as before.
+
+The build is one compile stage of the log (logger ``lsdiff_env.native``): a WARNING line
+when it starts, saying what and about how long (:data:`BUILD_SECONDS`), an INFO line with
+the time it took.  ``numba.pycc`` runs setuptools' compiler machinery, whose log is the root
+logger's: pycc sets the root logger's level to WARNING (its ``verbose`` setter calls
+``distutils.log.set_threshold``) and setuptools may add handlers to it, so :func:`build`
+puts the root logger's level, handlers and filters back afterwards (:func:`_logging_kept`).
 """
 
 from __future__ import annotations
@@ -35,9 +42,9 @@ import os
 import platform
 import sys
 import tempfile
-import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -46,10 +53,14 @@ import numpy as np
 
 from .vehicle import _jit
 
-log = logging.getLogger("lsdiff_env")
+log = logging.getLogger(__name__)
 
 ENV_VAR = "LSDIFF_NATIVE"
 MODULE = "lsdiff_native"
+#: how long a build takes (measured 17-27 s with an empty cache on a 2-core machine shared
+#: with other jobs, 40 s under a load of 6; numba compiles the kernels the five call on the
+#: way, and caches them)
+BUILD_SECONDS = "about 20 s, more on a busy machine"
 
 _A1, _A2, _A3, _I1 = "f8[:]", "f8[:, :]", "f8[:, :, :]", "i8[:]"
 #: (module, function) -> numba signature of the ahead-of-time compiled version
@@ -138,19 +149,40 @@ def build(path: Path | None = None) -> Path:
         raise RuntimeError("no writable compile-cache folder for the native module "
                            "(set NUMBA_CACHE_DIR to a writable folder)")
     _jit.load_numba()  # the callees must be dispatchers
-    t0 = time.perf_counter()
     path.parent.mkdir(parents=True, exist_ok=True)
-    compiler_log = logging.getLogger("compilers")  # the C compiler's command lines
-    level = compiler_log.level
-    compiler_log.setLevel(logging.WARNING)  # the one compile notice is enough
-    try:
+    doing = (f"building the native module (the {len(ENTRY_POINTS)} kernels one environment "
+             f"calls, compiled ahead of time by numba.pycc and a C compiler)")
+    with _jit.compile_stage(log, doing, BUILD_SECONDS, f"built the native module {path}"), \
+            _logging_kept():
         _compile(path)
-    finally:
-        compiler_log.setLevel(level)
     _failure_marker(path).unlink(missing_ok=True)
-    log.info("lsdiff_env: built the native module %s in %.1f s", path,
-             time.perf_counter() - t0)
     return path
+
+
+@contextmanager
+def _logging_kept() -> Iterator[None]:
+    """Run the block (numba.pycc's build) with the C compiler's command lines muted, then put
+    the root logger's level, handlers and filters back as they were, and the ``compilers``
+    logger's level: pycc's ``CC.compile`` sets the root logger's level to WARNING
+    (``Toolchain.verbose`` calls setuptools' ``distutils.log.set_threshold``, whose logger
+    is the root), and setuptools' ``logging.configure`` would add handlers to it."""
+    root = logging.getLogger()
+    level, handlers, filters = root.level, list(root.handlers), list(root.filters)
+    compilers = logging.getLogger("compilers")  # setuptools' C compiler command lines
+    compilers_level = compilers.level
+    compilers.setLevel(logging.WARNING)  # the stage's own lines are enough
+    try:
+        yield
+    finally:
+        compilers.setLevel(compilers_level)
+        for handler in list(root.handlers):
+            if handler not in handlers:  # added by the build: not ours to keep
+                root.removeHandler(handler)
+        for handler in handlers:
+            if handler not in root.handlers:
+                root.addHandler(handler)
+        root.filters[:] = filters
+        root.setLevel(level)
 
 
 def _compile(path: Path) -> None:
@@ -186,11 +218,10 @@ def _load() -> ModuleType | None:
             return None
         if not _env_loaded():
             return None
-        _jit.announce_compile()
         try:
             build(path)
         except Exception as exc:  # no C compiler, a numba without pycc, a full disk...
-            log.warning("lsdiff_env: could not build the native module (%s: %s); the "
+            log.warning("could not build the native module (%s: %s); the "
                         "kernels run through numba (about 0.6 s more at every start). "
                         "`python -m lsdiff_env.precompile` retries.", type(exc).__name__, exc)
             try:
@@ -201,7 +232,7 @@ def _load() -> ModuleType | None:
     try:
         return _import(path)
     except (ImportError, OSError) as exc:
-        log.warning("lsdiff_env: could not load the native module %s (%s); the kernels run "
+        log.warning("could not load the native module %s (%s); the kernels run "
                     "through numba", path, exc)
         return None
 

@@ -5,15 +5,25 @@ package), so that the first ``simulate``, ``steady_state`` or environment step o
 process loads cached machine code instead of compiling (see README's Speed section).
 Builds the native module too (:mod:`lsdiff_env.native`, retrying a build that failed
 before).  Prints the cache folder and the time taken.
+
+Each compile stage logs a start line (what, and about how long) and a done line (logger
+``lsdiff_env``, see :mod:`lsdiff_env.vehicle._jit`); the command line shows them on stderr
+unless the process has configured logging itself.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import os
+import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
+
+log = logging.getLogger("lsdiff_env.precompile")  # also when run as __main__
 
 
 def precompile() -> float:
@@ -21,6 +31,11 @@ def precompile() -> float:
     native module; return seconds."""
     t0 = time.perf_counter()
     from . import native
+    from .vehicle._jit import COMPILE_SECONDS
+
+    log.info("compiling (or loading from the cache) every kernel: simulate, steady_state, the "
+             "vehicle batch's and the environment's serial and parallel steps, the native "
+             "module; %s with an empty cache, a few seconds with a full one", COMPILE_SECONDS)
     from .analysis.steady_state import steady_state
     from .envs.batch import CornerBatch
     from .envs.config import CornerConfig
@@ -49,7 +64,29 @@ def precompile() -> float:
         else:
             os.environ[ENV_VAR] = saved
     native.ensure()
-    return time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    log.info("every kernel ready in %.1f s", seconds)
+    return seconds
+
+
+@contextmanager
+def _stage_lines_shown() -> Iterator[None]:
+    """Show the package's INFO lines on stderr during the block when the process has not
+    configured logging (no handler on the root logger); the root logger is left alone."""
+    package = logging.getLogger("lsdiff_env")
+    if logging.getLogger().handlers or package.handlers:
+        yield
+        return
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    level = package.level
+    package.addHandler(handler)
+    package.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        package.removeHandler(handler)
+        package.setLevel(level)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     from . import native
     from .vehicle._jit import CACHE_DIR
 
-    seconds = precompile()
+    with _stage_lines_shown():
+        seconds = precompile()
     where = CACHE_DIR if CACHE_DIR else "memory only (no writable cache folder)"
     print(f"lsdiff_env kernels ready in {seconds:.1f} s; cache: {where}")
     print(f"native module: {native.module_path() if native.module() else 'off'}")

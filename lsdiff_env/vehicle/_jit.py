@@ -22,6 +22,16 @@ The parallel kernels prefer numba's ``omp`` threading layer, then ``workqueue``,
 ``NUMBA_THREADING_LAYER`` names one; OpenMP's idle threads spin for a bounded time
 (``GOMP_SPINCOUNT``, set here unless the user set it or ``OMP_WAIT_POLICY``), see
 :mod:`.threads` for the measurements behind both.
+
+Compiling is logged (logger ``lsdiff_env.vehicle._jit``; the native module's build under
+``lsdiff_env.native``) one stage at a time, each on its own line: numba reports every
+compile that its cache could not serve, and each such compile of a kernel called from
+Python logs a start line with what the kernel does and about how long numba takes for it
+(WARNING for the kernels of :data:`SLOW_COMPILES`, INFO for the others), then a done line
+(INFO) with the time it took.  The compiles of the kernels a stage calls belong to that
+stage (DEBUG).  Nothing here configures logging: the caller's handlers show the lines
+(a command line with a progress bar should route them around it, e.g. tqdm's
+``logging_redirect_tqdm``).
 """
 
 from __future__ import annotations
@@ -31,14 +41,33 @@ import importlib.metadata
 import logging
 import os
 import tempfile
-from collections.abc import Callable
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-log = logging.getLogger("lsdiff_env")
+log = logging.getLogger(__name__)
 
 _PACKAGE = Path(__file__).resolve().parents[1]
-COMPILE_SECONDS = "about 10 s on an idle core, a minute or more on a busy machine"
+#: how long compiling everything takes (``python -m lsdiff_env.precompile``, empty cache;
+#: measured 65 s on a 2-core machine shared with other jobs, 137 s under a load of 6)
+COMPILE_SECONDS = "about a minute in all, more on a busy machine"
+#: the kernels whose numba compile takes long, by (module, name): what they do and about how
+#: many seconds numba takes for them with the machine to itself (measured with an empty
+#: cache on a 2-core machine shared with other jobs; a loaded machine took up to twice that)
+SLOW_COMPILES: dict[tuple[str, str], tuple[str, int]] = {
+    ("lsdiff_env.envs.kernel", "step_parallel"): ("the vector environment's parallel step", 25),
+    ("lsdiff_env.envs.kernel", "step_serial"): ("the vector environment's serial step", 15),
+    ("lsdiff_env.envs.kernel", "_lane_step"): ("one lane's environment step", 10),
+    ("lsdiff_env.envs.kernel", "reset_lane_kernel"): ("an environment lane's reset", 5),
+    ("lsdiff_env.vehicle.core", "advance"): ("the vehicle step of simulate and VehicleBatch", 8),
+    ("lsdiff_env.vehicle.core", "advance_parallel"): ("VehicleBatch's parallel step", 6),
+    ("lsdiff_env.analysis.steady_state", "residual"): ("the steady-state equations", 4),
+}
+#: a kernel not in :data:`SLOW_COMPILES`
+QUICK_COMPILE = "a second or two"
 
 
 def _source_hash() -> str:
@@ -79,11 +108,11 @@ def cache_dir() -> str | None:
         return preferred
     fallback = os.path.join(tempfile.gettempdir(), f"lsdiff_env-{os.getuid()}", name)
     if _writable(fallback):
-        log.warning("lsdiff_env: cannot write the compile cache folder %s; caching in %s "
+        log.warning("cannot write the compile cache folder %s; caching in %s "
                     "instead (set NUMBA_CACHE_DIR to a writable folder to choose)",
                     preferred, fallback)
         return fallback
-    log.warning("lsdiff_env: cannot write the compile cache folder %s nor %s; the kernels "
+    log.warning("cannot write the compile cache folder %s nor %s; the kernels "
                 "are compiled at every start (%s; set NUMBA_CACHE_DIR to a writable folder)",
                 preferred, fallback, COMPILE_SECONDS)
     return None
@@ -91,22 +120,102 @@ def cache_dir() -> str | None:
 
 CACHE_DIR = cache_dir()
 _cold = CACHE_DIR is None or not any(Path(CACHE_DIR).iterdir())
-_announced = False
+_noted = False
 
 GOMP_SPINCOUNT = "30000"  # about 0.1 ms of spinning before an idle OpenMP thread sleeps
 ENV_SET: dict[str, str] = {}  # what this module put in os.environ (children inherit it)
 
 
-def announce_compile() -> None:
-    """Log once per process, at WARNING, that the kernels are being compiled, if the
-    cache was empty at start (the first run after an install or an edit)."""
-    global _announced
-    if _cold and not _announced:
-        _announced = True
-        where = f"caching them in {CACHE_DIR}" if CACHE_DIR else "no cache"
-        log.warning("lsdiff_env: compiling the vehicle and environment kernels (%s; %s); "
-                    "later starts load them in well under a second. "
-                    "`python -m lsdiff_env.precompile` does this ahead.", COMPILE_SECONDS, where)
+def first_run_note() -> str:
+    """What the first compile stage of a process adds to its start line when the cache was
+    empty at start (the first run after an install or an edit): where the compiled code
+    goes and how to compile it all ahead; "" after the first call, or with a warm cache."""
+    global _noted
+    if _noted or not _cold:
+        return ""
+    _noted = True
+    if CACHE_DIR is None:
+        return (" (no writable cache folder: the kernels are compiled again at every start; "
+                "set NUMBA_CACHE_DIR to a writable folder)")
+    return (f" (first run with an empty cache, {CACHE_DIR}: later starts load the compiled "
+            f"code in well under a second; `python -m lsdiff_env.precompile` compiles every "
+            f"kernel ahead, {COMPILE_SECONDS})")
+
+
+_stage = threading.local()  # depth: compile events inside the current one; quiet: in a stage
+
+
+@contextmanager
+def compile_stage(logger: logging.Logger, doing: str, expected: str, done: str,
+                  level: int = logging.WARNING) -> Iterator[None]:
+    """A compile stage of the block: a start line (``level``, WARNING where it carries
+    :func:`first_run_note`) "``doing``: ``expected``" before it, a done line (INFO)
+    "``done`` in N s" after it; the numba compiles of kernels inside it are logged at DEBUG
+    only (they belong to the stage)."""
+    note = first_run_note()
+    logger.log(max(level, logging.WARNING) if note else level, "%s: %s%s", doing, expected,
+               note)
+    quiet = getattr(_stage, "quiet", 0)
+    _stage.quiet = quiet + 1
+    t0 = time.perf_counter()
+    ok = False
+    try:
+        yield
+        ok = True
+    finally:
+        _stage.quiet = quiet
+        seconds = time.perf_counter() - t0
+        if ok:
+            logger.info("%s in %.1f s", done, seconds)
+        else:
+            logger.info("%s: failed after %.1f s", doing, seconds)
+
+
+def _describe(kernel: Kernel) -> tuple[str, str, int]:
+    """What ``kernel`` does, about how long numba takes for it, and the start line's level."""
+    slow = SLOW_COMPILES.get((kernel.__module__, kernel.__name__))
+    if slow is not None:
+        return slow[0], f"about {slow[1]} s, more on a busy machine", logging.WARNING
+    return "", QUICK_COMPILE, logging.INFO
+
+
+def _compile_listener() -> Any:
+    """A listener of numba's compile events (broadcast on a cache miss only): each outermost
+    compile of a kernel, outside a :func:`compile_stage`, logs a start and a done line."""
+    from numba.core import event
+
+    class CompileLog(event.Listener):  # type: ignore[misc]
+        def on_start(self, ev: Any) -> None:
+            depth = getattr(_stage, "depth", 0)
+            _stage.depth = depth + 1
+            if depth:
+                return
+            kernel = _BY_FUNC.get(id(getattr(ev.data["dispatcher"], "py_func", None)))
+            _stage.kernel, _stage.t0 = kernel, time.perf_counter()
+            if kernel is None:
+                return
+            name = f"{kernel.__module__}.{kernel.__name__}"
+            if getattr(_stage, "quiet", 0):
+                log.debug("compiling %s with numba", name)
+                return
+            what, expected, level = _describe(kernel)
+            note = first_run_note()  # the first run's note is worth a WARNING
+            log.log(logging.WARNING if note else level, "compiling %s%s with numba: %s%s",
+                    name, f" ({what})" if what else "", expected, note)
+
+        def on_end(self, ev: Any) -> None:
+            _stage.depth = getattr(_stage, "depth", 1) - 1
+            kernel = getattr(_stage, "kernel", None)
+            if _stage.depth or kernel is None:
+                return
+            _stage.kernel = None
+            log.log(logging.DEBUG if getattr(_stage, "quiet", 0) else logging.INFO,
+                    "compiled %s.%s in %.1f s", kernel.__module__, kernel.__name__,
+                    time.perf_counter() - _stage.t0)
+
+    listener = CompileLog()
+    event.register("numba:compile", listener)
+    return listener
 
 
 class _Prange:
@@ -119,6 +228,7 @@ class _Prange:
 
 prange = _Prange()
 _KERNELS: list[Kernel] = []
+_BY_FUNC: dict[int, Kernel] = {}  # id(py_func) -> its kernel, for the compile events
 _numba: Any = None  # the numba module, once loaded
 
 
@@ -138,6 +248,7 @@ class Kernel:
         self._dispatcher: Any = None
         self._call: Callable[..., Any] = self._first_call
         _KERNELS.append(self)
+        _BY_FUNC[id(py_func)] = self
 
     def __repr__(self) -> str:
         return f"<lsdiff_env kernel {self.__module__}.{self.__qualname__}>"
@@ -192,7 +303,7 @@ def load_numba() -> Any:
             # read when libgomp loads, at the first parallel launch
             os.environ["GOMP_SPINCOUNT"] = ENV_SET["GOMP_SPINCOUNT"] = GOMP_SPINCOUNT
     _numba = numba
-    announce_compile()
+    _compile_listener()
     for kernel in _KERNELS:
         kernel._dispatcher = _make_dispatcher(kernel)
     for namespace in {id(k.py_func.__globals__): k.py_func.__globals__
