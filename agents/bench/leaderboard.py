@@ -156,11 +156,14 @@ def leaderboard_markdown(merged: Mapping[str, Any]) -> str:
         if head:
             row += f" {fmt_share(head['controllers'][c]['suite'])} |"
         lines.append(row)
-    lines += ["", "| controller | from | command |", "|---|---|---|"]
-    for c in ranked:
-        src = config["sources"][c]
-        lines.append(f"| `{c}` | {Path(src['file']).name} (commit "
-                     f"{src['git_commit'][:12]}) | `{src['command']}` |")
+    lines += ["", "| run | controllers | commit | command |", "|---|---|---|---|"]
+    runs: dict[str, list[str]] = {}
+    for c in config["names"]:
+        runs.setdefault(config["sources"][c]["file"], []).append(c)
+    for file, controllers in runs.items():
+        src = config["sources"][controllers[0]]
+        lines.append(f"| {Path(file).name} | {', '.join(f'`{c}`' for c in controllers)} | "
+                     f"{src['git_commit'][:12]} | `{src['command']}` |")
     return "\n".join(lines) + "\n"
 
 

@@ -1,0 +1,65 @@
+"""The shipped reference run (``results/leaderboard/reference.json.gz``) and the page made
+from it (``docs/leaderboard.md``): the run is this suite version's, complete, valid against
+the schema, has every built-in controller on at least 120 episodes per id, and still
+describes the code (a sample of its episodes replayed); the page is what
+``lsdiff-leaderboard`` makes of it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from agents.bench import leaderboard
+from agents.bench.results import SCHEMA_FILE
+from agents.bench.rollout import run_episodes
+from agents.bench.specs import build_controller, parse_spec
+from agents.bench.suite import SUITE_IDS, SUITE_VERSION
+from agents.registry import list_controllers
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ROOT / "results" / "leaderboard" / "reference.json.gz"
+PAGE = ROOT / "docs" / "leaderboard.md"
+
+
+@pytest.fixture(scope="module")
+def run() -> dict:
+    return leaderboard.load_run(RUN)
+
+
+def test_the_reference_run_is_complete_and_current(run: dict) -> None:
+    jsonschema.validate(run, json.loads(SCHEMA_FILE.read_text()))
+    assert run["complete"] and run["suite_version"] == SUITE_VERSION
+    assert run["config"]["env_ids"] == list(SUITE_IDS)
+    assert run["config"]["episodes"] >= 120
+    assert set(run["config"]["names"]) == set(list_controllers())
+
+
+def test_the_page_is_the_leaderboard_of_the_run(run: dict) -> None:
+    merged = leaderboard.merge_runs({str(RUN.relative_to(ROOT)): run}, "state_machine")
+    page = PAGE.read_text()
+    assert leaderboard.leaderboard_markdown(merged) in page
+    assert "## Adding a row" in page
+
+
+@pytest.mark.parametrize("env_id", ["LSDiffCorner-v0", "LSDiffPowerSplit-v0"])
+def test_a_sample_of_its_episodes_replays(run: dict, env_id: str) -> None:
+    """Two seeds of two ids, the state machine and both PPO models: the stored scores are
+    what the code plays today (the rules bit for bit; a policy network to 1e-6, since
+    torch's matrix products round differently for another batch size)."""
+    seeds = run["config"]["seeds"][:2]
+    names = ["state_machine", "ppo", "ppo_residual"]
+    controllers = [build_controller(parse_spec(n, list_controllers()), env_id,
+                                    run["config"]["controller_args"].get(n, {}))
+                   for n in names]
+    infos = run_episodes(controllers, env_id, seeds, names=names)
+    for name, played in zip(names, infos, strict=True):
+        stored = [e for e in run["episodes"] if e["controller"] == name
+                  and e["env_id"] == env_id and e["seed"] in seeds]
+        scores = [fi["score"] for fi in played]
+        if name.startswith("ppo"):
+            assert [e["score"] for e in stored] == pytest.approx(scores, rel=1e-6), name
+        else:
+            assert [e["score"] for e in stored] == scores, name
