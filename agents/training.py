@@ -354,9 +354,10 @@ class ScoredEvalCallback(EvalCallback):
                 self.best_key = (row["mean_score"], row["mean_reward"])
                 with ctrl_c_held():
                     save_model_files(self.model, self.train_stats, self.best_dir, self.base)
-            logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %%",
+            logger.info("eval at %d steps: return %.2f, score %.2f m/s, success %.0f %% (the "
+                        "same %d seeded episodes at every evaluation, from seed %d)",
                         row["timesteps"], row["mean_reward"], row["mean_score"],
-                        100 * row["success_rate"])
+                        100 * row["success_rate"], row["episodes"], self.eval_seed)
         return keep_going
 
 

@@ -1,6 +1,6 @@
 # PPO hyperparameters for the LSDiff environments, in rl-zoo3's format (one entry per env id).
 # Read by train.py (agents.training.train) and by rl-zoo3 itself:
-#   python -m rl_zoo3.train --algo ppo --env LSDiffCorner-v0 --gym-packages lsdiff_env \
+#   python -m rl_zoo3.train --algo ppo --env LSDiffCorner-v0 --gym-packages lsdiff_env --num-threads 1 \
 #       --conf-file agents/hyperparams/ppo.yml
 # Write normalize and policy_kwargs as YAML mappings (train.py does not eval strings).
 # n_steps * n_envs steps per rollout; batch_size must divide it.
