@@ -30,6 +30,7 @@ nav:
   - Leaderboard: leaderboard.md
   - Training: training.md
   - Performance: performance.md
+  - Running on a cluster: cluster.md
   - Design: design.md
   - Experiments:
       - experiments/index.md

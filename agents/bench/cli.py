@@ -8,6 +8,8 @@ Usage::
         --episodes 120 --seed 0 --out runs/mine
 
 (or ``python -m agents.benchmark ...``; :func:`agents.benchmark.evaluate` from Python).
+``--executor ray [--address HOST:PORT] [--chunk N]`` runs the episodes as tasks on a Ray
+cluster, with the same ``results.json`` (:mod:`agents.bench.executors`, docs/cluster.md).
 A controller is a built-in name, ``module.path:attr``, a plugin's entry-point name,
 ``sb3:PATH``, ``onnx:PATH`` or ``torchscript:PATH``, each optionally ``DISPLAY=``-prefixed
 (:mod:`agents.bench.specs`). Every controller plays exactly the same episodes:
@@ -89,6 +91,13 @@ from pathlib import Path
 from typing import Any
 
 from agents.bench.evaluate import IncompleteRunError, _command, evaluate
+from agents.bench.executors import (
+    DEFAULT_CHUNK,
+    EXECUTORS,
+    ExecutorError,
+    make_executor,
+    strip_executor_flags,
+)
 from agents.bench.results import markdown_tables
 from agents.bench.specs import ENTRY_POINT_GROUP, SpecError
 from agents.bench.suite import SUITE_IDS
@@ -145,6 +154,17 @@ def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
                     help="print every metric and the per-id tables (always in summary.md)")
     ap.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--executor", choices=EXECUTORS, default="local",
+                    help="where the episodes run: local (this process, the default) or ray "
+                         "(tasks of --chunk seeds of one id on a Ray cluster; needs the ray "
+                         "extra; the results are the same, see docs/cluster.md)")
+    ap.add_argument("--address", default=None, metavar="ADDR",
+                    help="with --executor ray: the cluster (HOST:PORT of the head node, "
+                         "ray://HOST:PORT, auto; default: RAY_ADDRESS, else a local Ray "
+                         "started for the run)")
+    ap.add_argument("--chunk", type=int, default=None, metavar="N",
+                    help=f"with --executor ray: seeds per task, every controller on them "
+                         f"(default {DEFAULT_CHUNK})")
     return ap
 
 
@@ -206,17 +226,30 @@ def main(argv: list[str] | None = None) -> int:
     if args.out.exists() and not args.out.is_dir():
         ap.error(f"--out {args.out}: exists and is not a folder")
     telemetry = _telemetry_choice(ap, args.telemetry, env_ids, args.episodes)
+    if args.executor == "local" and (args.address is not None or args.chunk is not None):
+        ap.error("--address and --chunk are for --executor ray")
+    if args.chunk is not None and args.chunk < 1:
+        ap.error(f"--chunk {args.chunk}: expected an integer >= 1")
+    executor = make_executor(args.executor, address=args.address, chunk=args.chunk)
+    # where the episodes ran is not part of the result: the record is the local run's
+    command = _command(strip_executor_flags(sys.argv[1:] if argv is None else argv))
     t0 = time.perf_counter()
+    kwargs = _controller_kwargs(ap, args.controller_arg)
     try:
-        results = evaluate(specs, envs=env_ids, episodes=args.episodes, seed=args.seed,
-                           out=args.out, reference=args.reference, oracle=args.oracle,
-                           controller_args=_controller_kwargs(ap, args.controller_arg),
-                           plots=not args.no_plots, progress=not args.no_progress,
-                           telemetry=telemetry, command=_command(argv))
+        from tqdm.contrib.logging import logging_redirect_tqdm
+
+        with logging_redirect_tqdm():  # compile-stage lines above the bar, not inside it
+            results = evaluate(specs, envs=env_ids, episodes=args.episodes, seed=args.seed,
+                               out=args.out, reference=args.reference, oracle=args.oracle,
+                               controller_args=kwargs, plots=not args.no_plots,
+                               progress=not args.no_progress, telemetry=telemetry,
+                               command=command, executor=executor)
     except IncompleteRunError as err:
         print(markdown_tables(err.results, wide=args.wide), end="")
         print(f"lsdiff-bench: error: {err}", file=sys.stderr)
         return 1
+    except (ExecutorError, ImportError) as err:  # before OSError: not about --out
+        ap.error(f"--executor {args.executor}: {err}")
     except OSError as err:
         ap.error(f"--out {args.out}: cannot create the folder or write in it ({err.strerror})")
     except (SpecError, ValueError) as err:

@@ -28,7 +28,7 @@ from agents.bench.provenance import provenance
 from agents.bench.results import build_results, markdown_tables
 from agents.bench.rollout import ControllerError, checked_actions, run_episodes
 from agents.bench.specs import ControllerSpec, SpecError, build_controller, parse_spec
-from agents.bench.stats import CONFIDENCE, METRICS
+from agents.bench.stats import CONFIDENCE
 from agents.bench.suite import SUITE_IDS, eval_seeds
 
 log = logging.getLogger(__name__)
@@ -115,7 +115,9 @@ def check_controllers(controllers: Mapping[str, Mapping[str, Any]], env_ids: Seq
 
 
 def run_suite(controllers: Mapping[str, Mapping[str, Any]], env_ids: Sequence[str],
-              seeds: Sequence[int], progress: bool = True
+              seeds: Sequence[int], progress: bool = True, executor: Any = None,
+              specs: Sequence[ControllerSpec] | None = None,
+              controller_args: Mapping[str, Mapping[str, Any]] | None = None
               ) -> tuple[list[dict[str, Any]], ControllerError | None]:
     """Every controller on every id's episodes; ``controllers[env_id]`` maps each name to
     the controller made for that id.
@@ -124,25 +126,44 @@ def run_suite(controllers: Mapping[str, Mapping[str, Any]], env_ids: Sequence[st
     ``controller``, ``seed``, ``outcome`` and the metrics of :data:`METRICS`), and the
     :class:`ControllerError` that stopped the run (None if it completed); a stopped run's
     records hold every episode that had finished.
+
+    ``executor`` (:mod:`agents.bench.executors`; None or ``"local"``: this process) picks
+    where the episodes run. With a :class:`~agents.bench.executors.RayExecutor` the work is
+    cut into (id, seed chunk) tasks that build their controllers from ``specs`` and
+    ``controller_args`` in the worker (``controllers`` is then only used for its names);
+    the records are the same, in the same order. A task that fails for good (its worker
+    died ``max_retries + 1`` times) stops the run as a controller's error does, naming its
+    id and seeds.
     """
     from tqdm.auto import tqdm
 
-    def records(env_id: str, infos: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
-        return [{"env_id": env_id, "controller": name, "seed": fi["seed"],
-                 "outcome": str(fi["outcome"]), **{m: float(fi[m]) for m in METRICS}}
-                for name, runs in zip(controllers[env_id], infos, strict=True) for fi in runs]
+    from agents.bench.executors import episode_records, make_executor, run_suite_tasks
 
+    executor = make_executor(executor)
     episodes: list[dict[str, Any]] = []
     total = sum(len(controllers[e]) for e in env_ids) * len(seeds)
     with tqdm(total=total, unit="episode", desc="lsdiff-bench", disable=not progress) as bar:
+        if executor.name != "local":
+            if specs is None:
+                raise ValueError(f"run_suite with executor {executor.name!r} needs the "
+                                 f"controllers' specs (each worker builds its own)")
+            bar.set_postfix_str(executor.name)
+            with executor:
+                run = run_suite_tasks(executor, specs, controller_args or {}, env_ids, seeds,
+                                      bar)
+            if run.error is None:
+                return run.records, None
+            message, controller, env_id, failed = run.error
+            return run.records, ControllerError(message, controller, env_id, failed, [])
         for env_id in env_ids:
             bar.set_postfix_str(env_id)
+            names = list(controllers[env_id])
             try:
                 infos = run_episodes(list(controllers[env_id].values()), env_id, seeds,
-                                     progress=bar, names=list(controllers[env_id]))
+                                     progress=bar, names=names)
             except ControllerError as err:
-                return episodes + records(env_id, err.finished), err
-            episodes += records(env_id, infos)
+                return episodes + episode_records(env_id, names, err.finished), err
+            episodes += episode_records(env_id, names, infos)
     return episodes, None
 
 
@@ -155,7 +176,8 @@ def evaluate(controllers: Mapping[str, Any] | Sequence[str], envs: Sequence[str]
              reference: str | None = None, oracle: str | Path | None = None,
              controller_args: Mapping[str, Mapping[str, Any]] | None = None,
              plots: bool = True, progress: bool = True, telemetry: tuple[str, int] | None = None,
-             command: str | None = None) -> dict[str, Any]:
+             command: str | None = None, executor: Any = "local",
+             address: str | None = None) -> dict[str, Any]:
     """Benchmark ``controllers`` on the suite; returns the ``results.json`` object.
 
     :param controllers: controller specs (``["state_machine", "mine=pkg.mod:policy",
@@ -178,11 +200,27 @@ def evaluate(controllers: Mapping[str, Any] | Sequence[str], envs: Sequence[str]
     :param telemetry: ``(env_id, k)``: the episode the telemetry plot draws (default: the
         first id's first episode).
     :param command: the command line recorded in the results (default: this call).
+    :param executor: where the episodes run: ``"local"`` (this process, the default),
+        ``"ray"`` (a Ray cluster, tasks of :data:`agents.bench.executors.DEFAULT_CHUNK`
+        seeds), or an executor object (``RayExecutor(address=..., chunk=...)``); the
+        results are the same with every executor (see :mod:`agents.bench.executors`).
+    :param address: the Ray cluster for ``executor="ray"`` (default: ``RAY_ADDRESS``, else
+        a local Ray started for the run).
     :raises SpecError: a bad spec, argument or controller (before any episode is played).
     :raises ValueError: a bad id, episode count, seed, reference or oracle file.
-    :raises IncompleteRunError: a controller failed mid-run (the partial results are written).
+    :raises IncompleteRunError: a controller failed mid-run, or a Ray task failed for good
+        (the partial results are written).
+    :raises ImportError: ``executor="ray"`` without Ray installed (the message names the
+        extra).
+    :raises agents.bench.executors.ExecutorError: the Ray cluster is unreachable (within
+        :data:`agents.bench.executors.CONNECT_TIMEOUT` s) or its nodes lack the package.
     """
+    from agents.bench.executors import make_executor
+
+    runner = make_executor(executor, address=address)
+    runner.check()  # Ray installed, its address answering: before anything is built
     specs = resolve_specs(controllers)
+    runner.check_specs(specs)  # a Python object must pickle to reach Ray's workers
     names = [s.display for s in specs]
     env_ids = list(SUITE_IDS) if envs is None else list(envs)
     bad = [e for e in env_ids if e not in SUITE_IDS]
@@ -227,7 +265,8 @@ def evaluate(controllers: Mapping[str, Any] | Sequence[str], envs: Sequence[str]
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
 
-    records, error = run_suite(built, env_ids, seeds, progress=progress)
+    records, error = run_suite(built, env_ids, seeds, progress=progress, executor=runner,
+                               specs=specs, controller_args=kwargs)
     done_ids = [e for e in env_ids if error is None or env_ids.index(e) < env_ids.index(
         error.env_id)]
     config = {"controllers": [s.text for s in specs], "names": names,

@@ -81,6 +81,13 @@ Output: a markdown table per env id on stdout, then one JSON line (also written 
 Usage::
 
     python benchmarks/headroom.py --env LSDiffCorner-v0 --seeds 0:60 --budget 600
+    python benchmarks/headroom.py --env suite --executor ray --address HEAD:6379 --chunk 4
+
+With ``--executor ray`` (:mod:`agents.bench.executors`, docs/cluster.md) the work runs as
+Ray tasks: the tuning of each id by chunks of ``--chunk`` tuning seeds, then each id's
+evaluation seeds by chunks (every policy, the oracle and ``--random`` on them), and the
+shared schedule in one task per id; the JSON line is the local run's, byte for byte (the
+executor flags are not part of its ``command``).
 """
 
 from __future__ import annotations
@@ -88,6 +95,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shlex
 import sys
 from collections import Counter
@@ -101,6 +109,14 @@ from tqdm import tqdm
 
 from agents.base import Controller
 from agents.baselines import THROTTLE_GRID
+from agents.bench.executors import (
+    EXECUTORS,
+    ExecutorError,
+    LocalExecutor,
+    failure_text,
+    make_executor,
+    strip_executor_flags,
+)
 from agents.bench.oracle import (
     CONSTANT_GRID,
     SHARED_POPSIZE,
@@ -118,6 +134,9 @@ SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
 #: ``--oracle-base`` choices naming one rule -> its policy name
 BASES = {"phase_rule": "phase rule", "slip_feedback": "slip feedback",
          "state_machine": "state machine"}
+#: seeds per task with ``--executor ray`` (evaluation seeds: each costs the oracle's whole
+#: ``--budget``; tuning seeds are cut the same way)
+DEFAULT_CHUNK = 4
 
 
 def parse_range(text: str, flag: str) -> tuple[int, int]:
@@ -177,22 +196,70 @@ class ShareRule:
         return (action[:, 0].astype(np.float64) + 1.0) / 2.0
 
 
+def _tune_controllers() -> list[Controller]:
+    """The tuning candidates, in order: every constant of the grid, then each threshold
+    rule (phase rule, slip feedback) at every ``throttle_on`` of the grid."""
+    ctrls = [make_controller("passive", share=c) for c in CONSTANT_GRID]
+    for name in ("phase_rule", "slip_feedback"):
+        ctrls += [make_controller(name, throttle_on=x) for x in THROTTLE_GRID]
+    return ctrls
+
+
+def _state_machine(env_id: str) -> Controller:
+    return make_controller("state_machine", **calibration("state_machine", env_id))
+
+
+def tune_task(env_id: str, tune_seeds: list[int], state_machine: bool = False,
+              progress: Any = None) -> dict[str, Any]:
+    """The tuning episodes of ``env_id`` on ``tune_seeds`` (all of them, or a chunk): per
+    seed, the score of every candidate of :func:`_tune_controllers` (``"scores"``, one list
+    per candidate) and, with ``state_machine``, of the state machine (``"state
+    machine"``, for ``--oracle-base best``; else None)."""
+    runs = run_episodes(_tune_controllers(), env_id, tune_seeds, progress=progress)
+    out: dict[str, Any] = {"scores": [[fi["score"] for fi in g] for g in runs],
+                           "state machine": None}
+    if state_machine:
+        sm = run_episodes(_state_machine(env_id), env_id, tune_seeds, progress=progress)[0]
+        out["state machine"] = [fi["score"] for fi in sm]
+    return out
+
+
+def tuned(per_seed: Sequence[Sequence[float]]
+          ) -> tuple[float, dict[str, float], dict[str, float]]:
+    """Best constant share, best ``throttle_on`` of each threshold rule, and each rule's
+    mean score (m/s) at that threshold, from :func:`tune_task`'s per-seed scores."""
+    means = [np.array(g, dtype=float).mean() for g in per_seed]
+    n_c, n_t = len(CONSTANT_GRID), len(THROTTLE_GRID)
+    best_constant = float(CONSTANT_GRID[int(np.argmax(means[:n_c]))])
+    per_rule = {name: means[n_c + j * n_t:n_c + (j + 1) * n_t]
+                for j, name in enumerate(("phase rule", "slip feedback"))}
+    throttle_on = {name: float(THROTTLE_GRID[int(np.argmax(m))]) for name, m in per_rule.items()}
+    tuned_score = {name: float(np.max(m)) for name, m in per_rule.items()}
+    return best_constant, throttle_on, tuned_score
+
+
 def tune(env_id: str, tune_seeds: list[int],
          bar: tqdm) -> tuple[float, dict[str, float], dict[str, float]]:
     """Best constant share, best ``throttle_on`` of each threshold rule, and each rule's
     mean score (m/s) at that threshold, all on the tuning seeds."""
-    rules = {"phase rule": lambda x: make_controller("phase_rule", throttle_on=x),
-             "slip feedback": lambda x: make_controller("slip_feedback", throttle_on=x)}
-    ctrls = [make_controller("passive", share=c) for c in CONSTANT_GRID]
-    for make in rules.values():
-        ctrls += [make(x) for x in THROTTLE_GRID]
-    means = [scores(g).mean() for g in run_episodes(ctrls, env_id, tune_seeds, progress=bar)]
-    n_c, n_t = len(CONSTANT_GRID), len(THROTTLE_GRID)
-    best_constant = float(CONSTANT_GRID[int(np.argmax(means[:n_c]))])
-    per_rule = {name: means[n_c + j * n_t:n_c + (j + 1) * n_t] for j, name in enumerate(rules)}
-    throttle_on = {name: float(THROTTLE_GRID[int(np.argmax(m))]) for name, m in per_rule.items()}
-    tuned_score = {name: float(np.max(m)) for name, m in per_rule.items()}
-    return best_constant, throttle_on, tuned_score
+    return tuned(tune_task(env_id, tune_seeds, progress=bar)["scores"])
+
+
+def pick_bases(choice: str, tuned_score: dict[str, float],
+               state_machine_scores: Sequence[float] | None
+               ) -> tuple[list[str], dict[str, float]]:
+    """The oracle's base rules for ``--oracle-base choice`` (see
+    :func:`oracle_base_rules`) from the tuned rules' scores and, for ``best``, the state
+    machine's per-seed scores on the tuning seeds."""
+    if choice == "none":
+        return [], {}
+    if choice == "all":
+        return list(BASES.values()), {}
+    if choice != "best":
+        return [BASES[choice]], {}
+    candidates = {**tuned_score, "state machine": float(
+        np.array(state_machine_scores, dtype=float).mean())}
+    return [max(candidates, key=candidates.__getitem__)], candidates
 
 
 def oracle_base_rules(choice: str, named: dict[str, Controller], env_id: str,
@@ -203,15 +270,11 @@ def oracle_base_rules(choice: str, named: dict[str, Controller], env_id: str,
     rule (of the phase rule, slip feedback and the state machine) that scores highest on
     the tuning seeds, so the oracle is never below the best rule a user could deploy;
     ``all``, a search on each of the three, the best kept per seed; none for ``none``."""
-    if choice == "none":
-        return [], {}
-    if choice == "all":
-        return list(BASES.values()), {}
-    if choice != "best":
-        return [BASES[choice]], {}
-    sm = run_episodes(named["state machine"], env_id, tune_seeds, progress=bar)[0]
-    candidates = {**tuned_score, "state machine": float(scores(sm).mean())}
-    return [max(candidates, key=candidates.__getitem__)], candidates
+    sm = None
+    if choice == "best":
+        sm = [fi["score"] for fi in run_episodes(named["state machine"], env_id, tune_seeds,
+                                                 progress=bar)[0]]
+    return pick_bases(choice, tuned_score, sm)
 
 
 def best_schedule(env_id: str, seed: int, bases: list[str], named: dict[str, Controller],
@@ -278,41 +341,153 @@ def shared_schedule(env_id: str, seeds: list[int], fit_seeds: list[int], bases: 
                     "knots": [float(k) for k in fit.knots]}
 
 
+def named_controllers(env_id: str, best_constant: float,
+                      throttle_on: dict[str, float]) -> dict[str, Controller]:
+    """The policies every evaluation seed plays, by name, tuned as :func:`tuned` says."""
+    return {"open": make_controller("open"), "locked": make_controller("locked"),
+            "best constant": make_controller("passive", share=best_constant),
+            "phase rule": make_controller("phase_rule", throttle_on=throttle_on["phase rule"]),
+            "slip feedback": make_controller("slip_feedback",
+                                             throttle_on=throttle_on["slip feedback"]),
+            "state machine": _state_machine(env_id)}
+
+
+def seeds_task(env_id: str, seeds: list[int], best_constant: float,
+               throttle_on: dict[str, float], bases: list[str], search: dict[str, Any],
+               random: int = 0, amplitude: float = 0.1,
+               progress: Any = None) -> dict[str, Any]:
+    """The evaluation seeds ``seeds`` of ``env_id`` (all of them, or a chunk): the final
+    infos of every named policy and grid constant (``"infos"``, one list per policy,
+    :func:`named_controllers` then :data:`CONSTANT_GRID`), the oracle on each seed
+    (``"oracle"``, :func:`best_schedule` with ``search``'s settings) and, with ``random``,
+    the best random residual on each (``"random"``)."""
+    named = named_controllers(env_id, best_constant, throttle_on)
+    grid = [make_controller("passive", share=c) for c in CONSTANT_GRID]
+    infos = run_episodes(list(named.values()) + grid, env_id, seeds, progress=progress)
+    oracle = [best_schedule(env_id, seed, bases, named, progress, **search) for seed in seeds]
+    rand = ([best_random(env_id, seed, bases, named, random, amplitude, search["knots"],
+                         progress) for seed in seeds] if random > 0 else None)
+    return {"infos": infos, "oracle": oracle, "random": rand}
+
+
+def shared_task(env_id: str, seeds: list[int], fit_seeds: list[int], bases: list[str],
+                best_constant: float, throttle_on: dict[str, float], budget: int, knots: int,
+                sigma: float, progress: Any = None) -> tuple[list[dict[str, Any]],
+                                                             dict[str, Any]]:
+    """:func:`shared_schedule` of ``env_id`` (one task per id: a search over all of its
+    fit seeds)."""
+    named = named_controllers(env_id, best_constant, throttle_on)
+    return shared_schedule(env_id, seeds, fit_seeds, bases, named, budget, knots, progress,
+                           sigma)
+
+
 def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: int,
                 knots: int, restarts: int, popsize: int, oracle_base: str,
                 bar: tqdm, random: int = 0, amplitude: float = 0.1, shared: int = 0,
                 shared_seeds: int = 30, shared_sigma: float = 0.3) -> dict[str, Any]:
     """Every policy on ``seeds`` of ``env_id`` and the headroom (see the module docstring)."""
-    best_constant, throttle_on, tuned_score = tune(env_id, tune_seeds, bar)
-    phase = make_controller("phase_rule", throttle_on=throttle_on["phase rule"])
-    named = {"open": make_controller("open"), "locked": make_controller("locked"),
-             "best constant": make_controller("passive", share=best_constant),
-             "phase rule": phase,
-             "slip feedback": make_controller("slip_feedback",
-                                              throttle_on=throttle_on["slip feedback"]),
-             "state machine": make_controller("state_machine",
-                                              **calibration("state_machine", env_id))}
-    grid = [make_controller("passive", share=c) for c in CONSTANT_GRID]
-    infos = run_episodes(list(named.values()) + grid, env_id, seeds, progress=bar)
-    results = dict(zip(named, infos[:len(named)], strict=True))
+    return run_headroom(LocalExecutor(), [env_id], seeds, tune_seeds, budget, knots,
+                        restarts, popsize, oracle_base, bar, random, amplitude, shared,
+                        shared_seeds, shared_sigma)[env_id]
+
+
+def _values(run: Any) -> dict[tuple[Any, ...], Any]:
+    """The value of every task of ``run`` by key; the first failure stops the run (a local
+    task's own exception; a Ray task's as :class:`ExecutorError` naming its id and seeds)."""
+    values = {}
+    for out in run:
+        if out.error is not None:
+            if out.node_id is None and out.pid == os.getpid():
+                raise out.error  # a local task: its own exception
+            retried = (f" after {out.attempts} attempts (its worker died each time)"
+                       if out.attempts > 1 else "")
+            raise ExecutorError(f"headroom: the task {out.task.label} failed{retried}: "
+                                f"{failure_text(out.error)}") from out.error
+        values[out.task.key] = out.value
+    return values
+
+
+def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
+                 tune_seeds: list[int], budget: int, knots: int, restarts: int, popsize: int,
+                 oracle_base: str, bar: Any, random: int = 0, amplitude: float = 0.1,
+                 shared: int = 0, shared_seeds: int = 30, shared_sigma: float = 0.3,
+                 chunk: int | None = None) -> dict[str, dict[str, Any]]:
+    """:func:`headroom_of` of every id in ``env_ids``, its work run by ``executor``
+    (:mod:`agents.bench.executors`): first the tuning of every id, by chunks of tuning
+    seeds, then the evaluation seeds of every id by (id, seed chunk), each chunk every
+    policy and the oracle (and ``--random``) on its seeds, and the shared schedule in one
+    task per id. ``chunk``: seeds per task (None: the executor's, else all of an id's in
+    one; the local executor runs one). The result is the same with every executor and
+    chunk: each seed's episodes and search are the same, and the per-seed values are put
+    back in seed order before any mean is taken."""
+    from agents.bench.executors import Task, chunks, seed_text
+
+    size = None if executor.name == "local" else (chunk or executor.chunk or DEFAULT_CHUNK)
+    search = {"budget": budget, "knots": knots, "restarts": restarts, "popsize": popsize}
+    with executor:
+        tasks = [Task((i, k), tune_task, (env_id, part, oracle_base == "best"),
+                      f"{env_id} tuning {seed_text(part)}", env_id, tuple(part))
+                 for i, env_id in enumerate(env_ids)
+                 for k, part in enumerate(chunks(tune_seeds, size))]
+        tuning = _values(executor.run(tasks, bar))
+        setup = {}
+        for i, env_id in enumerate(env_ids):
+            parts = [v for key, v in sorted(tuning.items()) if key[0] == i]
+            per_seed = [sum((p["scores"][g] for p in parts), [])
+                        for g in range(len(parts[0]["scores"]))]
+            best_constant, throttle_on, tuned_score = tuned(per_seed)
+            sm = (sum((p["state machine"] for p in parts), []) if oracle_base == "best"
+                  else None)
+            bases, base_scores = pick_bases(oracle_base, tuned_score, sm)
+            setup[env_id] = (best_constant, throttle_on, bases, base_scores)
+        tasks = []
+        for i, env_id in enumerate(env_ids):
+            best_constant, throttle_on, bases, _ = setup[env_id]
+            tasks += [Task((i, k), seeds_task, (env_id, part, best_constant, throttle_on,
+                                                bases, search, random, amplitude),
+                           f"{env_id} {seed_text(part)}", env_id, tuple(part))
+                      for k, part in enumerate(chunks(seeds, size))]
+            if shared > 0:
+                tasks.append(Task((i, -1), shared_task, (
+                    env_id, seeds, tune_seeds[:shared_seeds], bases, best_constant,
+                    throttle_on, shared, knots, shared_sigma),
+                    f"{env_id} shared schedule", env_id, tuple(tune_seeds[:shared_seeds])))
+        evaluated = _values(executor.run(tasks, bar))
+    out = {}
+    for i, env_id in enumerate(env_ids):
+        best_constant, throttle_on, bases, base_scores = setup[env_id]
+        parts = [v for key, v in sorted(evaluated.items()) if key[0] == i and key[1] >= 0]
+        out[env_id] = _headroom_result(
+            parts, evaluated.get((i, -1)), seeds, tune_seeds, budget, knots, restarts,
+            popsize, oracle_base, random, amplitude, shared, best_constant, throttle_on,
+            bases, base_scores)
+    return out
+
+
+def _headroom_result(parts: list[dict[str, Any]], shared_part: Any, seeds: list[int],
+                     tune_seeds: list[int], budget: int, knots: int, restarts: int,
+                     popsize: int, oracle_base: str, random: int, amplitude: float,
+                     shared: int, best_constant: float, throttle_on: dict[str, float],
+                     bases: list[str], base_scores: dict[str, float]) -> dict[str, Any]:
+    """One id's entry of the JSON line from its chunks' :func:`seeds_task` values (in seed
+    order) and its :func:`shared_task` value."""
+    infos = [sum((p["infos"][g] for p in parts), []) for g in range(len(parts[0]["infos"]))]
+    n_named = len(infos) - len(CONSTANT_GRID)
+    names = ["open", "locked", "best constant", "phase rule", "slip feedback", "state machine"]
+    assert n_named == len(names)
+    results = dict(zip(names, infos[:n_named], strict=True))
     # clairvoyant constant: per seed, the grid constant that scores best on it
-    grid_scores = np.stack([scores(g) for g in infos[len(named):]])
+    grid_scores = np.stack([scores(g) for g in infos[n_named:]])
     pick = np.argmax(grid_scores, axis=0)
-    results["clairvoyant constant"] = [infos[len(named) + int(j)][k]
+    results["clairvoyant constant"] = [infos[n_named + int(j)][k]
                                        for k, j in enumerate(pick)]
-    bases, base_scores = oracle_base_rules(oracle_base, named, env_id, tune_seeds,
-                                           tuned_score, bar)
-    oracle = [best_schedule(env_id, seed, bases, named, bar, budget=budget, knots=knots,
-                            restarts=restarts, popsize=popsize) for seed in seeds]
+    oracle = sum((p["oracle"] for p in parts), [])
     results["oracle"] = oracle
     if random > 0:
-        results["best random"] = [best_random(env_id, seed, bases, named, random, amplitude,
-                                              knots, bar) for seed in seeds]
+        results["best random"] = sum((p["random"] for p in parts), [])
     fitted: dict[str, Any] = {}
     if shared > 0:
-        results["shared schedule"], fitted = shared_schedule(
-            env_id, seeds, tune_seeds[:shared_seeds], bases, named, shared, knots, bar,
-            shared_sigma)
+        results["shared schedule"], fitted = shared_part
 
     policies = {name: summary(res) for name, res in results.items()}
     best_rule = max(SIMPLE_RULES, key=lambda name: policies[name]["mean_score"])
@@ -487,6 +662,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--executor", choices=EXECUTORS, default="local",
+                    help="where the work runs: local (this process, the default) or ray "
+                         "(tasks of --chunk seeds of one id on a Ray cluster; needs the ray "
+                         "extra; the JSON line is the same, see docs/cluster.md)")
+    ap.add_argument("--address", default=None, metavar="ADDR",
+                    help="with --executor ray: the cluster (HOST:PORT of the head node, "
+                         "ray://HOST:PORT, auto; default: RAY_ADDRESS, else a local Ray "
+                         "started for the run)")
+    ap.add_argument("--chunk", type=int, default=None, metavar="N",
+                    help=f"with --executor ray: seeds per task (default {DEFAULT_CHUNK}: "
+                         f"each evaluation seed costs --budget episodes)")
     args = ap.parse_args(argv)
     env_ids = list(SUITE_IDS) if args.env == "suite" else args.env.split(",")
     bad = [e for e in env_ids if e not in SUITE_IDS]
@@ -516,6 +702,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.random and args.oracle_base == "none":
         ap.error("--random draws residuals on the oracle's base rule: it needs an "
                  "--oracle-base other than none")
+    if args.executor == "local" and (args.address is not None or args.chunk is not None):
+        ap.error("--address and --chunk are for --executor ray")
+    if args.chunk is not None and args.chunk < 1:
+        ap.error(f"--chunk {args.chunk}: expected an integer >= 1")
+    executor = make_executor(args.executor, address=args.address, chunk=args.chunk)
+    try:
+        executor.check()  # Ray installed, its address answering: before any work
+    except (ExecutorError, ImportError) as err:
+        ap.error(f"--executor {args.executor}: {err}")
     popsize = default_popsize(args.knots) if args.popsize is None else args.popsize
     min_budget = len(CONSTANT_GRID) + popsize
     if args.budget < min_budget:
@@ -531,13 +726,14 @@ def main(argv: list[str] | None = None) -> int:
     bar = tqdm(total=len(env_ids) * (n_tune + n_eval + n_shared
                                      + searches * (args.budget + args.random) * len(seeds)),
                unit="ep", file=sys.stderr, disable=args.no_progress)
-    out: dict[str, Any] = {}
     try:
-        for env_id in env_ids:
-            out[env_id] = headroom_of(env_id, seeds, tune_seeds, args.budget, args.knots,
-                                      args.restarts, popsize, args.oracle_base, bar,
-                                      args.random, args.random_amplitude, args.shared,
-                                      args.shared_seeds, args.shared_sigma)
+        out = run_headroom(executor, env_ids, seeds, tune_seeds, args.budget, args.knots,
+                           args.restarts, popsize, args.oracle_base, bar, args.random,
+                           args.random_amplitude, args.shared, args.shared_seeds,
+                           args.shared_sigma)
+    except ExecutorError as err:
+        print(f"headroom.py: error: {err}", file=sys.stderr)
+        return 1
     finally:
         bar.close()
     for env_id, res in out.items():
@@ -549,8 +745,9 @@ def main(argv: list[str] | None = None) -> int:
             m = summary_of_suite[key]
             print(f"\nmean headroom over the {m['ids']} ids ({what}): {fmt(m['pct'], '+.2f')} % "
                   f"(95 % CI {fmt(m['ci95_pct'][0], '+.2f')} .. {fmt(m['ci95_pct'][1], '+.2f')} %)")
-    command = shlex.join(["python", "benchmarks/headroom.py", *(sys.argv[1:] if argv is None
-                                                               else argv)])
+    # where the work ran is not part of the result: the line is the local run's
+    command = shlex.join(["python", "benchmarks/headroom.py", *strip_executor_flags(
+        sys.argv[1:] if argv is None else argv)])
     line = json.dumps(finite_or_none({"benchmark": "headroom", "command": command,
                                       "envs": out, "suite_mean": summary_of_suite}),
                       allow_nan=False)

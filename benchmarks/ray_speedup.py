@@ -1,0 +1,172 @@
+#!/usr/bin/env python
+"""``--executor ray`` against the local path: the speed-up of a benchmark, and Ray's
+overhead per task.
+
+In one run: a ``--episodes``-episode benchmark (every controller of ``--controllers`` on
+the ids of ``--envs``) in this process on one core (``LSDIFF_NUM_THREADS=1``), and the
+same on a local Ray started for the run with ``--workers`` CPUs, one per task (tasks of
+``--chunk`` seeds), the two alternating over ``--repeats`` rounds so that a change of
+the machine's load hits both alike; each timed over ``evaluate`` (building the
+controllers, the checks and every episode), after one untimed warm-up of each (the
+compile cache, Ray's worker processes). The Ray session's start (``ray.init`` and the
+per-node warm-up) is timed apart: it is paid once per run of ``lsdiff-bench``, not per
+task. Before all that, what the machine allows now: the CPU ``--workers`` spinning
+processes get together over what one gets alone (another job's load shows there). Then
+the overhead of a task: ``--tasks`` tasks that do nothing, one at a time (the
+round trip of one task) and all at once (the throughput of the workers). Checks that
+both paths give the same episodes, and ends with one JSON line
+(``{"ray_speedup": {...}}``)::
+
+    python benchmarks/ray_speedup.py [--episodes 60] [--workers 2] [--repeats 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from typing import Any
+
+from agents.bench.evaluate import evaluate
+from agents.bench.executors import RayExecutor, Task, noop_task
+from agents.bench.suite import SUITE_IDS
+
+IDS = "LSDiffCorner-v0,LSDiffHairpin-v0,LSDiffCornerExit-v0,LSDiffWetCorner-v0"
+
+
+def timed(fn: Any) -> tuple[float, Any]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def cpu_timed(fn: Any) -> tuple[float, float, Any]:
+    """Wall seconds, CPU seconds of this process, and the result of ``fn()``."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - t0, time.process_time() - c0, out
+
+
+def _spin(seconds: float) -> float:
+    """Spin for ``seconds`` of wall time; return the CPU seconds this process got."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        pass
+    return time.process_time() - c0
+
+
+def machine_ceiling(workers: int, seconds: float = 3.0) -> float:
+    """The speed-up this machine allows now: the CPU that ``workers`` spinning processes
+    get together over what one gets alone (other jobs' load included)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        pool.map(_spin, [0.1] * workers)  # the processes started
+        alone = pool.apply(_spin, (seconds,))
+        together = sum(pool.map(_spin, [seconds] * workers))
+    return together / alone
+
+
+def overhead(ex: RayExecutor, n: int) -> dict[str, float]:
+    """Seconds per do-nothing task: one at a time (submit, wait: the round trip), and
+    ``n`` at once over the workers (wall time / n)."""
+    def batch(k: int) -> None:
+        tasks = [Task((i,), noop_task, (), f"noop {i}", "", ()) for i in range(k)]
+        outs = list(ex.run(tasks))
+        assert all(o.error is None for o in outs), [o.error for o in outs if o.error]
+
+    batch(ex.num_cpus or 2)  # warm: one worker per CPU
+    serial, _ = timed(lambda: [batch(1) for _ in range(n)])
+    fanned, _ = timed(lambda: batch(n))
+    return {"round_trip_ms": 1e3 * serial / n, "per_task_ms_fanned": 1e3 * fanned / n}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=60, help="episodes per id (default 60)")
+    ap.add_argument("--envs", default=IDS, help=f"ids (default {IDS})")
+    ap.add_argument("--controllers", default="open,locked,phase_rule,state_machine",
+                    help="controllers (default open,locked,phase_rule,state_machine)")
+    ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray (default 2)")
+    ap.add_argument("--chunk", type=int, default=30, help="seeds per Ray task (default 30)")
+    ap.add_argument("--repeats", type=int, default=2, help="timed rounds (default 2)")
+    ap.add_argument("--tasks", type=int, default=200,
+                    help="do-nothing tasks for the overhead (default 200)")
+    args = ap.parse_args(argv)
+    if min(args.episodes, args.workers, args.chunk, args.repeats, args.tasks) < 1:
+        ap.error("every count must be >= 1")
+    env_ids = args.envs.split(",")
+    assert all(e in SUITE_IDS for e in env_ids), env_ids
+    controllers = args.controllers.split(",")
+    os.environ["LSDIFF_NUM_THREADS"] = "1"  # the local path on one core
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    kw: dict[str, Any] = {"envs": env_ids, "episodes": args.episodes, "plots": False,
+                          "progress": False}
+    episodes = len(env_ids) * len(controllers) * args.episodes
+
+    ceiling = machine_ceiling(args.workers)
+    evaluate(controllers, envs=env_ids, episodes=2, plots=False, progress=False)  # warm-up
+    ex = RayExecutor(address="local", num_cpus=args.workers, chunk=args.chunk)
+    start, _ = timed(ex.__enter__)
+    rounds: list[dict[str, Any]] = []
+    try:
+        evaluate(controllers, **{**kw, "episodes": min(args.episodes, 2 * args.chunk)},
+                 executor=ex)  # warm-up: every worker started
+        for _ in range(args.repeats):
+            wall, cpu, local = cpu_timed(lambda: evaluate(controllers, **kw))
+            r: dict[str, Any] = {"local_s": wall, "local_cpu_s": cpu}
+            ex.task_log.clear()
+            wall, cpu, remote = cpu_timed(lambda: evaluate(controllers, executor=ex, **kw))
+            assert remote["episodes"] == local["episodes"], "the Ray run's episodes differ"
+            per_worker: dict[int, float] = {}
+            for o in ex.task_log:
+                per_worker[o.pid] = per_worker.get(o.pid, 0.0) + o.cpu_seconds
+            r.update(ray_s=wall, ray_driver_cpu_s=cpu,
+                     ray_tasks_cpu_s=sum(o.cpu_seconds for o in ex.task_log),
+                     ray_tasks_wall_s=sum(o.seconds for o in ex.task_log),
+                     ray_busiest_worker_cpu_s=max(per_worker.values()))
+            rounds.append(r)
+        tasks = len(ex.task_log)
+        cost = overhead(ex, args.tasks)
+    finally:
+        ex.__exit__(None, None, None)
+
+    def med(key: str) -> float:
+        return statistics.median(r[key] for r in rounds)
+
+    lo, ra = med("local_s"), med("ray_s")
+    # what the same work would take with a core to each process: the local run's CPU time
+    # against the Ray driver's plus its busiest worker's (CPU time hardly depends on load)
+    ideal = med("local_cpu_s") / (med("ray_driver_cpu_s") + med("ray_busiest_worker_cpu_s"))
+    out = {"episodes": episodes, "env_ids": env_ids, "controllers": controllers,
+           "workers": args.workers, "chunk": args.chunk, "tasks": tasks, "rounds": rounds,
+           "speedup": lo / ra, "speedup_cpu_estimate": ideal, "machine_ceiling": ceiling,
+           "ray_start_s": start, **cost,
+           "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
+           "python": platform.python_version()}
+    print(f"{episodes} episodes ({len(env_ids)} ids x {len(controllers)} controllers x "
+          f"{args.episodes}), median of {args.repeats} alternating rounds:")
+    print(f"  local, one process, one core : {lo:7.2f} s wall ({episodes / lo:6.1f} "
+          f"episodes/s), {med('local_cpu_s'):6.2f} s CPU")
+    print(f"  Ray, {args.workers} workers, {tasks} tasks  : {ra:7.2f} s wall ({episodes / ra:6.1f} "
+          f"episodes/s), tasks {med('ray_tasks_cpu_s'):6.2f} s CPU in "
+          f"{med('ray_tasks_wall_s'):6.2f} s, driver {med('ray_driver_cpu_s'):5.2f} s CPU")
+    print(f"  speed-up {lo / ra:.2f}x measured (wall); {ideal:.2f}x from CPU times (a core "
+          f"to each process: local CPU / (Ray driver + busiest worker CPU))")
+    print(f"  this machine now: {args.workers} spinning processes get {ceiling:.2f}x the CPU "
+          f"of one (the most any {args.workers} workers could gain here)")
+    print(f"  Ray session start (ray.init + warm-up, once per run): {start:.1f} s")
+    print(f"  per task: {cost['round_trip_ms']:.1f} ms round trip, "
+          f"{cost['per_task_ms_fanned']:.1f} ms each over {args.workers} workers")
+    print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(json.dumps({"ray_speedup": out}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
