@@ -8,7 +8,6 @@ is run on.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from collections.abc import Callable
 from contextlib import AbstractContextManager
@@ -18,6 +17,8 @@ import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
+
+from train_script import train_cli  # noqa: E402
 
 from agents.bench.rollout import run_episodes  # noqa: E402
 from agents.bench.suite import calibration  # noqa: E402
@@ -30,9 +31,6 @@ from lsdiff_env import episode_score  # noqa: E402
 from lsdiff_env.envs import OBS_NAMES  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
-train_cli = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(train_cli)
 N_OBS = len(OBS_NAMES)
 IDS = ["LSDiffHairpin-v0", "LSDiffPowerSplit-v0"]
 TINY = ["--n-envs", "2", "--seed", "3", "-H", "n_steps=32", "-H", "batch_size=64",

@@ -6,7 +6,6 @@ are killed (SIGKILL, SIGINT) run train.py in a subprocess.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import pickle
@@ -26,6 +25,8 @@ import yaml
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
 
+from train_script import train_cli  # noqa: E402
+
 from agents import ppo as ppo_module  # noqa: E402
 from agents.ppo import ModelDirError, PPOController, check_model_dir  # noqa: E402
 from agents.training import (  # noqa: E402
@@ -39,9 +40,6 @@ from agents.training import (  # noqa: E402
 from lsdiff_env.envs import OBS_NAMES  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
-train_cli = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(train_cli)
 N_OBS = len(OBS_NAMES)
 # 4 lanes x 32 steps = 128 steps per rollout, one epoch, a 16-unit network
 TINY = ["--n-envs", "4", "--seed", "3", "-H", "n_steps=32", "-H", "batch_size=64",

@@ -7,7 +7,6 @@ runs train.py in a subprocess (as tests/test_training.py's do).
 
 from __future__ import annotations
 
-import importlib.util
 import inspect
 import json
 import os
@@ -24,6 +23,8 @@ import pytest
 import yaml
 
 pytest.importorskip("stable_baselines3")
+
+from train_script import train_cli  # noqa: E402
 
 from agents import make_controller  # noqa: E402
 from agents import ppo as ppo_module  # noqa: E402
@@ -43,9 +44,6 @@ from agents.zoo_config import (  # noqa: E402
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("train_cli", ROOT / "train.py")
-train_cli = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(train_cli)
 N_ENVS = 4
 # a 16-unit network; off-policy: a 2,000-transition buffer, updates from step 64 on
 TINY = ["--n-envs", str(N_ENVS), "--seed", "5", "-H", "policy_kwargs={net_arch: [16]}",

@@ -93,9 +93,9 @@ from typing import Any
 from agents.bench.evaluate import IncompleteRunError, _command, evaluate
 from agents.bench.executors import (
     DEFAULT_CHUNK,
-    EXECUTORS,
     ExecutorError,
-    make_executor,
+    add_executor_flags,
+    executor_from_flags,
     strip_executor_flags,
 )
 from agents.bench.results import markdown_tables
@@ -154,17 +154,7 @@ def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
                     help="print every metric and the per-id tables (always in summary.md)")
     ap.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--executor", choices=EXECUTORS, default="local",
-                    help="where the episodes run: local (this process, the default) or ray "
-                         "(tasks of --chunk seeds of one id on a Ray cluster; needs the ray "
-                         "extra; the results are the same, see docs/cluster.md)")
-    ap.add_argument("--address", default=None, metavar="ADDR",
-                    help="with --executor ray: the cluster (HOST:PORT of the head node, "
-                         "ray://HOST:PORT, auto; default: RAY_ADDRESS, else a local Ray "
-                         "started for the run)")
-    ap.add_argument("--chunk", type=int, default=None, metavar="N",
-                    help=f"with --executor ray: seeds per task, every controller on them "
-                         f"(default {DEFAULT_CHUNK})")
+    add_executor_flags(ap, f"every controller on them; default {DEFAULT_CHUNK}")
     return ap
 
 
@@ -226,11 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out.exists() and not args.out.is_dir():
         ap.error(f"--out {args.out}: exists and is not a folder")
     telemetry = _telemetry_choice(ap, args.telemetry, env_ids, args.episodes)
-    if args.executor == "local" and (args.address is not None or args.chunk is not None):
-        ap.error("--address and --chunk are for --executor ray")
-    if args.chunk is not None and args.chunk < 1:
-        ap.error(f"--chunk {args.chunk}: expected an integer >= 1")
-    executor = make_executor(args.executor, address=args.address, chunk=args.chunk)
+    executor = executor_from_flags(ap, args)
     # where the episodes ran is not part of the result: the record is the local run's
     command = _command(strip_executor_flags(sys.argv[1:] if argv is None else argv))
     t0 = time.perf_counter()

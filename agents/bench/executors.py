@@ -42,6 +42,7 @@ on every node at the same version as here.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import socket
@@ -648,6 +649,32 @@ def missing_package_message(address: str, reports: Sequence[Mapping[str, Any]]) 
             f"and with the extras the controllers need (e.g. pip install \"lsdiff-env[rl]\", "
             f"or pip install -e . in a checkout at the same path; in a cluster-launcher YAML, "
             f"under setup_commands), see docs/cluster.md")
+
+
+def add_executor_flags(ap: argparse.ArgumentParser, chunk_help: str) -> None:
+    """``--executor``, ``--address`` and ``--chunk`` on a command line's parser (the
+    benchmark's and the oracle's); ``chunk_help`` says what a task's seeds are."""
+    ap.add_argument("--executor", choices=EXECUTORS, default="local",
+                    help="where the work runs: local (this process, the default) or ray "
+                         "(tasks of --chunk seeds of one id on a Ray cluster; needs the ray "
+                         "extra; the results are the same, see docs/cluster.md)")
+    ap.add_argument("--address", default=None, metavar="ADDR",
+                    help="with --executor ray: the cluster (HOST:PORT of the head node, "
+                         "ray://HOST:PORT, auto; default: RAY_ADDRESS, else a local Ray "
+                         "started for the run)")
+    ap.add_argument("--chunk", type=int, default=None, metavar="N",
+                    help=f"with --executor ray: seeds per task ({chunk_help})")
+
+
+def executor_from_flags(ap: argparse.ArgumentParser,
+                        args: argparse.Namespace) -> LocalExecutor | RayExecutor:
+    """The executor :func:`add_executor_flags`' flags name; a usage error for
+    ``--address`` or ``--chunk`` without ``--executor ray`` or a chunk below 1."""
+    if args.executor == "local" and (args.address is not None or args.chunk is not None):
+        ap.error("--address and --chunk are for --executor ray")
+    if args.chunk is not None and args.chunk < 1:
+        ap.error(f"--chunk {args.chunk}: expected an integer >= 1")
+    return make_executor(args.executor, address=args.address, chunk=args.chunk)
 
 
 def make_executor(executor: str | LocalExecutor | RayExecutor | None = "local",

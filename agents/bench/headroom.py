@@ -110,11 +110,11 @@ from tqdm import tqdm
 from agents.base import Controller
 from agents.baselines import THROTTLE_GRID
 from agents.bench.executors import (
-    EXECUTORS,
     ExecutorError,
     LocalExecutor,
+    add_executor_flags,
+    executor_from_flags,
     failure_text,
-    make_executor,
     strip_executor_flags,
 )
 from agents.bench.oracle import (
@@ -662,17 +662,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, metavar="FILE",
                     help="also write the JSON line to FILE")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--executor", choices=EXECUTORS, default="local",
-                    help="where the work runs: local (this process, the default) or ray "
-                         "(tasks of --chunk seeds of one id on a Ray cluster; needs the ray "
-                         "extra; the JSON line is the same, see docs/cluster.md)")
-    ap.add_argument("--address", default=None, metavar="ADDR",
-                    help="with --executor ray: the cluster (HOST:PORT of the head node, "
-                         "ray://HOST:PORT, auto; default: RAY_ADDRESS, else a local Ray "
-                         "started for the run)")
-    ap.add_argument("--chunk", type=int, default=None, metavar="N",
-                    help=f"with --executor ray: seeds per task (default {DEFAULT_CHUNK}: "
-                         f"each evaluation seed costs --budget episodes)")
+    add_executor_flags(ap, f"default {DEFAULT_CHUNK}: each evaluation seed costs --budget "
+                           f"episodes")
     args = ap.parse_args(argv)
     env_ids = list(SUITE_IDS) if args.env == "suite" else args.env.split(",")
     bad = [e for e in env_ids if e not in SUITE_IDS]
@@ -702,11 +693,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.random and args.oracle_base == "none":
         ap.error("--random draws residuals on the oracle's base rule: it needs an "
                  "--oracle-base other than none")
-    if args.executor == "local" and (args.address is not None or args.chunk is not None):
-        ap.error("--address and --chunk are for --executor ray")
-    if args.chunk is not None and args.chunk < 1:
-        ap.error(f"--chunk {args.chunk}: expected an integer >= 1")
-    executor = make_executor(args.executor, address=args.address, chunk=args.chunk)
+    executor = executor_from_flags(ap, args)
     try:
         executor.check()  # Ray installed, its address answering: before any work
     except (ExecutorError, ImportError) as err:
