@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import lsdiff_env  # noqa: F401 - registers the ids
+from lsdiff_env.scenario import PHASES
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     dt = env.unwrapped.dt
     while True:
         _, _, term, trunc, info = env.step(action)
-        if info["phase"] == "traction":
+        if PHASES[info["phase"]] == "traction":
             t_traction = 0.0 if t_traction is None else t_traction + dt
         if term or trunc or (t_traction is not None and t_traction >= args.after_apex):
             break

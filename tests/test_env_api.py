@@ -188,7 +188,8 @@ def test_rgb_array_frames_record_with_gymnasium_record_video(tmp_path):
 
 
 def test_actuator_noise_and_driver_options_take_ranges_drawn_per_episode():
-    from lsdiff_env.envs.config import CornerConfig, draw_scenario
+    from lsdiff_env.envs.config import CornerConfig
+    from lsdiff_env.scenario.draw import draw_scenario
 
     cfg = CornerConfig(actuator_tau=(0.01, 0.08), actuator_rate=(1e5, 3e5),
                        sensor_noise=(0.0, 0.05), driver={"overask": (1.5, 2.5), "lift_lag": 0.1})
@@ -228,7 +229,8 @@ def test_an_episode_without_noise_has_none_after_one_with_noise():
 
 
 def test_reset_options_replace_ranged_driver_parameters():
-    from lsdiff_env.envs.config import CornerConfig, draw_scenario
+    from lsdiff_env.envs.config import CornerConfig
+    from lsdiff_env.scenario.draw import draw_scenario
 
     ranged = CornerConfig(driver={"overask": (1.5, 2.5)})
     for fixed in (None, DriverParams(overask=1.0), {"overask": 1.2}):

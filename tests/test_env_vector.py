@@ -123,3 +123,50 @@ def test_parallel_kernel_lanes_equal_single_envs(parallel_kernels):
     assert venv.batch._kernel.threads == parallel_kernels
     singles = {i: gym.make("LSDiffCorner-v0") for i in range(n)}
     assert_lanes_equal_single_envs(venv, singles, _actions(steps, n, seed=1), seed=0)
+
+
+def _kind(value: object) -> str:
+    """The numpy kind of a value: "f" float, "i" int, "U" str, "b" bool, "dict"."""
+    if isinstance(value, dict):
+        return "dict"
+    if isinstance(value, str):
+        return "U"
+    return np.asarray(value).dtype.kind
+
+
+def test_single_and_vector_info_have_the_same_keys_and_types():
+    """Every ``info`` of a vector lane has the single env's keys (besides the ``_key``
+    masks), each lane's entry of the single env's type (``phase`` an int index into
+    ``PHASES``) and value, at reset, every step and the last one (a timeout)."""
+    from lsdiff_env.scenario import PHASES
+
+    limit = 40
+    env = gym.make("LSDiffCornerExit-v0").unwrapped
+    venv = LSDiffCornerVectorEnv(num_envs=1, max_episode_steps=limit)
+    _, info = env.reset(seed=3)
+    env.batch.set_time_limit(0, limit)  # the same time limit, decided by the kernel in both
+    _, vinfo = venv.reset(seed=3)
+    assert set(info) == {k for k in vinfo if not k.startswith("_")} == {"scenario"}
+    assert vinfo["scenario"][0] == info["scenario"]
+    action = np.zeros(1, np.float32)
+    for k in range(limit):
+        _, _, term, trunc, info = env.step(action)
+        _, _, vterm, vtrunc, vinfo = venv.step(action[None])
+        assert (term, trunc) == (vterm[0], vtrunc[0]), k
+        assert set(info) == {key for key in vinfo if not key.startswith("_")}, k
+        assert all(vinfo["_" + key][0] for key in info), k
+        assert isinstance(info["phase"], int) and vinfo["phase"].dtype == np.int64
+        assert 0 <= info["phase"] < len(PHASES)
+        for key, value in info.items():
+            lane = vinfo[key][0] if key != "reward_terms" else {
+                name: v[0] for name, v in vinfo[key].items()}
+            assert _kind(value) == _kind(lane), (k, key)
+            if key == "reward_terms":
+                assert value.keys() == lane.keys()
+                assert all(_kind(v) == "f" for v in value.values())
+            assert value == lane or (value != value and lane != lane), (k, key)
+        if term or trunc:
+            break
+    assert trunc and info["outcome"] == "timeout" and k == limit - 1
+    env.close()
+    venv.close()

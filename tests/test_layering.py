@@ -57,3 +57,49 @@ def test_environment_does_not_import_stable_baselines3_or_torch(env_id: str) -> 
             f"v = gym.make_vec('{env_id}', num_envs=2, vectorization_mode='vector_entry_point'); "
             "v.reset(seed=0); import agents.bench.oracle")
     assert _loaded(body, ("stable_baselines3", "torch")) == []
+
+
+def _package_imports(path: Path) -> set[str]:
+    """The ``lsdiff_env`` sub-packages ``path`` imports, relative imports resolved."""
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts  # ("lsdiff_env", ...)
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = parts[:len(parts) - node.level]
+            module = (*base, *(node.module.split(".") if node.module else ()))
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            module = tuple(node.module.split("."))
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                mod = tuple(a.name.split("."))
+                if mod[0] == "lsdiff_env" and len(mod) > 1:
+                    names.add(mod[1])
+            continue
+        else:
+            continue
+        if module[0] == "lsdiff_env" and len(module) > 1:
+            names.add(module[1])
+    return names
+
+
+@pytest.mark.parametrize("layer, banned", [
+    ("vehicle", {"scenario", "envs", "analysis"}),
+    ("scenario", {"envs", "analysis"}),
+])
+def test_layers_import_no_layer_below_them_in_the_package(layer: str,
+                                                          banned: set[str]) -> None:
+    """The scenario owns the scenario: drawing, packing the row and the road's friction
+    live in ``scenario/`` and never reach into ``envs/`` (which only wraps them)."""
+    for path in sorted((PACKAGE / layer).glob("*.py")):
+        assert not (_package_imports(path) & banned), (path, _package_imports(path) & banned)
+
+
+def test_envs_fill_no_scenario_column() -> None:
+    """Only ``scenario/pack.py`` writes the scenario row: ``envs/batch.py`` names none of
+    its columns, and the draw is not defined under ``envs/``."""
+    import re
+
+    batch = (PACKAGE / "envs" / "batch.py").read_text()
+    assert not re.findall(r"\bQ_[A-Z0-9_]+", batch)
+    for path in sorted((PACKAGE / "envs").glob("*.py")):
+        assert "def draw_scenario" not in path.read_text(), path

@@ -56,7 +56,7 @@ def test_step_after_the_end_raises_until_reset(raw):
 def test_step_after_truncation_raises():
     env = LSDiffCornerEnv(control_hz=1.0, physics_dt=0.01)  # 30 steps of one second
     env.reset(seed=0)
-    env.unwrapped._max_steps = 3  # the same path as the 30 s limit, sooner
+    env.unwrapped.batch.set_time_limit(0, 3)  # the same path as the 30 s limit, sooner
     for _ in range(3):
         *_, term, trunc, info = env.step(ZERO)
     assert trunc and not term and info["outcome"] == "timeout"
@@ -85,7 +85,8 @@ def test_episode_limit_is_a_time_converted_with_control_hz():
         assert venv.max_episode_steps * venv.dt == pytest.approx(MAX_EPISODE_SECONDS)
         env = gym.make("LSDiffCorner-v0", control_hz=hz)
         env.reset(seed=0)
-        assert env.unwrapped._max_steps * env.unwrapped.dt == pytest.approx(MAX_EPISODE_SECONDS)
+        limit = env.unwrapped.batch.max_steps[0]
+        assert limit * env.unwrapped.dt == pytest.approx(MAX_EPISODE_SECONDS)
 
 
 def test_stall_speed_must_stay_below_entry_and_apex_speed():

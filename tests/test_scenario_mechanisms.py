@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 
 import lsdiff_env  # noqa: F401 - registers the ids
-from lsdiff_env.envs.config import CornerConfig, draw_scenario
+from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.registration import FLAGSHIP_SLICES, VARIANTS
+from lsdiff_env.scenario import PHASES
+from lsdiff_env.scenario.draw import draw_scenario
 from lsdiff_env.scenario.driver import _DRIVER_RANGES, D_THROTTLE, DriverParams
 from lsdiff_env.scenario.track import (
     DS,
@@ -63,7 +65,7 @@ def _run(env_id: str, seed: int, **options: object) -> list[dict[str, float]]:
 def test_lift_off_closes_the_throttle_for_its_duration_after_the_apex() -> None:
     rows = _run("LSDiffCornerExit-v0", 3, driver={"liftoff_delay": 1.0, "liftoff_time": 0.6})
     base = _run("LSDiffCornerExit-v0", 3)
-    k_apex = next(k for k, r in enumerate(rows) if r["phase"] == "traction")
+    k_apex = next(k for k, r in enumerate(rows) if PHASES[r["phase"]] == "traction")
     dt = 0.02
     window = range(k_apex + round(1.0 / dt) + 1, k_apex + round(1.6 / dt) - 1)
     assert all(rows[k]["throttle"] == 0.0 for k in window)  # closed 1.0-1.6 s after it

@@ -6,40 +6,15 @@ import math
 
 import numpy as np
 
-from ..scenario.driver import (
-    D_PHASE,
-    D_TRACK_INDEX,
-    ND,
-    NQ,
-    PHASES,
-    Q_APEX_SPEED,
-    Q_DIRECTION,
-    Q_ENTRY_SPEED,
-    Q_GRIP_SPEED,
-    Q_HALF_WIDTH,
-    Q_MU,
-    Q_MU_EFF,
-    Q_PATCH_END,
-    Q_PATCH_MU,
-    Q_PATCH_START,
-    Q_QZ_PER_MASS,
-    Q_RADIUS,
-    Q_S0,
-    Q_S1,
-    Q_S2,
-    Q_S3,
-    Q_S_APEX,
-    Q_S_EXIT,
-    Q_SPLIT_MU,
-    fill_speed_profile,
-    write_driver_row,
-)
-from ..scenario.track import NTR, build_centreline
+from ..scenario.draw import Scenario, draw_scenario
+from ..scenario.driver import D_PHASE, D_TRACK_INDEX, ND, NQ, PHASES
+from ..scenario.pack import pack_scenario
+from ..scenario.track import NTR
 from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
 from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_ECLUTCH, S_T, S_U, S_V
 from ..vehicle.params import G_ACC
 from ..vehicle.threads import KernelChooser
-from .config import CornerConfig, Scenario, draw_scenario
+from .config import CornerConfig
 from .kernel import (
     A_CONTROL_STEPS,
     A_CORNER_START_TIME,
@@ -52,6 +27,7 @@ from .kernel import (
     E_CONTROL_DT,
     E_DRIVER_STEPS,
     E_HALF_CAR_WIDTH,
+    E_MAX_STEPS,
     E_SIDESLIP_THRESHOLD,
     E_SPIN_HEADING,
     E_SPIN_SIDESLIP,
@@ -68,6 +44,7 @@ from .kernel import (
     step_parallel,
     step_serial,
 )
+from .registration import episode_steps
 from .reward import NTERM
 
 #: keys of :meth:`CornerBatch.final_info`, in order
@@ -82,6 +59,11 @@ class CornerBatch:
     ----------
     n : number of lanes.
     config : options shared by all lanes (a reset may override them per lane).
+
+    :attr:`max_steps` (one per lane, default ``episode_steps(control_hz)``: 30 s) is the
+    episode's time limit in control steps, copied into the lane's ``E`` row at its reset:
+    the kernel ends a lane still running at that step as ``TIMEOUT`` (the one place the
+    limit is decided; :meth:`episode_flags` turns outcomes into Gymnasium's flags).
     """
 
     def __init__(self, n: int, config: CornerConfig) -> None:
@@ -105,6 +87,7 @@ class CornerBatch:
         self.terms = np.zeros((self.n, NTERM))
         self.outcome = np.zeros(self.n, dtype=np.int64)
         self.noise_std = np.zeros(self.n)
+        self.max_steps = np.full(self.n, episode_steps(config.control_hz), dtype=np.int64)
         self.scenarios: list[Scenario | None] = [None] * self.n
         self._tel = np.zeros((1, 1, NT))
         self._kernel = KernelChooser(step_serial, step_parallel, self.n, PARALLEL_MIN_CARS)
@@ -126,42 +109,13 @@ class CornerBatch:
             vb.set_params(i, params)
         prm_row = vb.P[i]
         prm_row[P_ACT_TAU], prm_row[P_ACT_RATE] = sc.actuator_tau, sc.actuator_rate
-        geom = sc.geometry
-        n_pts = geom.n_points()
+        drv = sc.driver
+        n_pts = sc.geometry.n_points()
         if n_pts > self.TR.shape[1]:
             grown = np.zeros((self.n, int(n_pts * 1.25) + 1, NTR))
             grown[:, :self.TR.shape[1]] = self.TR
             self.TR = grown
-        st = geom.stations()
-        k0 = geom.direction / geom.radius
-        table = self.TR[i]
-        if geom.is_chicane:
-            build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0, st["s_second"],
-                             geom.lc2, geom.la2, -geom.direction / geom.second_radius)
-        else:
-            build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
-        a = params.aero
-        qzm = a.half_rho_s * a.cz / params.chassis.m
-        drv = sc.driver
-        fill_speed_profile(table, n_pts, sc.mu_eff, qzm, G_ACC, sc.aggressiveness,
-                           drv.brake_share, sc.entry_speed, st["s_apex"])
-        self.NPTS[i] = n_pts
-
-        q = self.Q[i]
-        q[:] = 0.0
-        q[Q_DIRECTION] = geom.final_direction
-        q[Q_S0], q[Q_S1], q[Q_S_APEX] = st["s0"], st["s1"], st["s_apex"]
-        q[Q_S2], q[Q_S3], q[Q_S_EXIT] = st["s2"], st["s3"], st["s_exit"]
-        q[Q_HALF_WIDTH], q[Q_MU], q[Q_MU_EFF] = geom.half_width, sc.mu, sc.mu_eff
-        q[Q_QZ_PER_MASS] = qzm
-        q[Q_ENTRY_SPEED], q[Q_APEX_SPEED] = sc.entry_speed, sc.v_apex
-        q[Q_GRIP_SPEED] = sc.v_grip
-        q[Q_SPLIT_MU], q[Q_RADIUS] = cfg.split_mu, geom.radius
-        write_driver_row(q, drv)
-        patch_mu, patch_at, patch_length = sc.patch
-        q[Q_PATCH_MU] = patch_mu
-        q[Q_PATCH_START] = st["s_apex"] + patch_at
-        q[Q_PATCH_END] = st["s_apex"] + patch_at + patch_length
+        self.NPTS[i] = pack_scenario(sc, self.TR[i], self.Q[i])
 
         e = self.E[i]
         for name, w in cfg.weights.items():
@@ -172,6 +126,7 @@ class CornerBatch:
         e[E_HALF_CAR_WIDTH] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
         e[E_CONTROL_DT] = self.control_dt
         e[E_DRIVER_STEPS] = max(1, int(round(drv.update_dt / cfg.physics_dt)))
+        e[E_MAX_STEPS] = self.max_steps[i]
         assert prm_row[P_G] == G_ACC
 
         vb.reset_car(i, sc.entry_speed, sc.gear, p0)
@@ -215,7 +170,7 @@ class CornerBatch:
     # ------------------------------------------------------------------------------------
     def final_info(self, i: int) -> dict[str, float | str]:
         """Episode summary of lane ``i``: the keys :data:`FINAL_INFO_KEYS`. For a lane that
-        the kernel has not ended (outcome "running", or "timeout" set by a step limit) the
+        the kernel has not ended (outcome "running", or "timeout" at the time limit) the
         exit speed and the end of ``corner_time`` are the car's speed and time now."""
         a, st = self.A[i], self.vehicle.S[i]
         tc0 = a[A_CORNER_START_TIME]
@@ -233,6 +188,22 @@ class CornerBatch:
             "mean_p": float(a[A_P_SHARE_SUM] / steps),
         }
 
-    def phase(self, i: int) -> str:
-        """The driver's phase name in lane ``i``."""
-        return PHASES[int(self.D[i, D_PHASE])]
+    def set_time_limit(self, i: int, steps: int) -> None:
+        """Lane ``i``'s time limit in control steps, from now on (this episode too)."""
+        self.max_steps[i] = steps
+        self.E[i, E_MAX_STEPS] = steps
+
+    def episode_flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """Gymnasium's ``(terminated, truncated)`` of every lane from its outcome: terminated
+        for exit, spin, off track or stalled, truncated at the time limit (``TIMEOUT``)."""
+        truncated = self.outcome == TIMEOUT
+        return (self.outcome != RUNNING) & ~truncated, truncated
+
+    def phase(self, i: int) -> int:
+        """The driver's phase in lane ``i``: an index into :data:`PHASES`
+        (0 braking, 1 end_of_braking, 2 mid_corner, 3 traction)."""
+        return int(self.D[i, D_PHASE])
+
+    def phase_name(self, i: int) -> str:
+        """The driver's phase name in lane ``i`` (:data:`PHASES`)."""
+        return PHASES[self.phase(i)]

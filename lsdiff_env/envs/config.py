@@ -1,4 +1,4 @@
-"""Options of the cornering environment: validation, defaults and the per-episode draw.
+"""Options of the cornering environment: validation, defaults and the docs table.
 
 :class:`CornerConfig` is the one options table: each field carries an :class:`Option`
 (type, bounds, unit, doc) from which validation, the environments' signatures
@@ -6,9 +6,11 @@
 every option of :class:`~lsdiff_env.envs.corner.LSDiffCornerEnv`
 (the same names are the ``gym.make`` keyword arguments and the ``reset(options=...)`` keys).
 Randomized options accept a number (fixed) or a ``(low, high)`` pair (drawn uniformly at
-every reset from the environment's ``np_random``).  :func:`draw_scenario` does the drawing;
-single and vector environments share it, so a vector lane seeded like a single env draws
-the same episode.
+every reset from the environment's ``np_random``).
+:func:`lsdiff_env.scenario.draw.draw_scenario` does the drawing from a :class:`CornerConfig`
+(the scenario layer reads it through its :class:`~lsdiff_env.scenario.draw.ScenarioOptions`
+protocol); single and vector environments share it, so a vector lane seeded like a single
+env draws the same episode.
 """
 
 from __future__ import annotations
@@ -21,10 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from ..scenario.driver import DriverParams, grip_limit
-from ..scenario.track import CornerGeometry
+from ..scenario.driver import DriverParams
 from ..vehicle import VehicleParams, get_preset
-from ..vehicle.params import G_ACC
 from ..vehicle.presets import PRESETS
 from .doc_tables import markdown_table
 from .reward import DEFAULT_WEIGHTS
@@ -66,12 +66,6 @@ def _check_number(name: str, value: object, lo: float, hi: float, unit: str,
         raise ValueError(f"option {name} = {value!r} is invalid: expected a number with "
                          f"{bound}{' ' + unit if unit else ''}")
     return float(value)  # type: ignore[arg-type]
-
-
-def _draw(rng: np.random.Generator, value: Range) -> float:
-    if isinstance(value, tuple):
-        return float(rng.uniform(value[0], value[1]))
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -326,6 +320,16 @@ class CornerConfig:
         return self._driver
 
     @property
+    def driver_ranges(self) -> tuple[tuple[str, tuple[float, float]], ...]:
+        """The driver's ranged parameters, ``(name, (low, high))`` in name order."""
+        return self._driver_ranges
+
+    @property
+    def mix_configs(self) -> tuple[CornerConfig, ...]:
+        """The validated options of each ``mix`` entry (empty without a mix)."""
+        return self._mix
+
+    @property
     def weights(self) -> dict[str, float]:
         """The reward weights, one per term (the defaults with ``reward_weights`` applied)."""
         return dict(self._weights)
@@ -416,116 +420,3 @@ def config_from_kwargs(kwargs: Mapping[str, Any]) -> CornerConfig:
     if bad:
         raise ValueError(f"unknown option(s) {bad}: the options are {sorted(known)}")
     return CornerConfig(**dict(kwargs))
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One drawn episode: the corner, the road and the driver's targets."""
-
-    geometry: CornerGeometry
-    mu: float
-    aggressiveness: float
-    entry_speed: float
-    v_grip: float
-    mu_eff: float
-    v_apex: float
-    gear: int
-    driver: DriverParams
-    actuator_tau: float
-    actuator_rate: float
-    sensor_noise: float
-    patch: tuple[float, float, float]
-    config: CornerConfig
-    mix_index: int = -1
-
-    def summary(self) -> dict[str, float | str]:
-        """The drawn scenario in a few numbers (SI units: m, rad, m/s), for ``info`` and logs."""
-        g = self.geometry
-        return {"radius": g.radius, "turn_angle": g.turn_angle,
-                "direction": "left" if g.direction > 0 else "right", "mu": self.mu,
-                "aggressiveness": self.aggressiveness, "entry_speed": self.entry_speed,
-                "grip_speed": self.v_grip, "apex_speed_target": self.v_apex,
-                **({"second_radius": g.second_radius, "second_turn_angle": g.second_turn_angle,
-                    "link_length": g.link_length} if g.is_chicane else {}),
-                **({"patch_mu": self.patch[0], "patch_at": self.patch[1],
-                    "patch_length": self.patch[2]} if self.patch[0] < 1.0 else {}),
-                **({"mix_index": self.mix_index} if self.mix_index >= 0 else {})}
-
-
-def top_speed_estimate(params: VehicleParams) -> float:
-    """Road speed (m/s) at 90 % of the rev limit in top gear, wheels rolling."""
-    d = params.driveline
-    return 0.9 * d.rev_limit * d.tau(d.n_gears) * params.tyres.rear.radius
-
-
-def draw_scenario(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
-    """Draw one episode's scenario from ``rng``; with a ``mix``, first the entry
-    (uniformly), then that entry's scenario (:func:`_draw_one`)."""
-    if cfg._mix:
-        k = int(rng.integers(len(cfg._mix)))
-        return replace(_draw_one(rng, cfg._mix[k]), mix_index=k)
-    return _draw_one(rng, cfg)
-
-
-def _draw_one(rng: np.random.Generator, cfg: CornerConfig) -> Scenario:
-    """Draw one episode's scenario from ``rng`` (always in the same order: radius,
-    turn angle, direction, mu, aggressiveness, entry speed, track width, the driver's
-    ranged parameters in name order, actuator lag, actuator rate, sensor noise, the patch
-    (friction, start, length) and the second corner (radius, angle, link); a fixed option
-    draws nothing, and the patch and the second corner draw nothing when absent)."""
-    from ..vehicle.driveline import gear_for_speed
-
-    params = cfg.vehicle_params()
-    radius = _draw(rng, cfg.radius)
-    theta = _draw(rng, cfg.turn_angle)
-    if cfg.direction == "random":
-        direction = 1 if rng.random() < 0.5 else -1
-    else:
-        direction = 1 if cfg.direction == "left" else -1
-    mu = _draw(rng, cfg.mu)
-    aggr = _draw(rng, cfg.aggressiveness)
-    v_grip, mu_eff = grip_limit(params, mu, radius)
-    v_apex = aggr * v_grip
-    if cfg.entry_speed is None:
-        v_entry = _draw(rng, cfg.entry_speed_factor) * v_apex
-    else:
-        v_entry = _draw(rng, cfg.entry_speed)
-    v_entry = min(v_entry, top_speed_estimate(params))
-    if min(v_entry, v_apex) <= cfg.stall_speed:
-        raise ValueError(f"option stall_speed = {cfg.stall_speed} m/s is not below this "
-                         f"scenario's entry speed {v_entry:.3g} m/s and apex speed "
-                         f"{v_apex:.3g} m/s: every episode would end 'stalled'; lower "
-                         f"stall_speed or raise entry_speed / radius / mu")
-    width = _draw(rng, cfg.track_width)
-    # drawn after the corner so that fixed values here leave every earlier draw unchanged
-    drv = cfg.driver_params
-    if cfg._driver_ranges:
-        drv = replace(drv, **{k: _draw(rng, r) for k, r in cfg._driver_ranges})
-    dfl = params.differential
-    act_tau = dfl.actuator_tau if cfg.actuator_tau is None else _draw(rng, cfg.actuator_tau)
-    act_rate = (dfl.actuator_rate if cfg.actuator_rate is None
-                else _draw(rng, cfg.actuator_rate))
-    noise = _draw(rng, cfg.sensor_noise)
-    patch = (1.0, 0.0, 0.0)
-    if cfg.patch_mu != 1.0:
-        patch = (_draw(rng, cfg.patch_mu), _draw(rng, cfg.patch_at), _draw(rng, cfg.patch_length))
-    second = (0.0, 0.0, 0.0)
-    if cfg.second_radius is not None:
-        second = (_draw(rng, cfg.second_radius), _draw(rng, cfg.second_turn_angle),
-                  _draw(rng, cfg.link_length))
-    # entry straight: braking distance at a conservative deceleration plus 1.5 s of lead
-    a_brake = 0.7 * drv.brake_share * mu_eff * G_ACC
-    brake_dist = max(v_entry**2 - v_apex**2, 0.0) / (2.0 * a_brake)
-    entry_length = brake_dist + 1.5 * v_entry + 20.0
-    geom = CornerGeometry(radius=radius, turn_angle=theta, direction=direction,
-                          clothoid_share=cfg.clothoid_share, entry_length=entry_length,
-                          exit_distance=cfg.exit_distance, half_width=0.5 * width,
-                          second_radius=second[0], second_turn_angle=second[1],
-                          link_length=second[2])
-    if geom.is_chicane:  # the exit reward's speed scale is the final corner's grip limit
-        v_grip = grip_limit(params, mu, geom.second_radius)[0]
-    gear = gear_for_speed(params, v_entry, 0.7)
-    return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
-                    v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
-                    actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise,
-                    patch=patch, config=cfg)

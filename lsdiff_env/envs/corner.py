@@ -19,7 +19,7 @@ from ..vehicle.layout import (
 from . import scene
 from .batch import CornerBatch
 from .config import config_from_kwargs, options_doc, options_signature
-from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, TIMEOUT, observations_doc
+from .kernel import NOBS, OBS_BOUND, OBS_NAMES, OUTCOMES, observations_doc
 from .registration import episode_steps
 from .reward import TERM_NAMES, rewards_doc
 
@@ -143,8 +143,9 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     that becomes non-finite (a simulator bug) raises ``FloatingPointError`` naming the
     scenario; it is never passed off as an outcome.
     ``truncated`` by the environment itself after 30 s of simulated time at any
-    ``control_hz`` (:func:`lsdiff_env.envs.registration.episode_steps`; the last ``info``
-    then says ``outcome = "timeout"``); after either, ``step`` raises
+    ``control_hz`` (:func:`lsdiff_env.envs.registration.episode_steps`, decided in the
+    compiled step like every other end; the last ``info`` then says
+    ``outcome = "timeout"``); after either, ``step`` raises
     ``gymnasium.error.ResetNeeded`` until ``reset``.  The last step's ``info`` carries
     ``outcome``, ``exit_speed`` (m/s: at the exit line, interpolated between control
     steps; for any other outcome the speed when the episode ended), ``corner_time`` (s,
@@ -152,6 +153,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
     ``max_abs_beta`` (rad), ``yaw_rate_rms_error`` (rad/s, r - u kappa over the episode),
     ``clutch_heat`` (J, the clutch's slip energy over the episode) and ``mean_p`` (the
     applied clutch force over p_max, averaged over the episode's control steps).
+    Every step's ``info`` also has ``reward_terms`` (a dict of floats by term name) and
+    ``phase``, the driver's phase as an int, an index into
+    ``lsdiff_env.scenario.PHASES``: 0 braking, 1 end_of_braking, 2 mid_corner, 3 traction
+    (the vector env gives the same keys, one entry per lane).
     With a shorter ``TimeLimit`` wrapped around it (``gym.make(..., max_episode_steps=N)``)
     the environment cannot know the last step: call ``env.unwrapped.episode_info()`` on
     truncation for the same keys.
@@ -205,7 +210,6 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         self.physics_dt: float = self.config.physics_dt
         self._episode_cfg = self.config
         self._steps = 0
-        self._max_steps: int | None = None
         self._renderer: Any = None
         self._trace: deque[tuple[float, float]] = deque(maxlen=2000)
 
@@ -221,10 +225,10 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         by ``seed``); return the first observation and ``info`` (the scenario summary)."""
         super().reset(seed=seed)
         self._episode_cfg = self.config.with_options(options)
+        self._batch.max_steps[0] = _episode_limit(self.spec, self.config.control_hz)
         sc = self._batch.reset_lane(0, self.np_random, self._episode_cfg)
         self._steps = 0
         self._episode_over = False
-        self._max_steps = _episode_limit(self.spec, self.config.control_hz)
         self._trace.clear()
         if self._renderer is not None:
             self._renderer.close()
@@ -240,25 +244,24 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
         if getattr(self, "_episode_over", True):
             raise gym.error.ResetNeeded(self._reset_needed_message())
         b = self._batch
-        b.act[0] = check_action(action)[0]
+        # fast path: a float ndarray of shape (1,) holding a finite value (x - x is NaN for
+        # NaN and inf); anything else gets check_action's full check and its message
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+            x = action.item()
+            b.act[0] = x if x - x == 0.0 else check_action(action)[0]
+        else:
+            b.act[0] = check_action(action)[0]
         b.step([self.np_random] if b.noise_std[0] > 0.0 else None)
         self._steps += 1
-        out = int(b.outcome[0])
-        terminated = out != 0
-        truncated = False
+        term, trunc = b.episode_flags()
+        terminated, truncated = bool(term[0]), bool(trunc[0])
         info: dict[str, Any] = {
             "reward_terms": dict(zip(TERM_NAMES, b.terms[0].tolist(), strict=True)),
             "phase": b.phase(0),
         }
-        max_steps = self._max_steps
-        if terminated:
+        if terminated or truncated:
             info.update(b.final_info(0))
             self._episode_over = True
-        elif max_steps is not None and self._steps == max_steps:
-            b.outcome[0] = TIMEOUT
-            info.update(b.final_info(0))
-            b.outcome[0] = 0
-            self._episode_over = truncated = True
         if self.render_mode is not None:
             st = b.vehicle.S[0]
             self._trace.append((st[S_X], st[S_Y]))

@@ -147,14 +147,15 @@ RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(len(OUTCOME
 # --- env parameter row E (the constant of "x_y" is ``E_X_Y``) ------------------------------
 #: reward weights (one per term, in :data:`TERM_NAMES` order), then the limits: sideslip
 #: where the sideslip term starts, sideslip and heading error that end an episode as a spin
-#: (rad), stall speed (m/s), half the car's width (m), control period (s) and the driver's
-#: period in physics steps
+#: (rad), stall speed (m/s), half the car's width (m), control period (s), the driver's
+#: period in physics steps and the episode's time limit in control steps (the one place the
+#: limit is decided: a lane still running after that many steps ends as ``TIMEOUT``)
 E_NAMES = tuple(f"w_{name}" for name in TERM_NAMES) + (
     "sideslip_threshold", "spin_sideslip", "spin_heading", "stall_speed", "half_car_width",
-    "control_dt", "driver_steps")
+    "control_dt", "driver_steps", "max_steps")
 (E_W_PROGRESS, E_W_SPEED, E_W_YAW_RATE, E_W_SIDESLIP, E_W_CLUTCH_SLIP, E_W_ACTION_RATE,
  E_W_FAILURE, E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED,
- E_HALF_CAR_WIDTH, E_CONTROL_DT, E_DRIVER_STEPS) = range(len(E_NAMES))
+ E_HALF_CAR_WIDTH, E_CONTROL_DT, E_DRIVER_STEPS, E_MAX_STEPS) = range(len(E_NAMES))
 NE = len(E_NAMES)
 #: E column of each reward term's weight, by term name
 WEIGHT_COLUMNS: dict[str, int] = {name: E_NAMES.index(f"w_{name}") for name in TERM_NAMES}
@@ -304,6 +305,8 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         out = OFF_TRACK
     elif u < e[E_STALL_SPEED]:
         out = STALLED
+    elif a_[A_CONTROL_STEPS] >= e[E_MAX_STEPS]:  # the time limit: truncation, no failure
+        out = TIMEOUT
     if SPIN <= out <= STALLED:
         tm[TERM_FAILURE] = -e[E_W_FAILURE]
         tm[TERM_SPEED] = -speed_scale * a_[A_SPEED]  # a failure earns no speed (score 0)

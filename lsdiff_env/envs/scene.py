@@ -64,7 +64,7 @@ def frame(batch: CornerBatch, lane: int, trace: Iterable[tuple[float, float]]) -
         "gear": str(int(vb.gear[lane])), "p": f"{pact / 1000:5.2f} kN",
         "|Tf|/Tf_max": f"{tf_ratio:4.2f}", "diff": mode.name,
         "throttle/brake": f"{c[C_THROTTLE]:4.2f} / {batch.D[lane, D_PEDAL]:4.2f}",
-        "steer": f"{math.degrees(c[C_STEER]):5.1f} deg", "phase": batch.phase(lane),
+        "steer": f"{math.degrees(c[C_STEER]):5.1f} deg", "phase": batch.phase_name(lane),
     }
     return {"x": st[S_X], "y": st[S_Y], "psi": st[S_PSI], "wheel_slip": slips.tolist(),
             "steer": c[C_STEER], "trace": np.array(list(trace), dtype=float).reshape(-1, 2),

@@ -24,13 +24,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..scenario.driver import D_PHASE
 from ..vehicle.layout import S_X, S_Y
 from . import scene
 from .batch import FINAL_INFO_KEYS, CornerBatch
 from .config import config_from_kwargs, options_signature
 from .corner import action_space, check_action, observation_space
-from .kernel import OBS_NAMES, TIMEOUT
+from .kernel import OBS_NAMES
 from .registration import episode_steps
 from .reward import TERM_NAMES
 
@@ -51,10 +50,14 @@ class LSDiffCornerVectorEnv(VectorEnv):
 
     Notes
     -----
-    ``info`` of :meth:`step` holds ``reward_terms`` (a dict of (N,) arrays) and
-    ``phase`` (N,) driver phase indices, each with a ``_key`` mask of the lanes that were
-    stepped; lanes whose episode ended carry the final keys
-    (:data:`~lsdiff_env.envs.batch.FINAL_INFO_KEYS`) with their ``_key`` masks.
+    ``info`` of :meth:`step` holds the single env's keys, one entry per lane:
+    ``reward_terms`` (a dict of (N,) float arrays) and ``phase`` ((N,) int64, the driver's
+    phase: an index into ``lsdiff_env.scenario.PHASES``, 0 braking, 1 end_of_braking,
+    2 mid_corner, 3 traction), each with a ``_key`` mask of the lanes that were stepped;
+    lanes whose episode ended carry the final keys
+    (:data:`~lsdiff_env.envs.batch.FINAL_INFO_KEYS`) with their ``_key`` masks.  The time
+    limit is decided by the compiled step (as in the single env): a lane is truncated at
+    ``max_episode_steps`` only if it did not terminate on that step.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50,
@@ -97,6 +100,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
         self.dt: float = 1.0 / self.config.control_hz
         self.physics_dt: float = self.config.physics_dt
         self._batch = CornerBatch(self.num_envs, self.config)
+        self._batch.max_steps[:] = self.max_episode_steps
         self._rngs: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
@@ -125,7 +129,8 @@ class LSDiffCornerVectorEnv(VectorEnv):
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset lanes (all, or ``options["reset_mask"]``); ``seed`` an int (lane i gets
-        ``seed + i``) or one seed per lane."""
+        ``seed + i``) or one seed per lane.  ``info["scenario"]`` holds the single env's
+        scenario summary of each lane reset (an object array, mask ``_scenario``)."""
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
@@ -157,7 +162,13 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._reset_lane(int(i))
         self._reset_once = True
         self._autoreset[lanes] = False
-        return self._batch.obs.copy(), {}
+        # the single env's reset info, one entry per lane (the lanes reset here)
+        scenarios = np.empty(n, dtype=object)
+        for i in lanes:
+            scenarios[i] = self._batch.scenarios[i].summary()
+        reset_mask = np.zeros(n, dtype=bool)
+        reset_mask[lanes] = True
+        return self._batch.obs.copy(), {"scenario": scenarios, "_scenario": reset_mask}
 
     def _reset_lane(self, i: int, autoreset: bool = False) -> None:
         if autoreset:
@@ -187,19 +198,20 @@ class LSDiffCornerVectorEnv(VectorEnv):
                                      strict=True):
                 trace.append((x, y))
         rewards = np.where(restarting, 0.0, b.rew)
-        terminated = (b.outcome != 0) & ~restarting
-        # as gymnasium's TimeLimit: truncated at the limit even if also terminated
-        truncated = (self._steps >= self.max_episode_steps) & ~restarting
         stepped = ~restarting
+        terminated, truncated = b.episode_flags()
+        terminated &= stepped
+        truncated &= stepped
         info: dict[str, Any] = {
             "reward_terms": {k: np.where(stepped, b.terms[:, j], 0.0)
                              for j, k in enumerate(TERM_NAMES)},
             "_reward_terms": stepped,
-            "phase": b.D[:, D_PHASE].astype(np.int64), "_phase": stepped,
+            "phase": np.array([b.phase(i) for i in range(n)], dtype=np.int64),
+            "_phase": stepped,
         }
         done = terminated | truncated
         if done.any():
-            final = self._final_info(done, truncated & ~terminated)
+            final = self._final_info(done)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
                 final_obs = np.empty(n, dtype=object)
                 for i in np.flatnonzero(done):
@@ -214,16 +226,14 @@ class LSDiffCornerVectorEnv(VectorEnv):
             self._autoreset = done
         return b.obs.copy(), rewards, terminated, truncated, info
 
-    def _final_info(self, done: np.ndarray, timed_out: np.ndarray) -> dict[str, Any]:
-        """Final keys of the lanes ``done``; ``timed_out`` lanes end as "timeout"."""
+    def _final_info(self, done: np.ndarray) -> dict[str, Any]:
+        """Final keys of the lanes ``done``."""
         b = self._batch
         n = self.num_envs
         out: dict[str, Any] = {"outcome": np.full(n, "", dtype=object)}
         for k in FINAL_INFO_KEYS[1:]:
             out[k] = np.zeros(n)
         for i in np.flatnonzero(done):
-            if timed_out[i]:
-                b.outcome[i] = TIMEOUT
             fi = b.final_info(int(i))
             for k in FINAL_INFO_KEYS:
                 out[k][i] = fi[k]

@@ -70,14 +70,9 @@ from ..vehicle.layout import (
     C_MB12,
     C_MB21,
     C_MB22,
-    C_MU11,
-    C_MU12,
-    C_MU21,
-    C_MU22,
     C_STEER,
     C_THROTTLE,
     P_A1,
-    P_A2,
     P_BAL,
     P_BFRONT,
     P_BMAX,
@@ -91,8 +86,6 @@ from ..vehicle.layout import (
     P_R1,
     P_R2,
     P_REVLIM,
-    P_T1,
-    P_T2,
     S_PSI,
     S_R,
     S_U,
@@ -103,6 +96,7 @@ from ..vehicle.layout import (
     S_Y,
 )
 from ..vehicle.params import G_ACC, Range, VehicleParams, check_in_range
+from .road import road_friction
 from .track import DS, TR_KAPPA, TR_V_REF, TR_X, TR_Y, path_frame, sample
 
 PHASES = ("braking", "end_of_braking", "mid_corner", "traction")
@@ -445,31 +439,9 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     C[C_MB21] = rear
     C[C_MB22] = rear
 
-    # --- road friction per wheel: split friction on the inner half of the road after the apex
-    mu = Q[Q_MU]
-    mu11 = mu12 = mu21 = mu22 = mu
-    if Q[Q_SPLIT_MU] < 1.0 and s > Q[Q_S_APEX]:
-        ce, se = math.cos(e_psi), math.sin(e_psi)
-        t1, t2, a1, a2 = P[P_T1], P[P_T2], P[P_A1], P[P_A2]
-        low = mu * Q[Q_SPLIT_MU]
-        if dirn * (e_y + 0.5 * t1 * ce + a1 * se) > 0.0:
-            mu11 = low
-        if dirn * (e_y - 0.5 * t1 * ce + a1 * se) > 0.0:
-            mu12 = low
-        if dirn * (e_y + 0.5 * t2 * ce - a2 * se) > 0.0:
-            mu21 = low
-        if dirn * (e_y - 0.5 * t2 * ce - a2 * se) > 0.0:
-            mu22 = low
-    # --- a low-friction patch across the road between two stations (not in the driver's plan)
-    patch = Q[Q_PATCH_MU]
-    if patch < 1.0:
-        if Q[Q_PATCH_START] <= s + P[P_A1] <= Q[Q_PATCH_END]:
-            mu11 *= patch
-            mu12 *= patch
-        if Q[Q_PATCH_START] <= s - P[P_A2] <= Q[Q_PATCH_END]:
-            mu21 *= patch
-            mu22 *= patch
-    C[C_MU11], C[C_MU12], C[C_MU21], C[C_MU22] = mu11, mu12, mu21, mu22
+    # --- the road's friction under each wheel (the scenario's, not the driver's plan)
+    road_friction(P, C, dirn, Q[Q_MU], Q[Q_SPLIT_MU], Q[Q_S_APEX], Q[Q_PATCH_MU],
+                  Q[Q_PATCH_START], Q[Q_PATCH_END], s, e_y, e_psi)
 
     # --- gears on engine speed, with a minimum time in gear
     D[D_TIME_IN_GEAR] += ddt

@@ -67,12 +67,16 @@ def gear_for_speed(params: VehicleParams, speed: float, rev_share: float = 0.7) 
     return d.n_gears
 
 
+_PLAIN_FLOATS = frozenset({float, np.float64})
+
+
 def automatic_gear(params: VehicleParams, gear: int, we: float, up_share: float = 0.95,
                    down_share: float = 0.45) -> int:
     """Gear after a simple automatic shift rule: up above ``up_share`` of the rev limit,
     down when the engine would stay below ``up_share`` after the downshift and is now under
     ``down_share`` of it.  ``we`` is the engine speed in rad/s."""
-    check_number("automatic_gear", "we", we, "rad/s")
+    if type(we) not in _PLAIN_FLOATS or we - we != 0.0:  # else: a finite float, no more to check
+        check_number("automatic_gear", "we", we, "rad/s")
     d = params.driveline
     if we > up_share * d.rev_limit and gear < d.n_gears:
         return gear + 1

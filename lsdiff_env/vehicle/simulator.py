@@ -143,14 +143,51 @@ SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
 MAX_TELEMETRY_BYTES = 2**30  # 1 GiB of telemetry rows: about 30 min at dt = 1 ms
 
 
-def _check_inputs(inp: object, t: float, params: VehicleParams) -> None:
-    """Check one :class:`Inputs` returned by ``inputs(t)``; errors name t, field and value."""
+# Number types the per-interval fast path of :func:`_check_inputs` takes with plain float
+# comparisons (bool, a subclass of int, is not among them: it goes to the full check).
+_FAST_NUMBERS = frozenset({float, int, np.float64, np.float32})
+_FAST_SEQUENCES = frozenset({tuple, list})
+# Bounds of the (closed) ranges above as plain floats for the fast path; p < inf keeps p
+# finite, the other bounds are finite (tests/test_guard_fast_path.py holds them to the ranges).
+_STEER_LO, _STEER_HI = STEER_RANGE.lo, STEER_RANGE.hi
+_THROTTLE_LO, _THROTTLE_HI = THROTTLE_RANGE.lo, THROTTLE_RANGE.hi
+_P_LO, _P_HI = CLUTCH_RANGE.lo, CLUTCH_RANGE.hi
+
+
+def _inputs_ok(inp: object, brake_max: float, n_gears: int) -> bool:
+    """True when ``inp`` is plainly a valid :class:`Inputs` (the common case, checked with
+    type tests and float comparisons only); False sends it to :func:`_check_inputs`'s full
+    check, which accepts or refuses it with its message.  NaN fails every comparison and
+    inf the finite bounds, so both go to the full check."""
+    if type(inp) is not Inputs:
+        return False
+    steer, throttle, brake, p, gear = inp
+    fast = _FAST_NUMBERS
+    if not (type(steer) in fast and _STEER_LO <= steer <= _STEER_HI
+            and type(throttle) in fast and _THROTTLE_LO <= throttle <= _THROTTLE_HI
+            and type(p) in fast and _P_LO <= p <= _P_HI and p < math.inf):
+        return False
+    if type(brake) not in _FAST_SEQUENCES or len(brake) != 4:
+        return False
+    for b in brake:
+        if not (type(b) in fast and 0.0 <= b <= brake_max):
+            return False
+    return gear is None or (type(gear) is int and 1 <= gear <= n_gears)
+
+
+def _check_inputs(inp: object, t: float, params: VehicleParams,
+                  brake_range: Range | None = None) -> None:
+    """Check one :class:`Inputs` returned by ``inputs(t)``; errors name t, field and value.
+
+    ``brake_range``: :func:`_brake_range` of ``params`` (built once per :func:`simulate`
+    call; made here when not given)."""
+    if brake_range is None:
+        brake_range = _brake_range(params)
+    if _inputs_ok(inp, brake_range.hi, params.driveline.n_gears):
+        return
     if not isinstance(inp, Inputs):
         raise ValueError(f"inputs(t) at t = {t:.3f} s returned {inp!r}: expected an "
                          "Inputs(steer=..., throttle=..., brake=..., p=..., gear=...)")
-    brake_range = Range(0.0, params.brakes.max_torque, "N m",
-                        "brake torque of one wheel, at most the car's full-pedal total "
-                        "brakes.max_torque")
     try:
         check_in_range("Inputs", "steer", inp.steer, STEER_RANGE)
         check_in_range("Inputs", "throttle", inp.throttle, THROTTLE_RANGE)
@@ -168,6 +205,13 @@ def _check_inputs(inp: object, t: float, params: VehicleParams) -> None:
                              f"integer 1..{n}")
     except ValueError as exc:
         raise ValueError(f"inputs(t) at t = {t:.3f} s: {exc}") from None
+
+
+def _brake_range(params: VehicleParams) -> Range:
+    """The range of one wheel's brake torque in :class:`Inputs`."""
+    return Range(0.0, params.brakes.max_torque, "N m",
+                 "brake torque of one wheel, at most the car's full-pedal total "
+                 "brakes.max_torque")
 
 
 def _check_options(params: VehicleParams, t_end: float, dt: float, control_dt: float,
@@ -253,10 +297,11 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
     n_steps = math.ceil(t_end / dt - 1e-9)  # the last control interval may be cut short
     n_ctrl = math.ceil(n_steps / n_sub)
     rows = np.zeros((1, n_steps, NT))
+    brake_range = _brake_range(params)  # the same for every interval of this call
     for j in range(n_ctrl):
         t = j * control_dt
         inp = inputs(t)
-        _check_inputs(inp, t, params)
+        _check_inputs(inp, t, params, brake_range)
         if inp.gear is not None:
             car.gear[0] = inp.gear
         elif auto_shift and j > 0:
