@@ -6,6 +6,8 @@
     python train.py --algo sac --out runs/sac      # hyperparameters: agents/hyperparams/sac.yml
     python train.py --resume runs/ppo              # after a crash, a kill or Ctrl-C
     python train.py --publish runs/ppo             # ship it in agents/pretrained/
+    python train.py --sweep agents/hyperparams/ppo_sweep.yml --samples 16 --out runs/sweep
+                                                   # Ray Tune sweep (agents/sweep.py)
 
 See ``python train.py --help`` and the docstring of :mod:`agents.training`.
 """
@@ -114,16 +116,93 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--publish-best", action="store_true",
                    help="with --publish: ship DIR/best (best evaluation) instead of the final "
                         "model")
+    sweep = p.add_argument_group(
+        "sweeps", "a Ray Tune hyperparameter sweep instead of one run (agents/sweep.py; needs "
+                  "the tune extra): trials of train.py runs, ASHA on the evaluation score, "
+                  "failed trials resumed from their checkpoints, the best trial copied to "
+                  "DIR/best_trial")
+    sweep.add_argument("--sweep", type=Path, metavar="FILE",
+                       help="the sweep file (YAML: the run, and the search space by rl-zoo3 "
+                            "names; example: agents/hyperparams/ppo_sweep.yml); with --out "
+                            "DIR, or --resume DIR to continue a stopped sweep. --timesteps, "
+                            "--eval-freq, --eval-episodes, --n-eval-envs and "
+                            "--checkpoint-freq override the file's; the other run flags go "
+                            "in the file")
+    sweep.add_argument("--samples", type=int, default=8, metavar="N",
+                       help="with --sweep: trials sampled from the search space (default: "
+                            "%(default)s)")
+    sweep.add_argument("--address", metavar="ADDR",
+                       help="with --sweep: the Ray cluster (HOST:PORT of the head node, "
+                            "ray://HOST:10001, auto; default: RAY_ADDRESS, else a local Ray "
+                            "started for the sweep)")
     return p
+
+
+#: train.py's flags that a sweep takes from its file instead (the file's key)
+_SWEEP_FILE_KEYS = {"algo": ("--algo", "algo"), "env": ("--env", "env_id"),
+                    "envs": ("--envs", "envs"), "residual": ("--residual", "residual"),
+                    "config": ("--config", "config"), "hyperparam": ("-H", "hyperparams"),
+                    "n_envs": ("--n-envs", "hyperparams: {n_envs: N}"),
+                    "seed": ("--seed", "seed"), "device": ("--device", "-"),
+                    "torch_threads": ("--torch-threads", "cpus_per_trial"),
+                    "env_threads": ("--env-threads", "cpus_per_trial"),
+                    "publish": ("--publish", "-")}
+
+
+def run_sweep_cli(args: argparse.Namespace, parser: argparse.ArgumentParser,
+                  argv: list[str]) -> int:
+    """``--sweep FILE``: run (or ``--resume``) a Ray Tune sweep; print its trials."""
+    given = [flag for key, (flag, _) in _SWEEP_FILE_KEYS.items()
+             if getattr(args, key) != parser.get_default(key)]
+    if given:
+        keys = ", ".join(_SWEEP_FILE_KEYS[k][1] for k, (f, _) in _SWEEP_FILE_KEYS.items()
+                         if f in given and _SWEEP_FILE_KEYS[k][1] != "-")
+        raise ValueError(f"{', '.join(given)} with --sweep: a sweep takes its run from the "
+                         f"sweep file{' (' + keys + ')' if keys else ''}")
+    if (args.out is None) == (args.resume is None):
+        raise ValueError("--sweep needs --out DIR (a new sweep) or --resume DIR (continue "
+                         "one), not both")
+    from agents.sweep import load_sweep, run_sweep, trial_table
+
+    spec = load_sweep(args.sweep, timesteps=args.timesteps, eval_freq=args.eval_freq,
+                      eval_episodes=args.eval_episodes, n_eval_envs=args.n_eval_envs,
+                      checkpoint_freq=args.checkpoint_freq,
+                      tensorboard=False if args.no_tensorboard else None)
+    result = run_sweep(spec, args.samples, args.out or args.resume, address=args.address,
+                       resume=args.resume is not None, verbose=max(1, args.verbose),
+                       command=["python", "train.py", *argv])
+    print(trial_table(result.trials))
+    print(f"best trial {result.best['trial_id']} (score {result.best['mean_score']:.3f}): "
+          f"{result.best_trial}; all trials: {result.out / 'sweep.json'}")
+    if result.interrupted:
+        print(f"\ninterrupted: the trials are saved; continue with python train.py --sweep "
+              f"{args.sweep} --resume {result.out}", file=sys.stderr)
+        return 130
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (130 after Ctrl-C, with the model saved)."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from agents.training import TrainConfig, publish, train
 
+    if args.sweep is None and (args.address is not None
+                               or args.samples != parser.get_default("samples")):
+        parser.error("--samples and --address are for --sweep")
     try:
+        if args.sweep is not None:
+            from agents.sweep import SweepError
+
+            try:
+                return run_sweep_cli(args, parser, sys.argv[1:] if argv is None else argv)
+            except ImportError as exc:  # no Ray Tune: the message names the extra
+                print(f"train.py: error: {exc}", file=sys.stderr)
+                return 2
+            except SweepError as exc:  # no trial gave a result
+                print(f"train.py: sweep failed: {exc}", file=sys.stderr)
+                return 1
         if args.publish is not None:
             dest = publish(args.publish, best=args.publish_best)
             print(f"published {args.publish} into {dest}")

@@ -69,6 +69,7 @@ import logging
 import os
 import platform
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -160,6 +161,12 @@ class TrainConfig:
     tensorboard : write TensorBoard logs to ``out/tb``.
     verbose : stable-baselines3 verbosity (0, 1, 2).
     command : the command line to record (``train.py`` passes ``sys.argv``).
+    on_evaluation : called after every evaluation as ``on_evaluation(row, run_dir)``, with
+        the row just appended to ``evaluations.jsonl``, once a checkpoint at that step is
+        on disk (so ``run_dir`` is then a run that ``resume`` continues from that step):
+        the hook of a Ray Tune trial (:mod:`agents.sweep`), which reports the row and a
+        copy of the run directory; ``None`` (``train.py``): nothing more. Not recorded, not
+        kept on resume.
     """
 
     out: Path | None = None
@@ -184,6 +191,8 @@ class TrainConfig:
     tensorboard: bool = True
     verbose: int = 0
     command: list[str] | None = None
+    on_evaluation: Callable[[dict[str, Any], Path], None] | None = dataclasses.field(
+        default=None, compare=False, repr=False)
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming a bad field and its allowed range."""
@@ -317,9 +326,13 @@ class ScoredEvalCallback(EvalCallback):
 
     def __init__(self, eval_env: VecNormalize, log_file: Path, eval_seed: int,
                  best_dir: Path, train_stats: VecNormalize, clock: _WallClock,
-                 base: str | None = None, **kwargs: Any) -> None:
+                 base: str | None = None,
+                 on_evaluation: Callable[[dict[str, Any]], None] | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(eval_env, **kwargs)
         self.clock, self.base = clock, base
+        self.on_evaluation = on_evaluation
+        self._pending: dict[str, Any] | None = None  # an off-policy model's, see _on_step
         self.log_file, self.eval_seed = log_file, eval_seed
         self.best_dir, self.train_stats = best_dir, train_stats
         self.best_key = (-np.inf, -np.inf)  # (mean score, mean return)
@@ -358,7 +371,19 @@ class ScoredEvalCallback(EvalCallback):
                         "same %d seeded episodes at every evaluation, from seed %d)",
                         row["timesteps"], row["mean_reward"], row["mean_score"],
                         100 * row["success_rate"], row["episodes"], self.eval_seed)
+            if self.on_evaluation is not None:
+                # an off-policy model stores this step's transitions after on_step: its hook
+                # (which checkpoints) waits for the end of the rollout, as checkpoints do
+                if isinstance(self.model, OffPolicyAlgorithm):
+                    self._pending = row
+                else:
+                    self.on_evaluation(row)
         return keep_going
+
+    def _on_rollout_end(self) -> None:
+        if self._pending is not None and self.on_evaluation is not None:
+            row, self._pending = self._pending, None
+            self.on_evaluation(row)
 
 
 class _WallClock:
@@ -542,12 +567,25 @@ def train(config: TrainConfig) -> Path:
     callbacks: list[BaseCallback] = [
         CheckpointEveryCallback(run_dir, settings["checkpoint_freq"], train_env, clock,
                                 residual)]
+    on_evaluation = None
+    if config.on_evaluation is not None:
+        hook = config.on_evaluation
+
+        def on_evaluation(row: dict[str, Any]) -> None:
+            # a checkpoint at the evaluated step first (unless the checkpoint callback, which
+            # runs before the evaluation, has just written it): the hook sees a resumable run
+            latest = read_json(run_dir / CHECKPOINTS / LATEST)
+            if latest.get("num_timesteps") != int(model.num_timesteps):
+                save_checkpoint(run_dir, model, train_env, clock(), residual)
+            hook(row, run_dir)
+
     if settings["eval_freq"] > 0:
         best_dir = run_dir / "best"
         best_dir.mkdir(exist_ok=True)
         evaluate = ScoredEvalCallback(
             eval_env, run_dir / EVALUATIONS_FILE, PPO_EVAL_SEED_BASE, best_dir, train_env,
-            clock, residual, n_eval_episodes=settings["eval_episodes"],
+            clock, residual, on_evaluation=on_evaluation,
+            n_eval_episodes=settings["eval_episodes"],
             eval_freq=max(1, settings["eval_freq"] // lanes), deterministic=True,
             verbose=config.verbose)
         # a resumed run keeps its best model unless it beats it
