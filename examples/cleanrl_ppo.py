@@ -29,11 +29,9 @@ from __future__ import annotations
 
 import argparse
 import copy
-import inspect
 import random
 import sys
 import time
-import warnings
 from collections import deque
 from pathlib import Path
 
@@ -46,8 +44,7 @@ from gymnasium.vector import AutoresetMode
 from torch.distributions.normal import Normal
 
 import lsdiff_env  # noqa: F401 - registers the LSDiff ids
-
-EXPORT_SUFFIXES = (".pt", ".onnx")
+from agents.export import export_path, export_policy
 
 
 def _bool(text: str) -> bool:
@@ -57,14 +54,6 @@ def _bool(text: str) -> bool:
     if value in ("0", "false", "no", "n", "off"):
         return False
     raise argparse.ArgumentTypeError(f"expected a boolean (true/false), got {text!r}")
-
-
-def _export_path(text: str) -> Path:
-    path = Path(text)
-    if path.suffix not in EXPORT_SUFFIXES:
-        raise argparse.ArgumentTypeError(f"--export {text}: the suffix picks the format, "
-                                         f"expected .pt (TorchScript) or .onnx")
-    return path
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -117,7 +106,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="clip normalised observations to +-this")
     parser.add_argument("--log-every", type=int, default=5,
                         help="print a progress line every this many updates")
-    parser.add_argument("--export", type=_export_path, action="append", default=[],
+    parser.add_argument("--export", type=export_path, action="append", default=[],
                         metavar="PATH",
                         help="write the deterministic policy (raw observations in, action "
                              "out) to PATH: .pt for TorchScript, .onnx for ONNX; repeat it "
@@ -205,34 +194,6 @@ class ExportedPolicy(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         x = torch.clamp((obs - self.obs_mean) / self.obs_std, -self.obs_clip, self.obs_clip)
         return torch.clamp(self.actor_mean(x), -1.0, 1.0)
-
-
-def export_policy(policy: ExportedPolicy, path: Path, n_obs: int) -> None:
-    """Write ``policy`` as TorchScript (``.pt``) or ONNX (``.onnx``), by ``path``'s suffix."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix == ".pt":
-        with warnings.catch_warnings():  # torch 2.13 deprecates TorchScript
-            warnings.simplefilter("ignore", DeprecationWarning)
-            torch.jit.script(policy).save(str(path))
-        return
-    dummy = torch.zeros(2, n_obs)
-    kwargs: dict = {"input_names": ["obs"], "output_names": ["action"]}
-    try:  # the torch.export-based exporter (torch >= 2.5) needs onnxscript
-        import onnxscript  # noqa: F401
-
-        dynamo = "dynamo" in inspect.signature(torch.onnx.export).parameters
-    except ImportError:
-        dynamo = False
-    if dynamo:
-        kwargs.update(dynamo=True, verbose=False,
-                      dynamic_shapes={"obs": {0: torch.export.Dim("batch")}})
-    else:  # the TorchScript-based exporter: deprecated in torch 2.9, needs only onnx
-        kwargs.update(dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}})
-        if "dynamo" in inspect.signature(torch.onnx.export).parameters:
-            kwargs["dynamo"] = False
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        torch.onnx.export(policy, (dummy,), str(path), **kwargs)
 
 
 def main(argv: list[str] | None = None) -> int:

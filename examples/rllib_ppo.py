@@ -28,19 +28,18 @@ runs unchanged on it (``ci/rllib.sh`` builds that environment and runs
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import os
 import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from agents.export import export_path, export_policy
+
 DEFAULT_ENV = "LSDiffCorner-v0"
-EXPORT_SUFFIXES = (".pt", ".onnx")
 
 
 def make_env(env_config: Any) -> Any:
@@ -67,14 +66,6 @@ def register(env_id: str) -> str:
     return name
 
 
-def _export_path(text: str) -> Path:
-    path = Path(text)
-    if path.suffix not in EXPORT_SUFFIXES:
-        raise argparse.ArgumentTypeError(f"--export {text}: the suffix picks the format, "
-                                         f"expected .pt (TorchScript) or .onnx")
-    return path
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -97,7 +88,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="CPUs of the local Ray started for the run (default: every core)")
     p.add_argument("--address", default=None,
                    help="a running Ray cluster (HOST:PORT, auto; default: a local Ray)")
-    p.add_argument("--export", type=_export_path, action="append", default=[],
+    p.add_argument("--export", type=export_path, action="append", default=[],
                    metavar="PATH", help="write the deterministic policy (raw observations "
                    "in, action out): .pt TorchScript, .onnx ONNX; repeatable")
     p.add_argument("--save", type=Path, default=None, metavar="DIR",
@@ -200,32 +191,6 @@ def exported_policy(algo: Any) -> Any:
     return Policy().eval()
 
 
-def export(policy: Any, path: Path, n_obs: int) -> None:
-    """``policy`` as TorchScript (traced, ``.pt``) or ONNX (``.onnx``), by the suffix."""
-    import torch
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    dummy = torch.zeros(4, n_obs)
-    if path.suffix == ".pt":
-        with warnings.catch_warnings(), torch.no_grad():
-            warnings.simplefilter("ignore")  # torch 2.13 deprecates TorchScript
-            traced = torch.jit.trace(policy, dummy, check_trace=False)
-            traced.save(str(path))
-        return
-    try:
-        import onnx  # noqa: F401
-    except ImportError as err:
-        raise SystemExit(f"--export {path}: ONNX needs the onnx package ({err}): "
-                         f"pip install onnx, or export .pt (TorchScript)") from err
-    kwargs: dict[str, Any] = {"input_names": ["obs"], "output_names": ["action"],
-                              "dynamic_axes": {"obs": {0: "batch"}, "action": {0: "batch"}}}
-    if "dynamo" in inspect.signature(torch.onnx.export).parameters:
-        kwargs["dynamo"] = False  # the TorchScript-based exporter: needs only onnx
-    with warnings.catch_warnings(), torch.no_grad():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(policy, (dummy,), str(path), **kwargs)
-
-
 def check_export(algo: Any, path: Path, env_id: str, n: int = 256) -> dict[str, Any]:
     """Run the exported file and the RLModule (after the filter, as RLlib does) on ``n``
     observations of a rollout; return the largest difference of their actions."""
@@ -326,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.export:
             policy = exported_policy(algo)
             for path in args.export:
-                export(policy, path, n_obs)
+                export_policy(policy, path, n_obs)
                 check = check_export(algo, path, args.env_id)
                 checks.append(check)
                 print(f"exported the deterministic policy to {path}: (n, {n_obs}) float32 "
