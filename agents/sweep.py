@@ -126,13 +126,9 @@ class SweepError(RuntimeError):
 
 def import_tune() -> Any:
     """The ``ray.tune`` module, or an ImportError that names the extra to install."""
-    try:
-        import ray  # noqa: F401
-        from ray import tune
-    except ImportError as err:
-        raise ImportError(f"train.py --sweep needs Ray Tune, which is not installed ({err}): "
-                          f"{TUNE_EXTRA}") from err
-    return tune
+    from .bench.executors import import_optional
+
+    return import_optional("ray.tune", "train.py --sweep (Ray Tune)", TUNE_EXTRA)
 
 
 # ---------------------------------------------------------------- the sweep file
@@ -523,24 +519,12 @@ class SweepResult:
     interrupted: bool = False
 
 
-def _env_vars(k: int, started_here: bool) -> dict[str, str]:
-    from .bench.executors import _package_root
-
-    env = {"NUMBA_NUM_THREADS": str(k), "LSDIFF_NUM_THREADS": str(k),
-           "OMP_NUM_THREADS": str(k)}
-    root = _package_root()
-    if root is not None and started_here:
-        env["PYTHONPATH"] = f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}".rstrip(
-            os.pathsep)
-    return env
-
-
 def _connect(address: str | None, k: int, init_kwargs: Mapping[str, Any]) -> bool:
     """``ray.init`` unless Ray is initialised; True if this call connected (and so shuts
     it down after)."""
     import ray
 
-    from .bench.executors import ClusterUnreachableError, probe_address
+    from .bench.executors import ClusterUnreachableError, probe_address, worker_env_vars
 
     if ray.is_initialized():
         return False
@@ -548,7 +532,7 @@ def _connect(address: str | None, k: int, init_kwargs: Mapping[str, Any]) -> boo
     if address not in ("local", "auto"):
         probe_address(address)
     kwargs = {"include_dashboard": False, "log_to_driver": True, **init_kwargs}
-    kwargs.setdefault("runtime_env", {"env_vars": _env_vars(k, address == "local")})
+    kwargs.setdefault("runtime_env", {"env_vars": worker_env_vars(k, address == "local")})
     try:
         ray.init(address=address, **kwargs)
     except Exception as err:  # whatever ray.init raises: name the address

@@ -50,6 +50,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from importlib import import_module
 from pathlib import Path
 from typing import Any
 
@@ -84,14 +85,32 @@ class ClusterUnreachableError(ExecutorError):
     """Nothing answers at the Ray address."""
 
 
+def import_optional(module: str, purpose: str, extra: str) -> Any:
+    """``module`` (``"ray"``, ``"ray.tune"``), or an ImportError that says what needs it
+    (``purpose``) and how to install it (``extra``)."""
+    try:
+        import_module(module.partition(".")[0])  # the package first: a cached submodule
+        return import_module(module)              # says nothing of it
+    except ImportError as err:
+        raise ImportError(f"{purpose} needs {module}, which is not installed ({err}): "
+                          f"{extra}") from err
+
+
 def import_ray() -> Any:
     """The ``ray`` module, or an ImportError that names the extra to install."""
-    try:
-        import ray
-    except ImportError as err:
-        raise ImportError(f"--executor ray (executor='ray') needs Ray, which is not "
-                          f"installed ({err}): {RAY_EXTRA}") from err
-    return ray
+    return import_optional("ray", "--executor ray (executor='ray')", RAY_EXTRA)
+
+
+def worker_env_vars(k: int, started_here: bool) -> dict[str, str]:
+    """The environment of a Ray task or trial with ``k`` CPUs: numba's, the package's and
+    OpenMP's thread counts (Ray sets only OpenMP's), and the checkout on ``PYTHONPATH``
+    when this process started the Ray instance from a checkout."""
+    env = {var: str(k) for var in ("NUMBA_NUM_THREADS", "LSDIFF_NUM_THREADS",
+                                   "OMP_NUM_THREADS")}
+    root = _package_root()
+    if root is not None and started_here:
+        env["PYTHONPATH"] = f"{root}{os.pathsep}${{PYTHONPATH}}"
+    return env
 
 
 def strip_executor_flags(argv: Sequence[str]) -> list[str]:
@@ -451,14 +470,8 @@ class RayExecutor:
                     f"PATH), make it picklable, or run with executor='local'") from err
 
     def env_vars(self) -> dict[str, str]:
-        """The environment of every task: its thread counts (and the checkout on
-        ``PYTHONPATH`` when this process started the Ray instance from a checkout)."""
-        k = str(self.cpus_per_task)
-        env = {"NUMBA_NUM_THREADS": k, "LSDIFF_NUM_THREADS": k, "OMP_NUM_THREADS": k}
-        root = _package_root()
-        if root is not None and self._started_here:
-            env["PYTHONPATH"] = f"{root}{os.pathsep}${{PYTHONPATH}}"
-        return env
+        """The environment of every task (:func:`worker_env_vars`)."""
+        return worker_env_vars(self.cpus_per_task, self._started_here)
 
     @property
     def _started_here(self) -> bool:
