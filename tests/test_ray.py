@@ -3,41 +3,42 @@ the local run's results byte for byte, with tasks on both nodes; a worker that d
 retried and logged, a task that fails for good stops the run with its id and seeds; an
 unreachable address and a missing Ray give clear errors.
 
-The cluster tests are one test function on one module-scoped cluster (two ``ray start
---block`` processes, each in its own process group, one CPU each, their temp folder
-under /tmp and the token of the run in the environment, nothing under the home folder),
-so that ``pytest -n 2`` starts one cluster, not one per xdist worker. Skipped without Ray.
+The cluster tests are one test function on one module-scoped cluster (``cluster``, from
+``tests/ray_cluster.py``: two ``ray start --block`` processes, each in its own process
+group, one CPU each, their temp folder under /tmp and the token of the run in the
+environment, nothing under the home folder), so that ``pytest -n 2`` starts one cluster,
+not one per xdist worker. Skipped without Ray.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import logging
 import os
-import random
 import re
 import secrets
-import shutil
-import signal
 import socket
-import subprocess
 import sys
-import tempfile
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from ray_cluster import (  # noqa: F401 - two_node_cluster: the fixture ``cluster``
+    CRASH_DIR_VAR,
+    Cluster,
+    ShuffledExecutor,
+    free_port,
+    needs_ray,
+    two_node_cluster,
+)
 
 from agents.bench import headroom
 from agents.bench.cli import main as bench_main
 from agents.bench.evaluate import IncompleteRunError, evaluate
 from agents.bench.executors import (
     ClusterUnreachableError,
-    LocalExecutor,
     RayExecutor,
     import_ray,
     missing_package_message,
@@ -47,12 +48,8 @@ from agents.bench.executors import (
 from agents.bench.oracle import CONSTANT_GRID
 from agents.registry import make_controller
 
-HAVE_RAY = importlib.util.find_spec("ray") is not None
-needs_ray = pytest.mark.skipif(not HAVE_RAY, reason='needs Ray: pip install -e ".[ray]"')
-ROOT = Path(__file__).resolve().parents[1]
 IDS = ["LSDiffCorner-v0", "LSDiffHairpin-v0"]
 CONTROLLERS = ["open", "state_machine"]
-CRASH_DIR_VAR = "LSDIFF_TEST_CRASH_DIR"  # set on the cluster's nodes only
 
 
 # -- controllers that kill their worker (on the cluster only: the driver builds them too) ---
@@ -74,130 +71,6 @@ def always_crash(env_id: str | None = None, doomed: str = "") -> Any:
     if os.environ.get(CRASH_DIR_VAR) and env_id == doomed:
         os._exit(1)
     return make_controller("open")
-
-
-# -- the cluster ------------------------------------------------------------------------------
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _descendants(pid: int) -> list[int]:
-    """Every process below ``pid`` (from /proc), children first found first."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-        except (OSError, IndexError, ValueError):
-            continue
-        children.setdefault(ppid, []).append(int(entry.name))
-    out, todo = [], [pid]
-    while todo:
-        for child in children.get(todo.pop(), []):
-            out.append(child)
-            todo.append(child)
-    return out
-
-
-class Cluster:
-    """A head and a worker node (``ray start --block``), stopped by :meth:`stop`: SIGTERM
-    to each ``ray start`` process group, then SIGKILL to whatever of the processes they
-    started (found by parent id, workers included) is left."""
-
-    def __init__(self, tmp: Path, env: dict[str, str]) -> None:
-        self.tmp, self.env = tmp, env
-        self.procs: list[subprocess.Popen[bytes]] = []
-        self.pids: set[int] = set()
-        self.address = ""
-
-    def _start(self, name: str, *args: str) -> subprocess.Popen[bytes]:
-        log = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115 - kept open by the child
-        proc = subprocess.Popen([sys.executable, "-m", "ray.scripts.scripts", "start",
-                                 "--block", "--disable-usage-stats", "--num-cpus=1",
-                                 "--dashboard-agent-listen-port=0", "--metrics-export-port=0",
-                                 *args], stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                start_new_session=True)
-        self.procs.append(proc)
-        return proc
-
-    def _log(self, name: str) -> str:
-        return (self.tmp / f"{name}.log").read_text(errors="replace")
-
-    def start(self, timeout: float = 120.0) -> None:
-        t0 = time.monotonic()
-        head = self._start("head", "--head", "--port=0", "--include-dashboard=false",
-                           f"--ray-client-server-port={_free_port()}",
-                           f"--temp-dir={self.tmp / 'ray'}")
-        while not self.address:
-            match = re.search(r"--address='([^']+)'", self._log("head"))
-            if match:
-                self.address = match.group(1)
-            elif head.poll() is not None or time.monotonic() - t0 > timeout:
-                raise RuntimeError(f"the head node did not start:\n{self._log('head')[-3000:]}")
-            time.sleep(0.3)
-        node = self._start("node", f"--address={self.address}")
-        import ray
-
-        ray.init(address=self.address, log_to_driver=False)
-        try:
-            while len([n for n in ray.nodes() if n["Alive"]]) < 2:
-                if node.poll() is not None or time.monotonic() - t0 > timeout:
-                    raise RuntimeError(f"the second node did not join:\n"
-                                       f"{self._log('node')[-3000:]}")
-                time.sleep(0.5)
-        finally:
-            ray.shutdown()
-
-    def stop(self) -> None:
-        for proc in self.procs:  # note every process now, before the tree falls apart
-            self.pids.update(_descendants(proc.pid))
-        for proc in self.procs:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGTERM)
-        deadline = time.monotonic() + 3  # no need to drain: nothing is left to run
-        for proc in self.procs:
-            try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(10)
-        for pid in self.pids:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-
-
-@pytest.fixture(scope="module")
-def cluster() -> Iterator[Cluster]:
-    """A two-node Ray cluster on this machine, with the checkout and this folder on the
-    workers' PYTHONPATH and its own token (no ~/.ray)."""
-    if not HAVE_RAY:
-        pytest.skip('needs Ray: pip install -e ".[ray]"')
-    tmp = Path(tempfile.mkdtemp(prefix="lsray", dir="/tmp"))  # short: Unix socket paths
-    (tmp / "crash").mkdir()
-    token = secrets.token_hex(32)
-    env = {**os.environ, "RAY_AUTH_TOKEN": token, "RAY_USAGE_STATS_ENABLED": "0",
-           CRASH_DIR_VAR: str(tmp / "crash"),
-           "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT),
-                                          os.environ.get("PYTHONPATH", "")])}
-    env.pop("RAY_ADDRESS", None)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("RAY_AUTH_TOKEN", token)  # this process connects with the same token
-        mp.setenv("RAY_USAGE_STATS_ENABLED", "0")
-        mp.delenv("RAY_ADDRESS", raising=False)
-        mp.delenv("RAY_AUTH_TOKEN_PATH", raising=False)
-        c = Cluster(tmp, env)
-        try:
-            c.start()
-            yield c
-        finally:
-            c.stop()
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 # -- the cluster test -------------------------------------------------------------------------
@@ -294,18 +167,6 @@ def test_two_node_cluster(cluster: Cluster, tmp_path: Path, capsys: pytest.Captu
 
 # -- the merge, without Ray: any chunking, any finishing order ------------------------------
 
-class _Shuffled(LocalExecutor):
-    """Runs the tasks in this process, in a fixed shuffled order (as a cluster might
-    finish them)."""
-
-    name = "shuffled"
-
-    def run(self, tasks: Any, bar: Any = None) -> Any:
-        order = list(tasks)
-        random.Random(3).shuffle(order)
-        return super().run(order, bar)
-
-
 @pytest.mark.parametrize("chunk", [1, 3])
 def test_chunked_tasks_in_any_order_give_the_local_records(chunk: int) -> None:
     from agents.bench.evaluate import resolve_specs, run_suite
@@ -317,7 +178,7 @@ def test_chunked_tasks_in_any_order_give_the_local_records(chunk: int) -> None:
     built = {e: {s.display: build_controller(s, e, {}) for s in specs} for e in IDS}
     local, error = run_suite(built, IDS, seeds, progress=False)
     assert error is None
-    run = run_suite_tasks(_Shuffled(), specs, {}, IDS, seeds, chunk=chunk)
+    run = run_suite_tasks(ShuffledExecutor(), specs, {}, IDS, seeds, chunk=chunk)
     assert run.error is None and run.records == local
     assert len(run.outcomes) == len(IDS) * -(-len(seeds) // chunk)
 
@@ -339,7 +200,7 @@ BENCH = ["--controllers", "open", "--envs", IDS[0], "--episodes", "1", "--no-plo
 @needs_ray
 def test_unreachable_address_is_a_clear_error_within_30_s(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    closed = _free_port()  # nothing listens there
+    closed = free_port()  # nothing listens there
     t0 = time.monotonic()
     err = _usage_error(BENCH + ["--out", str(tmp_path), "--executor", "ray", "--address",
                                 f"127.0.0.1:{closed}"], capsys)

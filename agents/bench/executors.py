@@ -48,7 +48,7 @@ import os
 import socket
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import import_module
 from pathlib import Path
@@ -651,6 +651,24 @@ def failure_text(err: BaseException) -> str:
         text += (" -- a node of the cluster lacks lsdiff-env: install it on every node "
                  "(see docs/cluster.md)")
     return text
+
+
+def task_values(run: Iterable[Outcome], what: str) -> dict[tuple[Any, ...], Any]:
+    """The value of every task of ``run`` by key, for a command whose work is all or
+    nothing (``what`` names it in the error): the first failure stops the run, a local
+    task's own exception raised as it is, a Ray task's as :class:`ExecutorError` naming
+    its id and seeds (and the attempts, where its worker died each time)."""
+    values = {}
+    for out in run:
+        if out.error is not None:
+            if out.node_id is None and out.pid == os.getpid():
+                raise out.error  # a local task: its own exception
+            retried = (f" after {out.attempts} attempts (its worker died each time)"
+                       if out.attempts > 1 else "")
+            raise ExecutorError(f"{what}: the task {out.task.label} failed{retried}: "
+                                f"{failure_text(out.error)}") from out.error
+        values[out.task.key] = out.value
+    return values
 
 
 def missing_package_message(address: str, reports: Sequence[Mapping[str, Any]]) -> str:

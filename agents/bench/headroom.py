@@ -95,7 +95,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shlex
 import sys
 from collections import Counter
@@ -114,8 +113,8 @@ from agents.bench.executors import (
     LocalExecutor,
     add_executor_flags,
     executor_from_flags,
-    failure_text,
     strip_executor_flags,
+    task_values,
 )
 from agents.bench.oracle import (
     CONSTANT_GRID,
@@ -391,22 +390,6 @@ def headroom_of(env_id: str, seeds: list[int], tune_seeds: list[int], budget: in
                         shared_seeds, shared_sigma)[env_id]
 
 
-def _values(run: Any) -> dict[tuple[Any, ...], Any]:
-    """The value of every task of ``run`` by key; the first failure stops the run (a local
-    task's own exception; a Ray task's as :class:`ExecutorError` naming its id and seeds)."""
-    values = {}
-    for out in run:
-        if out.error is not None:
-            if out.node_id is None and out.pid == os.getpid():
-                raise out.error  # a local task: its own exception
-            retried = (f" after {out.attempts} attempts (its worker died each time)"
-                       if out.attempts > 1 else "")
-            raise ExecutorError(f"headroom: the task {out.task.label} failed{retried}: "
-                                f"{failure_text(out.error)}") from out.error
-        values[out.task.key] = out.value
-    return values
-
-
 def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
                  tune_seeds: list[int], budget: int, knots: int, restarts: int, popsize: int,
                  oracle_base: str, bar: Any, random: int = 0, amplitude: float = 0.1,
@@ -429,7 +412,7 @@ def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
                       f"{env_id} tuning {seed_text(part)}", env_id, tuple(part))
                  for i, env_id in enumerate(env_ids)
                  for k, part in enumerate(chunks(tune_seeds, size))]
-        tuning = _values(executor.run(tasks, bar))
+        tuning = task_values(executor.run(tasks, bar), "headroom")
         setup = {}
         for i, env_id in enumerate(env_ids):
             parts = [v for key, v in sorted(tuning.items()) if key[0] == i]
@@ -452,7 +435,7 @@ def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
                     env_id, seeds, tune_seeds[:shared_seeds], bases, best_constant,
                     throttle_on, shared, knots, shared_sigma),
                     f"{env_id} shared schedule", env_id, tuple(tune_seeds[:shared_seeds])))
-        evaluated = _values(executor.run(tasks, bar))
+        evaluated = task_values(executor.run(tasks, bar), "headroom")
     out = {}
     for i, env_id in enumerate(env_ids):
         best_constant, throttle_on, bases, base_scores = setup[env_id]
