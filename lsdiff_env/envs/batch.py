@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -102,6 +103,21 @@ class CornerBatch:
         consistent with any clutch force on a straight line) and the actuator at ``p0`` N.
         """
         sc = draw_scenario(rng, self.config if cfg is None else cfg)
+        self.load_scenario(i, sc)
+        vb = self.vehicle
+        vb.reset_car(i, sc.entry_speed, sc.gear, p0)
+        self.D[i] = 0.0
+        self.D[i, D_TRACK_INDEX] = 0
+        self.noise_std[i] = sc.sensor_noise
+        self._draw_noise(i, rng)
+        reset_lane_kernel(i, vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q,
+                          self.D, self.A, self.noise, self.obs)
+        self.outcome[i] = 0
+        return sc
+
+    def load_scenario(self, i: int, sc: Scenario) -> None:
+        """Give lane ``i`` the scenario ``sc``: its car's parameters, the road's table, the
+        scenario row and the episode's limits (the car's state is left as it is)."""
         cfg = sc.config  # with a mix: the drawn entry's options
         params = cfg.vehicle_params()
         vb = self.vehicle
@@ -109,12 +125,9 @@ class CornerBatch:
             vb.set_params(i, params)
         prm_row = vb.P[i]
         prm_row[P_ACT_TAU], prm_row[P_ACT_RATE] = sc.actuator_tau, sc.actuator_rate
-        drv = sc.driver
         n_pts = sc.geometry.n_points()
         if n_pts > self.TR.shape[1]:
-            grown = np.zeros((self.n, int(n_pts * 1.25) + 1, NTR))
-            grown[:, :self.TR.shape[1]] = self.TR
-            self.TR = grown
+            self._grow_table(n_pts)
         self.NPTS[i] = pack_scenario(sc, self.TR[i], self.Q[i])
 
         e = self.E[i]
@@ -125,20 +138,10 @@ class CornerBatch:
         c = params.chassis
         e[E_HALF_CAR_WIDTH] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
         e[E_CONTROL_DT] = self.control_dt
-        e[E_DRIVER_STEPS] = max(1, int(round(drv.update_dt / cfg.physics_dt)))
+        e[E_DRIVER_STEPS] = max(1, int(round(sc.driver.update_dt / cfg.physics_dt)))
         e[E_MAX_STEPS] = self.max_steps[i]
         assert prm_row[P_G] == G_ACC
-
-        vb.reset_car(i, sc.entry_speed, sc.gear, p0)
-        self.D[i] = 0.0
-        self.D[i, D_TRACK_INDEX] = 0
-        self.noise_std[i] = sc.sensor_noise
-        self._draw_noise(i, rng)
-        reset_lane_kernel(i, vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q,
-                          self.D, self.A, self.noise, self.obs)
-        self.outcome[i] = 0
         self.scenarios[i] = sc
-        return sc
 
     def _draw_noise(self, i: int, rng: np.random.Generator) -> None:
         if self.noise_std[i] > 0.0:
@@ -166,6 +169,82 @@ class CornerBatch:
                 f"{vb.S[i, S_T]:.3f} s in scenario {self.scenarios[i].summary()}; this is a "
                 "simulator bug or a vehicle far outside its parameter ranges: please report "
                 "it with this scenario")
+
+    # ------------------------------------------------------------------------------------
+    def fork(self, src: int, dst: Any, *, source: CornerBatch | None = None,
+             scenario: bool = True) -> None:
+        """Copy lane ``src``'s complete state into the lanes ``dst``, bit for bit.
+
+        A fork stepped with the same actions as its source plays the same episode (what a
+        model-predictive controller plans with: every fork a candidate future).
+
+        Parameters
+        ----------
+        src : the lane copied, in ``source`` (default: this batch).
+        dst : a lane index or a sequence of them, in this batch (``src`` itself is skipped).
+        source : the batch ``src`` belongs to; another batch must have the same physics and
+            control rates.
+        scenario : copy the episode's scenario too (the car, the road, the driver, the time
+            limit); False copies only what evolves (the car's state, inputs, mode and gear,
+            the driver's memory, the episode's accumulators, the observation and the last
+            step's reward), keeping each destination lane's scenario.
+
+        Raises
+        ------
+        ValueError : a lane out of range, a source lane whose episode has ended (or that
+            was never reset), or batches with different rates.
+        """
+        from_ = self if source is None else source
+        lanes = np.unique(np.atleast_1d(np.asarray(dst)))
+        if lanes.dtype.kind not in "iu" or lanes.ndim != 1:
+            raise ValueError(f"fork: dst = {dst!r} is invalid: expected a lane index or a "
+                             f"sequence of lane indices")
+        if not (isinstance(src, int | np.integer) and 0 <= src < from_.n):
+            raise ValueError(f"fork: source lane {src!r} is out of range: the batch has "
+                             f"{from_.n} lanes (0..{from_.n - 1})")
+        if lanes.size and not (0 <= lanes[0] and lanes[-1] < self.n):
+            raise ValueError(f"fork: destination lanes {lanes.tolist()} are out of range: "
+                             f"the batch has {self.n} lanes (0..{self.n - 1})")
+        if from_.scenarios[src] is None or int(from_.outcome[src]) != RUNNING:
+            state = ("was never reset" if from_.scenarios[src] is None else
+                     f"has ended ({OUTCOMES[int(from_.outcome[src])]})")
+            raise ValueError(f"fork: lane {src}'s episode {state}: only a running episode "
+                             f"can be forked; reset the lane first")
+        if (from_.n_sub, from_.vehicle.dt) != (self.n_sub, self.vehicle.dt):
+            raise ValueError(f"fork: the source batch steps {from_.n_sub} x {from_.vehicle.dt}"
+                             f" s per control step, this one {self.n_sub} x "
+                             f"{self.vehicle.dt} s: build both from the same control_hz and "
+                             f"physics_dt")
+        lanes = lanes[(lanes != src) | (from_ is not self)]
+        if lanes.size == 0:
+            return
+        va, vb = from_.vehicle, self.vehicle
+        for name in ("S", "C", "mode", "gear"):
+            getattr(vb, name)[lanes] = getattr(va, name)[src]
+        for name in self._STATE:
+            getattr(self, name)[lanes] = getattr(from_, name)[src]
+        if not scenario:
+            return
+        n_pts = int(from_.NPTS[src])
+        if n_pts > self.TR.shape[1]:
+            self._grow_table(n_pts)
+        self.TR[lanes, :n_pts] = from_.TR[src, :n_pts]
+        vb.P[lanes] = va.P[src]
+        for i in lanes:
+            vb.params[i] = va.params[src]
+            self.scenarios[i] = from_.scenarios[src]
+        for name in self._SCENARIO:
+            getattr(self, name)[lanes] = getattr(from_, name)[src]
+
+    #: per-lane arrays that evolve during an episode (besides the car's ``S``, ``C``,
+    #: ``mode`` and ``gear``), and those fixed by its scenario (besides ``P`` and ``TR``)
+    _STATE = ("D", "A", "act", "active", "noise", "obs", "rew", "terms", "outcome")
+    _SCENARIO = ("NPTS", "Q", "E", "noise_std", "max_steps")
+
+    def _grow_table(self, n_pts: int) -> None:
+        grown = np.zeros((self.n, int(n_pts * 1.25) + 1, NTR))
+        grown[:, :self.TR.shape[1]] = self.TR
+        self.TR = grown
 
     # ------------------------------------------------------------------------------------
     def final_info(self, i: int) -> dict[str, float | str]:

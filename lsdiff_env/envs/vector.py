@@ -241,6 +241,28 @@ class LSDiffCornerVectorEnv(VectorEnv):
             out["_" + k] = done.copy()
         return out
 
+    def fork(self, src: int, dst: int | Sequence[int]) -> None:
+        """Copy lane ``src``'s episode into the lanes ``dst``, bit for bit: its scenario, the
+        car's and the driver's state, the accumulators, the step count and the lane's random
+        generator, so that a fork stepped with the same actions as its source plays the same
+        episode (:meth:`CornerBatch.fork`). A lane whose episode has ended (waiting for its
+        autoreset) or a lane out of range is refused with a ``ValueError``."""
+        if not self._reset_once:
+            raise gym.error.ResetNeeded("call reset() before fork()")
+        if isinstance(src, int | np.integer) and 0 <= src < self.num_envs \
+                and self._autoreset[src]:
+            raise ValueError(f"fork: lane {src}'s episode has ended (it resets on the next "
+                             f"step): only a running episode can be forked")
+        self._batch.fork(src, dst)
+        for i in np.unique(np.atleast_1d(np.asarray(dst))):
+            if i == src:
+                continue
+            self._rngs[i] = np.random.Generator(type(self._rngs[src].bit_generator)())
+            self._rngs[i].bit_generator.state = self._rngs[src].bit_generator.state
+            self._steps[i], self._autoreset[i] = self._steps[src], False
+            self._lane_cfg[i] = self._lane_cfg[src]
+            self._traces[i] = deque(self._traces[src], maxlen=self._traces[src].maxlen)
+
     # ------------------------------------------------------------------------------------
     def render(self) -> tuple[np.ndarray, ...] | None:
         """Every lane as an RGB image with its trace (render_mode "rgb_array"), a tuple of

@@ -112,6 +112,22 @@ def entry_length(v_entry: float, v_apex: float, mu_eff: float, brake_share: floa
     return brake_dist + 1.5 * v_entry + 20.0
 
 
+def corner_speeds(params: VehicleParams, mu: float, aggressiveness: float, radius: float,
+                  second_radius: float = 0.0) -> tuple[float, float, float]:
+    """The driver's speeds for a corner of ``radius`` m on road friction ``mu``.
+
+    Returns ``(v_grip, mu_eff, v_apex)``: the grip-limit speed (m/s, :func:`grip_limit`) of
+    the final corner (the second of a chicane, radius ``second_radius`` > 0), the driver's
+    effective friction and the target apex speed ``aggressiveness`` times the first
+    corner's grip-limit speed.
+    """
+    v_grip, mu_eff = grip_limit(params, mu, radius)
+    v_apex = aggressiveness * v_grip
+    if second_radius > 0.0:  # the exit reward's speed scale is the final corner's grip limit
+        v_grip = grip_limit(params, mu, second_radius)[0]
+    return v_grip, mu_eff, v_apex
+
+
 def _draw(rng: np.random.Generator, value: Range) -> float:
     if isinstance(value, tuple):
         return float(rng.uniform(value[0], value[1]))
@@ -145,8 +161,7 @@ def _draw_one(rng: np.random.Generator, cfg: ScenarioOptions) -> Scenario:
         direction = 1 if cfg.direction == "left" else -1
     mu = _draw(rng, cfg.mu)
     aggr = _draw(rng, cfg.aggressiveness)
-    v_grip, mu_eff = grip_limit(params, mu, radius)
-    v_apex = aggr * v_grip
+    _, mu_eff, v_apex = corner_speeds(params, mu, aggr, radius)
     if cfg.entry_speed is None:
         v_entry = _draw(rng, cfg.entry_speed_factor) * v_apex
     else:
@@ -180,8 +195,7 @@ def _draw_one(rng: np.random.Generator, cfg: ScenarioOptions) -> Scenario:
                           exit_distance=cfg.exit_distance, half_width=0.5 * width,
                           second_radius=second[0], second_turn_angle=second[1],
                           link_length=second[2])
-    if geom.is_chicane:  # the exit reward's speed scale is the final corner's grip limit
-        v_grip = grip_limit(params, mu, geom.second_radius)[0]
+    v_grip = corner_speeds(params, mu, aggr, radius, geom.second_radius)[0]
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
