@@ -24,6 +24,8 @@ _FACTORIES: dict[str, str] = {
     "state_machine": "agents.state_machine:StateMachine",
     "ppo": "agents.ppo:PPOController",
     "ppo_residual": "agents.ppo:ResidualPPOController",
+    "mpc": "agents.mpc:MPCController",
+    "mpc_privileged": "agents.mpc:privileged_mpc",
 }
 
 

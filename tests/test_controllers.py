@@ -67,7 +67,7 @@ def share(ctrl, o, state=None):
 
 # --- registry ------------------------------------------------------------------------------
 def test_list_controllers_names_every_controller():
-    assert agents.list_controllers() == [*RULES, "ppo", "ppo_residual"]
+    assert agents.list_controllers() == [*RULES, "ppo", "ppo_residual", "mpc", "mpc_privileged"]
 
 
 @pytest.mark.parametrize("name, kwargs, words", [

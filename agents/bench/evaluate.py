@@ -92,26 +92,35 @@ def check_controllers(controllers: Mapping[str, Mapping[str, Any]], env_ids: Seq
         value in [-1, 1]; the message names the controller, the id and the seed.
     """
     for env_id in env_ids:
-        env = gym.make(env_id)
+        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
         try:
-            obs, _ = env.reset(seed=seed)
-            n_obs, act_shape = env.observation_space.shape[0], env.action_space.shape
+            batch, _ = venv.reset(seed=[seed, seed])
+            n_obs = venv.single_observation_space.shape[0]
+            act_shape = venv.single_action_space.shape
+            for name, ctrl in controllers[env_id].items():
+                _check_first_action(name, ctrl, env_id, seed, venv, batch, n_obs, act_shape)
         finally:
-            env.close()
-        batch = np.stack([obs, obs])
-        for name, ctrl in controllers[env_id].items():
-            size = _observation_size(ctrl)
-            if size is not None and size != n_obs:
-                raise SpecError(f"controller {name!r} expects observations of size {size}; "
-                                f"{env_id}'s have {n_obs} (agents.OBS_INDEX names them): "
-                                f"was it trained on another environment?")
-            try:
-                action, _ = ctrl.predict(batch, None, np.ones(2, dtype=bool), True)
-                checked_actions(action, 2, name, env_id, [seed, seed], np.ones(2, bool))
-            except Exception as err:  # whatever a user's controller raises
-                raise SpecError(f"controller {name!r} failed its check on {env_id}'s first "
-                                f"observation (seed {seed}; action space Box(-1, 1, "
-                                f"{act_shape})): {type(err).__name__}: {err}") from err
+            venv.close()
+
+
+def _check_first_action(name: str, ctrl: Any, env_id: str, seed: int, venv: Any,
+                        batch: np.ndarray, n_obs: int, act_shape: tuple[int, ...]) -> None:
+    """:func:`check_controllers` for one controller on two lanes of the first observation
+    (a model-based controller attached to them)."""
+    size = _observation_size(ctrl)
+    if size is not None and size != n_obs:
+        raise SpecError(f"controller {name!r} expects observations of size {size}; "
+                        f"{env_id}'s have {n_obs} (agents.OBS_INDEX names them): "
+                        f"was it trained on another environment?")
+    try:
+        if callable(getattr(ctrl, "attach", None)):
+            ctrl.attach(venv.unwrapped.batch, np.arange(2))
+        action, _ = ctrl.predict(batch, None, np.ones(2, dtype=bool), True)
+        checked_actions(action, 2, name, env_id, [seed, seed], np.ones(2, bool))
+    except Exception as err:  # whatever a user's controller raises
+        raise SpecError(f"controller {name!r} failed its check on {env_id}'s first "
+                        f"observation (seed {seed}; action space Box(-1, 1, "
+                        f"{act_shape})): {type(err).__name__}: {err}") from err
 
 
 def run_suite(controllers: Mapping[str, Mapping[str, Any]], env_ids: Sequence[str],

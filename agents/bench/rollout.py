@@ -87,7 +87,10 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
 
     ``predict`` gets each controller's lanes with its state and ``episode_start`` (True on
     a lane's first observation: at the reset and, with the ``NEXT_STEP`` autoreset, on the
-    step after its episode ended).
+    step after its episode ended). A controller with an ``attach(batch, lanes, playing)``
+    method (a model-based one, :class:`agents.mpc.MPCController`) is first given the
+    environment's lane batch, its lanes and a bool view of those still playing their
+    recorded episode.
 
     Raises
     ------
@@ -110,6 +113,11 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
         ret = np.zeros(n)
         start, just_ended = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
         done = np.zeros(n, dtype=bool)
+        playing = np.ones(n, dtype=bool)  # ~done, for the model-based controllers
+        for g, ctrl in enumerate(ctrls):  # a model-based controller reads the car's state
+            if callable(getattr(ctrl, "attach", None)):
+                lanes = slice(g * n_seeds, (g + 1) * n_seeds)
+                ctrl.attach(venv.unwrapped.batch, np.arange(n)[lanes], playing[lanes])
         final: list[dict[str, Any] | None] = [None] * n
         action = np.empty((n, 1), dtype=np.float32)
         while not done.all():
@@ -142,6 +150,7 @@ def run_episodes(controllers: Controller | Sequence[Controller], env_id: str,
                 fi["return"] = float(ret[i])
                 final[i] = fi
             done |= ended
+            playing[:] = ~done
             # NEXT_STEP autoreset: this step reset the lanes that ended at the previous one
             start, just_ended = just_ended, term | trunc
             if progress is not None and ended.any():

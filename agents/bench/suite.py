@@ -27,6 +27,8 @@ SUITE_IDS: tuple[str, ...] = tuple(VARIANTS)
 #: that results of different versions are never compared. ``tests/test_episode_hashes.py``
 #: guards it: its stored episode hashes are bound to this version.
 SUITE_VERSION = "1"
+#: the model-predictive controllers (:mod:`agents.mpc`), made for the id they play
+MODEL_BASED: tuple[str, ...] = ("mpc", "mpc_privileged")
 #: seeds for tuning rule-based controllers (and any other search)
 TUNE_SEEDS = range(0, 100_000)
 #: first seed of the evaluation env during PPO training (model selection, not reporting)
@@ -62,7 +64,9 @@ def calibration(controller: str, env_id: str,
     sets ``throttle_on``),
     the state machine's parameters tuned for ``env_id`` (unless ``given`` sets ``params``
     or ``env_id``; fields that ``given`` sets apply on top of them), ``env_id`` itself to
-    PPO (a residual model's base takes that id's calibration), and the car
+    PPO (a residual model's base takes that id's calibration) and to the model-based
+    controllers (:data:`MODEL_BASED`: the id's options are their model's nominal values),
+    and the car
     (``vehicle_of(env_id)``) that the model-based units (state machine, yaw feedback) are
     programmed for (unless ``given`` sets ``vehicle``)."""
     given = {} if given is None else given
@@ -70,7 +74,7 @@ def calibration(controller: str, env_id: str,
     if controller in ("phase_rule", "slip_feedback") and "throttle_on" not in given:
         out["env_id"] = env_id
     if (controller == "state_machine" and not {"params", "env_id"} & set(given)) or (
-            controller in ("ppo", "ppo_residual") and "env_id" not in given):
+            controller in ("ppo", "ppo_residual", *MODEL_BASED) and "env_id" not in given):
         out["env_id"] = env_id
     if controller in ("state_machine", "yaw_feedback") and "vehicle" not in given:
         out["vehicle"] = vehicle_of(env_id)
