@@ -12,7 +12,9 @@ nearest the grid's centre).
 
 What identifies what (noise-free sensors, the driver model known):
 
-* the car: the throttle that holds the entry speed on the straight, from the first step;
+* the car: how the car answers the throttle that holds the entry speed on the straight,
+  before the first braking (the car is chosen on that stretch's error alone: later, the
+  grid's spacing in friction and aggressiveness would drown its signal);
 * friction and aggressiveness: the driver brakes to the target speed profile that both
   set (:func:`lsdiff_env.scenario.driver.fill_speed_profile`), so the braking point and
   the pedal through the braking zone separate them; the tyres' slip near the friction
@@ -30,6 +32,7 @@ import itertools
 
 import numpy as np
 
+from lsdiff_env.envs import OBS_NAMES
 from lsdiff_env.envs.batch import CornerBatch
 from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.scenario.driver import D_PHASE
@@ -38,6 +41,7 @@ from .knowledge import Hypothesis, cars, draw_range, model_scenario
 
 #: the driver's phase from which the estimate is frozen (3: traction, after the apex)
 FREEZE_PHASE = 3
+_BRAKE = OBS_NAMES.index("brake")
 
 
 def hypothesis_grid(env_id: str, mu_points: int, aggressiveness_points: int
@@ -70,6 +74,9 @@ class HiddenDrawEstimator:
         self.n, self.h = int(n), len(self.hypotheses)
         self.bank = CornerBatch(self.n * self.h, config)
         self.error = np.zeros((self.n, self.h))
+        self.cruise_error = np.zeros((self.n, self.h))  # before the first braking
+        self.braked = np.zeros(self.n, dtype=bool)
+        self._car = np.array([hyp.car for hyp in self.hypotheses])
         self.running = np.zeros(self.n, dtype=bool)  # the bank predicts this lane
         self._predicted = np.zeros(self.n, dtype=bool)
         centre = np.array([[hyp.mu, hyp.aggressiveness] for hyp in self.hypotheses])
@@ -87,7 +94,8 @@ class HiddenDrawEstimator:
         for k, hyp in zip(self._rows(j), self.hypotheses, strict=True):
             self.bank.fork(lane, k, source=real)
             self.bank.load_scenario(int(k), model_scenario(sc, hyp, self.env_id))
-        self.error[j] = 0.0
+        self.error[j] = self.cruise_error[j] = 0.0
+        self.braked[j] = False
         self.running[j] = True
         self._predicted[j] = False
 
@@ -97,7 +105,11 @@ class HiddenDrawEstimator:
         for j in np.flatnonzero(self._predicted):
             rows = self._rows(j)
             diff = self.bank.obs[rows].astype(np.float64) - real.obs[lanes[j]]
-            self.error[j] += np.einsum("ij,ij->i", diff, diff)
+            err = np.einsum("ij,ij->i", diff, diff)
+            self.error[j] += err
+            self.braked[j] |= real.obs[lanes[j], _BRAKE] > 0.0
+            if not self.braked[j]:
+                self.cruise_error[j] += err
         self._predicted[:] = False
         self.running &= real.D[lanes, D_PHASE] < FREEZE_PHASE
 
@@ -117,8 +129,9 @@ class HiddenDrawEstimator:
         self._predicted[live] = True
 
     def estimate(self, j: int) -> Hypothesis:
-        """Lane ``j``'s estimate: the hypothesis of least accumulated error (ties: nearest the
-        grid's centre)."""
-        err = self.error[j]
+        """Lane ``j``'s estimate: the car of least error before the first braking, then its
+        hypothesis of least accumulated error (ties: nearest the grid's centre)."""
+        car = self._car[int(np.argmin(self.cruise_error[j]))]
+        err = np.where(self._car == car, self.error[j], np.inf)
         best = np.flatnonzero(err <= err.min() * (1.0 + 1e-9) + 1e-12)
         return self.hypotheses[int(best[np.argmax(self._centrality[best])])]
