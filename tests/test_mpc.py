@@ -3,6 +3,7 @@ the hidden draws against the truth, the settings' checks, and ``mpc`` through
 ``lsdiff-bench``."""
 
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,7 +15,15 @@ from agents.bench.cli import main as bench_main
 from agents.bench.rollout import run_episodes
 from agents.mpc import KNOWLEDGE, MPCController, MPCSettings, privileged_mpc
 from agents.mpc.estimator import HiddenDrawEstimator, hypothesis_grid
-from agents.mpc.knowledge import STATIC_DRAWS, draw_range, id_config, model_scenario, truth
+from agents.mpc.knowledge import (
+    KNOWERS,
+    STATIC_DRAWS,
+    draw_range,
+    id_config,
+    knowledge_table,
+    model_scenario,
+    truth,
+)
 from lsdiff_env.envs.batch import CornerBatch
 
 TRAIN_SEEDS = [4000 + k for k in range(8)]  # from the tuning range, never reported
@@ -164,6 +173,22 @@ def test_mpc_through_lsdiff_bench(tmp_path):
     assert len([e for e in res["episodes"] if e["controller"] == "mpc"]) == 2
 
 
-def test_the_knowledge_table_names_every_controller_for_every_draw():
+def test_the_knowledge_table_is_complete_and_in_the_docs():
     for draw, who in KNOWLEDGE.items():
-        assert set(who) == {"state_machine", "mpc", "mpc_privileged", "oracle"}, draw
+        assert tuple(who) == KNOWERS, draw
+    page = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text()
+    assert knowledge_table() in page, "docs/controllers.md: paste knowledge_table()'s output"
+
+
+def test_an_episode_does_not_depend_on_the_lanes_beside_it():
+    """The same seed played alone or beside others gives the same episode, bit for bit (so
+    a run cut into tasks of any size gives the same results): each lane's plans restart
+    their random stream with its episode, and the estimator and the planner work lane by
+    lane."""
+    settings = {"candidates": 7, "replan_interval": 0.6}
+    seeds = [21, 22]
+    together = run_episodes([MPCController("LSDiffCorner-v0", **settings)],
+                            "LSDiffCorner-v0", seeds)[0]
+    alone = [run_episodes([MPCController("LSDiffCorner-v0", **settings)],
+                          "LSDiffCorner-v0", [s])[0][0] for s in seeds[1:]]
+    assert together[1:] == alone

@@ -32,27 +32,41 @@ from lsdiff_env.scenario.draw import Scenario, corner_speeds
 #: the static hidden draws a hypothesis names; ``mpc_privileged`` is told these
 STATIC_DRAWS: tuple[str, ...] = ("mu", "aggressiveness", "car")
 
-#: draw -> where each controller's value comes from (docs/controllers.md's table)
+#: draw -> where each controller's value comes from (docs/controllers.md's table); the
+#: observation-only controllers (the rules, ``ppo``, ``mpc_distilled``) see the road through
+#: the observation's curvature preview and distance to the exit
 KNOWLEDGE: dict[str, dict[str, str]] = {
-    "road geometry": {"state_machine": "-", "mpc": "measured (map)",
-                      "mpc_privileged": "measured (map)", "oracle": "true"},
-    "car state": {"state_machine": "observation", "mpc": "measured (full state)",
+    "road geometry": {"observation-only": "preview in the observation",
+                      "mpc": "measured (map)", "mpc_privileged": "measured (map)",
+                      "oracle": "true"},
+    "car state": {"observation-only": "observation", "mpc": "measured (full state)",
                   "mpc_privileged": "measured (full state)", "oracle": "true"},
-    "entry speed": {"state_machine": "-", "mpc": "measured at the start",
-                    "mpc_privileged": "measured at the start", "oracle": "true"},
-    "friction mu": {"state_machine": "-", "mpc": "estimated", "mpc_privileged": "true",
+    "entry speed": {"observation-only": "observation at the start",
+                    "mpc": "measured at the start", "mpc_privileged": "measured at the start",
                     "oracle": "true"},
-    "aggressiveness": {"state_machine": "-", "mpc": "estimated", "mpc_privileged": "true",
+    "friction mu": {"observation-only": "-", "mpc": "estimated", "mpc_privileged": "true",
+                    "oracle": "true"},
+    "aggressiveness": {"observation-only": "-", "mpc": "estimated", "mpc_privileged": "true",
                        "oracle": "true"},
-    "car (flagship mix)": {"state_machine": "calibration of the id's car",
+    "car (flagship mix)": {"observation-only": "calibration of the id's car",
                            "mpc": "estimated", "mpc_privileged": "true", "oracle": "true"},
-    "lift-off timing": {"state_machine": "-", "mpc": "nominal (mid-range)",
+    "lift-off timing": {"observation-only": "-", "mpc": "nominal (mid-range)",
                         "mpc_privileged": "nominal (mid-range)", "oracle": "true"},
-    "low-grip patch": {"state_machine": "-", "mpc": "nominal (none)",
+    "low-grip patch": {"observation-only": "-", "mpc": "nominal (none)",
                        "mpc_privileged": "nominal (none)", "oracle": "true"},
-    "slice's road features (flagship)": {"state_machine": "-", "mpc": "nominal",
+    "slice's road features (flagship)": {"observation-only": "-", "mpc": "nominal",
                                          "mpc_privileged": "nominal", "oracle": "true"},
 }
+#: the columns of :data:`KNOWLEDGE`
+KNOWERS: tuple[str, ...] = ("observation-only", "mpc", "mpc_privileged", "oracle")
+
+
+def knowledge_table() -> str:
+    """:data:`KNOWLEDGE` as a Markdown table (docs/controllers.md holds it)."""
+    lines = ["| draw | " + " | ".join(KNOWERS) + " |", "|---" * (len(KNOWERS) + 1) + "|"]
+    lines += [f"| {draw} | " + " | ".join(src[w] for w in KNOWERS) + " |"
+              for draw, src in KNOWLEDGE.items()]
+    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
