@@ -13,8 +13,9 @@ A model-based controller reads the car's state from the environment, so it must 
 to it before its first ``predict``: :meth:`MPCController.attach` takes the environment's lane
 batch (``env.unwrapped.batch`` of ``LSDiffCorner-v0`` or of its native vector env) and the
 lanes its observations come from; ``lsdiff-bench`` and :func:`agents.bench.rollout.run_episodes`
-do it themselves. Compute per decision (ms) and per episode (s) are kept in
-:attr:`MPCController.timing`.
+do it themselves. The compute of every decision (ms) is kept in
+:attr:`MPCController.timing` (``benchmarks/mpc_compute.py`` reports it with the time per
+episode).
 """
 
 from __future__ import annotations
@@ -41,20 +42,17 @@ class _Lanes:
 
     plan: np.ndarray
     since: np.ndarray
-    steps: np.ndarray
     fresh: np.ndarray
     hypothesis: list[Hypothesis | None]
     rngs: list[np.random.Generator]
-    episode_seconds: np.ndarray
 
 
 @dataclass
 class Timing:
-    """Compute of the controller: wall time of every decision (ms) and of every finished
-    episode's decisions and estimates (s), per lane."""
+    """Compute of the controller: the wall time of every decision, per lane (ms: a batch's
+    time shared equally among the lanes deciding at that step)."""
 
     decision_ms: list[float] = field(default_factory=list)
-    episode_s: list[float] = field(default_factory=list)
 
 
 class MPCController(Controller):
@@ -139,10 +137,9 @@ class MPCController(Controller):
             raise ValueError(f"{self.name} is attached to {self._lanes.size} lanes, predict got "
                              f"{n} observations")
         return _Lanes(plan=np.full((n, self._planner.n_seg), self.settings.hold),
-                      since=np.full(n, -1, np.int64), steps=np.zeros(n, np.int64),
+                      since=np.full(n, -1, np.int64),
                       fresh=np.ones(n, dtype=bool), hypothesis=[None] * n,
-                      rngs=[np.random.default_rng(self.settings.seed) for _ in range(n)],
-                      episode_seconds=np.zeros(n))
+                      rngs=[np.random.default_rng(self.settings.seed) for _ in range(n)])
 
     def reset_lanes(self, state: _Lanes, lanes: np.ndarray) -> _Lanes:
         """Mark the lanes ``lanes`` (bool mask) as starting an episode."""
@@ -160,16 +157,12 @@ class MPCController(Controller):
     def act(self, obs: np.ndarray, state: _Lanes) -> tuple[np.ndarray, _Lanes]:
         """Clutch commands for the attached lanes (see the module docstring)."""
         real, lanes = self._real, self._lanes
-        t0 = time.perf_counter()
         playing = (np.ones(lanes.size, dtype=bool) if self._playing is None
                    else np.asarray(self._playing, dtype=bool))
         for j in np.flatnonzero(state.fresh):
-            if state.steps[j] > 0:
-                self.timing.episode_s.append(float(state.episode_seconds[j]))
             state.plan[j], state.hypothesis[j] = self.settings.hold, None
-            state.since[j], state.steps[j] = -1, 0
+            state.since[j] = -1
             state.rngs[j] = np.random.default_rng(self.settings.seed)
-            state.episode_seconds[j] = 0.0
             if self._estimator is not None and playing[j]:
                 self._estimator.start(int(j), real, int(lanes[j]))
         state.fresh[:] = False
@@ -202,8 +195,6 @@ class MPCController(Controller):
         if self._estimator is not None:
             self._estimator.predict(real, lanes, action[:, 0])
         state.since[state.since >= 0] += 1
-        state.steps += 1
-        state.episode_seconds += (time.perf_counter() - t0) / max(1, lanes.size)
         return action.astype(np.float32), state
 
 
