@@ -420,3 +420,25 @@ def test_each_id_gets_its_calibration() -> None:
     assert calibration("state_machine", "LSDiffF1Corner-v0", {"params": None}) == {
         "vehicle": "f1"}
     assert calibration("open", "LSDiffF1Corner-v0") == {}
+
+
+def test_read_oracle_restricts_a_run_on_more_seeds(tmp_path: Path) -> None:
+    """An oracle run on 3 seeds with per-seed scores serves a benchmark on 2 of them: the
+    means and the headroom interval are those of the 2; without the per-seed scores, or
+    with a seed it lacks, it is refused."""
+    seeds = eval_seeds(0, 3)
+    entry = {"seeds": list(seeds), "oracle_mean_score": 30.0,
+             "best_simple_rule_mean_score": 29.0, "best_simple_rule": "slip feedback",
+             "oracle_scores": [30.0, 31.0, 29.0], "best_simple_rule_scores": [29.0, 30.5, 27.5]}
+    path = tmp_path / "oracle.json"
+    path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": entry}}))
+    row = oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds[:2])["LSDiffCorner-v0"]
+    assert row["oracle_score"] == 30.5 and row["best_rule_score"] == 29.75
+    assert row["oracle_scores"] == [30.0, 31.0] and row["seeds"] == list(seeds[:2])
+    assert row["headroom_half"] == pytest.approx(0.25 * 12.706, rel=1e-3)  # t(1) x sd / sqrt 2
+    with pytest.raises(ValueError, match="nor do they hold them with per-seed scores"):
+        oracle_file.read_oracle(path, ["LSDiffCorner-v0"], eval_seeds(1, 3))
+    del entry["best_simple_rule_scores"]
+    path.write_text(json.dumps({"envs": {"LSDiffCorner-v0": entry}}))
+    with pytest.raises(ValueError, match="nor do they hold them"):
+        oracle_file.read_oracle(path, ["LSDiffCorner-v0"], seeds[:2])

@@ -10,6 +10,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from agents.bench.stats import paired_difference
+
 
 def read_oracle(path: str | Path, env_ids: Sequence[str],
                 seeds: Sequence[int]) -> dict[str, dict[str, float]]:
@@ -23,8 +27,10 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
                            "best_simple_rule_mean_score": float,  # m/s
                            "best_simple_rule": str, ...}}}      # e.g. "phase rule"
 
-    Every id of ``env_ids`` must be present with exactly ``seeds`` (the headroom must be
-    measured on the same episodes). Returns ``{env_id: {"oracle_score",
+    Every id of ``env_ids`` must be present with ``seeds`` (the headroom must be measured
+    on the same episodes): exactly those, or more that hold them with the per-seed scores
+    of the oracle and the best rule (``oracle_scores``, ``best_simple_rule_scores``), which
+    are then restricted to the run's seeds. Returns ``{env_id: {"oracle_score",
     "best_rule_score", "best_rule", "headroom_half", "oracle_scores", "seeds"}}``
     (``headroom_half``: half the width of the entry's ``headroom.ci95_mps``, m/s, and
     ``oracle_scores`` the oracle's per-seed scores, each None where the file has none;
@@ -55,9 +61,14 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
                              f"headroom.py with --env {env_id} (or --env suite)")
         file_seeds = _parse_seeds(entry.get("seeds"), path)
         if file_seeds != [int(s) for s in seeds]:
-            raise ValueError(f"--oracle {path}: {env_id}'s seeds {_seed_range(file_seeds)} "
-                             f"are not this run's {_seed_range(seeds)}; run headroom.py and "
-                             f"lsdiff-bench on the same seeds (same --seed and --episodes)")
+            entry = _restricted(entry, file_seeds, [int(s) for s in seeds])
+            if entry is None:
+                raise ValueError(f"--oracle {path}: {env_id}'s seeds "
+                                 f"{_seed_range(file_seeds)} are not this run's "
+                                 f"{_seed_range(seeds)} (nor do they hold them with per-seed "
+                                 f"scores); run headroom.py and lsdiff-bench on the same "
+                                 f"seeds (same --seed and --episodes)")
+            file_seeds = [int(s) for s in seeds]
         row: dict[str, Any] = {
             "best_rule": str(entry.get("best_simple_rule", "best rule")).replace(" ", "_")}
         for key, field in (("oracle_score", "oracle_mean_score"),
@@ -74,6 +85,24 @@ def read_oracle(path: str | Path, env_ids: Sequence[str],
         row["seeds"] = file_seeds
         out[env_id] = row
     return out
+
+
+def _restricted(entry: dict[str, Any], file_seeds: list[int],
+                seeds: list[int]) -> dict[str, Any] | None:
+    """``entry`` on ``seeds`` only, its means and headroom interval recomputed from the
+    per-seed scores; None where it lacks a seed or the per-seed scores."""
+    oracle, rule = entry.get("oracle_scores"), entry.get("best_simple_rule_scores")
+    if not (set(seeds) <= set(file_seeds) and _finite_numbers(oracle, len(file_seeds))
+            and _finite_numbers(rule, len(file_seeds))):
+        return None
+    at = [file_seeds.index(s) for s in seeds]
+    oracle_s, rule_s = np.asarray(oracle, float)[at], np.asarray(rule, float)[at]
+    room = paired_difference(oracle_s, rule_s, +1)
+    return {**entry, "seeds": seeds, "oracle_scores": oracle_s.tolist(),
+            "best_simple_rule_scores": rule_s.tolist(),
+            "oracle_mean_score": float(oracle_s.mean()),
+            "best_simple_rule_mean_score": float(rule_s.mean()),
+            "headroom": None if room["ci95"] is None else {"ci95_mps": room["ci95"]}}
 
 
 def _finite_numbers(value: Any, n: int) -> bool:
