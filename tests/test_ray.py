@@ -101,6 +101,21 @@ def _bench_on_two_nodes(ex: RayExecutor, tmp: Path) -> None:
     assert (tmp / "cli" / "results.json").read_bytes() == local
 
 
+def _mpc_on_two_nodes(ex: RayExecutor, tmp: Path) -> None:
+    """The model-predictive controller (cheap settings) in tasks of 1 seed: the local
+    results, byte for byte (its forks and estimator bank are built inside the worker)."""
+    ctrl = ["mpc", "state_machine"]
+    kw: dict[str, Any] = {"envs": IDS[1:], "episodes": 2, "plots": False, "progress": False,
+                          "controller_args": {"mpc": {"candidates": 7,
+                                                      "replan_interval": 0.6}}}
+    evaluate(ctrl, out=tmp / "mpc-local", **kw)
+    with RayExecutor(address=ex.resolved_address, chunk=1) as one_seed:
+        evaluate(ctrl, out=tmp / "mpc-ray", executor=one_seed, **kw)
+        assert len(one_seed.task_log) == 2
+    assert ((tmp / "mpc-ray" / "results.json").read_bytes()
+            == (tmp / "mpc-local" / "results.json").read_bytes())
+
+
 def _headroom_on_two_nodes(address: str, tmp: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A short oracle (2 seeds, tasks of 1 seed, one of 2 tuning seeds): the same JSON."""
     argv = ["--env", IDS[0], "--seeds", "0:2", "--tune-seeds", "0:2", "--budget",
@@ -160,6 +175,7 @@ def test_two_node_cluster(cluster: Cluster, tmp_path: Path, capsys: pytest.Captu
         # the first connects (and warms each node); the others share its connection, and
         # its workers: each run of a fresh connection pays the workers' start
         _bench_on_two_nodes(ex, tmp_path)
+        _mpc_on_two_nodes(ex, tmp_path)
         _headroom_on_two_nodes(cluster.address, tmp_path, capsys)
         _worker_death_is_retried(cluster.address, tmp_path, caplog)
         _task_failing_for_good(cluster.address, tmp_path)
