@@ -192,3 +192,9 @@ def test_an_episode_does_not_depend_on_the_lanes_beside_it():
     alone = [run_episodes([MPCController("LSDiffCorner-v0", **settings)],
                           "LSDiffCorner-v0", [s])[0][0] for s in seeds[1:]]
     assert together[1:] == alone
+
+
+def test_a_replan_interval_longer_than_the_horizon_holds_the_last_value():
+    ctrl = MPCController("LSDiffHairpin-v0", candidates=7, horizon=0.4, replan_interval=1.0)
+    (infos,) = run_episodes([ctrl], "LSDiffHairpin-v0", [1])
+    assert infos[0]["outcome"] == "exit"

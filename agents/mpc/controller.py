@@ -180,7 +180,7 @@ class MPCController(Controller):
                     sc = model_scenario(real.scenarios[lanes[j]], hyp, self.env_id)
                     self._planner.prepare(int(j), real, int(lanes[j]), sc)
                     state.hypothesis[j] = hyp
-            shift = self.replan_steps // self._planner.segment_steps
+            shift = min(self.replan_steps // self._planner.segment_steps, self._planner.n_seg)
             warm = np.concatenate([state.plan[due, shift:],
                                    np.repeat(state.plan[due, -1:], shift, axis=1)], axis=1)
             best, _ = self._planner.plan(real, lanes[due], due, warm,

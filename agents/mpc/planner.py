@@ -107,21 +107,17 @@ class Planner:
         self.model = CornerBatch(int(n) * self.k, config)
         self.segment_steps = settings.steps("segment", self.model.control_dt)
         self.n_seg = max(1, math.ceil(settings.horizon / settings.segment - 1e-9))
-        self._model_of: list[Scenario | None] = [None] * int(n)
 
     def _rows(self, j: int) -> np.ndarray:
         return np.arange(j * self.k, (j + 1) * self.k)
 
     def prepare(self, j: int, real: CornerBatch, lane: int, sc: Scenario) -> None:
-        """Lane ``j``'s model lanes simulate ``sc`` (a model of ``real``'s lane ``lane``);
-        done again only when ``sc`` changes."""
-        if self._model_of[j] is sc:
-            return
+        """Lane ``j``'s model lanes simulate ``sc`` (a model of ``real``'s lane ``lane``):
+        done at the episode's first decision and whenever the model changes."""
         rows = self._rows(j)
         self.model.fork(lane, int(rows[0]), source=real)
         self.model.load_scenario(int(rows[0]), sc)
         self.model.fork(int(rows[0]), rows[1:])
-        self._model_of[j] = sc
 
     def candidates(self, warm: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The first iteration's plans ``(candidates, n_seg)`` around the warm start."""

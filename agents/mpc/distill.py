@@ -1,0 +1,565 @@
+"""Train ``mpc_distilled``: behaviour cloning of ``mpc_privileged`` with DAgger.
+
+Each iteration plays ``episodes_per_id`` episodes of every id with the teacher
+(:func:`agents.mpc.privileged_mpc`, told the static hidden draws) attached to the same
+lanes, so that it labels every state the car visits with its clutch share there:
+
+* iteration 0: the teacher drives;
+* iteration i >= 1: the car plays the convex mixture ``beta_i x teacher + (1 - beta_i) x
+  student`` of the two shares, ``beta_i = beta x beta_decay^(i - 1)`` (``beta = 0``: the
+  student alone, plain DAgger).
+
+The labelled states aggregate over the iterations, and after each one a fresh MLP (tanh
+hidden layers, :class:`agents.mpc.distilled.MLPNetwork`) is fitted with torch by the mean
+squared error of the share, then played against the state machine on held-out episodes
+(paired, the same seeds). Every seed comes from :data:`agents.bench.suite.TUNE_SEEDS`:
+training seeds from ``[0, 90 000)``, validation from ``90 000 + ...`` (see
+:func:`validation_seeds`), never a reported seed.
+
+After every iteration the output folder holds the network of the best validation score so
+far (``weights.npz``, ``model.onnx``), ``meta.json`` (the command, the seeds, the data's
+cost, the validation curve), each iteration's network (``iteration_<i>.npz``) and the
+aggregated data (``dataset.npz``), so that a crash loses nothing already saved.
+
+``python -m agents.mpc.distill --out DIR --iterations N --episodes-per-id K --epochs E
+--seed S`` (``--help`` for the rest).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import lsdiff_env
+from agents.bench.rollout import run_episodes
+from agents.bench.suite import SUITE_IDS, TUNE_SEEDS, calibration
+from agents.registry import make_controller
+
+from .controller import privileged_mpc
+from .distilled import (
+    META_FILE,
+    ONNX_FILE,
+    WEIGHTS_FILE,
+    DistilledController,
+    HistorySpec,
+    MLPNetwork,
+    ObsHistory,
+)
+
+log = logging.getLogger(__name__)
+
+#: training seeds are drawn from [0, TRAIN_SEED_END); validation seeds lie above it
+TRAIN_SEED_END = 90_000
+#: first validation seed of the ids (id j's are VALIDATION_SEED_BASE + 100 j + k)
+VALIDATION_SEED_BASE = 90_000
+#: first seed of the held-out evaluation (id j's are EVALUATION_SEED_BASE + 200 j + k)
+EVALUATION_SEED_BASE = 95_000
+
+
+@dataclass
+class DistillSettings:
+    """Settings of :func:`distill` (units in brackets).
+
+    Attributes
+    ----------
+    iterations : DAgger iterations (iteration 0: the teacher drives).
+    episodes_per_id : training episodes per id and iteration.
+    epochs : passes over the aggregated data per fit.
+    seed : seeds the training seeds' draw, the network's initialisation and the batches.
+    ids : scenario ids (default: the suite).
+    frames, stride, memory : the student's :class:`HistorySpec`.
+    hidden, layers : width and number of the tanh hidden layers.
+    beta, beta_decay : the teacher's weight in the played share at iteration 1, and its
+        factor per further iteration.
+    lr, batch_size, weight_decay : Adam's step, mini-batch (samples) and L2 weight.
+    val_episodes : held-out episodes per id for each iteration's validation (0: none).
+    teacher : keyword arguments of :func:`privileged_mpc` (planner settings).
+    workers : processes that play the ids in parallel.
+    """
+
+    iterations: int = 3
+    episodes_per_id: int = 8
+    epochs: int = 30
+    seed: int = 0
+    ids: tuple[str, ...] = SUITE_IDS
+    frames: int = 6
+    stride: int = 5
+    memory: bool = True
+    hidden: int = 64
+    layers: int = 2
+    beta: float = 0.5
+    beta_decay: float = 0.5
+    lr: float = 3e-3
+    batch_size: int = 512
+    weight_decay: float = 0.0
+    val_episodes: int = 4
+    teacher: dict[str, Any] = field(default_factory=dict)
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("iterations", "episodes_per_id", "epochs", "hidden", "layers",
+                     "batch_size", "workers"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"DistillSettings.{name} = {getattr(self, name)!r}: "
+                                 f"expected an integer >= 1")
+        if self.val_episodes < 0 or self.val_episodes > 100:
+            raise ValueError(f"val_episodes = {self.val_episodes}: expected 0..100")
+        if not 0.0 <= self.beta <= 1.0 or not 0.0 <= self.beta_decay <= 1.0:
+            raise ValueError(f"beta = {self.beta}, beta_decay = {self.beta_decay}: expected "
+                             f"values in [0, 1]")
+        unknown = sorted(set(self.ids) - set(SUITE_IDS))
+        if unknown or not self.ids:
+            raise ValueError(f"ids {list(self.ids)}: choose among {', '.join(SUITE_IDS)}")
+        self.spec  # noqa: B018  (validates frames and stride)
+
+    @property
+    def spec(self) -> HistorySpec:
+        """The student's memory."""
+        return HistorySpec(frames=self.frames, stride=self.stride, memory=self.memory)
+
+    def mixture(self, iteration: int) -> float:
+        """The teacher's weight in the played share at ``iteration`` (1 at iteration 0)."""
+        return 1.0 if iteration == 0 else self.beta * self.beta_decay ** (iteration - 1)
+
+
+def training_seeds(settings: DistillSettings) -> list[list[list[int]]]:
+    """``seeds[i][j]``: the training seeds of iteration i and id j, distinct, drawn from
+    ``[0, TRAIN_SEED_END)`` (inside TUNE_SEEDS) by ``settings.seed``."""
+    n_ids, k = len(settings.ids), settings.episodes_per_id
+    total = settings.iterations * n_ids * k
+    if total > TRAIN_SEED_END or TRAIN_SEED_END > TUNE_SEEDS.stop:
+        raise ValueError(f"{total} training episodes do not fit in the seeds [0, "
+                         f"{TRAIN_SEED_END})")
+    flat = np.random.default_rng(settings.seed).choice(TRAIN_SEED_END, total, replace=False)
+    return [[[int(s) for s in flat[(i * n_ids + j) * k:(i * n_ids + j + 1) * k]]
+             for j in range(n_ids)] for i in range(settings.iterations)]
+
+
+def validation_seeds(env_id: str, episodes: int, base: int = VALIDATION_SEED_BASE,
+                     per_id: int = 100) -> list[int]:
+    """Held-out TUNE_SEEDS of ``env_id``: ``base + per_id x (its suite index) + k``."""
+    if episodes > per_id:
+        raise ValueError(f"{episodes} episodes per id: at most {per_id}")
+    seeds = [base + per_id * SUITE_IDS.index(env_id) + k for k in range(episodes)]
+    if seeds[-1] not in TUNE_SEEDS:
+        raise ValueError(f"seed {seeds[-1]} is not a tuning seed")
+    return seeds
+
+
+# ----------------------------------------------------------------------------------------
+def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
+            student: dict[str, np.ndarray] | None, mixture: float,
+            teacher: dict[str, Any]) -> dict[str, Any]:
+    """Play one episode per seed of ``env_id`` and label every step with the teacher.
+
+    Parameters
+    ----------
+    env_id, seeds : the episodes (one lane each, all in one batch).
+    spec : the student's memory: the features recorded are the student's input.
+    student : the student network's arrays (:meth:`MLPNetwork.arrays`), or None (the
+        teacher drives).
+    mixture : the teacher's weight in the played share (1: the teacher drives).
+    teacher : keyword arguments of :func:`privileged_mpc` on top of the id's calibration.
+
+    Returns
+    -------
+    ``features`` (float32 ``(m, n_features)``), ``share`` (the teacher's label, float32
+    ``(m,)``), ``episodes``, ``labels`` (= m), ``scores`` (of the episodes as played, m/s),
+    ``state_machine_scores`` (the state machine on the same seeds, m/s), ``wall_s`` and
+    ``cpu_s`` (this process's CPU seconds, the state machine's episodes included),
+    ``decision_ms`` (the teacher's mean compute per decision).
+    """
+    t0, c0 = time.perf_counter(), time.process_time()
+    net = None if student is None else MLPNetwork.from_arrays(student)
+    n = len(seeds)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    features: list[np.ndarray] = []
+    labels: list[np.ndarray] = []
+    try:
+        obs, _ = venv.reset(seed=[int(s) for s in seeds])
+        ctrl = privileged_mpc(**{**calibration("mpc_privileged", env_id), **teacher})
+        playing = np.ones(n, dtype=bool)
+        ctrl.attach(venv.unwrapped.batch, np.arange(n), playing)
+        history = ObsHistory(n, spec)
+        state, scores = None, np.zeros(n)
+        while playing.any():
+            told, state = ctrl.predict(obs, state)
+            x = history.push(obs)
+            share = 0.5 * (told[:, 0].astype(np.float64) + 1.0)
+            features.append(x[playing].astype(np.float32))
+            labels.append(share[playing].astype(np.float32))
+            if net is not None and mixture < 1.0:
+                share = mixture * share + (1.0 - mixture) * net.share(x)
+            action = np.where(playing, 2.0 * share - 1.0, 0.0).astype(np.float32)
+            obs, _, term, trunc, info = venv.step(action.reshape(n, 1))
+            for i in np.flatnonzero((term | trunc) & playing):
+                scores[i] = lsdiff_env.episode_score(
+                    {"outcome": str(info["outcome"][i]), "exit_speed": info["exit_speed"][i]})
+            playing &= ~(term | trunc)  # a lane's later (autoreset) episodes are not played
+    finally:
+        venv.close()
+    decisions = ctrl.timing.decision_ms
+    sm = make_controller("state_machine", **calibration("state_machine", env_id))
+    (paired,) = run_episodes(sm, env_id, seeds, names=["state_machine"])
+    return {"features": np.concatenate(features), "share": np.concatenate(labels),
+            "episodes": n, "labels": int(sum(len(b) for b in labels)),
+            "scores": scores.tolist(), "state_machine_scores": [fi["score"] for fi in paired],
+            "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+            "decision_ms": float(np.mean(decisions)) if decisions else 0.0}
+
+
+def validate(env_id: str, seeds: Sequence[int],
+             student: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Paired scores of the student and the state machine (its calibration for ``env_id``)
+    on ``seeds``: per-episode ``student`` and ``state_machine`` scores (m/s) and
+    failures."""
+    ctrl = DistilledController(network=MLPNetwork.from_arrays(student))
+    sm = make_controller("state_machine", **calibration("state_machine", env_id))
+    infos = run_episodes([ctrl, sm], env_id, seeds, names=["mpc_distilled", "state_machine"])
+    out: dict[str, Any] = {"seeds": [int(s) for s in seeds]}
+    for name, runs in zip(("student", "state_machine"), infos, strict=True):
+        out[name] = [round(float(fi["score"]), 4) for fi in runs]
+        out[f"{name}_failures"] = int(sum(fi["outcome"] != "exit" for fi in runs))
+    return out
+
+
+def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
+        seed: int) -> tuple[MLPNetwork, dict[str, float]]:
+    """Fit a fresh MLP to the labels ``share`` by MSE (torch, Adam); return it and the
+    training's ``mse`` (last epoch's mean), ``mse_first`` and ``wall_s``."""
+    import torch
+
+    t0 = time.perf_counter()
+    torch.manual_seed(seed)
+    mean = features.mean(axis=0).astype(np.float64)
+    scale = np.maximum(features.std(axis=0).astype(np.float64), 1e-3)
+    x = torch.tensor((features - mean) / scale, dtype=torch.float32)
+    y = torch.tensor(share, dtype=torch.float32)
+    sizes = [features.shape[1]] + [settings.hidden] * settings.layers + [1]
+    linears = [torch.nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
+    modules: list[torch.nn.Module] = []
+    for layer in linears[:-1]:
+        modules += [layer, torch.nn.Tanh()]
+    model = torch.nn.Sequential(*modules, linears[-1])
+    opt = torch.optim.Adam(model.parameters(), lr=settings.lr,
+                           weight_decay=settings.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=settings.epochs)
+    gen = torch.Generator().manual_seed(seed)
+    losses: list[float] = []
+    for _ in range(settings.epochs):
+        order = torch.randperm(x.shape[0], generator=gen)
+        total = 0.0
+        for start in range(0, x.shape[0], settings.batch_size):
+            idx = order[start:start + settings.batch_size]
+            loss = torch.mean((torch.sigmoid(model(x[idx])[:, 0]) - y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * idx.numel()
+        sched.step()
+        losses.append(total / x.shape[0])
+    net = MLPNetwork(spec=settings.spec, mean=mean, scale=scale,
+                     weights=[lin.weight.detach().double().numpy().T.copy() for lin in linears],
+                     biases=[lin.bias.detach().double().numpy().copy() for lin in linears])
+    return net, {"mse": losses[-1], "mse_first": losses[0],
+                 "wall_s": time.perf_counter() - t0}
+
+
+def _map(fn: Any, tasks: list[tuple[Any, ...]], workers: int, bar: Any) -> list[Any]:
+    """``fn(*task)`` for every task, in order, in ``workers`` processes (1: this one)."""
+    if workers == 1:
+        out = []
+        for task in tasks:
+            out.append(fn(*task))
+            bar.update(1)
+        return out
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(fn, *task) for task in tasks]
+        out = []
+        for fut in futures:
+            out.append(fut.result())
+            bar.update(1)
+        return out
+
+
+def _summary(validation: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Mean paired difference (student - state machine, m/s) with its standard error,
+    the means and failures over every id's validation episodes."""
+    student = np.concatenate([v["student"] for v in validation.values()])
+    sm = np.concatenate([v["state_machine"] for v in validation.values()])
+    diff = student - sm
+    sem = float(diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else None
+    return {"episodes": int(diff.size), "student_mean": float(student.mean()),
+            "state_machine_mean": float(sm.mean()), "diff_mean": float(diff.mean()),
+            "diff_sem": sem,
+            "student_failures": int(sum(v["student_failures"] for v in validation.values())),
+            "state_machine_failures": int(sum(v["state_machine_failures"]
+                                              for v in validation.values()))}
+
+
+def _played(parts: list[dict[str, Any]], ids: Sequence[str]) -> dict[str, Any]:
+    """Mean score (m/s) of the training episodes as played (the teacher at iteration 0,
+    the mixture later) and of the state machine on the same seeds, overall and per id."""
+    played = np.concatenate([p["scores"] for p in parts])
+    sm = np.concatenate([p["state_machine_scores"] for p in parts])
+    return {"mean": float(played.mean()), "state_machine_mean": float(sm.mean()),
+            "failures": int((played <= 0).sum()), "state_machine_failures": int((sm <= 0).sum()),
+            "per_id": {e: [round(float(np.mean(p["scores"])), 4),
+                           round(float(np.mean(p["state_machine_scores"])), 4)]
+                       for e, p in zip(ids, parts, strict=True)}}
+
+
+def _save_dataset(path: Path, features: list[np.ndarray], share: list[np.ndarray],
+                  iteration: list[np.ndarray]) -> None:
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, features=np.concatenate(features), share=np.concatenate(share),
+             iteration=np.concatenate(iteration))
+    os.replace(tmp, path)
+
+
+def _write_meta(out: Path, meta: dict[str, Any]) -> None:
+    tmp = out / (META_FILE + ".tmp")
+    tmp.write_text(json.dumps(meta, indent=1) + "\n")
+    os.replace(tmp, out / META_FILE)
+
+
+def distill(out: str | Path, settings: DistillSettings, command: str | None = None,
+            progress: bool = True) -> dict[str, Any]:
+    """Run DAgger (see the module docstring) and write the folder ``out``.
+
+    Parameters
+    ----------
+    out : the output folder (created; an existing one's files are overwritten).
+    settings : the :class:`DistillSettings`.
+    command : the command line recorded in meta.json (default: this process's argv).
+    progress : show a tqdm bar per iteration.
+
+    Returns
+    -------
+    The contents of ``meta.json``.
+    """
+    from tqdm import tqdm
+
+    t_start = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = settings.spec
+    seeds = training_seeds(settings)
+    val = {env_id: validation_seeds(env_id, settings.val_episodes) for env_id in settings.ids} \
+        if settings.val_episodes else {}
+    meta: dict[str, Any] = {
+        "controller": "mpc_distilled", "teacher": "mpc_privileged",
+        "command": command if command is not None else " ".join(
+            ["python -m agents.mpc.distill", *sys.argv[1:]]),
+        "settings": asdict(settings) | {"ids": list(settings.ids)},
+        "spec": asdict(spec), "n_features": spec.n_features(),
+        "seed_policy": f"training seeds drawn from [0, {TRAIN_SEED_END}) (TUNE_SEEDS) by "
+                       f"seed {settings.seed}; validation seeds {VALIDATION_SEED_BASE} + 100 "
+                       f"x (suite index) + k; no reported seed",
+        "validation_seeds": val, "iterations": [], "best_iteration": None,
+        "data_cost": {"teacher_episodes": 0, "labels": 0, "collect_wall_s": 0.0,
+                      "collect_cpu_s": 0.0, "train_wall_s": 0.0, "validation_wall_s": 0.0},
+        "files": [WEIGHTS_FILE, ONNX_FILE, META_FILE],
+    }
+    data_x: list[np.ndarray] = []
+    data_y: list[np.ndarray] = []
+    data_it: list[np.ndarray] = []
+    student: dict[str, np.ndarray] | None = None
+    best = -np.inf
+    for i in range(settings.iterations):
+        mix = settings.mixture(i)
+        tasks = [(env_id, seeds[i][j], spec, student, mix, settings.teacher)
+                 for j, env_id in enumerate(settings.ids)]
+        t0 = time.perf_counter()
+        with tqdm(total=len(tasks), desc=f"DAgger {i} collect (beta {mix:.3g})",
+                  disable=not progress, unit="id") as bar:
+            parts = _map(collect, tasks, settings.workers, bar)
+        collect_wall = time.perf_counter() - t0
+        for part in parts:
+            data_x.append(part["features"])
+            data_y.append(part["share"])
+            data_it.append(np.full(part["labels"], i, dtype=np.int16))
+        _save_dataset(out / "dataset.npz", data_x, data_y, data_it)
+        features, share = np.concatenate(data_x), np.concatenate(data_y)
+        played = _played(parts, settings.ids)
+        log.info("iteration %d: %d labels this iteration, %d in all, %.1f s wall; played "
+                 "%.3f m/s (%d failures), state machine %.3f m/s (%d) on the same seeds", i,
+                 sum(p["labels"] for p in parts), share.size, collect_wall, played["mean"],
+                 played["failures"], played["state_machine_mean"],
+                 played["state_machine_failures"])
+        net, train = fit(features, share, settings, seed=settings.seed + i)
+        student = net.arrays()
+        np.savez(out / f"iteration_{i}.npz", **student)
+        log.info("iteration %d: fit on %d samples, mse %.5f (first epoch %.5f), %.1f s", i,
+                 share.size, train["mse"], train["mse_first"], train["wall_s"])
+        t1 = time.perf_counter()
+        validation: dict[str, dict[str, Any]] = {}
+        if val:
+            with tqdm(total=len(val), desc=f"DAgger {i} validate", disable=not progress,
+                      unit="id") as bar:
+                results = _map(validate, [(e, s, student) for e, s in val.items()],
+                               settings.workers, bar)
+            validation = dict(zip(val, results, strict=True))
+        val_wall = time.perf_counter() - t1
+        record: dict[str, Any] = {
+            "iteration": i, "beta": mix, "training_seeds": dict(zip(settings.ids, seeds[i],
+                                                                     strict=True)),
+            "teacher_episodes": sum(p["episodes"] for p in parts),
+            "labels": sum(p["labels"] for p in parts), "samples_total": int(share.size),
+            "collect_wall_s": round(collect_wall, 2),
+            "collect_cpu_s": round(sum(p["cpu_s"] for p in parts), 2),
+            "teacher_decision_ms": round(float(np.mean([p["decision_ms"] for p in parts])), 3),
+            "played": played,
+            "train": {k: round(v, 6) for k, v in train.items()},
+            "validation_wall_s": round(val_wall, 2)}
+        if validation:
+            record["validation"] = _summary(validation)
+            record["validation_per_id"] = {
+                e: {"student_mean": float(np.mean(v["student"])),
+                    "state_machine_mean": float(np.mean(v["state_machine"])),
+                    "student_failures": v["student_failures"],
+                    "state_machine_failures": v["state_machine_failures"]}
+                for e, v in validation.items()}
+            score = record["validation"]["diff_mean"]
+            log.info("iteration %d: validation student - state machine %+.3f +- %s m/s "
+                     "(%d episodes; failures %d vs %d)", i, score,
+                     record["validation"]["diff_sem"], record["validation"]["episodes"],
+                     record["validation"]["student_failures"],
+                     record["validation"]["state_machine_failures"])
+        else:
+            score = float(i)  # no validation: the last iteration is the best
+        meta["iterations"].append(record)
+        cost = meta["data_cost"]
+        cost["teacher_episodes"] += record["teacher_episodes"]
+        cost["labels"] += record["labels"]
+        cost["collect_wall_s"] = round(cost["collect_wall_s"] + collect_wall, 2)
+        cost["collect_cpu_s"] = round(cost["collect_cpu_s"] + record["collect_cpu_s"], 2)
+        cost["train_wall_s"] = round(cost["train_wall_s"] + train["wall_s"], 2)
+        cost["validation_wall_s"] = round(cost["validation_wall_s"] + val_wall, 2)
+        if score > best:
+            best = score
+            meta["best_iteration"] = i
+            net.save(out)
+            net.export_onnx(out / ONNX_FILE)
+        meta["wall_s"] = round(time.perf_counter() - t_start, 2)
+        _write_meta(out, meta)
+    return meta
+
+
+def evaluate(folder: str | Path, episodes: int, ids: Sequence[str] = SUITE_IDS,
+             workers: int = 1, progress: bool = True) -> dict[str, Any]:
+    """Play the network of ``folder`` against the state machine on ``episodes`` held-out
+    tuning seeds per id (``EVALUATION_SEED_BASE + 200 x (suite index) + k``: neither
+    training nor validation seeds, nor reported ones) and record the result as
+    ``evaluation`` in its meta.json.
+
+    Returns
+    -------
+    The summary (:func:`_summary`'s keys) with ``per_id`` means and ``seeds``.
+    """
+    from tqdm import tqdm
+
+    folder = Path(folder)
+    student = MLPNetwork.load(folder).arrays()
+    seeds = {e: validation_seeds(e, episodes, EVALUATION_SEED_BASE, per_id=200) for e in ids}
+    t0 = time.perf_counter()
+    with tqdm(total=len(ids), desc="evaluate", disable=not progress, unit="id") as bar:
+        results = dict(zip(ids, _map(validate, [(e, s, student) for e, s in seeds.items()],
+                                     workers, bar), strict=True))
+    out = _summary(results) | {
+        "wall_s": round(time.perf_counter() - t0, 2),
+        "seeds": {e: [s[0], s[-1]] for e, s in seeds.items()},
+        "per_id": {e: {"student_mean": float(np.mean(r["student"])),
+                       "state_machine_mean": float(np.mean(r["state_machine"])),
+                       "diff_mean": float(np.mean(np.subtract(r["student"],
+                                                              r["state_machine"]))),
+                       "student_failures": r["student_failures"],
+                       "state_machine_failures": r["state_machine_failures"]}
+                   for e, r in results.items()}}
+    meta_path = folder / META_FILE
+    if meta_path.is_file():
+        meta = json.loads(meta_path.read_text())
+        meta["evaluation"] = out
+        _write_meta(folder, meta)
+    log.info("evaluation: student - state machine %+.3f +- %.3f m/s over %d held-out "
+             "episodes (failures %d vs %d)", out["diff_mean"], out["diff_sem"] or 0.0,
+             out["episodes"], out["student_failures"], out["state_machine_failures"])
+    return out
+
+
+def ship(run: str | Path, dest: str | Path) -> None:
+    """Copy a run's shipped files (``weights.npz``, ``model.onnx``, ``meta.json``) to
+    ``dest`` (created)."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in (WEIGHTS_FILE, ONNX_FILE, META_FILE):
+        shutil.copy2(Path(run) / name, dest / name)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line (``--help``)."""
+    d = DistillSettings()
+    p = argparse.ArgumentParser(prog="python -m agents.mpc.distill", description=(
+        "Train mpc_distilled: behaviour cloning of mpc_privileged with DAgger on tuning "
+        "seeds (iteration 0 the teacher drives, later ones the student with the teacher "
+        "mixed in), validated against the state machine on held-out tuning seeds."))
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--iterations", type=int, default=d.iterations)
+    p.add_argument("--episodes-per-id", type=int, default=d.episodes_per_id)
+    p.add_argument("--epochs", type=int, default=d.epochs)
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--ids", nargs="+", default=list(d.ids), help="scenario ids (the suite)")
+    p.add_argument("--frames", type=int, default=d.frames, help="observations in the history")
+    p.add_argument("--stride", type=int, default=d.stride, help="control steps between them")
+    p.add_argument("--no-memory", action="store_true",
+                   help="no running min/max of the observations")
+    p.add_argument("--hidden", type=int, default=d.hidden)
+    p.add_argument("--layers", type=int, default=d.layers)
+    p.add_argument("--beta", type=float, default=d.beta,
+                   help="teacher's weight in the played share at iteration 1")
+    p.add_argument("--beta-decay", type=float, default=d.beta_decay)
+    p.add_argument("--lr", type=float, default=d.lr)
+    p.add_argument("--batch-size", type=int, default=d.batch_size)
+    p.add_argument("--val-episodes", type=int, default=d.val_episodes,
+                   help="held-out validation episodes per id and iteration")
+    p.add_argument("--teacher", type=json.loads, default={},
+                   help='privileged_mpc settings as JSON, e.g. \'{"candidates": 16}\'')
+    p.add_argument("--workers", type=int, default=d.workers, help="parallel processes")
+    p.add_argument("--evaluate-episodes", type=int, default=0, help=(
+        "after training, play the best network against the state machine on this many "
+        "held-out tuning seeds per id (written into meta.json)"))
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    settings = DistillSettings(
+        iterations=args.iterations, episodes_per_id=args.episodes_per_id, epochs=args.epochs,
+        seed=args.seed, ids=tuple(args.ids), frames=args.frames, stride=args.stride,
+        memory=not args.no_memory, hidden=args.hidden, layers=args.layers, beta=args.beta,
+        beta_decay=args.beta_decay, lr=args.lr, batch_size=args.batch_size,
+        val_episodes=args.val_episodes, teacher=args.teacher, workers=args.workers)
+    command = " ".join(["python -m agents.mpc.distill",
+                        *(sys.argv[1:] if argv is None else argv)])
+    meta = distill(args.out, settings, command=command, progress=not args.quiet)
+    log.info("done in %.1f s: best iteration %s, files in %s", meta["wall_s"],
+             meta["best_iteration"], args.out)
+    if args.evaluate_episodes:
+        evaluate(args.out, args.evaluate_episodes, settings.ids, settings.workers,
+                 progress=not args.quiet)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
