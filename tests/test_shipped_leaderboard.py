@@ -1,6 +1,7 @@
 """The shipped reference run (``results/leaderboard/reference.json.gz``) and the page made
 from it (``docs/leaderboard.md``): the run is this suite version's, complete, valid against
-the schema, has every built-in controller on at least 120 episodes per id, and still
+the schema, has every built-in controller but the model-based ones on at least 120
+episodes per id, and still
 describes the code (a sample of its episodes replayed); the page is what
 ``lsdiff-leaderboard`` makes of it."""
 
@@ -16,7 +17,7 @@ from agents.bench import leaderboard
 from agents.bench.results import SCHEMA_FILE
 from agents.bench.rollout import run_episodes
 from agents.bench.specs import build_controller, parse_spec
-from agents.bench.suite import SUITE_IDS, SUITE_VERSION
+from agents.bench.suite import MODEL_BASED, SUITE_IDS, SUITE_VERSION
 from agents.registry import list_controllers
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +35,8 @@ def test_the_reference_run_is_complete_and_current(run: dict) -> None:
     assert run["complete"] and run["suite_version"] == SUITE_VERSION
     assert run["config"]["env_ids"] == list(SUITE_IDS)
     assert run["config"]["episodes"] >= 120
-    assert set(run["config"]["names"]) == set(list_controllers())
+    # every built-in but the model-based ones, whose compute has a run of its own
+    assert set(run["config"]["names"]) == set(list_controllers()) - set(MODEL_BASED)
 
 
 def test_the_page_is_the_leaderboard_of_the_run(run: dict) -> None:
