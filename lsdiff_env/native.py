@@ -20,9 +20,16 @@ Each call is checked against the signature (array dtype and dimensions, integer 
 scalars) and any other call goes to the numba dispatcher, so a wrong type can never reach
 the compiled code.
 
-``LSDIFF_NATIVE=0`` turns the module off.  Building it needs a C compiler; if the build
-fails, one warning says why, a marker in the cache folder keeps later starts from retrying
-(``python -m lsdiff_env.precompile`` retries) and everything runs through numba as before.
+``LSDIFF_NATIVE=0`` turns the module off.  Building it needs a C compiler and numba's
+``numba.pycc`` (pending deprecation since numba 0.57); if the build fails, or this numba
+has no ``numba.pycc``, one warning says why, a marker in the cache folder keeps later
+starts from retrying (``python -m lsdiff_env.precompile`` retries) and everything runs
+through numba's JIT and its cache as before.
+
+The kernels use the module through :func:`lsdiff_env.vehicle._jit.use_ahead_of_time`:
+:func:`install` (called by :mod:`lsdiff_env.envs.kernel`, whose kernels it serves) hands
+:func:`function` to the kernels' first calls, so this module imports the compile layer and
+the compile layer imports nothing back.
 
 The build is one compile stage of the log (logger ``lsdiff_env.native``): a WARNING line
 when it starts, saying what and about how long (:data:`BUILD_SECONDS`), an INFO line with
@@ -148,13 +155,14 @@ def build(path: Path | None = None) -> Path:
     if path is None:
         raise RuntimeError("no writable compile-cache folder for the native module "
                            "(set NUMBA_CACHE_DIR to a writable folder)")
+    cc_class = pycc()
     _jit.load_numba()  # the callees must be dispatchers
     path.parent.mkdir(parents=True, exist_ok=True)
     doing = (f"building the native module (the {len(ENTRY_POINTS)} kernels one environment "
              f"calls, compiled ahead of time by numba.pycc and a C compiler)")
     with _jit.compile_stage(log, doing, BUILD_SECONDS, f"built the native module {path}"), \
             _logging_kept():
-        _compile(path)
+        _compile(cc_class, path)
     _failure_marker(path).unlink(missing_ok=True)
     return path
 
@@ -185,16 +193,35 @@ def _logging_kept() -> Iterator[None]:
         root.setLevel(level)
 
 
-def _compile(path: Path) -> None:
+class PyccMissingError(ImportError):
+    """This numba has no ``numba.pycc`` (its ahead-of-time compiler, deprecated)."""
+
+
+def pycc() -> type:
+    """numba's ahead-of-time compiler class ``numba.pycc.CC``.
+
+    Raises
+    ------
+    PyccMissingError
+        If this numba has no ``numba.pycc``.
+    """
+    with warnings.catch_warnings():  # pending deprecation since numba 0.57; README says so
+        warnings.simplefilter("ignore")
+        try:
+            from numba.pycc import CC
+        except ImportError as exc:
+            version = getattr(sys.modules.get("numba"), "__version__", "?")
+            raise PyccMissingError(f"numba {version} has no numba.pycc, its deprecated "
+                              f"ahead-of-time compiler") from exc
+    return CC  # type: ignore[no-any-return]
+
+
+def _compile(cc_class: type, path: Path) -> None:
     """pycc: :data:`ENTRY_POINTS` into the extension module at ``path``."""
     import llvmlite.binding as llvm
 
-    with warnings.catch_warnings():  # pending deprecation since numba 0.57; README says so
-        warnings.simplefilter("ignore")
-        from numba.pycc import CC
-
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-        cc = CC(MODULE)
+        cc = cc_class(MODULE)
         cc.output_dir = tmp
         cc.output_file = path.name
         cc.target_cpu = llvm.get_host_cpu_name()
@@ -222,9 +249,11 @@ def _load() -> ModuleType | None:
             build(path)
         except Exception as exc:  # no C compiler, a numba without pycc, a full disk...
             log.warning("could not build the native module (%s: %s); the "
-                        "kernels run through numba (about 0.6 s more at every start). "
-                        "`python -m lsdiff_env.precompile` retries.", type(exc).__name__, exc)
+                        "kernels run through numba's JIT and its cache (about 0.6 s more "
+                        "at every start). `python -m lsdiff_env.precompile` retries.",
+                        type(exc).__name__, exc)
             try:
+                path.parent.mkdir(parents=True, exist_ok=True)
                 _failure_marker(path).write_text(f"{type(exc).__name__}: {exc}\n")
             except OSError:
                 pass
@@ -309,6 +338,12 @@ def function(kernel: _jit.Kernel) -> Callable[..., Any] | None:
     if fast is None:
         return None
     return guarded(fast, signature, kernel.py_func, lambda: kernel.dispatcher)
+
+
+def install() -> None:
+    """Have every kernel's first call from Python use its native version where there is
+    one (:func:`function`)."""
+    _jit.use_ahead_of_time(function)
 
 
 def ensure() -> Path | None:

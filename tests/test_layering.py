@@ -103,3 +103,79 @@ def test_envs_fill_no_scenario_column() -> None:
     assert not re.findall(r"\bQ_[A-Z0-9_]+", batch)
     for path in sorted((PACKAGE / "envs").glob("*.py")):
         assert "def draw_scenario" not in path.read_text(), path
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Each module of ``lsdiff_env`` (a package by its ``__init__``) -> the package's modules
+    it imports anywhere in its source (function-level imports included), relative imports
+    resolved; ``from pkg import name`` counts as an import of ``pkg.name`` where that is a
+    module."""
+    paths = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+    graph: dict[str, set[str]] = {}
+    for name, path in paths.items():
+        package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                    source = ".".join([*base, *([node.module] if node.module else [])])
+                else:
+                    source = node.module or ""
+                targets = [f"{source}.{a.name}" if f"{source}.{a.name}" in paths else source
+                           for a in node.names]
+            else:
+                continue
+            edges |= {t for t in targets if t in paths and t != name}
+        graph[name] = edges
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of ``graph`` as the list of its nodes, first repeated at the end; [] if
+    the graph has none."""
+    done: set[str] = set()
+
+    def visit(node: str, stack: list[str]) -> list[str]:
+        if node in stack:
+            return [*stack[stack.index(node):], node]
+        if node in done:
+            return []
+        for nxt in sorted(graph[node]):
+            cycle = visit(nxt, [*stack, node])
+            if cycle:
+                return cycle
+        done.add(node)
+        return []
+
+    for start in sorted(graph):
+        cycle = visit(start, [])
+        if cycle:
+            return cycle
+    return []
+
+
+def test_find_cycle_finds_a_circle_and_nothing_else() -> None:
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) == []
+
+
+def test_the_import_graph_resolves_relative_and_function_level_imports() -> None:
+    graph = import_graph()
+    assert "lsdiff_env.vehicle._jit" in graph["lsdiff_env.native"]
+    assert "lsdiff_env.native" in graph["lsdiff_env.envs.kernel"]
+    assert "lsdiff_env.native" in graph["lsdiff_env.precompile"]  # imported in a function
+
+
+def test_the_package_import_graph_has_no_cycle() -> None:
+    """No module of ``lsdiff_env`` imports, directly or through others, one that imports it
+    (the compile layer ``vehicle/_jit.py`` learns of the native module through
+    ``use_ahead_of_time``, it does not import it)."""
+    assert find_cycle(import_graph()) == []

@@ -154,3 +154,38 @@ def test_a_physics_only_process_never_builds_it_nor_imports_the_environment(tmp_
                  "      native.module_path().exists())\n",
                  NUMBA_CACHE_DIR=str(tmp_path)).split()
     assert out == ["True", "False", "False"]
+
+
+def test_a_numba_without_pycc_logs_one_line_leaves_a_marker_and_falls_back(tmp_path,
+                                                                          monkeypatch, caplog):
+    """numba.pycc is pending deprecation: a numba without it gives no native module, one
+    warning that names it, and the kernels run through numba's JIT."""
+    target = tmp_path / "native" / "lsdiff_native-test.so"
+    monkeypatch.setattr(native, "module_path", lambda: target)
+    monkeypatch.setitem(sys.modules, "numba.pycc", None)  # what `import numba.pycc` then fails on
+    with pytest.raises(native.PyccMissingError, match="has no numba.pycc"):
+        native.pycc()
+    with caplog.at_level(logging.WARNING, logger="lsdiff_env"):
+        assert native._load() is None
+        assert native._load() is None
+    lines = [r.message for r in caplog.records if "could not build the native module" in r.message]
+    assert len(lines) == 1 and "numba.pycc" in lines[0] and "JIT" in lines[0]
+    assert "PyccMissingError" in (target.parent / (target.name + ".failed")).read_text()
+    assert not target.exists()
+
+
+def test_a_fresh_process_without_pycc_steps_through_numba_with_the_same_numbers(tmp_path):
+    script = ("import logging, sys\n"
+              "sys.modules['numba.pycc'] = None\n"
+              "logging.basicConfig(format='%(name)s: %(message)s')\n"
+              "from pathlib import Path\n"
+              "from lsdiff_env import native\n"
+              f"native.module_path = lambda: Path({str(tmp_path)!r}) / 'lsdiff_native-x.so'\n"
+              + FIRST_STEP)
+    full = {**os.environ, "PYTHONPATH": str(ROOT), "LSDIFF_NATIVE": "1"}
+    out = subprocess.run([sys.executable, "-c", script], env=full, check=True,
+                         capture_output=True, text=True)
+    without = _fresh(FIRST_STEP, LSDIFF_NATIVE="0").split()
+    assert out.stdout.split() == ["True", without[1]]
+    warned = [ln for ln in out.stderr.splitlines() if "could not build the native module" in ln]
+    assert len(warned) == 1 and "has no numba.pycc" in warned[0], out.stderr

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import native
 from ..scenario.driver import (
     D_COUNTDOWN,
     D_EPSI,
@@ -80,6 +81,8 @@ from .reward import (
     TERM_SPEED,
     TERM_YAW_RATE,
 )
+
+native.install()  # the single environment's kernels run ahead-of-time compiled where built
 
 # --- observation ----------------------------------------------------------------------------
 OBS_BOUND = 10.0  # every entry is clipped to [-OBS_BOUND, OBS_BOUND]

@@ -3,9 +3,10 @@ cache location, and the thread settings of the parallel kernels.
 
 ``@jit`` and ``@jit_parallel`` wrap a function in a :class:`Kernel`; numba itself is
 imported the first time a kernel is called from Python and no ahead-of-time compiled
-version of it is at hand (:mod:`lsdiff_env.native`: the kernels a single environment
-calls, built once into the cache folder, so that such a process never imports numba,
-whose import and compiler set-up cost about 0.6 s).  At that point every kernel becomes a
+version of it is at hand (:mod:`lsdiff_env.native`, which registers itself with
+:func:`use_ahead_of_time` when imported: the kernels a single environment calls, built once
+into the cache folder, so that such a process never imports numba, whose import and
+compiler set-up cost about 0.6 s).  At that point every kernel becomes a
 numba dispatcher and the kernels' module globals are pointed at the dispatchers, so that
 compiled code calls compiled code.
 
@@ -227,6 +228,21 @@ class _Prange:
 
 
 prange = _Prange()
+
+
+def _no_ahead_of_time(kernel: Kernel) -> Callable[..., Any] | None:
+    return None
+
+
+_ahead_of_time: Callable[[Kernel], Callable[..., Any] | None] = _no_ahead_of_time
+
+
+def use_ahead_of_time(lookup: Callable[[Kernel], Callable[..., Any] | None]) -> None:
+    """Have each kernel's first call from Python ask ``lookup(kernel)`` for an ahead-of-time
+    compiled version (None: the numba dispatcher); :mod:`lsdiff_env.native` registers itself
+    here when imported, so this module imports nothing of the package."""
+    global _ahead_of_time
+    _ahead_of_time = lookup
 _KERNELS: list[Kernel] = []
 _BY_FUNC: dict[int, Kernel] = {}  # id(py_func) -> its kernel, for the compile events
 _numba: Any = None  # the numba module, once loaded
@@ -262,9 +278,7 @@ class Kernel:
         return getattr, (importlib.import_module(self.__module__), self.__name__)
 
     def _first_call(self, *args: Any) -> Any:
-        from .. import native  # the ahead-of-time module (built once, then only loaded)
-
-        fast = None if self.parallel else native.function(self)
+        fast = None if self.parallel else _ahead_of_time(self)
         self._call = fast if fast is not None else self.dispatcher
         return self._call(*args)
 
