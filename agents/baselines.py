@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from lsdiff_env.validation import check_non_negative, check_unit_interval
 from lsdiff_env.vehicle import VehicleParams, get_preset
 
 from .base import Controller, share_to_action
@@ -36,23 +37,9 @@ THRESHOLD_FILES = {"phase_rule": PHASE_RULE_FILE, "slip_feedback": SLIP_FEEDBACK
 DEFAULT_THROTTLE_ON = 0.3
 
 
-def _check_unit(name: str, value: float, quantity: str = "a clutch force share p / p_max"
-                ) -> float:
-    """``value`` as a float in [0, 1], else ValueError naming ``name`` and the ``quantity``."""
-    v = float(value)
-    if not 0.0 <= v <= 1.0:
-        raise ValueError(f"{name} = {value!r} is out of range: expected {quantity} in [0, 1]")
-    return v
-
-
-def _check_positive(name: str, value: float, unit: str, allow_zero: bool = True) -> float:
-    """``value`` as a finite float >= 0 (> 0 unless ``allow_zero``), else ValueError."""
-    v = float(value)
-    if not np.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} = {value!r} is invalid: expected a finite number {bound} "
-                         f"({unit})")
-    return v
+def _check_share(name: str, value: float) -> float:
+    """``value`` as a clutch force share p / p_max in [0, 1] (ValueError naming ``name``)."""
+    return check_unit_interval(name, value, "a clutch force share p / p_max")
 
 
 def _vehicle(vehicle: str | VehicleParams) -> VehicleParams:
@@ -76,7 +63,7 @@ class ConstantController(Controller):
     name = "passive"
 
     def __init__(self, share: float = 0.0) -> None:
-        self.share = _check_unit("share", share)
+        self.share = _check_share("share", share)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         return share_to_action(np.full(obs.shape[0], self.share)), state
@@ -125,8 +112,8 @@ class PhaseRule(Controller):
 
     def __init__(self, light: float = 0.0, lock: float = 1.0, throttle_on: float | None = None,
                  env_id: str | None = None) -> None:
-        self.light = _check_unit("light", light)
-        self.lock = _check_unit("lock", lock)
+        self.light = _check_share("light", light)
+        self.lock = _check_share("lock", lock)
         self.throttle_on = throttle_for(self.name, throttle_on, env_id)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
@@ -158,7 +145,7 @@ def throttle_for(rule: str, throttle_on: float | None, env_id: str | None) -> fl
     elif env_id is not None:
         raise ValueError(f"{rule}: pass throttle_on = {throttle_on!r} or env_id = "
                          f"{env_id!r} (its tuned threshold), not both")
-    return _check_unit("throttle_on", throttle_on, "a throttle pedal position")
+    return check_unit_interval("throttle_on", throttle_on, "a throttle pedal position")
 
 
 class SlipFeedback(Controller):
@@ -189,10 +176,10 @@ class SlipFeedback(Controller):
 
     def __init__(self, gain: float = 2.0, light: float = 0.0, throttle_on: float | None = None,
                  yaw_margin: float = 0.2, env_id: str | None = None) -> None:
-        self.gain = _check_positive("gain", gain, "1/(m/s)")
-        self.light = _check_unit("light", light)
+        self.gain = check_non_negative("gain", gain, "1/(m/s)")
+        self.light = _check_share("light", light)
         self.throttle_on = throttle_for(self.name, throttle_on, env_id)
-        self.yaw_margin = _check_positive("yaw_margin", yaw_margin, "rad/s")
+        self.yaw_margin = check_non_negative("yaw_margin", yaw_margin, "rad/s")
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         sig = signals(obs)
@@ -241,11 +228,11 @@ class YawFeedback(Controller):
     def __init__(self, k_over: float = 0.5, k_under: float = 2.0, lock_throttle: float = 1.0,
                  u_full: float = 15.0, reference: str = "path",
                  vehicle: str | VehicleParams = "sports") -> None:
-        self.k_over = _check_positive("k_over", k_over, "1/(rad/s)")
-        self.k_under = _check_positive("k_under", k_under, "1/(rad/s)")
-        self.lock_throttle = _check_positive("lock_throttle", lock_throttle,
-                                             "share per unit throttle")
-        self.u_full = _check_positive("u_full", u_full, "m/s", allow_zero=False)
+        self.k_over = check_non_negative("k_over", k_over, "1/(rad/s)")
+        self.k_under = check_non_negative("k_under", k_under, "1/(rad/s)")
+        self.lock_throttle = check_non_negative("lock_throttle", lock_throttle,
+                                                "share per unit throttle")
+        self.u_full = check_non_negative("u_full", u_full, "m/s", allow_zero=False)
         if reference not in self.REFERENCES:
             raise ValueError(f"reference = {reference!r} is unknown: choose one of "
                              f"{', '.join(self.REFERENCES)}")

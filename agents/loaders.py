@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from lsdiff_env.envs import OBS_NAMES
+from lsdiff_env.validation import check_threads
 
 from .base import Controller
 
@@ -85,14 +86,6 @@ _EXPECTED_SB3 = ("a stable-baselines3 model zip (model.save(...)), a train.py ru
 
 # ----------------------------------------------------------------------------------------
 # shared helpers
-def _check_threads(threads: Any, who: str) -> int | None:
-    if threads is None:
-        return None
-    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
-        raise ValueError(f"{who}: threads = {threads!r}: expected a thread count >= 1 or None "
-                         f"(the library's own setting)")
-    return int(threads)
-
 
 @contextmanager
 def _torch_threads(threads: int | None) -> Iterator[None]:
@@ -408,7 +401,7 @@ def load_sb3(path: str | Path, *, algorithm: str | None = None, best: bool = Fal
     ``vecnormalize.pkl`` is a pickle: loading them **runs code from those files**. Load only
     files you trust.
     """
-    threads = _check_threads(threads, "load_sb3")
+    threads = check_threads(threads, "load_sb3")
     p = Path(path).expanduser()
     if not p.exists():
         raise FileNotFoundError(f"{p}: no such file or folder; expected {_EXPECTED_SB3}")
@@ -557,7 +550,7 @@ def load_onnx(path: str | Path, *, threads: int | None = 1,
     --------
     onnxruntime parses the file natively; load only files you trust.
     """
-    threads = _check_threads(threads, "load_onnx")
+    threads = check_threads(threads, "load_onnx")
     p = _existing_file(path, "an ONNX model (.onnx) of the policy")
     try:
         import onnxruntime as ort
@@ -683,7 +676,7 @@ def load_torchscript(path: str | Path, *, device: str = "cpu",
     A TorchScript file holds code, run when the module is called: **loading and playing it
     runs code from that file**. Load only files you trust.
     """
-    threads = _check_threads(threads, "load_torchscript")
+    threads = check_threads(threads, "load_torchscript")
     p = _existing_file(path, "a TorchScript file (torch.jit.save) of the policy")
     try:
         import torch

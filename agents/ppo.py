@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from lsdiff_env.validation import is_integer
+
 from .base import Controller
 from .residual import augment, combine, make_base
 
@@ -183,8 +185,7 @@ class PPOController(Controller):
 
     def __init__(self, path: str | Path | None = None, device: str = "cpu",
                  env_id: str | None = None, threads: int | None = 1) -> None:
-        if threads is not None and (isinstance(threads, bool)
-                                    or not isinstance(threads, int | np.integer) or threads < 1):
+        if threads is not None and not (is_integer(threads) and threads >= 1):
             raise ValueError(f"ppo: threads = {threads!r}: expected a thread count >= 1 or None "
                              f"(torch's own setting)")
         self.threads = None if threads is None else int(threads)

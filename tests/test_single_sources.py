@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import ast
+import re
+from pathlib import Path
+
 import pytest
 
 import lsdiff_env
@@ -40,3 +44,43 @@ def test_brake_split_matches_the_bias() -> None:
     assert front == front2 and rear == rear2
     assert front + front2 + rear + rear2 == pytest.approx(0.4 * b.max_torque)
     assert (front + front2) == pytest.approx(0.4 * b.max_torque * b.front_bias)
+
+
+_PACKAGE = Path(lsdiff_env.__file__).parent
+
+
+def _type_names(path: Path) -> list[str]:
+    """The class and type-alias names ``path`` defines at module level (CamelCase)."""
+    names = []
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.ClassDef):
+            names.append(node.name)
+        elif isinstance(node, ast.Assign):
+            names += [t.id for t in node.targets if isinstance(t, ast.Name)]
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            names.append(node.target.id)
+    return [n for n in names if re.fullmatch(r"_?[A-Z][a-z]\w*", n)]
+
+
+def test_every_class_and_type_name_means_one_thing() -> None:
+    """A class or type alias is defined in one module of the package (``Range``, the
+    parameters' bounds and the options' value-or-range, were two; now ``Bounds`` and
+    ``ValueOrRange``; the solver's ``DifferentialKind`` and ``TyreKind`` are not the
+    vehicle's ``Differential`` and ``TyreModel``)."""
+    where: dict[str, list[str]] = {}
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        for name in _type_names(path):
+            where.setdefault(name, []).append(str(path.relative_to(_PACKAGE)))
+    assert {n: p for n, p in where.items() if len(p) > 1} == {}
+
+
+def test_the_validation_helpers_live_in_one_module() -> None:
+    """Every boundary check is defined in ``lsdiff_env/validation.py`` and imported from
+    there: no other module of the package or of ``agents`` defines a generic checker."""
+    generic = re.compile(r"^def _?(check_(number|in_range|int|threads|option_\w+|min_max)|"
+                         r"is_(number|real|integer)|check_range|check_unit|check_positive)\(",
+                         re.M)
+    roots = (_PACKAGE, _PACKAGE.parent / "agents")
+    offenders = [str(p) for root in roots for p in sorted(root.rglob("*.py"))
+                 if p.name != "validation.py" and generic.search(p.read_text())]
+    assert offenders == []

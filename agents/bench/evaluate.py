@@ -30,6 +30,7 @@ from agents.bench.rollout import ControllerError, checked_actions, run_episodes
 from agents.bench.specs import ControllerSpec, SpecError, build_controller, parse_spec
 from agents.bench.stats import CONFIDENCE
 from agents.bench.suite import SUITE_IDS, eval_seeds
+from lsdiff_env.validation import is_integer
 
 log = logging.getLogger(__name__)
 
@@ -227,10 +228,9 @@ def evaluate(controllers: Mapping[str, Any] | Sequence[str], envs: Sequence[str]
     if not env_ids or bad or len(set(env_ids)) != len(env_ids):
         raise ValueError(f"envs {env_ids}: expected distinct ids among {', '.join(SUITE_IDS)}"
                          + (f" (unknown: {', '.join(bad)})" if bad else ""))
-    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) \
-            or episodes < 1:
+    if not (is_integer(episodes) and episodes >= 1):
         raise ValueError(f"episodes = {episodes!r}: expected an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+    if not (is_integer(seed) and seed >= 0):
         raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
     reference = reference or (DEFAULT_REFERENCE if DEFAULT_REFERENCE in names else names[0])
     if reference not in names:

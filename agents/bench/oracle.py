@@ -61,6 +61,7 @@ import numpy as np
 
 from lsdiff_env.envs.kernel import DIST_SCALE, OBS_BOUND, OBS_NAMES
 from lsdiff_env.score import episode_score
+from lsdiff_env.validation import check_int
 
 log = logging.getLogger(__name__)
 
@@ -339,12 +340,6 @@ class _Search:
                      self.used, self.best["score"], es.stop() or "budget")
 
 
-def _check_int(name: str, value: Any, minimum: int, hint: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} = {value!r} is invalid: expected an integer >= {minimum} "
-                         f"({hint})")
-    return int(value)
-
 
 def default_popsize(knots: int) -> int:
     """CMA population (lanes per batch) when none is given: at least 32, the batch size
@@ -358,15 +353,15 @@ def _search_settings(knots: Any, restarts: Any, rng_seed: Any, popsize: Any, bud
     """The search's settings checked (ValueError naming a bad one): knots, restarts,
     rng_seed, popsize (None: :func:`default_popsize`) and a budget that holds the constant
     grid and one population."""
-    knots = _check_int("knots", knots, 2, "schedule knots from start to exit")
-    restarts = _check_int("restarts", restarts, 1, "independent CMA-ES runs")
-    rng_seed = _check_int("rng_seed", rng_seed, 0, "seed of the search")
+    knots = check_int("knots", knots, 2, "schedule knots from start to exit")
+    restarts = check_int("restarts", restarts, 1, "independent CMA-ES runs")
+    rng_seed = check_int("rng_seed", rng_seed, 0, "seed of the search")
     if popsize is None:
         popsize = default_popsize(knots)
-    popsize = _check_int("popsize", popsize, 2, "CMA-ES population, lanes per batch")
+    popsize = check_int("popsize", popsize, 2, "CMA-ES population, lanes per batch")
     n_grid = len(CONSTANT_GRID)
-    budget = _check_int("budget", budget, n_grid + popsize,
-                        f"{n_grid} constants plus at least one population of {popsize}")
+    budget = check_int("budget", budget, n_grid + popsize,
+                       f"{n_grid} constants plus at least one population of {popsize}")
     if base is not None and not callable(base):
         raise ValueError(f"base = {base!r}: expected a callable (observation batch -> share "
                          f"in [0, 1]) or None")
@@ -415,7 +410,7 @@ def optimise_schedule(env_id: str, seed: int, options: Mapping[str, Any] | None 
     -------
     :class:`OracleResult` with the best schedule found and its score.
     """
-    seed = _check_int("seed", seed, 0, "the scenario's reset seed")
+    seed = check_int("seed", seed, 0, "the scenario's reset seed")
     knots, restarts, rng_seed, popsize, budget = _search_settings(
         knots, restarts, rng_seed, popsize, budget, base)
     lo, hi = (-1.0, 1.0) if base is not None else (0.0, 1.0)
@@ -518,11 +513,11 @@ def optimise_shared_schedule(env_id: str, seeds: Sequence[int],
         small one searches near the best constant, which is the base rule itself for a
         residual when no constant beats it).
     """
-    seeds = tuple(_check_int("seed", s, 0, "a reset seed") for s in seeds)
+    seeds = tuple(check_int("seed", s, 0, "a reset seed") for s in seeds)
     if not seeds:
         raise ValueError("seeds is empty: pass the seeds to fit the schedule on")
-    popsize = _check_int("popsize", popsize, 2, "CMA-ES population: candidates per batch, "
-                         "each played on every seed")
+    popsize = check_int("popsize", popsize, 2, "CMA-ES population: candidates per batch, "
+                        "each played on every seed")
     knots, restarts, rng_seed, popsize, budget = _search_settings(
         knots, restarts, rng_seed, popsize, budget, base)
     if not 0.0 < sigma <= 1.0:

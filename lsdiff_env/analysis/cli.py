@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..validation import check_min_max
 from ..vehicle.params import G_ACC, VehicleParams
 from ..vehicle.presets import PRESETS, get_preset
 from .handling import handling_curve, handling_surface, handling_surfaces_uv, progress_bar
@@ -119,12 +120,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-delta", type=_positive_int, default=40)
     return parser
 
-
-def _check_range(name: str, values: Sequence[float], low: float) -> tuple[float, float]:
-    if len(values) != 2 or not low < values[0] < values[1]:
-        raise ValueError(f"{name} = {','.join(map(str, values))}: "
-                         f"expected min,max with {low} < min < max")
-    return values[0], values[1]
 
 
 def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
@@ -238,8 +233,8 @@ def _cmd_surface(args: argparse.Namespace) -> int:
 
 def _cmd_uv(args: argparse.Namespace) -> int:
     params = _load_params(args)
-    u0, u1 = _check_range("--u", args.u, 0.0)
-    d0, d1 = _check_range("--delta", args.delta, 0.0)
+    u0, u1 = check_min_max("--u", args.u, 0.0)
+    d0, d1 = check_min_max("--delta", args.delta, 0.0)
     u = np.linspace(u0, u1, args.n_u)
     delta = np.radians(np.linspace(d0, d1, args.n_delta))
     uv = handling_surfaces_uv(params, u, delta, differential=args.diff, tyres=args.tyres,

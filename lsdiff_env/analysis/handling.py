@@ -24,17 +24,18 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..vehicle.params import VehicleParams, check_number
+from ..validation import check_number
+from ..vehicle.params import VehicleParams
 from .steady_state import (
     MODE_AY_DELTA,
     MODE_AY_S,
     MODE_U_DELTA,
     REASON_OK,
     REASONS,
-    Differential,
+    DifferentialKind,
     SlipModel,
     SteadyStateSolver,
-    TyreModel,
+    TyreKind,
     outputs,
 )
 
@@ -174,7 +175,7 @@ def _solve_path(solver: SteadyStateSolver, mode: int, p1: np.ndarray, p2: np.nda
 
 def handling_curve(params: VehicleParams, manoeuvre: Manoeuvre, value: float,
                    ay: float | Sequence[float] | np.ndarray,
-                   differential: Differential = "locked", tyres: TyreModel = "nonlinear",
+                   differential: DifferentialKind = "locked", tyres: TyreKind = "nonlinear",
                    slips: SlipModel | None = None, mu: float = 1.0,
                    mz2_loads: bool = True) -> HandlingCurve:
     """Handling diagram H(ay) of one manoeuvre [1.52, 1.55-1.64, Figs. 1.6-1.18].
@@ -279,7 +280,7 @@ class HandlingSurface:
 
 def handling_surface(params: VehicleParams, ay: float | Sequence[float] | np.ndarray,
                      s: float | Sequence[float] | np.ndarray,
-                     differential: Differential = "locked", tyres: TyreModel = "nonlinear",
+                     differential: DifferentialKind = "locked", tyres: TyreKind = "nonlinear",
                      slips: SlipModel | None = None, mu: float = 1.0, mz2_loads: bool = True,
                      gradient: bool = True, progress: bool = False) -> HandlingSurface:
     """The handling surface H(ay, s) = delta - s and its gradient w [2.8-2.15].
@@ -472,7 +473,7 @@ class UVSurfaces:
 
 def handling_surfaces_uv(params: VehicleParams, u: float | Sequence[float] | np.ndarray,
                          delta: float | Sequence[float] | np.ndarray,
-                         differential: Differential = "locked", tyres: TyreModel = "nonlinear",
+                         differential: DifferentialKind = "locked", tyres: TyreKind = "nonlinear",
                          slips: SlipModel | None = None, mu: float = 1.0,
                          mz2_loads: bool = True, progress: bool = False) -> UVSurfaces:
     """The surfaces A(u, delta) and Y(u, delta), their gradients e, f [3.1-3.12].

@@ -68,14 +68,15 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import root
 
+from ..validation import check_number
 from ..vehicle._jit import jit
-from ..vehicle.params import G_ACC, VehicleParams, check_number
+from ..vehicle.params import G_ACC, VehicleParams
 from ..vehicle.tyre import secant_stiffness
 
 log = logging.getLogger(__name__)
 
-Differential = Literal["locked", "open"]
-TyreModel = Literal["linear", "nonlinear"]
+DifferentialKind = Literal["locked", "open"]
+TyreKind = Literal["linear", "nonlinear"]
 SlipModel = Literal["exact", "linearised"]
 
 MODE_AY_S, MODE_U_DELTA, MODE_AY_DELTA, MODE_S_DELTA = 0, 1, 2, 3
@@ -148,8 +149,8 @@ def linear_tyre_constants(q3: float, q4: float, f0: float) -> tuple[float, float
     return 2.0 * q3 * q4 * f0 / den, 2.0 * q3 * q4 * (q4 * q4 - f0 * f0) / (den * den)
 
 
-def pack(params: VehicleParams, tyres: TyreModel = "nonlinear", slips: SlipModel = "exact",
-         differential: Differential = "locked", mu: float = 1.0,
+def pack(params: VehicleParams, tyres: TyreKind = "nonlinear", slips: SlipModel = "exact",
+         differential: DifferentialKind = "locked", mu: float = 1.0,
          mz2_loads: bool = True) -> np.ndarray:
     """Flatten ``params`` and the model options into the kernel's parameter row."""
     c, tf, tr, a = params.chassis, params.tyres.front, params.tyres.rear, params.aero
@@ -393,8 +394,8 @@ class SteadyStateSolver:
     tol : largest accepted scaled residual (forces over m g).
     """
 
-    def __init__(self, params: VehicleParams, differential: Differential = "locked",
-                 tyres: TyreModel = "nonlinear", slips: SlipModel | None = None,
+    def __init__(self, params: VehicleParams, differential: DifferentialKind = "locked",
+                 tyres: TyreKind = "nonlinear", slips: SlipModel | None = None,
                  mu: float = 1.0, mz2_loads: bool = True, tol: float = 1e-9) -> None:
         if differential not in ("locked", "open"):
             raise ValueError(f"differential = {differential!r}: expected 'locked' or 'open'")
@@ -529,7 +530,7 @@ def outputs(q: np.ndarray, params: VehicleParams) -> dict[str, float]:
 
 def steady_state(params: VehicleParams, *, ay: float | None = None, s: float | None = None,
                  u: float | None = None, delta: float | None = None, R: float | None = None,
-                 differential: Differential = "locked", tyres: TyreModel = "nonlinear",
+                 differential: DifferentialKind = "locked", tyres: TyreKind = "nonlinear",
                  slips: SlipModel | None = None, mu: float = 1.0,
                  mz2_loads: bool = True) -> dict[str, float | bool | str]:
     """Solve one steady state (2.4) from any two of ay, s = l/R, u, delta, R [2.5, 2.6].

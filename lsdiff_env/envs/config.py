@@ -21,51 +21,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import Field, dataclass, field, fields, replace
 from typing import Any
 
-import numpy as np
-
 from ..scenario.driver import DriverParams
+from ..validation import ValueOrRange, check_option_number, check_option_range
 from ..vehicle import VehicleParams, get_preset
 from ..vehicle.presets import PRESETS
 from .doc_tables import markdown_table
 from .reward import DEFAULT_WEIGHTS
-
-Range = float | tuple[float, float]
-
-def _is_number(x: object) -> bool:
-    return isinstance(x, int | float | np.floating | np.integer) and not isinstance(x, bool)
-
-
-def _check_range(name: str, value: object, lo: float, hi: float, unit: str,
-                 allow_none: bool = False) -> Range | None:
-    """Validate a number or (low, high) pair inside [lo, hi]; return it normalised."""
-    if value is None and allow_none:
-        return None
-    how = (f"expected a number or a (low, high) pair with {lo} <= low <= high <= {hi}"
-           f"{' ' + unit if unit else ''}")
-    if _is_number(value):
-        v = float(value)  # type: ignore[arg-type]
-        if not (math.isfinite(v) and lo <= v <= hi):
-            raise ValueError(f"option {name} = {value!r} is out of range: {how}")
-        return v
-    if isinstance(value, tuple | list) and len(value) == 2 and all(map(_is_number, value)):
-        a, b = float(value[0]), float(value[1])
-        if not (math.isfinite(a) and math.isfinite(b) and lo <= a <= b <= hi):
-            raise ValueError(f"option {name} = {value!r} is out of range: {how}")
-        return (a, b)
-    raise ValueError(f"option {name} = {value!r} is invalid: {how}")
-
-
-def _check_number(name: str, value: object, lo: float, hi: float, unit: str,
-                  lo_open: bool = False) -> float:
-    ok = _is_number(value) and math.isfinite(float(value))  # type: ignore[arg-type]
-    if ok:
-        v = float(value)  # type: ignore[arg-type]
-        ok = (lo < v if lo_open else lo <= v) and v <= hi
-    if not ok:
-        bound = f"{lo} {'<' if lo_open else '<='} value <= {hi}"
-        raise ValueError(f"option {name} = {value!r} is invalid: expected a number with "
-                         f"{bound}{' ' + unit if unit else ''}")
-    return float(value)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -106,60 +67,61 @@ class CornerConfig:
 
     vehicle: str | VehicleParams = _option(
         "sports", "other", "str/params", f"preset ({', '.join(PRESETS)}) or a VehicleParams")
-    radius: Range = _option((30.0, 70.0), "range", "range", "arc radius R",
-                            low=5.0, high=1000.0, unit="m")
-    turn_angle: Range = _option(math.pi / 2, "range", "range", "corner angle theta",
-                                low=0.05, high=math.pi, unit="rad", default_text="pi/2",
-                                bounds_text="0.05..pi rad")
+    radius: ValueOrRange = _option((30.0, 70.0), "range", "range", "arc radius R",
+                                   low=5.0, high=1000.0, unit="m")
+    turn_angle: ValueOrRange = _option(math.pi / 2, "range", "range", "corner angle theta",
+                                       low=0.05, high=math.pi, unit="rad", default_text="pi/2",
+                                       bounds_text="0.05..pi rad")
     direction: str = _option("random", "other", "str", '"left", "right" or "random"')
-    mu: Range = _option((0.7, 1.0), "range", "range", "road friction scale (all wheels)",
-                        low=0.1, high=1.5)
-    entry_speed: Range | None = _option(
+    mu: ValueOrRange = _option((0.7, 1.0), "range", "range", "road friction scale (all wheels)",
+                               low=0.1, high=1.5)
+    entry_speed: ValueOrRange | None = _option(
         None, "range", "range/None", "entry speed (None: from entry_speed_factor; at most 0.9 "
         "x top speed)", low=3.0, high=120.0, unit="m/s")
-    entry_speed_factor: Range = _option((1.25, 1.5), "range", "range",
-                                        "entry speed / the driver's apex speed",
-                                        low=1.0, high=3.0)
-    aggressiveness: Range = _option((0.92, 0.98), "range", "range",
-                                    "the driver's apex speed / grip-limit speed",
-                                    low=0.3, high=1.2)
-    track_width: Range = _option(9.0, "range", "range", "road width", low=4.0, high=40.0,
-                                 unit="m")
+    entry_speed_factor: ValueOrRange = _option((1.25, 1.5), "range", "range",
+                                               "entry speed / the driver's apex speed",
+                                               low=1.0, high=3.0)
+    aggressiveness: ValueOrRange = _option((0.92, 0.98), "range", "range",
+                                           "the driver's apex speed / grip-limit speed",
+                                           low=0.3, high=1.2)
+    track_width: ValueOrRange = _option(9.0, "range", "range", "road width", low=4.0, high=40.0,
+                                        unit="m")
     clothoid_share: float = _option(0.3, "number", "float", "share of theta turned in the "
                                     "clothoids", low=0.0, high=1.0)
     exit_distance: float = _option(40.0, "number", "float", "exit line after the corner's end",
                                    low=5.0, high=500.0, unit="m")
     split_mu: float = _option(1.0, "number", "float", "friction scale of the road's inner "
                               "half after the apex", low=0.0, high=1.0, low_open=True)
-    patch_mu: Range = _option(1.0, "range", "range", "friction scale of a low-friction patch "
-                              "across the road (1: no patch)", low=0.1, high=1.0)
-    patch_at: Range = _option(0.0, "range", "range", "start of the patch after the (final) "
-                              "apex", low=-100.0, high=200.0, unit="m")
-    patch_length: Range = _option(15.0, "range", "range", "length of the patch", low=1.0,
-                                  high=200.0, unit="m")
-    second_radius: Range | None = _option(
+    patch_mu: ValueOrRange = _option(1.0, "range", "range", "friction scale of a "
+                                     "low-friction patch across the road (1: no patch)",
+                                     low=0.1, high=1.0)
+    patch_at: ValueOrRange = _option(0.0, "range", "range", "start of the patch after the (final) "
+                                     "apex", low=-100.0, high=200.0, unit="m")
+    patch_length: ValueOrRange = _option(15.0, "range", "range", "length of the patch", low=1.0,
+                                         high=200.0, unit="m")
+    second_radius: ValueOrRange | None = _option(
         None, "range", "range/None", "arc radius of a second corner turning the other way "
         "(an S-bend; None: one corner)", low=5.0, high=1000.0, unit="m")
-    second_turn_angle: Range = _option(math.pi / 2, "range", "range", "angle of the second "
-                                       "corner", low=0.05, high=math.pi, unit="rad",
-                                       default_text="pi/2", bounds_text="0.05..pi rad")
-    link_length: Range = _option(10.0, "range", "range", "straight between the two corners",
-                                 low=0.0, high=500.0, unit="m")
-    driver: Mapping[str, Range] | DriverParams | None = _option(
+    second_turn_angle: ValueOrRange = _option(math.pi / 2, "range", "range", "angle of the second "
+                                              "corner", low=0.05, high=math.pi, unit="rad",
+                                              default_text="pi/2", bounds_text="0.05..pi rad")
+    link_length: ValueOrRange = _option(10.0, "range", "range", "straight between the two corners",
+                                        low=0.0, high=500.0, unit="m")
+    driver: Mapping[str, ValueOrRange] | DriverParams | None = _option(
         None, "other", "dict/params", "DriverParams fields, each a number or a range (None: "
         "the defaults)")
     control_hz: float = _option(50.0, "number", "float", "control rate", low=1.0, high=1000.0,
                                 unit="Hz", constructor_only=True)
     physics_dt: float = _option(1e-3, "number", "float", "physics step", low=1e-4, high=1e-2,
                                 unit="s", constructor_only=True)
-    actuator_tau: Range | None = _option(None, "range", "range/None",
-                                         "actuator lag (None: the vehicle's)",
-                                         low=1e-3, high=2.0, unit="s")
-    actuator_rate: Range | None = _option(None, "range", "range/None",
-                                          "actuator rate limit (None: the vehicle's)",
-                                          low=1.0, high=1e9, unit="N/s")
-    sensor_noise: Range = _option(0.0, "range", "range", "observation noise std "
-                                  "(normalised units)", low=0.0, high=1.0)
+    actuator_tau: ValueOrRange | None = _option(None, "range", "range/None",
+                                                "actuator lag (None: the vehicle's)",
+                                                low=1e-3, high=2.0, unit="s")
+    actuator_rate: ValueOrRange | None = _option(None, "range", "range/None",
+                                                 "actuator rate limit (None: the vehicle's)",
+                                                 low=1.0, high=1e9, unit="N/s")
+    sensor_noise: ValueOrRange = _option(0.0, "range", "range", "observation noise std "
+                                         "(normalised units)", low=0.0, high=1.0)
     mix: Sequence[Mapping[str, Any]] | None = _option(
         None, "other", "list/None", "scenarios of a mix: option dicts, one drawn per episode "
         "(uniformly) and applied on top of the other options (None: no mix)")
@@ -202,11 +164,11 @@ class CornerConfig:
             opt = f.metadata["option"]
             value = getattr(self, f.name)
             if opt.kind == "range":
-                put(self, f.name, _check_range(f.name, value, opt.low, opt.high, opt.unit,
-                                               allow_none=f.default is None))
+                put(self, f.name, check_option_range(f.name, value, opt.low, opt.high, opt.unit,
+                                                     allow_none=f.default is None))
             elif opt.kind == "number":
-                put(self, f.name, _check_number(f.name, value, opt.low, opt.high, opt.unit,
-                                                lo_open=opt.low_open))
+                put(self, f.name, check_option_number(f.name, value, opt.low, opt.high, opt.unit,
+                                                      lo_open=opt.low_open))
         n_sub = 1.0 / (self.control_hz * self.physics_dt)
         if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
             raise ValueError(f"options control_hz = {self.control_hz} and physics_dt = "
@@ -227,7 +189,7 @@ class CornerConfig:
             fixed, ranges = {}, {}
             for k, v in self.driver.items():
                 if isinstance(v, tuple | list):
-                    ranges[k] = _check_range(f"driver[{k!r}]", tuple(v), 0.0, 1e6, "")
+                    ranges[k] = check_option_range(f"driver[{k!r}]", tuple(v), 0.0, 1e6, "")
                 else:
                     fixed[k] = v
             # both ends of every range must make a valid driver, and so must the worst pair
@@ -277,7 +239,7 @@ class CornerConfig:
                 raise ValueError(f"option reward_weights has unknown keys {bad}: the reward "
                                  f"terms are {list(DEFAULT_WEIGHTS)}")
             for k, w in self.reward_weights.items():
-                weights[k] = _check_number(f"reward_weights[{k!r}]", w, 0.0, 1e6, "")
+                weights[k] = check_option_number(f"reward_weights[{k!r}]", w, 0.0, 1e6, "")
         put(self, "_weights", tuple(weights.items()))
         lowest_entry = self.entry_speed if not isinstance(self.entry_speed, tuple) else (
             self.entry_speed[0])

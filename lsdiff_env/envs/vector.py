@@ -24,6 +24,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..validation import is_integer
 from ..vehicle.layout import S_X, S_Y
 from . import scene
 from .batch import FINAL_INFO_KEYS, CornerBatch
@@ -66,11 +67,10 @@ class LSDiffCornerVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, **options: Any) -> None:
-        if isinstance(num_envs, bool) or not (isinstance(num_envs, int | np.integer)
-                                              and num_envs >= 1):
+        if not (is_integer(num_envs) and num_envs >= 1):
             raise ValueError(f"num_envs = {num_envs!r} is invalid: expected an integer >= 1")
-        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not (
-                isinstance(max_episode_steps, int | np.integer) and max_episode_steps >= 1)):
+        if max_episode_steps is not None and not (is_integer(max_episode_steps)
+                                                  and max_episode_steps >= 1):
             raise ValueError(f"max_episode_steps = {max_episode_steps!r} is invalid: expected "
                              f"None or an integer >= 1")
         try:

@@ -18,36 +18,35 @@ from typing import Protocol
 
 import numpy as np
 
+from ..validation import ValueOrRange
 from ..vehicle.params import G_ACC, VehicleParams
 from .driver import DriverParams, grip_limit
 from .track import CornerGeometry
-
-Range = float | tuple[float, float]
 
 
 class ScenarioOptions(Protocol):
     """What :func:`draw_scenario` reads from the options (validated by their owner)."""
 
-    radius: Range
-    turn_angle: Range
+    radius: ValueOrRange
+    turn_angle: ValueOrRange
     direction: str
-    mu: Range
-    entry_speed: Range | None
-    entry_speed_factor: Range
-    aggressiveness: Range
-    track_width: Range
+    mu: ValueOrRange
+    entry_speed: ValueOrRange | None
+    entry_speed_factor: ValueOrRange
+    aggressiveness: ValueOrRange
+    track_width: ValueOrRange
     clothoid_share: float
     exit_distance: float
     split_mu: float
-    patch_mu: Range
-    patch_at: Range
-    patch_length: Range
-    second_radius: Range | None
-    second_turn_angle: Range
-    link_length: Range
-    actuator_tau: Range | None
-    actuator_rate: Range | None
-    sensor_noise: Range
+    patch_mu: ValueOrRange
+    patch_at: ValueOrRange
+    patch_length: ValueOrRange
+    second_radius: ValueOrRange | None
+    second_turn_angle: ValueOrRange
+    link_length: ValueOrRange
+    actuator_tau: ValueOrRange | None
+    actuator_rate: ValueOrRange | None
+    sensor_noise: ValueOrRange
     stall_speed: float
 
     @property
@@ -112,7 +111,7 @@ def entry_length(v_entry: float, v_apex: float, mu_eff: float, brake_share: floa
     return brake_dist + 1.5 * v_entry + 20.0
 
 
-def _draw(rng: np.random.Generator, value: Range) -> float:
+def _draw(rng: np.random.Generator, value: ValueOrRange) -> float:
     if isinstance(value, tuple):
         return float(rng.uniform(value[0], value[1]))
     return float(value)

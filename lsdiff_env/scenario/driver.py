@@ -62,6 +62,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..validation import Bounds, check_in_range
 from ..vehicle._jit import jit
 from ..vehicle.brakes import wheel_brake_torques
 from ..vehicle.driveline import engine_torque, overall_ratio
@@ -95,7 +96,7 @@ from ..vehicle.layout import (
     S_X,
     S_Y,
 )
-from ..vehicle.params import G_ACC, Range, VehicleParams, check_in_range
+from ..vehicle.params import G_ACC, VehicleParams
 from .road import road_friction
 from .track import DS, TR_KAPPA, TR_V_REF, TR_X, TR_Y, path_frame, sample
 
@@ -170,34 +171,34 @@ class DriverParams:
 
 # Physical ranges of the driver's parameters: each admits the defaults with a wide margin
 # and refuses a value in a usual wrong unit (degrees for radians, ms for s).
-_DRIVER_RANGES: dict[str, Range] = {
-    "preview_time": Range(0.0, 5.0, "s", "look-ahead time in s", open_lo=True),
-    "preview_min": Range(0.0, 100.0, "m", "shortest look-ahead distance in m"),
-    "yaw_damping": Range(0.0, 5.0, "s", "steer per yaw-rate error, rad/(rad/s)"),
+_DRIVER_RANGES: dict[str, Bounds] = {
+    "preview_time": Bounds(0.0, 5.0, "s", "look-ahead time in s", open_lo=True),
+    "preview_min": Bounds(0.0, 100.0, "m", "shortest look-ahead distance in m"),
+    "yaw_damping": Bounds(0.0, 5.0, "s", "steer per yaw-rate error, rad/(rad/s)"),
     # road-wheel steer: 1 rad (57 deg) is beyond any steering lock; degrees are refused
-    "max_steer": Range(0.0, 1.0, "rad", "road-wheel steer in rad: is it in degrees?",
-                       open_lo=True),
-    "steer_rate": Range(0.0, 20.0, "rad/s", "road-wheel steer rate in rad/s: in deg/s?",
+    "max_steer": Bounds(0.0, 1.0, "rad", "road-wheel steer in rad: is it in degrees?",
                         open_lo=True),
-    "countersteer": Range(0.0, 10.0, "rad/rad", "counter-steer gain"),
-    "countersteer_beta": Range(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
-    "overask": Range(0.0, 10.0, "", "drive-force request over the rear axle's capacity"),
-    "beta_lift": Range(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
-    "lift_gain_beta": Range(0.0, 1e3, "1/rad", "throttle lifted per rad of sideslip"),
-    "yaw_lift": Range(0.0, 10.0, "rad/s", "yaw-rate excess in rad/s: is it in deg/s?"),
-    "lift_gain_yaw": Range(0.0, 1e3, "s/rad", "throttle lifted per rad/s of yaw-rate excess"),
-    "lift_lag": Range(0.0, 10.0, "s", "reflex time constant in s: is it in ms?",
-                      open_lo=True),
-    "throttle_rate": Range(0.0, 1e3, "1/s", "throttle rise rate", open_lo=True),
-    "upshift": Range(0.0, 1.0, "", "share of the rev limit"),
-    "downshift": Range(0.0, 1.0, "", "share of the rev limit"),
-    "min_gear_time": Range(0.0, 60.0, "s", "time between shifts in s: is it in ms?"),
-    "speed_gain": Range(0.0, 1e3, "1/s", "speed-error gain", open_lo=True),
-    "brake_share": Range(0.0, 1.0, "", "share of the friction circle", open_lo=True),
-    "liftoff_delay": Range(0.0, 30.0, "s", "time after the apex in s: is it in ms?"),
-    "liftoff_time": Range(0.0, 30.0, "s", "lift-off duration in s: is it in ms?"),
-    "update_dt": Range(0.0, 1.0, "s", "driver update period in s: is it in ms?",
+    "steer_rate": Bounds(0.0, 20.0, "rad/s", "road-wheel steer rate in rad/s: in deg/s?",
+                         open_lo=True),
+    "countersteer": Bounds(0.0, 10.0, "rad/rad", "counter-steer gain"),
+    "countersteer_beta": Bounds(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
+    "overask": Bounds(0.0, 10.0, "", "drive-force request over the rear axle's capacity"),
+    "beta_lift": Bounds(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
+    "lift_gain_beta": Bounds(0.0, 1e3, "1/rad", "throttle lifted per rad of sideslip"),
+    "yaw_lift": Bounds(0.0, 10.0, "rad/s", "yaw-rate excess in rad/s: is it in deg/s?"),
+    "lift_gain_yaw": Bounds(0.0, 1e3, "s/rad", "throttle lifted per rad/s of yaw-rate excess"),
+    "lift_lag": Bounds(0.0, 10.0, "s", "reflex time constant in s: is it in ms?",
                        open_lo=True),
+    "throttle_rate": Bounds(0.0, 1e3, "1/s", "throttle rise rate", open_lo=True),
+    "upshift": Bounds(0.0, 1.0, "", "share of the rev limit"),
+    "downshift": Bounds(0.0, 1.0, "", "share of the rev limit"),
+    "min_gear_time": Bounds(0.0, 60.0, "s", "time between shifts in s: is it in ms?"),
+    "speed_gain": Bounds(0.0, 1e3, "1/s", "speed-error gain", open_lo=True),
+    "brake_share": Bounds(0.0, 1.0, "", "share of the friction circle", open_lo=True),
+    "liftoff_delay": Bounds(0.0, 30.0, "s", "time after the apex in s: is it in ms?"),
+    "liftoff_time": Bounds(0.0, 30.0, "s", "lift-off duration in s: is it in ms?"),
+    "update_dt": Bounds(0.0, 1.0, "s", "driver update period in s: is it in ms?",
+                        open_lo=True),
 }
 
 
@@ -243,8 +244,8 @@ def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
         q[FIRST_DRIVER_COLUMN + k] = getattr(d, f.name)
 
 
-_MU_RANGE = Range(0.0, math.inf, "", "road friction scale", open_lo=True)
-_RADIUS_RANGE = Range(0.0, math.inf, "m", "turn radius in m", open_lo=True)
+_MU_RANGE = Bounds(0.0, math.inf, "", "road friction scale", open_lo=True)
+_RADIUS_RANGE = Bounds(0.0, math.inf, "m", "turn radius in m", open_lo=True)
 
 
 def grip_limit(params: VehicleParams, mu: float, radius: float) -> tuple[float, float]:

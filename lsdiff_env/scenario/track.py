@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..validation import Bounds, check_in_range
 from ..vehicle._jit import jit
-from ..vehicle.params import Range, check_in_range
 
 DS = 0.5  # m, spacing of the centreline table
 #: columns of the centreline table: position, heading, curvature, driver's target speed
@@ -37,16 +37,16 @@ TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs ro
 
 
 _GEOMETRY_RANGES = {
-    "radius": Range(0.0, math.inf, "m", "arc radius in m", open_lo=True),
-    "turn_angle": Range(0.0, math.pi, "rad", "heading change in rad: is it in degrees?",
-                        open_lo=True),
-    "clothoid_share": Range(0.0, 1.0, "", "share of the turn in the clothoids"),
-    "entry_length": Range(0.0, math.inf, "m", "entry straight in m"),
-    "exit_distance": Range(0.0, math.inf, "m", "corner end to exit line in m"),
-    "half_width": Range(0.0, math.inf, "m", "half the road width in m", open_lo=True),
-    "second_radius": Range(0.0, math.inf, "m", "second arc radius in m (0: none)"),
-    "second_turn_angle": Range(0.0, math.pi, "rad", "heading change in rad: is it in degrees?"),
-    "link_length": Range(0.0, math.inf, "m", "straight between the corners in m"),
+    "radius": Bounds(0.0, math.inf, "m", "arc radius in m", open_lo=True),
+    "turn_angle": Bounds(0.0, math.pi, "rad", "heading change in rad: is it in degrees?",
+                         open_lo=True),
+    "clothoid_share": Bounds(0.0, 1.0, "", "share of the turn in the clothoids"),
+    "entry_length": Bounds(0.0, math.inf, "m", "entry straight in m"),
+    "exit_distance": Bounds(0.0, math.inf, "m", "corner end to exit line in m"),
+    "half_width": Bounds(0.0, math.inf, "m", "half the road width in m", open_lo=True),
+    "second_radius": Bounds(0.0, math.inf, "m", "second arc radius in m (0: none)"),
+    "second_turn_angle": Bounds(0.0, math.pi, "rad", "heading change in rad: is it in degrees?"),
+    "link_length": Bounds(0.0, math.inf, "m", "straight between the corners in m"),
 }
 
 

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..validation import Bounds, check_in_range, is_integer
 from ._jit import jit, jit_parallel, prange
 from .dynamics import LOCKED, substep
 from .layout import (
@@ -31,7 +32,7 @@ from .layout import (
     S_W22,
     pack_params,
 )
-from .params import Range, VehicleParams, check_in_range
+from .params import VehicleParams
 from .threads import KernelChooser
 
 PARALLEL_MIN_CARS = 32  # below this many cars, thread start-up costs more than it saves
@@ -61,9 +62,9 @@ _NO_TELEMETRY = np.zeros((1, 1, NT))
 #: the speed a car may be set down at (negative: rolling backwards); wider than
 #: ``simulate``'s start speeds, since an environment may start a fast custom car above
 #: 150 m/s
-ROLLING_RANGE = Range(-1000.0, 1000.0, "m/s", "speed in m/s, negative rolling backwards")
+ROLLING_RANGE = Bounds(-1000.0, 1000.0, "m/s", "speed in m/s, negative rolling backwards")
 #: the clutch normal force
-CLUTCH_RANGE = Range(0.0, math.inf, "N", "clutch normal force in N")
+CLUTCH_RANGE = Bounds(0.0, math.inf, "N", "clutch normal force in N")
 
 
 class VehicleBatch:
@@ -115,8 +116,7 @@ class VehicleBatch:
         prm = self.params[i]
         check_in_range("reset_car", "speed", speed, ROLLING_RANGE)
         check_in_range("reset_car", "p", p, CLUTCH_RANGE)
-        if (isinstance(gear, bool) or not isinstance(gear, int | np.integer)
-                or not 1 <= gear <= prm.driveline.n_gears):
+        if not (is_integer(gear) and 1 <= gear <= prm.driveline.n_gears):
             raise ValueError(f"reset_car.gear = {gear!r} is invalid: expected an integer gear "
                              f"1..{prm.driveline.n_gears}")
         self.S[i] = 0.0

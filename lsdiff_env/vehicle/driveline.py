@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..validation import check_number
 from ._jit import jit
 from .layout import (
     P_DRAG0,
@@ -17,7 +18,7 @@ from .layout import (
     P_NMAP,
     P_REVLIM,
 )
-from .params import VehicleParams, check_number
+from .params import VehicleParams
 
 
 @jit

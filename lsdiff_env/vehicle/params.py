@@ -10,110 +10,21 @@ and ``None`` are refused where a number is expected.  Presets live in
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
+from ..validation import (
+    Bounds,
+    as_float_tuple,
+    check_each,
+    check_field,
+    check_fields,
+    check_in_range,
+    check_number,
+)
 from .brakes import wheel_brake_torques
 from .tyre import TyreModel, peak_friction, slip_stiffness
 
 G_ACC = 9.81  # m/s^2, gravitational acceleration used throughout
-
-
-class Range(NamedTuple):
-    """Physical range of one parameter: ``lo <= value <= hi`` in ``unit``.
-
-    ``open_lo`` / ``open_hi`` make the bound strict; ``why`` says what a value outside the
-    range usually is (a value in the wrong unit, most often), shown in the error message.
-    """
-
-    lo: float
-    hi: float
-    unit: str
-    why: str = ""
-    open_lo: bool = False
-    open_hi: bool = False
-
-    def describe(self, name: str) -> str:
-        """The range as text for an error message, e.g. ``0 < m <= 1e+05 kg``."""
-        lo_op = "<" if self.open_lo else "<="
-        hi_op = "<" if self.open_hi else "<="
-        if math.isinf(self.hi):
-            text = f"{name} {'>' if self.open_lo else '>='} {self.lo:g}"
-        else:
-            text = f"{self.lo:g} {lo_op} {name} {hi_op} {self.hi:g}"
-        return f"{text} {self.unit}".rstrip()
-
-    def contains(self, x: float) -> bool:
-        """Whether ``x`` lies inside the range (its open ends excluded)."""
-        above = x > self.lo if self.open_lo else x >= self.lo
-        below = x < self.hi if self.open_hi else x <= self.hi
-        return above and below
-
-
-def check_number(owner: str, name: str, value: object, unit: str = "") -> float:
-    """Return ``value`` as a float if it is a finite real number, else raise ``ValueError``.
-
-    Any real number is accepted (Python or NumPy, float or integer).  Booleans, strings
-    and ``None`` are refused by name: ``m = true`` in a TOML file would otherwise be a 1 kg
-    car.
-    """
-    where = f"{owner}.{name} = {value!r}"
-    in_unit = f" in {unit}" if unit else ""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        kind = type(value).__name__
-        raise ValueError(f"{where} is invalid: expected a number{in_unit}, got {kind}")
-    if not math.isfinite(value):
-        raise ValueError(f"{where} is invalid: expected a finite number{in_unit}")
-    return float(value)
-
-
-def check_in_range(owner: str, name: str, value: object, rng: Range) -> float:
-    """Check that ``value`` is a finite number inside ``rng``; return it as a float.
-
-    The ``ValueError`` names ``owner.name``, the value, its unit and the range, and says
-    what a value outside it usually is (``rng.why``).
-    """
-    x = check_number(owner, name, value, rng.unit)
-    if not rng.contains(x):
-        unit = f" {rng.unit}" if rng.unit else ""
-        hint = f" ({rng.why})" if rng.why else ""
-        raise ValueError(f"{owner}.{name} = {value!r}{unit} is invalid: expected "
-                         f"{rng.describe(name)}{hint}")
-    return x
-
-
-def _check(obj: object, name: str, ok: bool, allowed: str) -> None:
-    if not ok:
-        value = getattr(obj, name)
-        raise ValueError(
-            f"{type(obj).__name__}.{name} = {value!r} is invalid: expected {allowed}"
-        )
-
-
-def _check_ranges(obj: object, ranges: dict[str, Range]) -> None:
-    """Check every scalar field of ``obj`` against its entry in ``ranges``."""
-    owner = type(obj).__name__
-    for name, rng in ranges.items():
-        check_in_range(owner, name, getattr(obj, name), rng)
-
-
-def _as_float_tuple(obj: object, name: str, unit: str) -> tuple[float, ...]:
-    """Field ``name`` of ``obj`` as a tuple of checked numbers (a list or tuple of them)."""
-    owner = type(obj).__name__
-    value = getattr(obj, name)
-    if not isinstance(value, list | tuple):
-        in_unit = f" in {unit}" if unit else ""
-        raise ValueError(f"{owner}.{name} = {value!r} is invalid: expected a list of "
-                         f"numbers{in_unit}, got {type(value).__name__}")
-    return tuple(check_number(owner, f"{name}[{k}]", x, unit) for k, x in enumerate(value))
-
-
-def _check_range_each(obj: object, name: str, rng: Range) -> None:
-    owner = type(obj).__name__
-    for k, x in enumerate(getattr(obj, name)):
-        check_in_range(owner, f"{name}[{k}]", x, rng)
 
 
 # --- physical ranges --------------------------------------------------------------------
@@ -124,99 +35,99 @@ def _check_range_each(obj: object, name: str, rng: Range) -> None:
 _CHASSIS_RANGES = {
     # presets 660-1500 kg; 50 kg is below any car with its driver (1.25 is tonnes),
     # 50 t a loaded truck (a mass in grams is far above)
-    "m": Range(50.0, 5e4, "kg", "a car's mass in kg: is it in tonnes?"),
+    "m": Bounds(50.0, 5e4, "kg", "a car's mass in kg: is it in tonnes?"),
     # presets 450-2400 kg m^2; a kart about 20, a truck about 5e5
-    "J": Range(10.0, 1e6, "kg m^2", "yaw inertia in kg m^2: is it in t m^2?"),
+    "J": Bounds(10.0, 1e6, "kg m^2", "yaw inertia in kg m^2: is it in t m^2?"),
     # presets 1.22-1.8 m; a value in mm or cm is 100-1000 times larger
-    "a1": Range(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
-    "a2": Range(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
+    "a1": Bounds(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
+    "a2": Bounds(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
     # presets 1.46-1.58 m; karts about 1 m, trucks 2.5 m
-    "t1": Range(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
-    "t2": Range(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
+    "t1": Bounds(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
+    "t2": Bounds(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
     # presets 0.30-0.55 m; a truck's G is below 3 m
-    "h": Range(0.05, 3.0, "m", "height of G in m: is it in mm or cm?"),
+    "h": Bounds(0.05, 3.0, "m", "height of G in m: is it in mm or cm?"),
     # presets 3.2e4-1.5e5 N m/rad; a value in kN m/rad or per degree is far smaller
-    "k_phi1": Range(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
-    "k_phi2": Range(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
+    "k_phi1": Bounds(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
+    "k_phi2": Bounds(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
 }
 
 _TYRE_RANGES = {
     # presets 0.30-0.33 m; kart tyres about 0.13 m, tractor tyres below 1.5 m
-    "radius": Range(0.1, 1.5, "m", "rolling radius in m: is it in mm or cm, or a diameter?"),
+    "radius": Bounds(0.1, 1.5, "m", "rolling radius in m: is it in mm or cm, or a diameter?"),
     # presets -6e-5 to -2.0e-5 1/N; at -1e-3 the friction is gone at about 1 kN (per kN: -0.025)
-    "q1": Range(-1e-3, 0.0, "1/N", "friction falls with load: q1 < 0, per N (not per kN)",
-                open_hi=True),
+    "q1": Bounds(-1e-3, 0.0, "1/N", "friction falls with load: q1 < 0, per N (not per kN)",
+                 open_hi=True),
     # presets 1.10-1.85; a road or racing tyre's peak friction stays below 4
-    "q2": Range(0.0, 4.0, "", "the peak friction coefficient at zero load", open_lo=True),
+    "q2": Bounds(0.0, 4.0, "", "the peak friction coefficient at zero load", open_lo=True),
     # presets 4.0e4-8.0e4 N; a value in kN is 1000 times smaller
-    "q3": Range(1e3, 1e7, "N", "slip stiffness scale in N: is it in kN?"),
+    "q3": Bounds(1e3, 1e7, "N", "slip stiffness scale in N: is it in kN?"),
     # presets 4000-5500 N
-    "q4": Range(100.0, 1e6, "N", "slip stiffness knee load in N: is it in kN?"),
+    "q4": Bounds(100.0, 1e6, "N", "slip stiffness knee load in N: is it in kN?"),
     # Magic Formula shape factor: 0 < C < 2 (lateral tyres about 1.3-1.6)
-    "C": Range(0.0, 2.0, "", "the Magic Formula shape factor", open_lo=True, open_hi=True),
+    "C": Bounds(0.0, 2.0, "", "the Magic Formula shape factor", open_lo=True, open_hi=True),
     # curvature factor: above 1 the force reverses at large slip; fitted tyres stay above -10
-    "E": Range(-10.0, 1.0, "", "the Magic Formula curvature factor"),
+    "E": Bounds(-10.0, 1.0, "", "the Magic Formula curvature factor"),
 }
 
 _AERO_RANGES = {
     # presets 1.5-2.0 m^2; a truck about 10 m^2 (a value in cm^2 is 1e4 times larger)
-    "S": Range(0.1, 20.0, "m^2", "frontal area in m^2: is it in cm^2?"),
+    "S": Bounds(0.1, 20.0, "m^2", "frontal area in m^2: is it in cm^2?"),
     # presets 0.32-0.9; a bluff truck about 1
-    "cx": Range(0.0, 3.0, "", "the drag coefficient"),
+    "cx": Bounds(0.0, 3.0, "", "the drag coefficient"),
     # presets 0-3.0 (f1); the highest-downforce racing cars stay below 6
-    "cz": Range(0.0, 6.0, "", "the downforce coefficient (downforce positive)"),
-    "balance": Range(0.0, 1.0, "", "the front share of the downforce"),
+    "cz": Bounds(0.0, 6.0, "", "the downforce coefficient (downforce positive)"),
+    "balance": Bounds(0.0, 1.0, "", "the front share of the downforce"),
     # presets 1.2 kg/m^3; air at altitude or in the cold stays within 0.3-2
-    "rho": Range(0.3, 2.0, "kg/m^3", "air density in kg/m^3"),
-    "drag_height": Range(0.0, 3.0, "m", "height of the drag line in m: is it in mm or cm?"),
+    "rho": Bounds(0.3, 2.0, "kg/m^3", "air density in kg/m^3"),
+    "drag_height": Bounds(0.0, 3.0, "m", "height of the drag line in m: is it in mm or cm?"),
 }
 
 _DRIVELINE_RANGES = {
     # closed-throttle drag: presets 10-20 N m and 0.02-0.06 N m s/rad
-    "drag_torque0": Range(0.0, 1e3, "N m", "engine drag torque in N m"),
-    "drag_coeff": Range(0.0, 10.0, "N m s/rad", "engine drag per rad/s: is it per rpm?"),
+    "drag_torque0": Bounds(0.0, 1e3, "N m", "engine drag torque in N m"),
+    "drag_coeff": Bounds(0.0, 10.0, "N m s/rad", "engine drag per rad/s: is it per rpm?"),
     # presets 89-419 rad/s (850-4000 rpm); 850 rpm written as 850 is refused
-    "idle_speed": Range(20.0, 700.0, "rad/s", "idle speed in rad/s: is it in rpm?"),
+    "idle_speed": Bounds(20.0, 700.0, "rad/s", "idle speed in rad/s: is it in rpm?"),
     # presets 712-1990 rad/s (6800-19000 rpm); 3000 rad/s is about 28600 rpm, beyond any
     # car engine, and below any rev limit written in rpm
-    "rev_limit": Range(50.0, 3000.0, "rad/s", "rev limit in rad/s: is it in rpm?"),
+    "rev_limit": Bounds(50.0, 3000.0, "rad/s", "rev limit in rad/s: is it in rpm?"),
     # presets 3.15-6.0
-    "final_drive": Range(1.0, 15.0, "", "the final-drive ratio"),
+    "final_drive": Bounds(1.0, 15.0, "", "the final-drive ratio"),
     # inertias, presets: Je 0.04-0.25, Jc 0.05-0.08, Ja 0.9-1.3, Jw 0.7-1.2 kg m^2
-    "Je": Range(0.005, 5.0, "kg m^2", "flywheel inertia in kg m^2: is it in g m^2?"),
-    "Jc": Range(0.005, 5.0, "kg m^2", "differential case inertia in kg m^2"),
-    "Ja": Range(0.05, 20.0, "kg m^2", "half-axle and wheel inertia in kg m^2"),
-    "Jw": Range(0.05, 20.0, "kg m^2", "wheel inertia in kg m^2"),
+    "Je": Bounds(0.005, 5.0, "kg m^2", "flywheel inertia in kg m^2: is it in g m^2?"),
+    "Jc": Bounds(0.005, 5.0, "kg m^2", "differential case inertia in kg m^2"),
+    "Ja": Bounds(0.05, 20.0, "kg m^2", "half-axle and wheel inertia in kg m^2"),
+    "Jw": Bounds(0.05, 20.0, "kg m^2", "wheel inertia in kg m^2"),
 }
 # engine map speeds: presets 105-1990 rad/s; a map in rpm (up to 6800, say) is refused
-_ENGINE_SPEED = Range(0.0, 3000.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
+_ENGINE_SPEED = Bounds(0.0, 3000.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
 # full-throttle torques: presets up to 672 N m (gt); a truck engine about 3000 N m
-_ENGINE_TORQUE = Range(0.0, 1e4, "N m", "full-throttle torque in N m")
+_ENGINE_TORQUE = Bounds(0.0, 1e4, "N m", "full-throttle torque in N m")
 # gear ratios: presets 0.8-4.06; a truck's crawler gear is below 20
-_GEAR_RATIO = Range(0.2, 20.0, "", "gearbox ratios (engine speed over output speed)")
+_GEAR_RATIO = Bounds(0.2, 20.0, "", "gearbox ratios (engine speed over output speed)")
 
 _DIFFERENTIAL_RANGES = {
     # pinion geometry: presets 0.08 / 0.04 m; a value in mm is 1000 times larger
-    "ld": Range(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
-    "hd": Range(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
+    "ld": Bounds(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
+    "hd": Bounds(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
     # clutch capacity k = n mu r: presets 0.03-0.04 m (static 1.1 times that); 20 plates,
     # mu 0.2, r 0.15 m give 0.6
-    "kc": Range(0.0, 1.0, "m", "kinetic capacity (torque per N of clamp force) in m",
-                open_lo=True),
+    "kc": Bounds(0.0, 1.0, "m", "kinetic capacity (torque per N of clamp force) in m",
+                 open_lo=True),
     # presets 15-32 kN; a value in kN is refused; the top admits a spool (a huge p_max)
-    "p_max": Range(100.0, 1e9, "N", "largest clamp force in N: is it in kN?"),
+    "p_max": Bounds(100.0, 1e9, "N", "largest clamp force in N: is it in kN?"),
     # lock threshold: presets 0.05 rad/s
-    "eps": Range(0.0, 10.0, "rad/s", "lock threshold in rad/s", open_lo=True),
+    "eps": Bounds(0.0, 10.0, "rad/s", "lock threshold in rad/s", open_lo=True),
     # hydraulic lag: presets 0.03 s; a value in ms is 1000 times larger
-    "actuator_tau": Range(1e-4, 10.0, "s", "actuator time constant in s: is it in ms?"),
+    "actuator_tau": Bounds(1e-4, 10.0, "s", "actuator time constant in s: is it in ms?"),
     # rate limit: presets 2e5 N/s
-    "actuator_rate": Range(1.0, 1e12, "N/s", "actuator rate limit in N/s"),
+    "actuator_rate": Bounds(1.0, 1e12, "N/s", "actuator rate limit in N/s"),
 }
 
 _BRAKE_RANGES = {
     # presets 5-10 kN m at full pedal; a truck about 1e5 N m; a value in kN m is refused
-    "max_torque": Range(100.0, 1e5, "N m", "total brake torque in N m: is it in kN m?"),
-    "front_bias": Range(0.0, 1.0, "", "the front share of the brake torque"),
+    "max_torque": Bounds(100.0, 1e5, "N m", "total brake torque in N m: is it in kN m?"),
+    "front_bias": Bounds(0.0, 1.0, "", "the front share of the brake torque"),
 }
 
 
@@ -248,11 +159,11 @@ class Chassis:
     k_phi2: float
 
     def __post_init__(self) -> None:
-        _check_ranges(self, _CHASSIS_RANGES)
+        check_fields(self, _CHASSIS_RANGES)
         check_number("Chassis", "d1", self.d1, "m")
         check_number("Chassis", "d2", self.d2, "m")
-        _check(self, "d1", 0 <= self.d1 < self.h, f"0 <= d1 < h = {self.h}")
-        _check(self, "d2", 0 <= self.d2 < self.h, f"0 <= d2 < h = {self.h}")
+        check_field(self, "d1", 0 <= self.d1 < self.h, f"0 <= d1 < h = {self.h}")
+        check_field(self, "d2", 0 <= self.d2 < self.h, f"0 <= d2 < h = {self.h}")
 
     @property
     def l(self) -> float:  # noqa: E743 - thesis symbol
@@ -307,7 +218,7 @@ class TyreParams:
             raise ValueError(f"TyreParams.model = {self.model!r} is invalid: expected one of "
                              f"{[m.name.lower() for m in TyreModel]} or its number") from None
         object.__setattr__(self, "model", model)
-        _check_ranges(self, _TYRE_RANGES)
+        check_fields(self, _TYRE_RANGES)
 
     @property
     def max_load(self) -> float:
@@ -356,7 +267,7 @@ class Aero:
     drag_height: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_ranges(self, _AERO_RANGES)
+        check_fields(self, _AERO_RANGES)
 
     @property
     def half_rho_s(self) -> float:
@@ -399,26 +310,28 @@ class Driveline:
     def __post_init__(self) -> None:
         for name, unit in (("engine_speed", "rad/s"), ("engine_torque", "N m"),
                            ("gear_ratios", "")):
-            object.__setattr__(self, name, _as_float_tuple(self, name, unit))
-        _check_ranges(self, _DRIVELINE_RANGES)
+            object.__setattr__(self, name, as_float_tuple(self, name, unit))
+        check_fields(self, _DRIVELINE_RANGES)
         n = len(self.engine_speed)
-        _check(self, "engine_speed", 2 <= n <= self.MAX_MAP_POINTS,
-               f"between 2 and {self.MAX_MAP_POINTS} points")
-        _check(self, "engine_torque", len(self.engine_torque) == n,
-               f"as many points as engine_speed ({n})")
-        _check(self, "engine_speed",
-               all(b > a for a, b in zip(self.engine_speed, self.engine_speed[1:], strict=False)),
-               "strictly increasing speeds in rad/s")
-        _check_range_each(self, "engine_speed", _ENGINE_SPEED)
-        _check_range_each(self, "engine_torque", _ENGINE_TORQUE)
-        _check(self, "rev_limit", self.rev_limit > self.idle_speed,
-               f"> idle_speed = {self.idle_speed} rad/s")
-        _check(self, "gear_ratios", 1 <= len(self.gear_ratios) <= self.MAX_GEARS,
-               f"1 to {self.MAX_GEARS} ratios")
-        _check_range_each(self, "gear_ratios", _GEAR_RATIO)
-        _check(self, "gear_ratios",
-               all(b < a for a, b in zip(self.gear_ratios, self.gear_ratios[1:], strict=False)),
-               "ratios falling from first gear to top gear")
+        check_field(self, "engine_speed", 2 <= n <= self.MAX_MAP_POINTS,
+                    f"between 2 and {self.MAX_MAP_POINTS} points")
+        check_field(self, "engine_torque", len(self.engine_torque) == n,
+                    f"as many points as engine_speed ({n})")
+        speeds = self.engine_speed
+        check_field(self, "engine_speed",
+                    all(b > a for a, b in zip(speeds, speeds[1:], strict=False)),
+                    "strictly increasing speeds in rad/s")
+        check_each(self, "engine_speed", _ENGINE_SPEED)
+        check_each(self, "engine_torque", _ENGINE_TORQUE)
+        check_field(self, "rev_limit", self.rev_limit > self.idle_speed,
+                    f"> idle_speed = {self.idle_speed} rad/s")
+        check_field(self, "gear_ratios", 1 <= len(self.gear_ratios) <= self.MAX_GEARS,
+                    f"1 to {self.MAX_GEARS} ratios")
+        check_each(self, "gear_ratios", _GEAR_RATIO)
+        ratios = self.gear_ratios
+        check_field(self, "gear_ratios",
+                    all(b < a for a, b in zip(ratios, ratios[1:], strict=False)),
+                    "ratios falling from first gear to top gear")
 
     @property
     def n_gears(self) -> int:
@@ -454,9 +367,9 @@ class Differential:
     actuator_rate: float = 2.0e5
 
     def __post_init__(self) -> None:
-        _check_ranges(self, _DIFFERENTIAL_RANGES)
+        check_fields(self, _DIFFERENTIAL_RANGES)
         check_in_range("Differential", "ks", self.ks,
-                       Range(self.kc, 1.0, "m", f"static capacity >= kinetic kc = {self.kc}"))
+                       Bounds(self.kc, 1.0, "m", f"static capacity >= kinetic kc = {self.kc}"))
 
 
 @dataclass(frozen=True)
@@ -467,7 +380,7 @@ class Brakes:
     front_bias: float
 
     def __post_init__(self) -> None:
-        _check_ranges(self, _BRAKE_RANGES)
+        check_fields(self, _BRAKE_RANGES)
 
     def wheel_torques(self, pedal: float) -> tuple[float, float, float, float]:
         """Brake torques (N m) on wheels 11, 12, 21, 22 at pedal position 0..1."""

@@ -9,6 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..validation import Bounds, check_in_range, check_number, is_integer
 from .core import CLUTCH_RANGE, VehicleBatch
 from .driveline import automatic_gear, gear_for_speed
 from .layout import (
@@ -35,7 +36,7 @@ from .layout import (
     T_WE,
     TEL_NAMES,
 )
-from .params import Range, VehicleParams, check_in_range, check_number
+from .params import VehicleParams
 
 
 class Inputs(NamedTuple):
@@ -134,12 +135,12 @@ def kinetic_energy(params: VehicleParams, state: np.ndarray, gear: int) -> float
 
 
 # Physical ranges of the inputs and options (see :class:`Inputs` and :func:`simulate`).
-STEER_RANGE = Range(-1.0, 1.0, "rad", "road-wheel steer in rad (57 deg): is it in degrees?")
-THROTTLE_RANGE = Range(0.0, 1.0, "", "throttle position, 0 = closed, 1 = full")
-DT_RANGE = Range(1e-4, 1e-2, "s", "physics step in s: the explicit step needs 0.1-10 ms")
-CONTROL_DT_RANGE = Range(1e-4, 1.0, "s", "input hold interval in s: is it in ms?")
+STEER_RANGE = Bounds(-1.0, 1.0, "rad", "road-wheel steer in rad (57 deg): is it in degrees?")
+THROTTLE_RANGE = Bounds(0.0, 1.0, "", "throttle position, 0 = closed, 1 = full")
+DT_RANGE = Bounds(1e-4, 1e-2, "s", "physics step in s: the explicit step needs 0.1-10 ms")
+CONTROL_DT_RANGE = Bounds(1e-4, 1.0, "s", "input hold interval in s: is it in ms?")
 # 150 m/s is 540 km/h, beyond any road or racing car; a speed in km/h is often refused
-SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
+SPEED_RANGE = Bounds(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
 MAX_TELEMETRY_BYTES = 2**30  # 1 GiB of telemetry rows: about 30 min at dt = 1 ms
 
 
@@ -176,7 +177,7 @@ def _inputs_ok(inp: object, brake_max: float, n_gears: int) -> bool:
 
 
 def _check_inputs(inp: object, t: float, params: VehicleParams,
-                  brake_range: Range | None = None) -> None:
+                  brake_range: Bounds | None = None) -> None:
     """Check one :class:`Inputs` returned by ``inputs(t)``; errors name t, field and value.
 
     ``brake_range``: :func:`_brake_range` of ``params`` (built once per :func:`simulate`
@@ -207,11 +208,11 @@ def _check_inputs(inp: object, t: float, params: VehicleParams,
         raise ValueError(f"inputs(t) at t = {t:.3f} s: {exc}") from None
 
 
-def _brake_range(params: VehicleParams) -> Range:
+def _brake_range(params: VehicleParams) -> Bounds:
     """The range of one wheel's brake torque in :class:`Inputs`."""
-    return Range(0.0, params.brakes.max_torque, "N m",
-                 "brake torque of one wheel, at most the car's full-pedal total "
-                 "brakes.max_torque")
+    return Bounds(0.0, params.brakes.max_torque, "N m",
+                  "brake torque of one wheel, at most the car's full-pedal total "
+                  "brakes.max_torque")
 
 
 def _check_options(params: VehicleParams, t_end: float, dt: float, control_dt: float,
@@ -238,9 +239,7 @@ def _check_options(params: VehicleParams, t_end: float, dt: float, control_dt: f
                          "or split the run")
     check_in_range("simulate", "initial_speed", initial_speed, SPEED_RANGE)
     n = params.driveline.n_gears
-    if initial_gear is not None and (isinstance(initial_gear, bool)
-                                     or not isinstance(initial_gear, int | np.integer)
-                                     or not 1 <= initial_gear <= n):
+    if initial_gear is not None and not (is_integer(initial_gear) and 1 <= initial_gear <= n):
         raise ValueError(f"simulate.initial_gear = {initial_gear!r} is invalid: expected None "
                          f"or an integer 1..{n}")
     return n_sub
