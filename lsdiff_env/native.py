@@ -17,8 +17,8 @@ fast-math, so they give the same numbers bit for bit (tested).  Unlike the numba
 (``nogil``), the native functions hold the GIL: threads stepping separate environments
 take turns (processes, as Gymnasium's and stable-baselines3's vector envs use, do not).
 Each call is checked against the signature (array dtype and dimensions, integer or float
-scalars) and any other call goes to the numba dispatcher, so a wrong type can never reach
-the compiled code.
+scalars, a record's class and each of its arrays) and any other call goes to the numba
+dispatcher, so a wrong type can never reach the compiled code.
 
 ``LSDIFF_NATIVE=0`` turns the module off.  Building it needs a C compiler and numba's
 ``numba.pycc`` (pending deprecation since numba 0.57); if the build fails, or this numba
@@ -69,20 +69,18 @@ MODULE = "lsdiff_native"
 #: way, and caches them)
 BUILD_SECONDS = "about 20 s, more on a busy machine"
 
-_A1, _A2, _A3, _I1 = "f8[:]", "f8[:, :]", "f8[:, :, :]", "i8[:]"
-#: (module, function) -> numba signature of the ahead-of-time compiled version
+_A2 = "f8[:, :]"
+#: (module, function) -> numba signature of the ahead-of-time compiled version; a name
+#: that is no numba type (``LaneArrays``) is a NamedTuple class of that module, whose
+#: ``NUMBA_TYPES`` give its fields' types
 ENTRY_POINTS: dict[tuple[str, str], str] = {
     ("lsdiff_env.vehicle.tyre", "peak_friction"): "f8(f8, f8, f8)",
     ("lsdiff_env.scenario.track", "build_centreline"):
         f"void({_A2}, i8, f8, f8, f8, f8, f8, f8, f8, f8)",
     ("lsdiff_env.scenario.driver", "fill_speed_profile"):
         f"void({_A2}, i8, f8, f8, f8, f8, f8, f8, f8)",
-    ("lsdiff_env.envs.kernel", "reset_lane_kernel"):
-        f"void(i8, {_A2}, {_A2}, {_A2}, {_I1}, {_I1}, {_A3}, {_I1}, {_A2}, {_A2}, {_A2}, "
-        f"{_A2}, f4[:, :])",
-    ("lsdiff_env.envs.kernel", "step_serial"):
-        f"void({_A2}, {_A2}, {_A2}, {_I1}, {_I1}, {_A3}, {_I1}, {_A2}, {_A2}, {_A2}, {_A2}, "
-        f"{_A1}, u1[:], {_A2}, f4[:, :], {_A1}, {_A2}, {_I1}, i8, f8, {_A3})",
+    ("lsdiff_env.envs.kernel", "reset_lane_kernel"): "void(i8, LaneArrays)",
+    ("lsdiff_env.envs.kernel", "step_serial"): "void(LaneArrays, i8, f8)",
 }
 
 _DTYPES = {"f8": np.dtype(np.float64), "f4": np.dtype(np.float32),
@@ -94,21 +92,62 @@ def _export_name(module: str, name: str) -> str:
     return f"{module.rsplit('.', 1)[-1]}__{name}"
 
 
-def parse_arguments(signature: str) -> list[tuple[np.dtype, int]]:
-    """The argument types of a numba signature string as (dtype, ndim); ndim 0 for a
-    scalar.  ``"void(f8[:, :], i8)"`` -> ``[(float64, 2), (int64, 0)]``."""
-    inner = signature[signature.index("(") + 1:signature.rindex(")")]
+#: an argument's type: (dtype, ndim), ndim 0 for a scalar; or a NamedTuple class and the
+#: types of its fields
+ArgType = tuple[np.dtype, int] | tuple[type, list[tuple[np.dtype, int]]]
+
+
+def _tokens(types: str) -> list[str]:
+    """The comma-separated types of ``types`` (brackets nest): ``"f8[:, :], i8"`` ->
+    ``["f8[:, :]", "i8"]``."""
     out, depth, token = [], 0, ""
-    for ch in inner + ",":
+    for ch in types + ",":
         if ch == "," and depth == 0:
-            token = token.strip()
-            ndim = token.count(":")
-            out.append((_DTYPES[token.split("[")[0].strip()], ndim))
+            out.append(token.strip())
             token = ""
             continue
         depth += (ch == "[") - (ch == "]")
         token += ch
     return out
+
+
+def _array_type(token: str) -> tuple[np.dtype, int]:
+    return _DTYPES[token.split("[")[0].strip()], token.count(":")
+
+
+def parse_arguments(signature: str, records: dict[str, type] | None = None) -> list[ArgType]:
+    """The argument types of a numba signature string: (dtype, ndim), ndim 0 for a scalar,
+    or for a name of ``records`` (a NamedTuple class with ``NUMBA_TYPES``) the class and
+    its fields' (dtype, ndim).  ``"void(f8[:, :], i8)"`` -> ``[(float64, 2), (int64, 0)]``."""
+    out: list[ArgType] = []
+    for token in _tokens(signature[signature.index("(") + 1:signature.rindex(")")]):
+        cls = (records or {}).get(token)
+        out.append((cls, [_array_type(t) for t in cls.NUMBA_TYPES]) if cls is not None
+                   else _array_type(token))
+    return out
+
+
+def _records(module: str, signature: str) -> dict[str, type]:
+    """The NamedTuple classes of ``module`` that ``signature`` names."""
+    names = set(_tokens(signature[signature.index("(") + 1:signature.rindex(")")]))
+    mod = importlib.import_module(module)
+    return {n: getattr(mod, n) for n in names if n.isidentifier() and hasattr(mod, n)
+            and isinstance(getattr(mod, n), type)}
+
+
+def _numba_signature(signature: str, records: dict[str, type]) -> Any:
+    """``signature`` as a numba signature, its records as numba NamedTuple types."""
+    from numba import types
+
+    def one(token: str) -> Any:
+        cls = records.get(token)
+        if cls is not None:
+            return types.NamedTuple([one(t) for t in cls.NUMBA_TYPES], cls)
+        return eval(token, {"__builtins__": {}}, vars(types))  # noqa: S307 - our own strings
+
+    ret = signature[:signature.index("(")].strip()
+    return one(ret)(*[one(t) for t in
+                      _tokens(signature[signature.index("(") + 1:signature.rindex(")")])])
 
 
 def _host_tag() -> str:
@@ -228,7 +267,8 @@ def _compile(cc_class: type, path: Path) -> None:
         cc.verbose = False
         for (module, name), signature in ENTRY_POINTS.items():
             kernel = getattr(importlib.import_module(module), name)  # a dispatcher by now
-            cc.export(_export_name(module, name), signature)(kernel.py_func)
+            numba_signature = _numba_signature(signature, _records(module, signature))
+            cc.export(_export_name(module, name), numba_signature)(kernel.py_func)
         cc.compile()
         os.replace(Path(tmp) / path.name, path)  # atomic: another process sees all or none
 
@@ -283,33 +323,49 @@ def module() -> ModuleType | None:
     return _module if isinstance(_module, ModuleType) else None
 
 
-def _checker(spec: list[tuple[np.dtype, int]]) -> Callable[..., bool]:
+def _checker(spec: list[ArgType]) -> Callable[..., bool]:
     """A function of the arguments that says whether they fit ``spec``: arrays of exactly
     that dtype and ndim, integers (not bool) for integer scalars, real numbers for float
-    scalars.  Generated as one expression: it runs on every call (about 1 us for 21
-    arguments, a loop over the spec takes 2.5 us)."""
-    terms, names = [], {"ndarray": np.ndarray, "Integral": (int, np.integer),
-                        "Real": (float, int, np.floating, np.integer)}
-    for j, (dt, nd) in enumerate(spec):
+    scalars, a record of exactly that class with each field an array that fits.  Generated
+    code, one test after the other: it runs on every call (about 1.5 us for 21 arrays, a
+    loop over the spec takes 2.5 us)."""
+    records, terms = [], []
+    names = {"ndarray": np.ndarray, "Integral": (int, np.integer),
+             "Real": (float, int, np.floating, np.integer)}
+
+    def array(a: str, key: str, dt: np.dtype, nd: int) -> str:
+        names[key] = dt
+        return f"type({a}) is ndarray and {a}.ndim == {nd} and {a}.dtype == {key}"
+
+    for j, (kind, detail) in enumerate(spec):
         a = f"a{j}"
-        if nd > 0:
-            names[f"d{j}"] = dt
-            terms.append(f"type({a}) is ndarray and {a}.ndim == {nd} and {a}.dtype == d{j}")
-        elif dt.kind == "i":
+        if isinstance(kind, type):
+            names[f"r{j}"] = kind
+            fields = [f"a{j}_{k}" for k in range(len(detail))]  # type: ignore[arg-type]
+            records.append(f"    if type({a}) is not r{j}:\n        return False\n"
+                           f"    {', '.join(fields)}, = {a}\n")
+            terms += [array(f, f"d{j}_{k}", dt, nd)
+                      for k, (f, (dt, nd)) in enumerate(zip(fields, detail, strict=True))]
+        elif detail > 0:  # type: ignore[operator]
+            terms.append(array(a, f"d{j}", kind, detail))  # type: ignore[arg-type]
+        elif kind.kind == "i":
             terms.append(f"isinstance({a}, Integral) and type({a}) is not bool")
         else:
             terms.append(f"isinstance({a}, Real) and type({a}) is not bool")
     args = ", ".join(f"a{j}" for j in range(len(spec)))
-    source = f"def matches({args}):\n    return ({' and '.join(terms) or 'True'})\n"
+    source = (f"def matches({args}):\n{''.join(records)}"
+              f"    return ({' and '.join(terms) or 'True'})\n")
     exec(compile(source, "<lsdiff_env.native guard>", "exec"), names)  # noqa: S102
     return names["matches"]  # type: ignore[no-any-return]
 
 
 def guarded(fast: Callable[..., Any], signature: str, py_func: Callable[..., Any],
-            fallback: Callable[[], Callable[..., Any]]) -> Callable[..., Any]:
+            fallback: Callable[[], Callable[..., Any]],
+            records: dict[str, type] | None = None) -> Callable[..., Any]:
     """``fast`` behind a check of its arguments against ``signature`` (missing trailing
-    arguments take ``py_func``'s defaults); other arguments go to ``fallback()``."""
-    spec = parse_arguments(signature)
+    arguments take ``py_func``'s defaults; ``records``: the NamedTuple classes it names);
+    other arguments go to ``fallback()``."""
+    spec = parse_arguments(signature, records)
     n = len(spec)
     defaults = tuple(py_func.__defaults__ or ())
     matches = _checker(spec)
@@ -337,7 +393,8 @@ def function(kernel: _jit.Kernel) -> Callable[..., Any] | None:
     fast = getattr(mod, _export_name(*key), None) if mod is not None else None
     if fast is None:
         return None
-    return guarded(fast, signature, kernel.py_func, lambda: kernel.dispatcher)
+    return guarded(fast, signature, kernel.py_func, lambda: kernel.dispatcher,
+                   _records(kernel.__module__, signature))
 
 
 def install() -> None:

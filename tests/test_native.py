@@ -17,7 +17,7 @@ import pytest
 from lsdiff_env import native
 from lsdiff_env.envs.batch import CornerBatch
 from lsdiff_env.envs.config import CornerConfig
-from lsdiff_env.envs.kernel import reset_lane_kernel, step_serial
+from lsdiff_env.envs.kernel import LaneArrays, reset_lane_kernel, step_serial
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,40 +37,51 @@ def test_every_entry_point_is_in_the_module(built):
         assert callable(getattr(mod, native._export_name(module, name)))
 
 
-def _lane_arrays(seed: int) -> tuple:
+def _lanes(seed: int) -> CornerBatch:
     batch = CornerBatch(2, CornerConfig(vehicle="gt", mu=0.6))
     for i in range(2):
         batch.reset_lane(i, np.random.default_rng(seed + i))
     batch.act[:] = [0.3, -0.2]
-    vb = batch.vehicle
-    return (vb.P, vb.S, vb.C, vb.mode, vb.gear, batch.TR, batch.NPTS, batch.Q, batch.D,
-            batch.E, batch.A, batch.act, batch.active, batch.noise, batch.obs, batch.rew,
-            batch.terms, batch.outcome, batch.n_sub, vb.dt, batch._tel)
+    return batch
 
 
 def test_native_step_equals_the_jit_step_bit_for_bit(built):
     fast = native.function(step_serial)
     assert fast is not None
-    args = _lane_arrays(7)
-    a, b = copy.deepcopy(args), copy.deepcopy(args)
+    batch = _lanes(7)
+    a, b = copy.deepcopy(batch.lanes), copy.deepcopy(batch.lanes)
     for _ in range(150):  # 3 s: braking, turn-in and the start of the exit
-        fast(*a)
-        step_serial.dispatcher(*b)
+        fast(a, batch.n_sub, batch.vehicle.dt)
+        step_serial.dispatcher(b, batch.n_sub, batch.vehicle.dt)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
-    assert np.all(np.isfinite(a[1]))
+    assert np.all(np.isfinite(a.S))
 
 
 def test_native_reset_equals_the_jit_reset(built):
     fast = native.function(reset_lane_kernel)
-    args = _lane_arrays(3)
-    cols = (args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7],
-            args[8], args[10], args[13], args[14])
-    a, b = copy.deepcopy(cols), copy.deepcopy(cols)
-    fast(1, *a)
-    reset_lane_kernel.dispatcher(1, *b)
+    lanes = _lanes(3).lanes
+    a, b = copy.deepcopy(lanes), copy.deepcopy(lanes)
+    fast(1, a)
+    reset_lane_kernel.dispatcher(1, b)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def test_guard_checks_every_field_of_a_record():
+    """A LaneArrays argument goes to the native code only with every field's dtype and
+    ndim as declared; one wrong field sends the call to the fallback."""
+    calls: list[str] = []
+    lanes = _lanes(1).lanes
+    call = native.guarded(lambda *a: calls.append("fast"), "void(LaneArrays, i8, f8)",
+                          step_serial.py_func, lambda: lambda *a: calls.append("slow"),
+                          {"LaneArrays": LaneArrays})
+    call(lanes, 20, 1e-3)
+    call(lanes._replace(obs=lanes.obs.astype(np.float64)), 20, 1e-3)
+    call(lanes._replace(NPTS=lanes.NPTS.astype(np.int32)), 20, 1e-3)
+    call(tuple(lanes), 20, 1e-3)
+    assert calls == ["fast", "slow", "slow", "slow"]
+    assert len(LaneArrays.NUMBA_TYPES) == len(LaneArrays._fields)
 
 
 def test_guard_sends_other_argument_types_to_the_fallback():

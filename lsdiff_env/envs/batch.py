@@ -40,6 +40,7 @@ from .kernel import (
     RUNNING,
     TIMEOUT,
     WEIGHT_COLUMNS,
+    LaneArrays,
     reset_lane_kernel,
     step_parallel,
     step_serial,
@@ -73,24 +74,25 @@ class CornerBatch:
                                     actuator=True)
         self.n_sub = config.n_sub
         self.control_dt = 1.0 / config.control_hz
-        self.TR = np.zeros((self.n, 1024, NTR))
-        self.NPTS = np.full(self.n, 2, dtype=np.int64)
-        self.Q = np.zeros((self.n, NQ))
-        self.D = np.zeros((self.n, ND))
-        self.E = np.zeros((self.n, NE))
-        self.A = np.zeros((self.n, NA))
-        self.act = np.zeros(self.n)
-        self.active = np.ones(self.n, dtype=np.uint8)
-        self.noise = np.zeros((self.n, NOBS))
-        self.obs = np.zeros((self.n, NOBS), dtype=np.float32)
-        self.rew = np.zeros(self.n)
-        self.terms = np.zeros((self.n, NTERM))
-        self.outcome = np.zeros(self.n, dtype=np.int64)
+        n, vb = self.n, self.vehicle
+        self._set_lanes(LaneArrays(
+            P=vb.P, S=vb.S, C=vb.C, mode=vb.mode, gear=vb.gear,
+            TR=np.zeros((n, 1024, NTR)), NPTS=np.full(n, 2, dtype=np.int64),
+            Q=np.zeros((n, NQ)), D=np.zeros((n, ND)), E=np.zeros((n, NE)),
+            A=np.zeros((n, NA)), act=np.zeros(n), active=np.ones(n, dtype=np.uint8),
+            noise=np.zeros((n, NOBS)), obs=np.zeros((n, NOBS), dtype=np.float32),
+            rew=np.zeros(n), terms=np.zeros((n, NTERM)), outcome=np.zeros(n, dtype=np.int64),
+            tel=np.zeros((1, 1, NT))))
         self.noise_std = np.zeros(self.n)
         self.max_steps = np.full(self.n, episode_steps(config.control_hz), dtype=np.int64)
         self.scenarios: list[Scenario | None] = [None] * self.n
-        self._tel = np.zeros((1, 1, NT))
         self._kernel = KernelChooser(step_serial, step_parallel, self.n, PARALLEL_MIN_CARS)
+
+    def _set_lanes(self, lanes: LaneArrays) -> None:
+        """Hold ``lanes``, each of its arrays also as the attribute of its field name
+        (``batch.obs`` is ``batch.lanes.obs``: a plain attribute, read on every step)."""
+        self.lanes = lanes
+        self.__dict__.update(lanes._asdict())
 
     # ------------------------------------------------------------------------------------
     def reset_lane(self, i: int, rng: np.random.Generator, cfg: CornerConfig | None = None,
@@ -114,7 +116,7 @@ class CornerBatch:
         if n_pts > self.TR.shape[1]:
             grown = np.zeros((self.n, int(n_pts * 1.25) + 1, NTR))
             grown[:, :self.TR.shape[1]] = self.TR
-            self.TR = grown
+            self._set_lanes(self.lanes._replace(TR=grown))
         self.NPTS[i] = pack_scenario(sc, self.TR[i], self.Q[i])
 
         e = self.E[i]
@@ -134,8 +136,7 @@ class CornerBatch:
         self.D[i, D_TRACK_INDEX] = 0
         self.noise_std[i] = sc.sensor_noise
         self._draw_noise(i, rng)
-        reset_lane_kernel(i, vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q,
-                          self.D, self.A, self.noise, self.obs)
+        reset_lane_kernel(i, self.lanes)
         self.outcome[i] = 0
         self.scenarios[i] = sc
         return sc
@@ -156,9 +157,7 @@ class CornerBatch:
                 if self.active[i]:
                     self._draw_noise(int(i), rngs[i])
         vb = self.vehicle
-        self._kernel(vb.P, vb.S, vb.C, vb.mode, vb.gear, self.TR, self.NPTS, self.Q, self.D,
-                     self.E, self.A, self.act, self.active, self.noise, self.obs, self.rew,
-                     self.terms, self.outcome, self.n_sub, vb.dt, self._tel)
+        self._kernel(self.lanes, self.n_sub, vb.dt)
         if self.outcome.max() == NON_FINITE:
             i = int(np.argmax(self.outcome == NON_FINITE))
             raise FloatingPointError(

@@ -2,24 +2,19 @@
 reward and termination of N lanes in one call.
 
 The single environment is the N = 1 case of the same kernel, so single and vector
-environments can never disagree.  Array layouts (all float64 unless stated):
-
-* the vehicle core's ``P``, ``S``, ``C``, ``mode``, ``gear`` (:mod:`lsdiff_env.vehicle.layout`);
-* ``TR`` (N, M, NTR) centreline tables and ``NPTS`` (N,) int64 their lengths
-  (:mod:`lsdiff_env.scenario.track`);
-* ``Q`` (N, NQ) scenario rows and ``D`` (N, ND) driver states
-  (:mod:`lsdiff_env.scenario.driver`);
-* ``E`` (N, NE) reward weights and limits, ``A`` (N, NA) episode accumulators (below);
-* ``act`` (N,) actions in [-1, 1], ``active`` (N,) uint8 lanes to step, ``noise``
-  (N, NOBS) sensor noise, ``obs`` (N, NOBS) float32, ``rew`` (N,), ``terms`` (N, NTERM),
-  ``outcome`` (N,) int64; the reward terms' names, weights and indices come from
-  :mod:`.reward`.
+environments can never disagree.  The kernels take the lanes' arrays as one
+:class:`LaneArrays` (a NamedTuple, which numba passes as one value and reads by field
+name), declared once below with each array's shape, type and meaning; the column names of
+each row come from :mod:`lsdiff_env.vehicle.layout`, :mod:`lsdiff_env.scenario.track`,
+:mod:`lsdiff_env.scenario.driver`, this module (``E``, ``A``, the observation) and
+:mod:`.reward` (the reward terms' names, weights and indices).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -183,82 +178,126 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return min(max(x, lo), hi)
 
 
+class LaneArrays(NamedTuple):
+    """The arrays of N lanes that the compiled step reads and writes, one field each
+    (float64 unless stated).  :attr:`NUMBA_TYPES` gives each field's numba type, in field
+    order, for the ahead-of-time signatures (:data:`lsdiff_env.native.ENTRY_POINTS`)."""
+
+    #: (N, NP) each car's parameters (:mod:`lsdiff_env.vehicle.layout`)
+    P: np.ndarray
+    #: (N, NS) each car's continuous state and energy accounts
+    S: np.ndarray
+    #: (N, NC) each car's inputs held over a control interval
+    C: np.ndarray
+    #: (N,) int64 differential mode (:class:`~lsdiff_env.vehicle.modes.DiffMode`)
+    mode: np.ndarray
+    #: (N,) int64 engaged gear
+    gear: np.ndarray
+    #: (N, M, NTR) centreline tables (:mod:`lsdiff_env.scenario.track`)
+    TR: np.ndarray
+    #: (N,) int64 the tables' lengths
+    NPTS: np.ndarray
+    #: (N, NQ) scenario rows (:mod:`lsdiff_env.scenario.driver`)
+    Q: np.ndarray
+    #: (N, ND) driver states
+    D: np.ndarray
+    #: (N, NE) reward weights and limits (:data:`E_NAMES`)
+    E: np.ndarray
+    #: (N, NA) episode accumulators (:data:`A_NAMES`)
+    A: np.ndarray
+    #: (N,) actions in [-1, 1]
+    act: np.ndarray
+    #: (N,) uint8 the lanes to step
+    active: np.ndarray
+    #: (N, NOBS) sensor noise added to the observation, normalised units
+    noise: np.ndarray
+    #: (N, NOBS) float32 observations (:data:`OBS_NAMES`)
+    obs: np.ndarray
+    #: (N,) this step's rewards
+    rew: np.ndarray
+    #: (N, NTERM) this step's reward terms (:data:`TERM_NAMES`)
+    terms: np.ndarray
+    #: (N,) int64 outcomes (:data:`OUTCOMES`)
+    outcome: np.ndarray
+    #: (1, 1, NT) the physics step's telemetry buffer (not recorded by the env)
+    tel: np.ndarray
+
+    NUMBA_TYPES = ("f8[:, :]", "f8[:, :]", "f8[:, :]", "i8[:]", "i8[:]", "f8[:, :, :]",
+                   "i8[:]", "f8[:, :]", "f8[:, :]", "f8[:, :]", "f8[:, :]", "f8[:]", "u1[:]",
+                   "f8[:, :]", "f4[:, :]", "f8[:]", "f8[:, :]", "i8[:]", "f8[:, :, :]")
+
+
 @jit
-def observe(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray,
-            gear: np.ndarray, TR: np.ndarray, NPTS: np.ndarray, Q: np.ndarray, D: np.ndarray,
-            noise: np.ndarray, obs: np.ndarray) -> None:
+def observe(i: int, lanes: LaneArrays) -> None:
     """Write lane ``i``'s observation (names in :data:`OBS_NAMES`) from its current state.
 
     The path frame is taken from the driver-state row (updated by :func:`update_frame`).
     """
-    p, s_, c = P[i], S[i], C[i]
-    o = obs[i]
+    p, s_, c, d, q = lanes.P[i], lanes.S[i], lanes.C[i], lanes.D[i], lanes.Q[i]
+    o, noise = lanes.obs[i], lanes.noise[i]
     r1, r2 = p[P_R1], p[P_R2]
-    g = gear[i]
+    g = lanes.gear[i]
+    mode = lanes.mode[i]
     tau = overall_ratio(p, g)
     u = s_[S_U]
     beta = math.atan2(s_[S_V], max(abs(u), 1.0))
-    table, n = TR[i], NPTS[i]
-    s = D[i, D_S]
+    table, n = lanes.TR[i], lanes.NPTS[i]
+    s = d[D_S]
     vals = (
         s_[S_W11] * r1 / V_SCALE, s_[S_W12] * r1 / V_SCALE,
         s_[S_W21] * r2 / V_SCALE, s_[S_W22] * r2 / V_SCALE,
         s_[S_R] / R_SCALE, s_[S_AX] / p[P_G], s_[S_AY] / p[P_G],
-        c[C_STEER] / STEER_SCALE, c[C_THROTTLE], D[i, D_PEDAL], g / p[P_NGEAR],
+        c[C_STEER] / STEER_SCALE, c[C_THROTTLE], d[D_PEDAL], g / p[P_NGEAR],
         0.5 * (s_[S_W21] + s_[S_W22]) / tau / p[P_REVLIM], s_[S_PACT] / p[P_PMAX],
         (s_[S_W22] - s_[S_W21]) * r2 / DW_SCALE,
-        1.0 if mode[i] == SLIP_21 else (-1.0 if mode[i] == SLIP_22 else 0.0),
-        beta / BETA_SCALE, D[i, D_EY] / Q[i, Q_HALF_WIDTH], D[i, D_EPSI] / EPSI_SCALE,
+        1.0 if mode == SLIP_21 else (-1.0 if mode == SLIP_22 else 0.0),
+        beta / BETA_SCALE, d[D_EY] / q[Q_HALF_WIDTH], d[D_EPSI] / EPSI_SCALE,
     )
     for k in range(len(vals)):
-        o[k] = _clip(vals[k] + noise[i, k], -OBS_BOUND, OBS_BOUND)
+        o[k] = _clip(vals[k] + noise[k], -OBS_BOUND, OBS_BOUND)
     base = len(vals)
     for k in range(len(PREVIEW)):
         kap = sample(table, n, s + PREVIEW[k], TR_KAPPA) * KAP_SCALE
-        o[base + k] = _clip(kap + noise[i, base + k], -OBS_BOUND, OBS_BOUND)
+        o[base + k] = _clip(kap + noise[base + k], -OBS_BOUND, OBS_BOUND)
     k = base + len(PREVIEW)
-    o[k] = _clip((Q[i, Q_S_EXIT] - s) / DIST_SCALE + noise[i, k], -OBS_BOUND, OBS_BOUND)
+    o[k] = _clip((q[Q_S_EXIT] - s) / DIST_SCALE + noise[k], -OBS_BOUND, OBS_BOUND)
     if not math.isfinite(u):
         for k in range(NOBS):
             o[k] = 0.0
 
 
 @jit
-def update_frame(i: int, S: np.ndarray, TR: np.ndarray, NPTS: np.ndarray,
-                 D: np.ndarray) -> None:
+def update_frame(i: int, lanes: LaneArrays) -> None:
     """Project lane ``i``'s car on its centreline; store row, s, e_y, e_psi and curvature."""
-    s_ = S[i]
+    s_, d = lanes.S[i], lanes.D[i]
     if not (math.isfinite(s_[S_X]) and math.isfinite(s_[S_Y])):
         return
-    j, s, e_y, e_psi = path_frame(TR[i], NPTS[i], s_[S_X], s_[S_Y], s_[S_PSI],
-                                  int(D[i, D_TRACK_INDEX]))
-    D[i, D_TRACK_INDEX] = j
-    D[i, D_S], D[i, D_EY], D[i, D_EPSI] = s, e_y, e_psi
-    D[i, D_KAPPA] = sample(TR[i], NPTS[i], s, TR_KAPPA)
+    table, n = lanes.TR[i], lanes.NPTS[i]
+    j, s, e_y, e_psi = path_frame(table, n, s_[S_X], s_[S_Y], s_[S_PSI],
+                                  int(d[D_TRACK_INDEX]))
+    d[D_TRACK_INDEX] = j
+    d[D_S], d[D_EY], d[D_EPSI] = s, e_y, e_psi
+    d[D_KAPPA] = sample(table, n, s, TR_KAPPA)
 
 
 @jit
-def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray,
-               gear: np.ndarray, TR: np.ndarray, NPTS: np.ndarray, Q: np.ndarray,
-               D: np.ndarray, E: np.ndarray, A: np.ndarray, act: np.ndarray,
-               noise: np.ndarray, obs: np.ndarray, rew: np.ndarray, terms: np.ndarray,
-               outcome: np.ndarray, n_sub: int, dt: float, tel: np.ndarray) -> None:
-    e, a_ = E[i], A[i]
-    a = _clip(act[i], -1.0, 1.0)
-    C[i, C_PCMD] = 0.5 * (a + 1.0) * P[i, P_PMAX]
-    table, n = TR[i], NPTS[i]
-    n_drv = int(E[i, E_DRIVER_STEPS])
+def _lane_step(i: int, lanes: LaneArrays, n_sub: int, dt: float) -> None:
+    p, st, c, q, d = lanes.P[i], lanes.S[i], lanes.C[i], lanes.Q[i], lanes.D[i]
+    e, a_ = lanes.E[i], lanes.A[i]
+    a = _clip(lanes.act[i], -1.0, 1.0)
+    c[C_PCMD] = 0.5 * (a + 1.0) * p[P_PMAX]
+    table, n = lanes.TR[i], lanes.NPTS[i]
+    n_drv = int(e[E_DRIVER_STEPS])
     for _k in range(n_sub):
-        if D[i, D_COUNTDOWN] <= 0.0:
-            driver_update(P[i], S[i], C[i], gear, i, table, n, Q[i], D[i])
-            D[i, D_COUNTDOWN] = n_drv
-        D[i, D_COUNTDOWN] -= 1.0
-        substep(P[i], S[i], C[i], mode, gear, i, dt, tel, 0, False)
-    update_frame(i, S, TR, NPTS, D)
+        if d[D_COUNTDOWN] <= 0.0:
+            driver_update(p, st, c, lanes.gear, i, table, n, q, d)
+            d[D_COUNTDOWN] = n_drv
+        d[D_COUNTDOWN] -= 1.0
+        substep(p, st, c, lanes.mode, lanes.gear, i, dt, lanes.tel, 0, False)
+    update_frame(i, lanes)
 
-    st = S[i]
     u, v, r = st[S_U], st[S_V], st[S_R]
-    s, e_y, e_psi, kap = D[i, D_S], D[i, D_EY], D[i, D_EPSI], D[i, D_KAPPA]
+    s, e_y, e_psi, kap = d[D_S], d[D_EY], d[D_EPSI], d[D_KAPPA]
     speed = math.sqrt(u * u + v * v)
     beta = math.atan2(v, max(abs(u), 1.0))
     t = st[S_T]
@@ -269,15 +308,15 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
     yerr = r - u * kap
     a_[A_YAW_ERROR_SQ_SUM] += yerr * yerr
     a_[A_CONTROL_STEPS] += 1.0
-    a_[A_P_SHARE_SUM] += st[S_PACT] / P[i, P_PMAX]
-    if a_[A_CORNER_START_TIME] < 0.0 and s >= Q[i, Q_S0]:
+    a_[A_P_SHARE_SUM] += st[S_PACT] / p[P_PMAX]
+    if a_[A_CORNER_START_TIME] < 0.0 and s >= q[Q_S0]:
         a_[A_CORNER_START_TIME] = t
 
     # reward terms
-    tm = terms[i]
-    tm[TERM_PROGRESS] = (e[E_W_PROGRESS] * (min(s, Q[i, Q_S_EXIT]) - a_[A_S])
-                         / Q[i, Q_S_EXIT])
-    speed_scale = e[E_W_SPEED] / Q[i, Q_GRIP_SPEED]
+    tm = lanes.terms[i]
+    tm[TERM_PROGRESS] = (e[E_W_PROGRESS] * (min(s, q[Q_S_EXIT]) - a_[A_S])
+                         / q[Q_S_EXIT])
+    speed_scale = e[E_W_SPEED] / q[Q_GRIP_SPEED]
     tm[TERM_SPEED] = speed_scale * (speed - a_[A_SPEED])
     tm[TERM_YAW_RATE] = -e[E_W_YAW_RATE] * yerr * yerr * ctrl_dt
     tm[TERM_SIDESLIP] = (-e[E_W_SIDESLIP] * max(abs(beta) - e[E_SIDESLIP_THRESHOLD], 0.0)
@@ -295,16 +334,16 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         out = NON_FINITE
         for k in range(NTERM):
             tm[k] = 0.0
-    elif s >= Q[i, Q_S_EXIT]:
+    elif s >= q[Q_S_EXIT]:
         out = EXIT
-        w = (Q[i, Q_S_EXIT] - a_[A_S]) / max(s - a_[A_S], 1e-9)
+        w = (q[Q_S_EXIT] - a_[A_S]) / max(s - a_[A_S], 1e-9)
         v_exit = a_[A_SPEED] + w * (speed - a_[A_SPEED])
         a_[A_EXIT_SPEED] = v_exit
         a_[A_EXIT_TIME] = a_[A_T] + w * (t - a_[A_T])
         tm[TERM_SPEED] = speed_scale * (v_exit - a_[A_SPEED])
     elif abs(beta) > e[E_SPIN_SIDESLIP] or abs(e_psi) > e[E_SPIN_HEADING]:
         out = SPIN
-    elif abs(e_y) + e[E_HALF_CAR_WIDTH] > Q[i, Q_HALF_WIDTH]:
+    elif abs(e_y) + e[E_HALF_CAR_WIDTH] > q[Q_HALF_WIDTH]:
         out = OFF_TRACK
     elif u < e[E_STALL_SPEED]:
         out = STALLED
@@ -315,60 +354,47 @@ def _lane_step(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.nda
         tm[TERM_SPEED] = -speed_scale * a_[A_SPEED]  # a failure earns no speed (score 0)
         a_[A_EXIT_SPEED] = speed if finite else 0.0
         a_[A_EXIT_TIME] = t
-    outcome[i] = out
+    lanes.outcome[i] = out
     total = 0.0
     for k in range(NTERM):
         total += tm[k]
-    rew[i] = total
+    lanes.rew[i] = total
 
     a_[A_PREV_ACTION] = a
     a_[A_S] = s
     a_[A_SPEED] = speed
     a_[A_T] = t
     a_[A_E_CLUTCH] = st[S_ECLUTCH]
-    observe(i, P, S, C, mode, gear, TR, NPTS, Q, D, noise, obs)
+    observe(i, lanes)
 
 
 @jit
-def step_serial(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray,
-                gear: np.ndarray, TR: np.ndarray, NPTS: np.ndarray, Q: np.ndarray,
-                D: np.ndarray, E: np.ndarray, A: np.ndarray, act: np.ndarray,
-                active: np.ndarray, noise: np.ndarray, obs: np.ndarray, rew: np.ndarray,
-                terms: np.ndarray, outcome: np.ndarray, n_sub: int, dt: float,
-                tel: np.ndarray) -> None:
-    """One control step of every active lane, one thread."""
-    for i in range(P.shape[0]):
-        if active[i]:
-            _lane_step(i, P, S, C, mode, gear, TR, NPTS, Q, D, E, A, act, noise, obs, rew,
-                       terms, outcome, n_sub, dt, tel)
+def step_serial(lanes: LaneArrays, n_sub: int, dt: float) -> None:
+    """One control step of every active lane (``n_sub`` physics steps of ``dt`` s), one
+    thread."""
+    for i in range(lanes.P.shape[0]):
+        if lanes.active[i]:
+            _lane_step(i, lanes, n_sub, dt)
 
 
 @jit_parallel
-def step_parallel(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray,
-                  gear: np.ndarray, TR: np.ndarray, NPTS: np.ndarray, Q: np.ndarray,
-                  D: np.ndarray, E: np.ndarray, A: np.ndarray, act: np.ndarray,
-                  active: np.ndarray, noise: np.ndarray, obs: np.ndarray, rew: np.ndarray,
-                  terms: np.ndarray, outcome: np.ndarray, n_sub: int, dt: float,
-                  tel: np.ndarray) -> None:
+def step_parallel(lanes: LaneArrays, n_sub: int, dt: float) -> None:
     """:func:`step_serial` with the lanes spread over the available cores."""
-    for i in prange(P.shape[0]):
-        if active[i]:
-            _lane_step(i, P, S, C, mode, gear, TR, NPTS, Q, D, E, A, act, noise, obs, rew,
-                       terms, outcome, n_sub, dt, tel)
+    for i in prange(lanes.P.shape[0]):
+        if lanes.active[i]:
+            _lane_step(i, lanes, n_sub, dt)
 
 
 @jit
-def reset_lane_kernel(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode: np.ndarray,
-                      gear: np.ndarray, TR: np.ndarray, NPTS: np.ndarray, Q: np.ndarray,
-                      D: np.ndarray, A: np.ndarray, noise: np.ndarray,
-                      obs: np.ndarray) -> None:
-    """After a car reset: path frame, accumulators, first observation."""
-    update_frame(i, S, TR, NPTS, D)
-    D[i, D_COUNTDOWN] = 0.0  # the driver's first update comes with the first physics step
-    st = S[i]
-    a_ = A[i]
+def reset_lane_kernel(i: int, lanes: LaneArrays) -> None:
+    """After lane ``i``'s car reset: path frame, accumulators, first observation."""
+    update_frame(i, lanes)
+    d = lanes.D[i]
+    d[D_COUNTDOWN] = 0.0  # the driver's first update comes with the first physics step
+    st = lanes.S[i]
+    a_ = lanes.A[i]
     a_[A_PREV_ACTION] = NO_ACTION  # the first step has no previous command to compare with
-    a_[A_S] = D[i, D_S]
+    a_[A_S] = d[D_S]
     a_[A_SPEED] = math.sqrt(st[S_U] ** 2 + st[S_V] ** 2)
     a_[A_T] = st[S_T]
     a_[A_MAX_ABS_BETA] = 0.0
@@ -380,5 +406,5 @@ def reset_lane_kernel(i: int, P: np.ndarray, S: np.ndarray, C: np.ndarray, mode:
     a_[A_EXIT_SPEED] = 0.0
     a_[A_EXIT_TIME] = 0.0
     a_[A_P_SHARE_SUM] = 0.0
-    observe(i, P, S, C, mode, gear, TR, NPTS, Q, D, noise, obs)
+    observe(i, lanes)
 
