@@ -15,26 +15,27 @@ from types import ModuleType
 
 import pytest
 
-from lsdiff_env.envs import kernel
+from lsdiff_env.envs import kernel, reward
 from lsdiff_env.scenario import driver, track
 from lsdiff_env.vehicle import layout
 
 # the package re-exports a function of the same name, so import the module by path
 steady_state = importlib.import_module("lsdiff_env.analysis.steady_state")
 
-#: (module, names tuple, constant prefix, size constant, array blocks ((name, length), ...))
+#: (module, names tuple, constant prefix, size constant, array blocks ((name, length), ...)
+#: after the names, a leading block (name, length) of names that one constant indexes)
 ROWS = [
-    (layout, "PARAM_NAMES", "P_", "NP", layout.P_BLOCKS),
-    (layout, "STATE_NAMES", "S_", "NS", ()),
-    (layout, "INPUT_NAMES", "C_", "NC", ()),
-    (layout, "TEL_NAMES", "T_", "NT", ()),
-    (track, "TR_NAMES", "TR_", "NTR", ()),
-    (driver, "Q_NAMES", "Q_", "NQ", ()),
-    (driver, "D_NAMES", "D_", "ND", ()),
-    (kernel, "E_NAMES", "E_", "NE", ()),
-    (kernel, "A_NAMES", "A_", "NA", ()),
-    (steady_state, "IN_NAMES", "I_", "N_IN", ()),
-    (steady_state, "OUT_NAMES", "O_", "N_OUT", ()),
+    (layout, "PARAM_NAMES", "P_", "NP", layout.P_BLOCKS, None),
+    (layout, "STATE_NAMES", "S_", "NS", (), None),
+    (layout, "INPUT_NAMES", "C_", "NC", (), None),
+    (layout, "TEL_NAMES", "T_", "NT", (), None),
+    (track, "TR_NAMES", "TR_", "NTR", (), None),
+    (driver, "Q_NAMES", "Q_", "NQ", (), None),
+    (driver, "D_NAMES", "D_", "ND", (), None),
+    (kernel, "E_NAMES", "E_", "NE", (), ("w", reward.NTERM)),  # the reward weights
+    (kernel, "A_NAMES", "A_", "NA", (), None),
+    (steady_state, "IN_NAMES", "I_", "N_IN", (), None),
+    (steady_state, "OUT_NAMES", "O_", "N_OUT", (), None),
 ]
 
 
@@ -49,16 +50,20 @@ def _constants(module: ModuleType, prefix: str) -> dict[str, int]:
             if k.startswith(prefix) and k[len(prefix):].isupper() and type(v) is int}
 
 
-@pytest.mark.parametrize(("module", "names_attr", "prefix", "size_attr", "blocks"), ROWS,
-                         ids=[f"{m.__name__.rsplit('.', 1)[1]}.{n}" for m, n, *_ in ROWS])
+@pytest.mark.parametrize(("module", "names_attr", "prefix", "size_attr", "blocks", "leading"),
+                         ROWS, ids=[f"{m.__name__.rsplit('.', 1)[1]}.{n}" for m, n, *_ in ROWS])
 def test_row_constants_match_names(module: ModuleType, names_attr: str, prefix: str,
-                                   size_attr: str, blocks: tuple) -> None:
+                                   size_attr: str, blocks: tuple,
+                                   leading: tuple[str, int] | None) -> None:
     names = getattr(module, names_attr)
     keys = [_key(n) for n in names]
     assert len(set(keys)) == len(keys), f"{names_attr} has names that spell the same constant"
     assert getattr(module, size_attr) == len(names) + sum(n for _, n in blocks)
 
-    expected = {_key(n): j for j, n in enumerate(names)}
+    first = 0 if leading is None else leading[1]
+    expected = {_key(n): j for j, n in enumerate(names) if j >= first}
+    if leading is not None:
+        expected[_key(leading[0])] = 0
     offset = len(names)
     for block, length in blocks:
         expected[_key(block)] = offset

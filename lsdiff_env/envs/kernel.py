@@ -64,18 +64,7 @@ from ..vehicle.layout import (
     S_Y,
 )
 from .doc_tables import markdown_table
-from .reward import (
-    CLUTCH_ENERGY_SCALE,
-    NTERM,
-    TERM_ACTION_RATE,
-    TERM_CLUTCH_SLIP,
-    TERM_FAILURE,
-    TERM_NAMES,
-    TERM_PROGRESS,
-    TERM_SIDESLIP,
-    TERM_SPEED,
-    TERM_YAW_RATE,
-)
+from .reward import NTERM, TERM_NAMES, StepFacts, reward_terms
 
 native.install()  # the single environment's kernels run ahead-of-time compiled where built
 
@@ -148,15 +137,17 @@ RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(len(OUTCOME
 #: (rad), stall speed (m/s), half the car's width (m), control period (s), the driver's
 #: period in physics steps and the episode's time limit in control steps (the one place the
 #: limit is decided: a lane still running after that many steps ends as ``TIMEOUT``)
+#: (the weights are the block ``E[E_W:E_W + NTERM]``, so a term added to the reward table
+#: needs no constant here)
+E_W = 0
 E_NAMES = tuple(f"w_{name}" for name in TERM_NAMES) + (
     "sideslip_threshold", "spin_sideslip", "spin_heading", "stall_speed", "half_car_width",
     "control_dt", "driver_steps", "max_steps")
-(E_W_PROGRESS, E_W_SPEED, E_W_YAW_RATE, E_W_SIDESLIP, E_W_CLUTCH_SLIP, E_W_ACTION_RATE,
- E_W_FAILURE, E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED,
- E_HALF_CAR_WIDTH, E_CONTROL_DT, E_DRIVER_STEPS, E_MAX_STEPS) = range(len(E_NAMES))
+(E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED, E_HALF_CAR_WIDTH,
+ E_CONTROL_DT, E_DRIVER_STEPS, E_MAX_STEPS) = range(E_W + NTERM, len(E_NAMES))
 NE = len(E_NAMES)
 #: E column of each reward term's weight, by term name
-WEIGHT_COLUMNS: dict[str, int] = {name: E_NAMES.index(f"w_{name}") for name in TERM_NAMES}
+WEIGHT_COLUMNS: dict[str, int] = {name: E_W + k for k, name in enumerate(TERM_NAMES)}
 
 # --- episode accumulators A (the constant of "x_y" is ``A_X_Y``) ---------------------------
 #: previous action (:data:`NO_ACTION` before the first step), station (m), speed (m/s) and
@@ -312,35 +303,18 @@ def _lane_step(i: int, lanes: LaneArrays, n_sub: int, dt: float) -> None:
     if a_[A_CORNER_START_TIME] < 0.0 and s >= q[Q_S0]:
         a_[A_CORNER_START_TIME] = t
 
-    # reward terms
-    tm = lanes.terms[i]
-    tm[TERM_PROGRESS] = (e[E_W_PROGRESS] * (min(s, q[Q_S_EXIT]) - a_[A_S])
-                         / q[Q_S_EXIT])
-    speed_scale = e[E_W_SPEED] / q[Q_GRIP_SPEED]
-    tm[TERM_SPEED] = speed_scale * (speed - a_[A_SPEED])
-    tm[TERM_YAW_RATE] = -e[E_W_YAW_RATE] * yerr * yerr * ctrl_dt
-    tm[TERM_SIDESLIP] = (-e[E_W_SIDESLIP] * max(abs(beta) - e[E_SIDESLIP_THRESHOLD], 0.0)
-                         * ctrl_dt)
-    tm[TERM_CLUTCH_SLIP] = (-e[E_W_CLUTCH_SLIP] * (st[S_ECLUTCH] - a_[A_E_CLUTCH])
-                            / CLUTCH_ENERGY_SCALE)
-    tm[TERM_ACTION_RATE] = (-e[E_W_ACTION_RATE] * (a - a_[A_PREV_ACTION]) ** 2
-                            if a_[A_PREV_ACTION] <= 1.0 else 0.0)
-    tm[TERM_FAILURE] = 0.0
-
     # termination
     out = RUNNING
     finite = math.isfinite(u) and math.isfinite(v) and math.isfinite(r) and math.isfinite(s)
+    v_exit = speed
     if not finite:  # never passed off as an outcome: the Python side raises
         out = NON_FINITE
-        for k in range(NTERM):
-            tm[k] = 0.0
     elif s >= q[Q_S_EXIT]:
         out = EXIT
         w = (q[Q_S_EXIT] - a_[A_S]) / max(s - a_[A_S], 1e-9)
         v_exit = a_[A_SPEED] + w * (speed - a_[A_SPEED])
         a_[A_EXIT_SPEED] = v_exit
         a_[A_EXIT_TIME] = a_[A_T] + w * (t - a_[A_T])
-        tm[TERM_SPEED] = speed_scale * (v_exit - a_[A_SPEED])
     elif abs(beta) > e[E_SPIN_SIDESLIP] or abs(e_psi) > e[E_SPIN_HEADING]:
         out = SPIN
     elif abs(e_y) + e[E_HALF_CAR_WIDTH] > q[Q_HALF_WIDTH]:
@@ -349,11 +323,19 @@ def _lane_step(i: int, lanes: LaneArrays, n_sub: int, dt: float) -> None:
         out = STALLED
     elif a_[A_CONTROL_STEPS] >= e[E_MAX_STEPS]:  # the time limit: truncation, no failure
         out = TIMEOUT
-    if SPIN <= out <= STALLED:
-        tm[TERM_FAILURE] = -e[E_W_FAILURE]
-        tm[TERM_SPEED] = -speed_scale * a_[A_SPEED]  # a failure earns no speed (score 0)
-        a_[A_EXIT_SPEED] = speed if finite else 0.0
+    failed = SPIN <= out <= STALLED
+    if failed:
+        a_[A_EXIT_SPEED] = speed
         a_[A_EXIT_TIME] = t
+
+    # reward terms
+    tm = lanes.terms[i]
+    reward_terms(tm, e[E_W:E_W + NTERM], StepFacts(
+        s=s, s_prev=a_[A_S], s_exit=q[Q_S_EXIT], speed=speed, speed_prev=a_[A_SPEED],
+        exit_speed=v_exit, grip_speed=q[Q_GRIP_SPEED], yaw_error=yerr, beta=beta,
+        sideslip_threshold=e[E_SIDESLIP_THRESHOLD], dt=ctrl_dt,
+        clutch_energy=st[S_ECLUTCH] - a_[A_E_CLUTCH], action=a, prev_action=a_[A_PREV_ACTION],
+        finite=finite, failed=failed))
     lanes.outcome[i] = out
     total = 0.0
     for k in range(NTERM):

@@ -1,20 +1,27 @@
-"""The reward terms of the cornering environment: one table, everything else derived.
+"""The reward terms of the cornering environment: one table, one formula each, here.
 
 Each :class:`RewardTerm` gives a term's name (the key in ``info["reward_terms"]`` and in the
 ``reward_weights`` option), its default weight and what it measures.  From :data:`TERMS`
 come :data:`TERM_NAMES`, :data:`DEFAULT_WEIGHTS`, the term indices ``TERM_*`` the compiled
-kernel writes, the weight columns of the kernel's E row and the Rewards section of the
-environment's docstring (:func:`rewards_doc`).  The formula of each term lives in
-:func:`lsdiff_env.envs.kernel._lane_step`, next to its index.
+kernel writes, the weight block of the kernel's E row (one column per term, in this order)
+and the Rewards section of the environment's docstring (:func:`rewards_doc`).  The formula
+of each term is its line in :func:`reward_terms`, computed from the step's
+:class:`StepFacts` (filled by :func:`lsdiff_env.envs.kernel._lane_step`).
 
-Adding a term: a row here, its ``TERM_*`` constant below, its ``E_W_*`` column constant in
-:mod:`.kernel` (the import fails until both exist) and its formula in the kernel.
+Adding a term: a row in :data:`TERMS`, its ``TERM_*`` constant below (the import fails
+until it exists) and its line in :func:`reward_terms`, all in this file; a fact the
+formula needs that :class:`StepFacts` lacks is a field there and its value in the kernel.
 """
 
 from __future__ import annotations
 
 import textwrap
 from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..vehicle._jit import jit
 
 CLUTCH_ENERGY_SCALE = 1.0e5  # J of clutch slip energy per unit of the clutch_slip term
 
@@ -69,3 +76,55 @@ def rewards_doc() -> str:
     """The docstring's list of reward terms: one Markdown bullet per term."""
     return "\n".join(textwrap.fill(f"- ``{t.name}`` [{t.weight:g}]: {t.doc}", width=88,
                                    subsequent_indent="  ") for t in TERMS)
+
+
+class StepFacts(NamedTuple):
+    """What one control step's reward terms are computed from (SI units)."""
+
+    #: station along the road after the step, before it, of the exit line (m)
+    s: float
+    s_prev: float
+    s_exit: float
+    #: the car's speed after the step and before it (m/s); the speed at the exit line,
+    #: interpolated, if the step crossed it, else ``speed``
+    speed: float
+    speed_prev: float
+    exit_speed: float
+    #: grip-limit speed of the (final) arc (m/s)
+    grip_speed: float
+    #: yaw rate minus the path's, r - u kappa (rad/s); sideslip and its threshold (rad)
+    yaw_error: float
+    beta: float
+    sideslip_threshold: float
+    #: control period (s); clutch slip energy of the step (J)
+    dt: float
+    clutch_energy: float
+    #: the action and the previous one (above 1 before the first step)
+    action: float
+    prev_action: float
+    #: whether the state is finite, and whether the episode failed (spin, off track,
+    #: stalled) at this step
+    finite: bool
+    failed: bool
+
+
+@jit
+def reward_terms(tm: np.ndarray, w: np.ndarray, f: StepFacts) -> None:
+    """Write this step's reward terms into ``tm`` (index ``TERM_*``) from the weights ``w``
+    (same order) and the facts ``f``; every term is 0 when the state is not finite."""
+    if not f.finite:
+        for k in range(NTERM):
+            tm[k] = 0.0
+        return
+    tm[TERM_PROGRESS] = w[TERM_PROGRESS] * (min(f.s, f.s_exit) - f.s_prev) / f.s_exit
+    speed_scale = w[TERM_SPEED] / f.grip_speed
+    if f.failed:  # a failure earns no speed (score 0)
+        tm[TERM_SPEED] = -speed_scale * f.speed_prev
+    else:
+        tm[TERM_SPEED] = speed_scale * (f.exit_speed - f.speed_prev)
+    tm[TERM_YAW_RATE] = -w[TERM_YAW_RATE] * f.yaw_error * f.yaw_error * f.dt
+    tm[TERM_SIDESLIP] = -w[TERM_SIDESLIP] * max(abs(f.beta) - f.sideslip_threshold, 0.0) * f.dt
+    tm[TERM_CLUTCH_SLIP] = -w[TERM_CLUTCH_SLIP] * f.clutch_energy / CLUTCH_ENERGY_SCALE
+    tm[TERM_ACTION_RATE] = (-w[TERM_ACTION_RATE] * (f.action - f.prev_action) ** 2
+                            if f.prev_action <= 1.0 else 0.0)
+    tm[TERM_FAILURE] = -w[TERM_FAILURE] if f.failed else 0.0
