@@ -62,7 +62,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..validation import Bounds, check_in_range
+from ..validation import Bounds, check_fields, check_in_range
 from ..vehicle._jit import jit
 from ..vehicle.brakes import wheel_brake_torques
 from ..vehicle.driveline import engine_torque, overall_ratio
@@ -162,8 +162,7 @@ class DriverParams:
     liftoff_time: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, rng in _DRIVER_RANGES.items():
-            check_in_range("DriverParams", name, getattr(self, name), rng)
+        check_fields(self, _DRIVER_RANGES)
         if not self.downshift < self.upshift <= 1.0:
             raise ValueError(f"DriverParams.upshift = {self.upshift}, downshift = "
                              f"{self.downshift}: expected 0 <= downshift < upshift <= 1")

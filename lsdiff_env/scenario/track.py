@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import Bounds, check_in_range
+from ..validation import Bounds, check_fields
 from ..vehicle._jit import jit
 
 DS = 0.5  # m, spacing of the centreline table
@@ -88,8 +88,7 @@ class CornerGeometry:
     def __post_init__(self) -> None:
         """Refuse a geometry outside its documented ranges (it would give stations out of
         order or NaN), naming the field, its value, unit and range."""
-        for name, rng in _GEOMETRY_RANGES.items():
-            check_in_range("CornerGeometry", name, getattr(self, name), rng)
+        check_fields(self, _GEOMETRY_RANGES)
         if self.direction not in (-1, 1):
             raise ValueError(f"CornerGeometry.direction = {self.direction!r} is invalid: "
                              f"expected +1 (left turn) or -1 (right turn)")
