@@ -88,3 +88,25 @@ def test_observation_table_matches_what_observe_writes() -> None:
     d = (batch.Q[0, Q_S_EXIT] - batch.D[0, D_S]) / kernel.DIST_SCALE
     assert obs[names.index("distance_to_exit")] == np.float32(d)
 
+
+
+def test_lane_fields_drive_the_record_its_types_and_its_docs() -> None:
+    """``LANE_FIELDS`` is the one declaration of the kernels' lane arrays: the record's
+    fields, their numba types, the docstring's table and the arrays a batch allocates (each
+    of the declared dtype and dimensions) follow it."""
+    from lsdiff_env import native
+    from lsdiff_env.envs.batch import CornerBatch
+
+    names = tuple(f.name for f in kernel.LANE_FIELDS)
+    assert kernel.LaneArrays._fields == names
+    assert kernel.LaneArrays.NUMBA_TYPES == tuple(f.numba_type for f in kernel.LANE_FIELDS)
+    doc = kernel.LaneArrays.__doc__
+    for f in kernel.LANE_FIELDS:
+        assert f"``{f.name}``" in doc and f.meaning in doc
+    batch = CornerBatch(2, CornerConfig())
+    [(record, types)] = native.parse_arguments("void(LaneArrays)",
+                                               {"LaneArrays": kernel.LaneArrays})
+    assert record is kernel.LaneArrays
+    for array, (dtype, ndim), name in zip(batch.lanes, types, names, strict=True):
+        assert (array.dtype, array.ndim) == (dtype, ndim), name
+        assert getattr(batch, name) is array

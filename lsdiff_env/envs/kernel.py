@@ -169,53 +169,60 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return min(max(x, lo), hi)
 
 
-class LaneArrays(NamedTuple):
-    """The arrays of N lanes that the compiled step reads and writes, one field each
-    (float64 unless stated).  :attr:`NUMBA_TYPES` gives each field's numba type, in field
-    order, for the ahead-of-time signatures (:data:`lsdiff_env.native.ENTRY_POINTS`)."""
+@dataclass(frozen=True)
+class LaneField:
+    """One array of :class:`LaneArrays`: its name, numba type, shape (N lanes) and meaning
+    (float64 unless the type says otherwise; units where it has them)."""
 
-    #: (N, NP) each car's parameters (:mod:`lsdiff_env.vehicle.layout`)
-    P: np.ndarray
-    #: (N, NS) each car's continuous state and energy accounts
-    S: np.ndarray
-    #: (N, NC) each car's inputs held over a control interval
-    C: np.ndarray
-    #: (N,) int64 differential mode (:class:`~lsdiff_env.vehicle.modes.DiffMode`)
-    mode: np.ndarray
-    #: (N,) int64 engaged gear
-    gear: np.ndarray
-    #: (N, M, NTR) centreline tables (:mod:`lsdiff_env.scenario.track`)
-    TR: np.ndarray
-    #: (N,) int64 the tables' lengths
-    NPTS: np.ndarray
-    #: (N, NQ) scenario rows (:mod:`lsdiff_env.scenario.driver`)
-    Q: np.ndarray
-    #: (N, ND) driver states
-    D: np.ndarray
-    #: (N, NE) reward weights and limits (:data:`E_NAMES`)
-    E: np.ndarray
-    #: (N, NA) episode accumulators (:data:`A_NAMES`)
-    A: np.ndarray
-    #: (N,) actions in [-1, 1]
-    act: np.ndarray
-    #: (N,) uint8 the lanes to step
-    active: np.ndarray
-    #: (N, NOBS) sensor noise added to the observation, normalised units
-    noise: np.ndarray
-    #: (N, NOBS) float32 observations (:data:`OBS_NAMES`)
-    obs: np.ndarray
-    #: (N,) this step's rewards
-    rew: np.ndarray
-    #: (N, NTERM) this step's reward terms (:data:`TERM_NAMES`)
-    terms: np.ndarray
-    #: (N,) int64 outcomes (:data:`OUTCOMES`)
-    outcome: np.ndarray
-    #: (1, 1, NT) the physics step's telemetry buffer (not recorded by the env)
-    tel: np.ndarray
+    name: str
+    numba_type: str
+    shape: str
+    meaning: str
 
-    NUMBA_TYPES = ("f8[:, :]", "f8[:, :]", "f8[:, :]", "i8[:]", "i8[:]", "f8[:, :, :]",
-                   "i8[:]", "f8[:, :]", "f8[:, :]", "f8[:, :]", "f8[:, :]", "f8[:]", "u1[:]",
-                   "f8[:, :]", "f4[:, :]", "f8[:]", "f8[:, :]", "i8[:]", "f8[:, :, :]")
+
+#: the arrays of N lanes that the compiled step reads and writes, declared once: the
+#: record's fields, their numba types (the native module's signatures) and the table of
+#: :class:`LaneArrays`' docstring come from here
+LANE_FIELDS: tuple[LaneField, ...] = (
+    LaneField("P", "f8[:, :]", "(N, NP)", "each car's parameters (`vehicle/layout.py`)"),
+    LaneField("S", "f8[:, :]", "(N, NS)", "each car's continuous state and energy accounts"),
+    LaneField("C", "f8[:, :]", "(N, NC)", "each car's inputs held over a control interval"),
+    LaneField("mode", "i8[:]", "(N,)", "differential mode (`DiffMode`)"),
+    LaneField("gear", "i8[:]", "(N,)", "engaged gear"),
+    LaneField("TR", "f8[:, :, :]", "(N, M, NTR)", "centreline tables (`scenario/track.py`)"),
+    LaneField("NPTS", "i8[:]", "(N,)", "the tables' lengths"),
+    LaneField("Q", "f8[:, :]", "(N, NQ)", "scenario rows (`scenario/driver.py`)"),
+    LaneField("D", "f8[:, :]", "(N, ND)", "driver states"),
+    LaneField("E", "f8[:, :]", "(N, NE)", "reward weights and limits (`E_NAMES`)"),
+    LaneField("A", "f8[:, :]", "(N, NA)", "episode accumulators (`A_NAMES`)"),
+    LaneField("act", "f8[:]", "(N,)", "actions in [-1, 1]"),
+    LaneField("active", "u1[:]", "(N,)", "1 for the lanes to step"),
+    LaneField("noise", "f8[:, :]", "(N, NOBS)", "sensor noise added to the observation "
+              "(normalised units)"),
+    LaneField("obs", "f4[:, :]", "(N, NOBS)", "observations (`OBS_NAMES`)"),
+    LaneField("rew", "f8[:]", "(N,)", "this step's rewards"),
+    LaneField("terms", "f8[:, :]", "(N, NTERM)", "this step's reward terms (`TERM_NAMES`)"),
+    LaneField("outcome", "i8[:]", "(N,)", "outcomes (`OUTCOMES`)"),
+    LaneField("tel", "f8[:, :, :]", "(1, 1, NT)", "the physics step's telemetry buffer (not "
+              "recorded by the env)"),
+)
+
+
+def lane_arrays_doc() -> str:
+    """The Markdown table of :class:`LaneArrays` (field, numba type, shape, meaning) from
+    :data:`LANE_FIELDS`."""
+    rows = [(f"``{f.name}``", f.numba_type, f.shape, f.meaning) for f in LANE_FIELDS]
+    return markdown_table(("field", "type", "shape", "meaning"), rows)
+
+
+LaneArrays = NamedTuple(  # type: ignore[misc]
+    "LaneArrays", [(f.name, np.ndarray) for f in LANE_FIELDS])
+LaneArrays.__doc__ = ("The arrays of N lanes that the compiled step reads and writes, one "
+                      "field each (numba passes the record as one value and reads its fields "
+                      "by name; :data:`LANE_FIELDS` declares them):\n\n" + lane_arrays_doc())
+#: each field's numba type, in field order, for the ahead-of-time signatures
+#: (:data:`lsdiff_env.native.ENTRY_POINTS`)
+LaneArrays.NUMBA_TYPES = tuple(f.numba_type for f in LANE_FIELDS)
 
 
 @jit

@@ -21,18 +21,13 @@ from .layout import (
     C_STEER,
     C_THROTTLE,
     NT,
-    S_EAERO,
-    S_EBRAKE,
-    S_ECLUTCH,
-    S_EENGINE,
-    S_ESHIFT,
-    S_ETYRE,
     S_NSWITCH,
     S_R,
     S_U,
     S_V,
     S_W11,
     S_W22,
+    STATE_NAMES,
     T_WE,
     TEL_NAMES,
 )
@@ -54,6 +49,10 @@ class Inputs(NamedTuple):
     brake: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     p: float = 0.0
     gear: int | None = None
+
+
+#: the energy accounts of the state row (columns ``e_<name>``, J), in ``Telemetry.energy``
+ENERGY_ACCOUNTS = ("engine", "tyre", "clutch", "brake", "aero", "shift")
 
 
 @dataclass
@@ -316,9 +315,7 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
                 f"the simulation became non-finite at t = {t + control_dt:.3f} s; "
                 "check the parameters (or report a bug with them)")
     s = car.S[0]
-    energy = {"engine": s[S_EENGINE], "tyre": s[S_ETYRE], "clutch": s[S_ECLUTCH],
-              "brake": s[S_EBRAKE], "aero": s[S_EAERO], "shift": s[S_ESHIFT],
-              "kinetic_start": ke0,
-              "kinetic_end": kinetic_energy(params, s, int(car.gear[0]))}
-    return Telemetry.from_rows(rows[0], {k: float(v) for k, v in energy.items()},
-                               int(s[S_NSWITCH]))
+    energy = {k: float(s[STATE_NAMES.index(f"e_{k}")]) for k in ENERGY_ACCOUNTS}
+    energy["kinetic_start"] = float(ke0)
+    energy["kinetic_end"] = float(kinetic_energy(params, s, int(car.gear[0])))
+    return Telemetry.from_rows(rows[0], energy, int(s[S_NSWITCH]))
