@@ -17,7 +17,7 @@ import pytest
 from lsdiff_env import native
 from lsdiff_env.envs.batch import CornerBatch
 from lsdiff_env.envs.config import CornerConfig
-from lsdiff_env.envs.kernel import reset_lane_kernel, step_serial
+from lsdiff_env.envs.kernel import LaneArrays, reset_lane_kernel, step_serial
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,40 +37,51 @@ def test_every_entry_point_is_in_the_module(built):
         assert callable(getattr(mod, native._export_name(module, name)))
 
 
-def _lane_arrays(seed: int) -> tuple:
+def _lanes(seed: int) -> CornerBatch:
     batch = CornerBatch(2, CornerConfig(vehicle="gt", mu=0.6))
     for i in range(2):
         batch.reset_lane(i, np.random.default_rng(seed + i))
     batch.act[:] = [0.3, -0.2]
-    vb = batch.vehicle
-    return (vb.P, vb.S, vb.C, vb.mode, vb.gear, batch.TR, batch.NPTS, batch.Q, batch.D,
-            batch.E, batch.A, batch.act, batch.active, batch.noise, batch.obs, batch.rew,
-            batch.terms, batch.outcome, batch.n_sub, vb.dt, batch._tel)
+    return batch
 
 
 def test_native_step_equals_the_jit_step_bit_for_bit(built):
     fast = native.function(step_serial)
     assert fast is not None
-    args = _lane_arrays(7)
-    a, b = copy.deepcopy(args), copy.deepcopy(args)
+    batch = _lanes(7)
+    a, b = copy.deepcopy(batch.lanes), copy.deepcopy(batch.lanes)
     for _ in range(150):  # 3 s: braking, turn-in and the start of the exit
-        fast(*a)
-        step_serial.dispatcher(*b)
+        fast(a, batch.n_sub, batch.vehicle.dt)
+        step_serial.dispatcher(b, batch.n_sub, batch.vehicle.dt)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
-    assert np.all(np.isfinite(a[1]))
+    assert np.all(np.isfinite(a.S))
 
 
 def test_native_reset_equals_the_jit_reset(built):
     fast = native.function(reset_lane_kernel)
-    args = _lane_arrays(3)
-    cols = (args[0], args[1], args[2], args[3], args[4], args[5], args[6], args[7],
-            args[8], args[10], args[13], args[14])
-    a, b = copy.deepcopy(cols), copy.deepcopy(cols)
-    fast(1, *a)
-    reset_lane_kernel.dispatcher(1, *b)
+    lanes = _lanes(3).lanes
+    a, b = copy.deepcopy(lanes), copy.deepcopy(lanes)
+    fast(1, a)
+    reset_lane_kernel.dispatcher(1, b)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def test_guard_checks_every_field_of_a_record():
+    """A LaneArrays argument goes to the native code only with every field's dtype and
+    ndim as declared; one wrong field sends the call to the fallback."""
+    calls: list[str] = []
+    lanes = _lanes(1).lanes
+    call = native.guarded(lambda *a: calls.append("fast"), "void(LaneArrays, i8, f8)",
+                          step_serial.py_func, lambda: lambda *a: calls.append("slow"),
+                          {"LaneArrays": LaneArrays})
+    call(lanes, 20, 1e-3)
+    call(lanes._replace(obs=lanes.obs.astype(np.float64)), 20, 1e-3)
+    call(lanes._replace(NPTS=lanes.NPTS.astype(np.int32)), 20, 1e-3)
+    call(tuple(lanes), 20, 1e-3)
+    assert calls == ["fast", "slow", "slow", "slow"]
+    assert len(LaneArrays.NUMBA_TYPES) == len(LaneArrays._fields)
 
 
 def test_guard_sends_other_argument_types_to_the_fallback():
@@ -154,3 +165,38 @@ def test_a_physics_only_process_never_builds_it_nor_imports_the_environment(tmp_
                  "      native.module_path().exists())\n",
                  NUMBA_CACHE_DIR=str(tmp_path)).split()
     assert out == ["True", "False", "False"]
+
+
+def test_a_numba_without_pycc_logs_one_line_leaves_a_marker_and_falls_back(tmp_path,
+                                                                          monkeypatch, caplog):
+    """numba.pycc is pending deprecation: a numba without it gives no native module, one
+    warning that names it, and the kernels run through numba's JIT."""
+    target = tmp_path / "native" / "lsdiff_native-test.so"
+    monkeypatch.setattr(native, "module_path", lambda: target)
+    monkeypatch.setitem(sys.modules, "numba.pycc", None)  # what `import numba.pycc` then fails on
+    with pytest.raises(native.PyccMissingError, match="has no numba.pycc"):
+        native.pycc()
+    with caplog.at_level(logging.WARNING, logger="lsdiff_env"):
+        assert native._load() is None
+        assert native._load() is None
+    lines = [r.message for r in caplog.records if "could not build the native module" in r.message]
+    assert len(lines) == 1 and "numba.pycc" in lines[0] and "JIT" in lines[0]
+    assert "PyccMissingError" in (target.parent / (target.name + ".failed")).read_text()
+    assert not target.exists()
+
+
+def test_a_fresh_process_without_pycc_steps_through_numba_with_the_same_numbers(tmp_path):
+    script = ("import logging, sys\n"
+              "sys.modules['numba.pycc'] = None\n"
+              "logging.basicConfig(format='%(name)s: %(message)s')\n"
+              "from pathlib import Path\n"
+              "from lsdiff_env import native\n"
+              f"native.module_path = lambda: Path({str(tmp_path)!r}) / 'lsdiff_native-x.so'\n"
+              + FIRST_STEP)
+    full = {**os.environ, "PYTHONPATH": str(ROOT), "LSDIFF_NATIVE": "1"}
+    out = subprocess.run([sys.executable, "-c", script], env=full, check=True,
+                         capture_output=True, text=True)
+    without = _fresh(FIRST_STEP, LSDIFF_NATIVE="0").split()
+    assert out.stdout.split() == ["True", without[1]]
+    warned = [ln for ln in out.stderr.splitlines() if "could not build the native module" in ln]
+    assert len(warned) == 1 and "has no numba.pycc" in warned[0], out.stderr

@@ -9,6 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..validation import Bounds, check_in_range, check_number, is_integer
 from .core import CLUTCH_RANGE, VehicleBatch
 from .driveline import automatic_gear, gear_for_speed
 from .layout import (
@@ -20,22 +21,17 @@ from .layout import (
     C_STEER,
     C_THROTTLE,
     NT,
-    S_EAERO,
-    S_EBRAKE,
-    S_ECLUTCH,
-    S_EENGINE,
-    S_ESHIFT,
-    S_ETYRE,
     S_NSWITCH,
     S_R,
     S_U,
     S_V,
     S_W11,
     S_W22,
+    STATE_NAMES,
     T_WE,
     TEL_NAMES,
 )
-from .params import Range, VehicleParams, check_in_range, check_number
+from .params import VehicleParams
 
 
 class Inputs(NamedTuple):
@@ -53,6 +49,10 @@ class Inputs(NamedTuple):
     brake: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     p: float = 0.0
     gear: int | None = None
+
+
+#: the energy accounts of the state row (columns ``e_<name>``, J), in ``Telemetry.energy``
+ENERGY_ACCOUNTS = ("engine", "tyre", "clutch", "brake", "aero", "shift")
 
 
 @dataclass
@@ -134,12 +134,12 @@ def kinetic_energy(params: VehicleParams, state: np.ndarray, gear: int) -> float
 
 
 # Physical ranges of the inputs and options (see :class:`Inputs` and :func:`simulate`).
-STEER_RANGE = Range(-1.0, 1.0, "rad", "road-wheel steer in rad (57 deg): is it in degrees?")
-THROTTLE_RANGE = Range(0.0, 1.0, "", "throttle position, 0 = closed, 1 = full")
-DT_RANGE = Range(1e-4, 1e-2, "s", "physics step in s: the explicit step needs 0.1-10 ms")
-CONTROL_DT_RANGE = Range(1e-4, 1.0, "s", "input hold interval in s: is it in ms?")
+STEER_RANGE = Bounds(-1.0, 1.0, "rad", "road-wheel steer in rad (57 deg): is it in degrees?")
+THROTTLE_RANGE = Bounds(0.0, 1.0, "", "throttle position, 0 = closed, 1 = full")
+DT_RANGE = Bounds(1e-4, 1e-2, "s", "physics step in s: the explicit step needs 0.1-10 ms")
+CONTROL_DT_RANGE = Bounds(1e-4, 1.0, "s", "input hold interval in s: is it in ms?")
 # 150 m/s is 540 km/h, beyond any road or racing car; a speed in km/h is often refused
-SPEED_RANGE = Range(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
+SPEED_RANGE = Bounds(0.0, 150.0, "m/s", "start speed in m/s: is it in km/h?")
 MAX_TELEMETRY_BYTES = 2**30  # 1 GiB of telemetry rows: about 30 min at dt = 1 ms
 
 
@@ -176,7 +176,7 @@ def _inputs_ok(inp: object, brake_max: float, n_gears: int) -> bool:
 
 
 def _check_inputs(inp: object, t: float, params: VehicleParams,
-                  brake_range: Range | None = None) -> None:
+                  brake_range: Bounds | None = None) -> None:
     """Check one :class:`Inputs` returned by ``inputs(t)``; errors name t, field and value.
 
     ``brake_range``: :func:`_brake_range` of ``params`` (built once per :func:`simulate`
@@ -207,11 +207,11 @@ def _check_inputs(inp: object, t: float, params: VehicleParams,
         raise ValueError(f"inputs(t) at t = {t:.3f} s: {exc}") from None
 
 
-def _brake_range(params: VehicleParams) -> Range:
+def _brake_range(params: VehicleParams) -> Bounds:
     """The range of one wheel's brake torque in :class:`Inputs`."""
-    return Range(0.0, params.brakes.max_torque, "N m",
-                 "brake torque of one wheel, at most the car's full-pedal total "
-                 "brakes.max_torque")
+    return Bounds(0.0, params.brakes.max_torque, "N m",
+                  "brake torque of one wheel, at most the car's full-pedal total "
+                  "brakes.max_torque")
 
 
 def _check_options(params: VehicleParams, t_end: float, dt: float, control_dt: float,
@@ -238,9 +238,7 @@ def _check_options(params: VehicleParams, t_end: float, dt: float, control_dt: f
                          "or split the run")
     check_in_range("simulate", "initial_speed", initial_speed, SPEED_RANGE)
     n = params.driveline.n_gears
-    if initial_gear is not None and (isinstance(initial_gear, bool)
-                                     or not isinstance(initial_gear, int | np.integer)
-                                     or not 1 <= initial_gear <= n):
+    if initial_gear is not None and not (is_integer(initial_gear) and 1 <= initial_gear <= n):
         raise ValueError(f"simulate.initial_gear = {initial_gear!r} is invalid: expected None "
                          f"or an integer 1..{n}")
     return n_sub
@@ -317,9 +315,7 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
                 f"the simulation became non-finite at t = {t + control_dt:.3f} s; "
                 "check the parameters (or report a bug with them)")
     s = car.S[0]
-    energy = {"engine": s[S_EENGINE], "tyre": s[S_ETYRE], "clutch": s[S_ECLUTCH],
-              "brake": s[S_EBRAKE], "aero": s[S_EAERO], "shift": s[S_ESHIFT],
-              "kinetic_start": ke0,
-              "kinetic_end": kinetic_energy(params, s, int(car.gear[0]))}
-    return Telemetry.from_rows(rows[0], {k: float(v) for k, v in energy.items()},
-                               int(s[S_NSWITCH]))
+    energy = {k: float(s[STATE_NAMES.index(f"e_{k}")]) for k in ENERGY_ACCOUNTS}
+    energy["kinetic_start"] = float(ke0)
+    energy["kinetic_end"] = float(kinetic_energy(params, s, int(car.gear[0])))
+    return Telemetry.from_rows(rows[0], energy, int(s[S_NSWITCH]))
