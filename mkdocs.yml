@@ -40,6 +40,7 @@ nav:
       - The seed-blind oracle: experiments/seed-blind.md
       - The state machine: experiments/state-machine.md
       - PPO: experiments/ppo.md
+      - Model-predictive control: experiments/mpc.md
   - API reference:
       - lsdiff_env: api/lsdiff_env.md
       - agents: api/agents.md

@@ -14,6 +14,8 @@ import jsonschema
 import pytest
 
 from agents.bench import leaderboard
+from agents.bench.ladder import HEAVY_IDS, ladder_table
+from agents.bench.oracle_file import read_oracle
 from agents.bench.results import SCHEMA_FILE
 from agents.bench.rollout import run_episodes
 from agents.bench.specs import build_controller, parse_spec
@@ -65,3 +67,33 @@ def test_a_sample_of_its_episodes_replays(run: dict, env_id: str) -> None:
             assert [e["score"] for e in stored] == pytest.approx(scores, rel=1e-6), name
         else:
             assert [e["score"] for e in stored] == scores, name
+
+
+LADDER = ROOT / "results" / "leaderboard" / "ladder.json.gz"
+ORACLE_FILE = ROOT / "benchmarks" / "results" / "headroom_suite.json"
+
+
+def test_the_ladder_run_is_complete_current_and_on_the_page() -> None:
+    """The model-based run: valid, this suite version's, every built-in but the distilled
+    student on the suite, and docs/leaderboard.md shows its two ladder tables."""
+    ladder = leaderboard.load_run(LADDER)
+    jsonschema.validate(ladder, json.loads(SCHEMA_FILE.read_text()))
+    assert ladder["complete"] and ladder["suite_version"] == SUITE_VERSION
+    assert ladder["config"]["env_ids"] == list(SUITE_IDS)
+    assert set(MODEL_BASED) <= set(ladder["config"]["names"])
+    oracle = read_oracle(ORACLE_FILE, SUITE_IDS, ladder["config"]["seeds"])
+    page = PAGE.read_text()
+    assert ladder_table(ladder, oracle, SUITE_IDS) in page
+    assert ladder_table(ladder, oracle, HEAVY_IDS) in page
+
+
+def test_a_ladder_episode_of_mpc_replays() -> None:
+    """One stored episode of ``mpc`` is what the code plays today, bit for bit."""
+    ladder = leaderboard.load_run(LADDER)
+    env_id, seed = "LSDiffHairpin-v0", ladder["config"]["seeds"][0]
+    ctrl = build_controller(parse_spec("mpc", list_controllers()), env_id,
+                            ladder["config"]["controller_args"].get("mpc", {}))
+    (played,) = run_episodes([ctrl], env_id, [seed])
+    stored = [e for e in ladder["episodes"] if e["controller"] == "mpc"
+              and e["env_id"] == env_id and e["seed"] == seed]
+    assert [e["score"] for e in stored] == [played[0]["score"]]
