@@ -109,11 +109,12 @@ def test_the_grid_spans_each_cars_ranges():
 @pytest.mark.parametrize("kwargs, words", [
     ({"candidates": 3}, ["candidates = 3", ">= 7"]),
     ({"iterations": 0}, ["iterations = 0"]),
-    ({"horizon": -1.0}, ["horizon = -1.0", "(0, 30.0]"]),
+    ({"horizon": -1.0}, ["horizon = -1.0 s", "0 < horizon <= 30 s"]),
     ({"replan_interval": 0.03}, ["replan_interval = 0.03", "multiple"]),
-    ({"segment": 3.0}, ["segment = 3.0 s is longer than the horizon"]),
+    ({"segment": 3.0}, ["segment = 3.0", "at most the horizon 2.0 s"]),
     ({"plan_from": 4}, ["plan_from = 4", "braking"]),
-    ({"hold": 2.0}, ["hold = 2.0", "[0, 1]"]),
+    ({"hold": 2.0}, ["hold = 2.0", "0 <= hold <= 1"]),
+    ({"noise": "a"}, ["noise = 'a'", "expected a number"]),
     ({"known": ["wind"]}, ["wind", "mu, aggressiveness, car"]),
     ({"mu_points": 0}, ["mu_points = 0"]),
 ])

@@ -30,6 +30,7 @@ import numpy as np
 from agents.base import Controller
 from lsdiff_env.envs.batch import CornerBatch
 from lsdiff_env.scenario.driver import D_PHASE
+from lsdiff_env.validation import check_int
 
 from .estimator import HiddenDrawEstimator
 from .knowledge import STATIC_DRAWS, Hypothesis, id_config, model_scenario, truth
@@ -95,8 +96,7 @@ class MPCController(Controller):
             self.name = "mpc_privileged"
         for name, value in (("mu_points", mu_points),
                             ("aggressiveness_points", aggressiveness_points)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} = {value!r} is invalid: expected an integer >= 1")
+            check_int(name, value, 1, "grid values per range")
         self._grid = (mu_points, aggressiveness_points)
         self.replan_steps = self.settings.steps("replan_interval", 1.0 / self.config.control_hz)
         self.timing = Timing()

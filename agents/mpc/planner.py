@@ -28,9 +28,20 @@ from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.kernel import A_EXIT_SPEED, EXIT, RUNNING
 from lsdiff_env.scenario.draw import Scenario
 from lsdiff_env.scenario.driver import D_S, PHASES, Q_S_EXIT
+from lsdiff_env.validation import Bounds, check_field, check_fields, is_integer
 
 #: constant shares among the first iteration's candidates (0 open, 1 the largest force)
 CONSTANT_SHARES: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+#: the ranges of the settings in seconds and shares
+_BOUNDS: dict[str, Bounds] = {
+    "horizon": Bounds(0.0, 30.0, "s", "the time a plan spans", open_lo=True),
+    "segment": Bounds(0.0, 5.0, "s", "a plan's resolution", open_lo=True),
+    "replan_interval": Bounds(0.0, 5.0, "s", "the time between decisions", open_lo=True),
+    "noise": Bounds(0.0, 1.0, "", "a share of p_max", open_lo=True),
+    "hold": Bounds(0.0, 1.0, "", "a share of p_max"),
+}
 
 
 @dataclass(frozen=True)
@@ -63,29 +74,15 @@ class MPCSettings:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        low = len(CONSTANT_SHARES) + 2
-        for name, minimum in (("candidates", low), ("iterations", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) \
-                    or value < minimum:
-                raise ValueError(f"MPCSettings.{name} = {value!r} is invalid: expected an "
-                                 f"integer >= {minimum}")
-        for name, high in (("horizon", 30.0), ("segment", 5.0), ("replan_interval", 5.0),
-                           ("noise", 1.0)):
-            value = getattr(self, name)
-            if not (isinstance(value, float | int) and 0.0 < value <= high):
-                raise ValueError(f"MPCSettings.{name} = {value!r} is invalid: expected a "
-                                 f"number in (0, {high}]"
-                                 f"{' s' if name != 'noise' else ' (a share of p_max)'}")
-        if self.plan_from not in range(len(PHASES)):
-            raise ValueError(f"MPCSettings.plan_from = {self.plan_from!r} is invalid: expected "
-                             f"a phase index 0..{len(PHASES) - 1} ({', '.join(PHASES)})")
-        if not 0.0 <= self.hold <= 1.0:
-            raise ValueError(f"MPCSettings.hold = {self.hold!r} is invalid: expected a clutch "
-                             f"share in [0, 1]")
-        if self.segment > self.horizon:
-            raise ValueError(f"MPCSettings.segment = {self.segment} s is longer than the "
-                             f"horizon {self.horizon} s")
+        for name, minimum in (("candidates", len(CONSTANT_SHARES) + 2), ("iterations", 1)):
+            check_field(self, name, is_integer(getattr(self, name))
+                        and getattr(self, name) >= minimum, f"an integer >= {minimum}")
+        check_fields(self, _BOUNDS)
+        check_field(self, "plan_from", is_integer(self.plan_from)
+                    and self.plan_from in range(len(PHASES)),
+                    f"a phase index 0..{len(PHASES) - 1} ({', '.join(PHASES)})")
+        check_field(self, "segment", self.segment <= self.horizon,
+                    f"at most the horizon {self.horizon} s")
 
     def steps(self, name: str, control_dt: float) -> int:
         """The setting ``name`` (``segment`` or ``replan_interval``) in control steps of
