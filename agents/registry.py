@@ -26,6 +26,7 @@ _FACTORIES: dict[str, str] = {
     "ppo_residual": "agents.ppo:ResidualPPOController",
     "mpc": "agents.mpc:MPCController",
     "mpc_privileged": "agents.mpc:privileged_mpc",
+    "mpc_distilled": "agents.mpc.distilled:DistilledController",
 }
 
 

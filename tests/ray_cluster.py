@@ -34,6 +34,9 @@ import pytest
 from agents.bench.executors import LocalExecutor
 
 HAVE_RAY = importlib.util.find_spec("ray") is not None
+#: the token of every cluster this test process starts: Ray keeps the first token a process
+#: connects with, so a second cluster with a token of its own would refuse it
+SESSION_TOKEN = secrets.token_hex(32)
 #: the lock that keeps two clusters of the tests from running at once
 CLUSTER_LOCK = Path(tempfile.gettempdir()) / "lsdiff-env-test-ray-cluster.lock"
 needs_ray = pytest.mark.skipif(not HAVE_RAY, reason='needs Ray: pip install -e ".[ray]"')
@@ -141,7 +144,7 @@ class Cluster:
 @pytest.fixture(scope="module", name="cluster")
 def two_node_cluster() -> Iterator[Cluster]:
     """A two-node Ray cluster on this machine, with the checkout and this folder on the
-    workers' PYTHONPATH and its own token (no ~/.ray); the fixture ``cluster`` of a test
+    workers' PYTHONPATH and the process's token (no ~/.ray); the fixture ``cluster`` of a test
     module that imports it (each such module starts its own)."""
     if not HAVE_RAY:
         pytest.skip('needs Ray: pip install -e ".[ray]"')
@@ -159,7 +162,7 @@ def two_node_cluster() -> Iterator[Cluster]:
 def _cluster() -> Iterator[Cluster]:
     tmp = Path(tempfile.mkdtemp(prefix="lsray", dir="/tmp"))  # short: Unix socket paths
     (tmp / "crash").mkdir()
-    token = secrets.token_hex(32)
+    token = SESSION_TOKEN
     env = {**os.environ, "RAY_AUTH_TOKEN": token, "RAY_USAGE_STATS_ENABLED": "0",
            CRASH_DIR_VAR: str(tmp / "crash"),
            "PYTHONPATH": os.pathsep.join([str(ROOT / "tests"), str(ROOT),

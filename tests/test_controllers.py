@@ -67,7 +67,8 @@ def share(ctrl, o, state=None):
 
 # --- registry ------------------------------------------------------------------------------
 def test_list_controllers_names_every_controller():
-    assert agents.list_controllers() == [*RULES, "ppo", "ppo_residual", "mpc", "mpc_privileged"]
+    assert agents.list_controllers() == [*RULES, "ppo", "ppo_residual", "mpc", "mpc_privileged",
+                                        "mpc_distilled"]
 
 
 @pytest.mark.parametrize("name, kwargs, words", [

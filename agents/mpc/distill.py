@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import multiprocessing
 import os
 import shutil
 import sys
@@ -286,7 +287,9 @@ def _map(fn: Any, tasks: list[tuple[Any, ...]], workers: int, bar: Any) -> list[
             out.append(fn(*task))
             bar.update(1)
         return out
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # spawn: a process forked after torch has run its thread pool can hang
+    with ProcessPoolExecutor(max_workers=workers,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
         futures = [pool.submit(fn, *task) for task in tasks]
         out = []
         for fut in futures:
@@ -337,7 +340,7 @@ def _write_meta(out: Path, meta: dict[str, Any]) -> None:
 
 
 def distill(out: str | Path, settings: DistillSettings, command: str | None = None,
-            progress: bool = True) -> dict[str, Any]:
+            progress: bool = True, resume: bool = False) -> dict[str, Any]:
     """Run DAgger (see the module docstring) and write the folder ``out``.
 
     Parameters
@@ -346,6 +349,9 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     settings : the :class:`DistillSettings`.
     command : the command line recorded in meta.json (default: this process's argv).
     progress : show a tqdm bar per iteration.
+    resume : take the iterations whose data ``out/dataset.npz`` holds (an earlier run with
+        the same settings that stopped) instead of playing them again, and their networks
+        ``iteration_<i>.npz`` where saved; their collection cost is then not recorded.
 
     Returns
     -------
@@ -377,51 +383,75 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     data_x: list[np.ndarray] = []
     data_y: list[np.ndarray] = []
     data_it: list[np.ndarray] = []
+    stored = np.zeros(0, dtype=np.int16)
+    if resume and (out / "dataset.npz").is_file():
+        with np.load(out / "dataset.npz") as old:
+            data_x, data_y, data_it = [old["features"]], [old["share"]], [old["iteration"]]
+        stored = data_it[0]
+        log.info("resuming: iterations %s from %s", sorted(set(stored.tolist())), out)
     student: dict[str, np.ndarray] | None = None
     best = -np.inf
     for i in range(settings.iterations):
         mix = settings.mixture(i)
-        tasks = [(env_id, seeds[i][j], spec, student, mix, settings.teacher)
-                 for j, env_id in enumerate(settings.ids)]
         t0 = time.perf_counter()
-        with tqdm(total=len(tasks), desc=f"DAgger {i} collect (beta {mix:.3g})",
-                  disable=not progress, unit="id") as bar:
-            parts = _map(collect, tasks, settings.workers, bar)
+        resumed = bool((stored == i).any())
+        if resumed:
+            parts: list[dict[str, Any]] = []
+            labels_i = int((stored == i).sum())
+        else:
+            tasks = [(env_id, seeds[i][j], spec, student, mix, settings.teacher)
+                     for j, env_id in enumerate(settings.ids)]
+            with tqdm(total=len(tasks), desc=f"DAgger {i} collect (beta {mix:.3g})",
+                      disable=not progress, unit="id") as bar:
+                parts = _map(collect, tasks, settings.workers, bar)
+            labels_i = sum(p["labels"] for p in parts)
+            for part in parts:
+                data_x.append(part["features"])
+                data_y.append(part["share"])
+                data_it.append(np.full(part["labels"], i, dtype=np.int16))
+            _save_dataset(out / "dataset.npz", data_x, data_y, data_it)
         collect_wall = time.perf_counter() - t0
-        for part in parts:
-            data_x.append(part["features"])
-            data_y.append(part["share"])
-            data_it.append(np.full(part["labels"], i, dtype=np.int16))
-        _save_dataset(out / "dataset.npz", data_x, data_y, data_it)
         features, share = np.concatenate(data_x), np.concatenate(data_y)
-        played = _played(parts, settings.ids)
-        log.info("iteration %d: %d labels this iteration, %d in all, %.1f s wall; played "
-                 "%.3f m/s (%d failures), state machine %.3f m/s (%d) on the same seeds", i,
-                 sum(p["labels"] for p in parts), share.size, collect_wall, played["mean"],
-                 played["failures"], played["state_machine_mean"],
-                 played["state_machine_failures"])
-        net, train = fit(features, share, settings, seed=settings.seed + i)
+        mask = np.concatenate(data_it) <= i
+        features, share = features[mask], share[mask]
+        played = _played(parts, settings.ids) if parts else None
+        if played is not None:
+            log.info("iteration %d: %d labels this iteration, %d in all, %.1f s wall; played "
+                     "%.3f m/s (%d failures), state machine %.3f m/s (%d) on the same seeds",
+                     i, labels_i, share.size, collect_wall, played["mean"],
+                     played["failures"], played["state_machine_mean"],
+                     played["state_machine_failures"])
+        saved = out / f"iteration_{i}.npz"
+        if resumed and saved.is_file():
+            net = MLPNetwork.load(saved)
+            train: dict[str, Any] = {"wall_s": 0.0, "resumed": 1.0}
+        else:
+            net, train = fit(features, share, settings, seed=settings.seed + i)
+            np.savez(saved, **net.arrays())
+            log.info("iteration %d: fit on %d samples, mse %.5f (first epoch %.5f), %.1f s",
+                     i, share.size, train["mse"], train["mse_first"], train["wall_s"])
         student = net.arrays()
-        np.savez(out / f"iteration_{i}.npz", **student)
-        log.info("iteration %d: fit on %d samples, mse %.5f (first epoch %.5f), %.1f s", i,
-                 share.size, train["mse"], train["mse_first"], train["wall_s"])
         t1 = time.perf_counter()
         validation: dict[str, dict[str, Any]] = {}
         if val:
             with tqdm(total=len(val), desc=f"DAgger {i} validate", disable=not progress,
                       unit="id") as bar:
-                results = _map(validate, [(e, s, student) for e, s in val.items()],
-                               settings.workers, bar)
-            validation = dict(zip(val, results, strict=True))
+                try:
+                    results = _map(validate, [(e, s, student) for e, s in val.items()],
+                                   settings.workers, bar)
+                    validation = dict(zip(val, results, strict=True))
+                except Exception:  # a validation lost must not lose the iteration's data
+                    log.exception("iteration %d: validation failed", i)
         val_wall = time.perf_counter() - t1
         record: dict[str, Any] = {
             "iteration": i, "beta": mix, "training_seeds": dict(zip(settings.ids, seeds[i],
                                                                      strict=True)),
-            "teacher_episodes": sum(p["episodes"] for p in parts),
-            "labels": sum(p["labels"] for p in parts), "samples_total": int(share.size),
-            "collect_wall_s": round(collect_wall, 2),
-            "collect_cpu_s": round(sum(p["cpu_s"] for p in parts), 2),
-            "teacher_decision_ms": round(float(np.mean([p["decision_ms"] for p in parts])), 3),
+            "teacher_episodes": len(settings.ids) * settings.episodes_per_id,
+            "labels": labels_i, "samples_total": int(share.size), "resumed": resumed,
+            "collect_wall_s": None if resumed else round(collect_wall, 2),
+            "collect_cpu_s": None if resumed else round(sum(p["cpu_s"] for p in parts), 2),
+            "teacher_decision_ms": None if resumed else round(float(np.mean(
+                [p["decision_ms"] for p in parts])), 3),
             "played": played,
             "train": {k: round(v, 6) for k, v in train.items()},
             "validation_wall_s": round(val_wall, 2)}
@@ -440,13 +470,15 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
                      record["validation"]["student_failures"],
                      record["validation"]["state_machine_failures"])
         else:
-            score = float(i)  # no validation: the last iteration is the best
+            score = -np.inf if val else float(i)  # no validation: the last is the best
         meta["iterations"].append(record)
         cost = meta["data_cost"]
         cost["teacher_episodes"] += record["teacher_episodes"]
         cost["labels"] += record["labels"]
-        cost["collect_wall_s"] = round(cost["collect_wall_s"] + collect_wall, 2)
-        cost["collect_cpu_s"] = round(cost["collect_cpu_s"] + record["collect_cpu_s"], 2)
+        cost["collect_wall_s"] = round(cost["collect_wall_s"]
+                                       + (record["collect_wall_s"] or 0.0), 2)
+        cost["collect_cpu_s"] = round(cost["collect_cpu_s"] + (record["collect_cpu_s"] or 0.0),
+                                      2)
         cost["train_wall_s"] = round(cost["train_wall_s"] + train["wall_s"], 2)
         cost["validation_wall_s"] = round(cost["validation_wall_s"] + val_wall, 2)
         if score > best:
@@ -541,6 +573,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--evaluate-episodes", type=int, default=0, help=(
         "after training, play the best network against the state machine on this many "
         "held-out tuning seeds per id (written into meta.json)"))
+    p.add_argument("--resume", action="store_true", help=(
+        "reuse the iterations whose data --out/dataset.npz holds (a stopped run's)"))
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
@@ -552,7 +586,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         val_episodes=args.val_episodes, teacher=args.teacher, workers=args.workers)
     command = " ".join(["python -m agents.mpc.distill",
                         *(sys.argv[1:] if argv is None else argv)])
-    meta = distill(args.out, settings, command=command, progress=not args.quiet)
+    meta = distill(args.out, settings, command=command, progress=not args.quiet,
+                   resume=args.resume)
     log.info("done in %.1f s: best iteration %s, files in %s", meta["wall_s"],
              meta["best_iteration"], args.out)
     if args.evaluate_episodes:

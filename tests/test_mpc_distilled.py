@@ -1,0 +1,160 @@
+"""``mpc_distilled``: the shipped network acts on the env, its memory restarts with each
+episode, NumPy and ONNX agree, the forward pass is inside its budget, and a tiny DAgger run
+writes a folder the controller loads."""
+
+import json
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import agents
+from agents.bench.rollout import run_episodes
+from agents.bench.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS
+from agents.mpc.distill import (
+    EVALUATION_SEED_BASE,
+    DistillSettings,
+    distill,
+    evaluate,
+    main,
+    training_seeds,
+    validation_seeds,
+)
+from agents.mpc.distilled import DEFAULT_PATH as SHIPPED
+from agents.mpc.distilled import DistilledController, HistorySpec, MLPNetwork, ObsHistory
+
+ENV = "LSDiffCorner-v0"
+TINY_TEACHER = {"candidates": 7, "replan_interval": 0.4}
+
+
+def rollout_features(net: MLPNetwork, steps: int = 120, n: int = 2) -> np.ndarray:
+    """Feature rows of the network's memory on ``steps`` steps of ``n`` lanes played by it."""
+    venv = gym.make_vec(ENV, num_envs=n, vectorization_mode="vector_entry_point")
+    try:
+        obs, _ = venv.reset(seed=list(range(99_000, 99_000 + n)))
+        history, rows = ObsHistory(n, net.spec), []
+        for _ in range(steps):
+            rows.append(history.push(obs))
+            obs, *_ = venv.step(net.action(rows[-1]))
+    finally:
+        venv.close()
+    return np.concatenate(rows)
+
+
+@pytest.fixture(scope="module")
+def shipped() -> DistilledController:
+    return agents.make_controller("mpc_distilled")
+
+
+def test_shipped_folder_is_complete_and_small():
+    files = {p.name: p.stat().st_size for p in SHIPPED.iterdir()}
+    assert {"weights.npz", "model.onnx", "meta.json"} <= set(files)
+    assert sum(files.values()) < 1_000_000
+    meta = json.loads((SHIPPED / "meta.json").read_text())
+    assert meta["teacher"] == "mpc_privileged" and meta["command"].startswith("python -m")
+    assert {"teacher_episodes", "labels", "collect_wall_s"} <= set(meta["data_cost"])
+    seeds = [s for it in meta["iterations"] for ss in it["training_seeds"].values() for s in ss]
+    assert seeds and all(s in TUNE_SEEDS for s in seeds)
+
+
+def test_shipped_network_plays_an_episode_in_the_action_space(shipped):
+    (infos,) = run_episodes(shipped, ENV, [99_999], names=["mpc_distilled"])  # checks actions
+    assert np.isfinite(infos[0]["score"])
+    x = rollout_features(shipped.network, steps=60)
+    a = shipped.network.action(x)
+    assert a.shape == (x.shape[0], 1) and a.dtype == np.float32
+    assert np.all(np.abs(a) <= 1.0)
+
+
+def test_history_restarts_at_episode_start(shipped):
+    x = rollout_features(shipped.network, steps=40)
+    n_obs = len(agents.base.OBS_NAMES)
+    first, later = x[:2, :n_obs], x[-2:, :n_obs]  # two lanes' observations
+    _, state = shipped.predict(first)
+    for _ in range(10):
+        _, state = shipped.predict(first, state, np.zeros(2, dtype=bool))
+    acted, state = shipped.predict(later, state, np.array([True, False]))
+    fresh, _ = shipped.predict(later[0])
+    np.testing.assert_array_equal(acted[0], fresh)
+    # the history of a fresh lane is its first observation repeated, min = max = it
+    hist = ObsHistory(1, HistorySpec(frames=3, stride=2, memory=True))
+    feats = hist.push(later[:1])
+    np.testing.assert_array_equal(feats.reshape(5, n_obs), np.repeat(later[:1], 5, axis=0))
+    feats = hist.push(first[:1])
+    np.testing.assert_array_equal(feats[0, :n_obs], first[0])
+    np.testing.assert_array_equal(feats[0, n_obs:3 * n_obs], np.tile(later[0], 2))
+
+
+def test_numpy_and_onnx_forward_passes_agree(shipped):
+    ort = pytest.importorskip("onnxruntime")
+    session = ort.InferenceSession(str(SHIPPED / "model.onnx"),
+                                   providers=["CPUExecutionProvider"])
+    x = rollout_features(shipped.network, steps=80)
+    (out,) = session.run(None, {session.get_inputs()[0].name: x.astype(np.float32)})
+    np.testing.assert_allclose(out, shipped.network.action(x), atol=2e-5)
+
+
+def test_forward_pass_inside_budget(shipped):
+    """A generous bound (1 ms) here; benchmarks/distilled_latency.py gives the number."""
+    x = rollout_features(shipped.network, steps=5)[:1]
+    times = []
+    for _ in range(500):
+        t0 = time.perf_counter()
+        shipped.network.action(x)
+        times.append(time.perf_counter() - t0)
+    assert np.median(times) < 1e-3
+
+
+def test_bad_shapes_are_refused(shipped):
+    with pytest.raises(ValueError, match="HistorySpec.frames"):
+        HistorySpec(frames=0)
+    net = shipped.network
+    with pytest.raises(ValueError, match="do not make a network"):
+        MLPNetwork(spec=HistorySpec(frames=net.spec.frames + 1, stride=net.spec.stride),
+                   mean=net.mean, scale=net.scale, weights=net.weights, biases=net.biases)
+    with pytest.raises(FileNotFoundError, match="no network"):
+        DistilledController(path="/nonexistent/folder")
+
+
+def test_seeds_are_tuning_seeds_and_disjoint():
+    settings = DistillSettings(iterations=3, episodes_per_id=10)
+    train = {s for it in training_seeds(settings) for ss in it for s in ss}
+    assert len(train) == 3 * 10 * len(SUITE_IDS)
+    val = {s for e in SUITE_IDS for s in validation_seeds(e, 20)}
+    held_out = {s for e in SUITE_IDS
+                for s in validation_seeds(e, 200, EVALUATION_SEED_BASE, per_id=200)}
+    assert not train & val and not (train | val) & held_out
+    assert all(s in TUNE_SEEDS and s < EVAL_SEED_BASE for s in train | val | held_out)
+
+
+def test_tiny_dagger_run_writes_a_loadable_folder(tmp_path):
+    settings = DistillSettings(iterations=2, episodes_per_id=1, epochs=1, ids=(ENV,),
+                               val_episodes=1, hidden=8, teacher=TINY_TEACHER)
+    meta = distill(tmp_path, settings, command="test", progress=False)
+    assert json.loads((tmp_path / "meta.json").read_text()) == meta
+    assert [it["iteration"] for it in meta["iterations"]] == [0, 1]
+    assert [it["beta"] for it in meta["iterations"]] == [1.0, 0.5]
+    assert meta["data_cost"]["teacher_episodes"] == 2 and meta["data_cost"]["labels"] > 100
+    assert meta["iterations"][1]["samples_total"] == meta["data_cost"]["labels"]
+    assert {"diff_mean", "student_failures"} <= set(meta["iterations"][1]["validation"])
+    ctrl = DistilledController(path=tmp_path)
+    assert ctrl.network.weights[0].shape[1] == 8
+    (infos,) = run_episodes(ctrl, ENV, [99_998])
+    assert np.isfinite(infos[0]["score"])
+    again = distill(tmp_path, settings, command="test", progress=False, resume=True)
+    assert [it["resumed"] for it in again["iterations"]] == [True, True]
+    assert again["data_cost"]["labels"] == meta["data_cost"]["labels"]
+    result = evaluate(tmp_path, 2, ids=(ENV,), progress=False)
+    assert result["episodes"] == 2 and result["seeds"][ENV][0] == EVALUATION_SEED_BASE
+    assert json.loads((tmp_path / "meta.json").read_text())["evaluation"] == result
+    with np.load(tmp_path / "dataset.npz") as data:
+        assert data["features"].shape == (meta["data_cost"]["labels"], ctrl.network.n_features)
+        assert np.all((data["share"] >= 0) & (data["share"] <= 1))
+
+
+def test_cli_help(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    assert "--episodes-per-id" in capsys.readouterr().out
