@@ -5,6 +5,7 @@ its share of the oracle's headroom, over the suite and the five heavy ids
 ::
 
     python benchmarks/ladder.py results/leaderboard/ladder.json.gz \\
+        results/leaderboard/ladder_distilled.json.gz \\
         --oracle benchmarks/results/headroom_suite.json
 """
 

@@ -14,7 +14,7 @@ import jsonschema
 import pytest
 
 from agents.bench import leaderboard
-from agents.bench.ladder import HEAVY_IDS, ladder_table
+from agents.bench.ladder import HEAVY_IDS, join_runs, ladder_table
 from agents.bench.oracle_file import read_oracle
 from agents.bench.results import SCHEMA_FILE
 from agents.bench.rollout import run_episodes
@@ -37,8 +37,8 @@ def test_the_reference_run_is_complete_and_current(run: dict) -> None:
     assert run["complete"] and run["suite_version"] == SUITE_VERSION
     assert run["config"]["env_ids"] == list(SUITE_IDS)
     assert run["config"]["episodes"] >= 120
-    # every built-in but the model-based ones, whose compute has a run of its own
-    assert set(run["config"]["names"]) == set(list_controllers()) - set(MODEL_BASED)
+    # every built-in but the model-based ones and their student, in the ladder's runs
+    assert set(run["config"]["names"]) == set(list_controllers()) - set(LADDER_ONLY)
 
 
 def test_the_page_is_the_leaderboard_of_the_run(run: dict) -> None:
@@ -70,17 +70,22 @@ def test_a_sample_of_its_episodes_replays(run: dict, env_id: str) -> None:
 
 
 LADDER = ROOT / "results" / "leaderboard" / "ladder.json.gz"
+LADDER_DISTILLED = ROOT / "results" / "leaderboard" / "ladder_distilled.json.gz"
+#: the controllers whose rows are in the ladder's runs, not in the reference run
+LADDER_ONLY = (*MODEL_BASED, "mpc_distilled")
 ORACLE_FILE = ROOT / "benchmarks" / "results" / "headroom_suite.json"
 
 
-def test_the_ladder_run_is_complete_current_and_on_the_page() -> None:
-    """The model-based run: valid, this suite version's, every built-in but the distilled
-    student on the suite, and docs/leaderboard.md shows its two ladder tables."""
-    ladder = leaderboard.load_run(LADDER)
-    jsonschema.validate(ladder, json.loads(SCHEMA_FILE.read_text()))
-    assert ladder["complete"] and ladder["suite_version"] == SUITE_VERSION
-    assert ladder["config"]["env_ids"] == list(SUITE_IDS)
-    assert set(MODEL_BASED) <= set(ladder["config"]["names"])
+def test_the_ladder_runs_are_complete_current_and_on_the_page() -> None:
+    """The model-based runs: valid, this suite version's, on the suite, with every
+    controller of the ladder, and docs/leaderboard.md shows their two ladder tables."""
+    runs = [leaderboard.load_run(path) for path in (LADDER, LADDER_DISTILLED)]
+    for run in runs:
+        jsonschema.validate(run, json.loads(SCHEMA_FILE.read_text()))
+        assert run["complete"] and run["suite_version"] == SUITE_VERSION
+        assert run["config"]["env_ids"] == list(SUITE_IDS)
+    ladder = join_runs(runs)
+    assert set(LADDER_ONLY) <= set(ladder["config"]["names"])
     oracle = read_oracle(ORACLE_FILE, SUITE_IDS, ladder["config"]["seeds"])
     page = PAGE.read_text()
     assert ladder_table(ladder, oracle, SUITE_IDS) in page

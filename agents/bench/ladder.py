@@ -1,8 +1,9 @@
 """The ladder: each controller against the state machine and its share of the oracle's
 headroom, over the suite and over the five ids that hold most of the headroom.
 
-``python benchmarks/ladder.py RUN --oracle FILE`` (:func:`main`) reads an ``lsdiff-bench``
-run (``results.json``, or the shipped ``.json.gz``) and the oracle's headroom file, and
+``python benchmarks/ladder.py RUN [RUN ...] --oracle FILE`` (:func:`main`) reads
+``lsdiff-bench`` runs of the same episodes (``results.json``, or the shipped ``.json.gz``;
+:func:`join_runs`) and the oracle's headroom file, and
 prints two Markdown tables, the suite's and the heavy ids' (:data:`HEAVY_IDS`): score,
 success rate, the paired difference from the state machine and the share of the oracle's
 headroom over the best simple rule, each with its 95 % interval
@@ -12,6 +13,7 @@ headroom over the best simple rule, each with its 95 % interval
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -57,14 +59,40 @@ def ladder_table(run: dict, oracle: dict, env_ids: tuple[str, ...] | list[str]) 
     return "\n".join(lines)
 
 
+def join_runs(runs: Sequence[dict]) -> dict:
+    """Runs of the same episodes (suite version, ids, seeds) as one: the first run, with the
+    controllers of the later ones that it does not have; a ``ValueError`` for runs of other
+    episodes."""
+    first = runs[0]
+    joined = {**first, "config": {**first["config"], "names": list(first["config"]["names"])},
+              "episodes": list(first["episodes"])}
+    for run in runs[1:]:
+        for key in ("env_ids", "seeds"):
+            if run["config"][key] != first["config"][key]:
+                raise ValueError(f"the runs did not play the same episodes: their {key} "
+                                 f"differ; run lsdiff-bench with the same --seed, --episodes "
+                                 f"and --envs")
+        if run["suite_version"] != first["suite_version"]:
+            raise ValueError(f"the runs are of suite versions {first['suite_version']} and "
+                             f"{run['suite_version']}: they are not comparable")
+        new = [n for n in run["config"]["names"] if n not in joined["config"]["names"]]
+        joined["config"]["names"] += new
+        joined["episodes"] += [e for e in run["episodes"] if e["controller"] in new]
+    return joined
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the suite's and the heavy ids' ladder tables."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("run", help="an lsdiff-bench results.json (or .json.gz)")
+    ap.add_argument("runs", nargs="+", help="lsdiff-bench results.json files (or .json.gz) "
+                    "of the same episodes; a controller is taken from the first that has it")
     ap.add_argument("--oracle", required=True, help="the oracle's headroom file "
                     "(benchmarks/headroom.py --json)")
     args = ap.parse_args(argv)
-    run = load_run(args.run)
+    try:
+        run = join_runs([load_run(path) for path in args.runs])
+    except ValueError as err:
+        ap.error(str(err))
     ids, seeds = run["config"]["env_ids"], run["config"]["seeds"]
     oracle = read_oracle(args.oracle, ids, seeds)
     n = run["config"]["episodes"]
