@@ -33,6 +33,7 @@ from ray_cluster import (  # noqa: F401 - two_node_cluster: the fixture ``cluste
     needs_ray,
     two_node_cluster,
 )
+from test_tuning_executor import tuning_on_two_nodes
 
 from agents.bench import headroom
 from agents.bench.cli import main as bench_main
@@ -168,15 +169,18 @@ def _task_failing_for_good(address: str, tmp: Path) -> None:
 
 @needs_ray
 def test_two_node_cluster(cluster: Cluster, tmp_path: Path, capsys: pytest.CaptureFixture[str],
-                          caplog: pytest.LogCaptureFixture) -> None:
-    """lsdiff-bench and headroom.py on the two nodes give the local bytes; retries and
-    failures (one cluster for all of it, see the module docstring)."""
+                          caplog: pytest.LogCaptureFixture,
+                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """lsdiff-bench (rules and mpc), headroom.py and the controller tuning on the two nodes
+    give the local bytes; retries and failures (one cluster for all of it, see the module
+    docstring)."""
     with RayExecutor(address=cluster.address, chunk=2) as ex:
         # the first connects (and warms each node); the others share its connection, and
         # its workers: each run of a fresh connection pays the workers' start
         _bench_on_two_nodes(ex, tmp_path)
         _mpc_on_two_nodes(ex, tmp_path)
         _headroom_on_two_nodes(cluster.address, tmp_path, capsys)
+        tuning_on_two_nodes(cluster.address, tmp_path / "tuning", capsys, monkeypatch)
         _worker_death_is_retried(cluster.address, tmp_path, caplog)
         _task_failing_for_good(cluster.address, tmp_path)
 

@@ -2,11 +2,11 @@
 agents.bench.executors): the threshold grids and the state machine's CMA-ES cut into (env
 id, seed chunk) tasks give the local run's files byte for byte, whatever the chunk and the
 order the tasks finish in; the per-id searches stepped together are the searches alone;
-and a short run on a two-node Ray cluster writes the local files too.
+and a short run on a two-node Ray cluster writes the local files too
+(:func:`tuning_on_two_nodes`, a step of tests/test_ray.py's cluster test).
 
 The chunked runs use :class:`ray_cluster.ShuffledExecutor` (in this process, the tasks in a
-shuffled order, as a cluster might finish them), so they need no Ray; the cluster test is
-skipped without Ray.
+shuffled order, as a cluster might finish them), so they need no Ray.
 """
 
 from __future__ import annotations
@@ -17,12 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ray_cluster import (  # noqa: F401 - two_node_cluster: the fixture ``cluster``
-    Cluster,
-    ShuffledExecutor,
-    needs_ray,
-    two_node_cluster,
-)
+from ray_cluster import ShuffledExecutor
 
 from agents.bench import tuning
 from agents.bench.executors import Task, executor_from_flags
@@ -119,14 +114,15 @@ def test_searches_stepped_together_are_the_searches_alone() -> None:
     assert together[0]["history"] != together[1]["history"]  # two searches, not one twice
 
 
-@needs_ray
-def test_tuning_on_two_nodes_writes_the_local_files(
-        cluster: Cluster, tmp_path: Path, capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    """One id, 2 seeds, tasks of 1 seed: the files are the local run's, and the tasks ran
-    on both nodes."""
+def tuning_on_two_nodes(address: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """One id, 2 seeds, tasks of 1 seed on the cluster at ``address``: the files are the
+    local run's, and the tasks ran on both nodes (a step of tests/test_ray.py's cluster
+    test: one cluster per test session, since Ray keeps the first cluster a process
+    connects to)."""
     argv = ["--envs", IDS[0], "--seeds", "2", "--budget", "2", "--popsize", "2",
             "--throttle-grid", "0.1,0.3", "--no-progress"]
+    tmp_path.mkdir(parents=True, exist_ok=True)
     local = _tune(argv, tmp_path, capsys, FILES)
     made: list[Any] = []
 
@@ -135,7 +131,7 @@ def test_tuning_on_two_nodes_writes_the_local_files(
         return made[-1]
 
     monkeypatch.setattr(tuning, "executor_from_flags", keep)
-    assert _tune([*argv, "--executor", "ray", "--address", cluster.address, "--chunk", "1"],
+    assert _tune([*argv, "--executor", "ray", "--address", address, "--chunk", "1"],
                  tmp_path, capsys, FILES) == local
     log = made[0].task_log
     assert len(log) == 2 * 2 + 2 + 2  # the grids (2 rules x 2 seeds), the start, 1 generation
