@@ -524,7 +524,7 @@ def _connect(address: str | None, k: int, init_kwargs: Mapping[str, Any]) -> boo
     it down after)."""
     import ray
 
-    from .bench.executors import ClusterUnreachableError, probe_address, worker_env_vars
+    from .bench.executors import init_ray, probe_address, worker_env_vars
 
     if ray.is_initialized():
         return False
@@ -533,12 +533,7 @@ def _connect(address: str | None, k: int, init_kwargs: Mapping[str, Any]) -> boo
         probe_address(address)
     kwargs = {"include_dashboard": False, "log_to_driver": True, **init_kwargs}
     kwargs.setdefault("runtime_env", {"env_vars": worker_env_vars(k, address == "local")})
-    try:
-        ray.init(address=address, **kwargs)
-    except Exception as err:  # whatever ray.init raises: name the address
-        what = "cannot start a local Ray" if address == "local" else "cannot connect"
-        raise ClusterUnreachableError(f"Ray address {address!r}: {what} "
-                                      f"({type(err).__name__}: {err})") from err
+    init_ray(ray, address, kwargs)
     log.info("sweep: Ray at %s, %s CPUs", address, ray.cluster_resources().get("CPU", 0))
     return True
 

@@ -516,12 +516,7 @@ class RayExecutor:
             else:
                 probe_address(address, self.connect_timeout)
             t0 = time.perf_counter()
-            try:
-                ray.init(address=address, **kwargs)
-            except Exception as err:  # whatever ray.init raises: name the address
-                what = "cannot start a local Ray" if address == "local" else "cannot connect"
-                raise ClusterUnreachableError(f"Ray address {address!r}: {what} "
-                                              f"({type(err).__name__}: {err})") from err
+            init_ray(ray, address, kwargs)
             self._owned = True
             log.info("ray: connected to %s in %.1f s (%s CPUs)",
                      "a local Ray started for the run" if address == "local" else address,
@@ -651,6 +646,17 @@ def failure_text(err: BaseException) -> str:
         text += (" -- a node of the cluster lacks lsdiff-env: install it on every node "
                  "(see docs/cluster.md)")
     return text
+
+
+def init_ray(ray: Any, address: str, kwargs: dict[str, Any]) -> None:
+    """``ray.init(address=address, **kwargs)``, whatever it raises turned into a
+    :class:`ClusterUnreachableError` naming the address (``"local"``: a Ray started here)."""
+    try:
+        ray.init(address=address, **kwargs)
+    except Exception as err:  # whatever ray.init raises: name the address
+        what = "cannot start a local Ray" if address == "local" else "cannot connect"
+        raise ClusterUnreachableError(f"Ray address {address!r}: {what} "
+                                      f"({type(err).__name__}: {err})") from err
 
 
 def task_values(run: Iterable[Outcome], what: str) -> dict[tuple[Any, ...], Any]:
