@@ -18,6 +18,14 @@ both paths give the same episodes, and ends with one JSON line
 (``{"ray_speedup": {...}}``)::
 
     python benchmarks/ray_speedup.py [--episodes 60] [--workers 2] [--repeats 2]
+
+With ``--oracle`` the timed work is the headroom oracle (:func:`agents.bench.headroom.
+run_headroom`, what ``benchmarks/headroom.py`` runs) on the ids of ``--envs`` (``suite``:
+all 13), its ``--oracle-seeds`` evaluation seeds and ``--tune-seeds`` tuning seeds at
+``--budget`` episodes a seed, in tasks of ``--chunk`` seeds; the two paths must give the
+same JSON::
+
+    python benchmarks/ray_speedup.py --oracle --envs suite --oracle-seeds 4 --chunk 2
 """
 
 from __future__ import annotations
@@ -32,8 +40,10 @@ import time
 from typing import Any
 
 from agents.bench.evaluate import evaluate
-from agents.bench.executors import RayExecutor, Task, noop_task
-from agents.bench.suite import SUITE_IDS
+from agents.bench.executors import LocalExecutor, RayExecutor, Task, noop_task
+from agents.bench.headroom import run_headroom
+from agents.bench.oracle import default_popsize
+from agents.bench.suite import SUITE_IDS, eval_seeds
 
 IDS = "LSDiffCorner-v0,LSDiffHairpin-v0,LSDiffCornerExit-v0,LSDiffWetCorner-v0"
 
@@ -86,43 +96,86 @@ def overhead(ex: RayExecutor, n: int) -> dict[str, float]:
     return {"round_trip_ms": 1e3 * serial / n, "per_task_ms_fanned": 1e3 * fanned / n}
 
 
+def oracle_work(env_ids: list[str], seeds: int, tune_seeds: int, budget: int,
+                chunk: int) -> Any:
+    """``work(executor)``: the headroom oracle of ``env_ids`` on that many evaluation and
+    tuning seeds (one CMA-ES run of ``budget`` episodes a seed), as ``headroom.py`` runs it;
+    returns its result as JSON text, which must not depend on the executor."""
+    def work(executor: Any) -> str:
+        out = run_headroom(executor, env_ids, eval_seeds(0, seeds), list(range(tune_seeds)),
+                           budget, 16, 1, default_popsize(16), "best", None, chunk=chunk)
+        return json.dumps(out, sort_keys=True)
+    return work
+
+
+def benchmark_work(env_ids: list[str], controllers: list[str], episodes: int) -> Any:
+    """``work(executor)``: an ``episodes``-episode ``lsdiff-bench`` run of ``controllers``
+    on ``env_ids``; returns its episodes, which must not depend on the executor."""
+    def work(executor: Any) -> Any:
+        return evaluate(controllers, envs=env_ids, episodes=episodes, plots=False,
+                        progress=False, executor=executor)["episodes"]
+    return work
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=60, help="episodes per id (default 60)")
-    ap.add_argument("--envs", default=IDS, help=f"ids (default {IDS})")
+    ap.add_argument("--envs", default=IDS,
+                    help=f"ids, or 'suite' for all 13 (default {IDS})")
     ap.add_argument("--controllers", default="open,locked,phase_rule,state_machine",
                     help="controllers (default open,locked,phase_rule,state_machine)")
     ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray (default 2)")
     ap.add_argument("--chunk", type=int, default=30, help="seeds per Ray task (default 30)")
     ap.add_argument("--repeats", type=int, default=2, help="timed rounds (default 2)")
+    ap.add_argument("--oracle", action="store_true",
+                    help="time the headroom oracle instead of a benchmark")
+    ap.add_argument("--oracle-seeds", type=int, default=4,
+                    help="--oracle: evaluation seeds per id (default 4)")
+    ap.add_argument("--tune-seeds", type=int, default=8,
+                    help="--oracle: tuning seeds per id (default 8)")
+    ap.add_argument("--budget", type=int, default=200,
+                    help="--oracle: oracle episodes per evaluation seed (default 200, "
+                         "the shipped headroom run's)")
     ap.add_argument("--tasks", type=int, default=200,
                     help="do-nothing tasks for the overhead (default 200)")
     args = ap.parse_args(argv)
-    if min(args.episodes, args.workers, args.chunk, args.repeats, args.tasks) < 1:
+    if min(args.episodes, args.workers, args.chunk, args.repeats, args.tasks,
+           args.oracle_seeds, args.tune_seeds) < 1:
         ap.error("every count must be >= 1")
-    env_ids = args.envs.split(",")
-    assert all(e in SUITE_IDS for e in env_ids), env_ids
+    env_ids = list(SUITE_IDS) if args.envs == "suite" else args.envs.split(",")
+    bad = [e for e in env_ids if e not in SUITE_IDS]
+    if bad:
+        ap.error(f"--envs: unknown id(s) {', '.join(bad)}; choose from {', '.join(SUITE_IDS)}")
     controllers = args.controllers.split(",")
     os.environ["LSDIFF_NUM_THREADS"] = "1"  # the local path on one core
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    kw: dict[str, Any] = {"envs": env_ids, "episodes": args.episodes, "plots": False,
-                          "progress": False}
-    episodes = len(env_ids) * len(controllers) * args.episodes
+    if args.oracle:
+        work = oracle_work(env_ids, args.oracle_seeds, args.tune_seeds, args.budget,
+                           args.chunk)
+        warm = oracle_work(env_ids[:1], 1, 1, args.budget, args.chunk)
+        what = (f"the oracle on {len(env_ids)} ids x {args.oracle_seeds} seeds "
+                f"({args.tune_seeds} tuning seeds, budget {args.budget})")
+        episodes = len(env_ids) * args.oracle_seeds * args.budget
+    else:
+        work = benchmark_work(env_ids, controllers, args.episodes)
+        warm = benchmark_work(env_ids, controllers, min(args.episodes, 2 * args.chunk))
+        episodes = len(env_ids) * len(controllers) * args.episodes
+        what = (f"{episodes} episodes ({len(env_ids)} ids x {len(controllers)} controllers x "
+                f"{args.episodes})")
 
     ceiling = machine_ceiling(args.workers)
-    evaluate(controllers, envs=env_ids, episodes=2, plots=False, progress=False)  # warm-up
+    benchmark_work(env_ids, controllers, 2)(LocalExecutor())  # warm-up: the compile cache
     ex = RayExecutor(address="local", num_cpus=args.workers, chunk=args.chunk)
     start, _ = timed(ex.__enter__)
     rounds: list[dict[str, Any]] = []
     try:
-        evaluate(controllers, **{**kw, "episodes": min(args.episodes, 2 * args.chunk)},
-                 executor=ex)  # warm-up: every worker started
+        warm(ex)  # warm-up: every worker started
         for _ in range(args.repeats):
-            wall, cpu, local = cpu_timed(lambda: evaluate(controllers, **kw))
+            wall, cpu, local = cpu_timed(lambda: work(LocalExecutor()))
             r: dict[str, Any] = {"local_s": wall, "local_cpu_s": cpu}
             ex.task_log.clear()
-            wall, cpu, remote = cpu_timed(lambda: evaluate(controllers, executor=ex, **kw))
-            assert remote["episodes"] == local["episodes"], "the Ray run's episodes differ"
+            wall, cpu, remote = cpu_timed(lambda: work(ex))
+            assert remote == local, "the Ray run's result differs from the local one"
             per_worker: dict[int, float] = {}
             for o in ex.task_log:
                 per_worker[o.pid] = per_worker.get(o.pid, 0.0) + o.cpu_seconds
@@ -143,14 +196,14 @@ def main(argv: list[str] | None = None) -> int:
     # what the same work would take with a core to each process: the local run's CPU time
     # against the Ray driver's plus its busiest worker's (CPU time hardly depends on load)
     ideal = med("local_cpu_s") / (med("ray_driver_cpu_s") + med("ray_busiest_worker_cpu_s"))
-    out = {"episodes": episodes, "env_ids": env_ids, "controllers": controllers,
+    out = {"work": "oracle" if args.oracle else "benchmark", "episodes": episodes,
+           "env_ids": env_ids, "controllers": None if args.oracle else controllers,
            "workers": args.workers, "chunk": args.chunk, "tasks": tasks, "rounds": rounds,
            "speedup": lo / ra, "speedup_cpu_estimate": ideal, "machine_ceiling": ceiling,
            "ray_start_s": start, **cost,
            "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
            "python": platform.python_version()}
-    print(f"{episodes} episodes ({len(env_ids)} ids x {len(controllers)} controllers x "
-          f"{args.episodes}), median of {args.repeats} alternating rounds:")
+    print(f"{what}, median of {args.repeats} alternating rounds:")
     print(f"  local, one process, one core : {lo:7.2f} s wall ({episodes / lo:6.1f} "
           f"episodes/s), {med('local_cpu_s'):6.2f} s CPU")
     print(f"  Ray, {args.workers} workers, {tasks} tasks  : {ra:7.2f} s wall ({episodes / ra:6.1f} "
