@@ -79,33 +79,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hyperparam", "-H", type=_hyperparam, action="append", default=[],
                    metavar="KEY=VALUE", help="override one YAML hyperparameter (YAML value, "
                    "e.g. -H n_steps=64 -H 'policy_kwargs={net_arch: [16]}'); repeatable")
-    kept = "; --resume keeps the run's own unless given"
-    p.add_argument("--checkpoint-freq", type=int, metavar="STEPS",
-                   help="steps between checkpoints; a killed run loses at most this many "
-                        f"(default: {RUN_DEFAULTS['checkpoint_freq']}{kept})")
-    p.add_argument("--eval-freq", type=int, metavar="STEPS",
-                   help=f"steps between evaluations, 0 = none (default: "
-                        f"{RUN_DEFAULTS['eval_freq']}{kept})")
-    p.add_argument("--eval-episodes", type=int,
-                   help=f"episodes per evaluation, a multiple of the evaluation lanes "
-                        f"(--n-eval-envs x ids; default: {RUN_DEFAULTS['eval_episodes']}, "
-                        f"rounded up to one{kept})")
-    p.add_argument("--n-eval-envs", type=int,
-                   help=f"lanes of the evaluation env per id (default: "
-                        f"{RUN_DEFAULTS['n_eval_envs']}{kept})")
+
+    def run_flag(key: str, text: str, metavar: str | None = None) -> None:
+        """Add the integer flag of ``RUN_DEFAULTS[key]`` (``--`` and ``key`` with dashes),
+        None unless given; ``text`` is its help, ``{default}`` and ``{kept}`` in it standing
+        for the default and for what ``--resume`` does with it."""
+        p.add_argument("--" + key.replace("_", "-"), type=int, metavar=metavar,
+                       help=text.format(default=RUN_DEFAULTS[key],
+                                        kept="; --resume keeps the run's own unless given"))
+
+    run_flag("checkpoint_freq", "steps between checkpoints; a killed run loses at most this "
+             "many (default: {default}{kept})", "STEPS")
+    run_flag("eval_freq", "steps between evaluations, 0 = none (default: {default}{kept})",
+             "STEPS")
+    run_flag("eval_episodes", "episodes per evaluation, a multiple of the evaluation lanes "
+             "(--n-eval-envs x ids; default: {default}, rounded up to one{kept})")
+    run_flag("n_eval_envs", "lanes of the evaluation env per id (default: {default}{kept})")
     p.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from "
                    "its last checkpoint (model, VecNormalize statistics, step count)")
     p.add_argument("--device", default=d.device, help="torch device: cpu, cuda, cuda:N or "
                    "auto (default: %(default)s; the small MLP is usually fastest on cpu)")
-    p.add_argument("--torch-threads", type=int,
-                   help=f"torch.set_num_threads; 0 = torch's default of one per core "
-                        f"(default: {RUN_DEFAULTS['torch_threads']}, which leaves the cores "
-                        f"to the env{kept})")
-    p.add_argument("--env-threads", type=int,
-                   help=f"threads of the env's numba kernels (LSDIFF_NUM_THREADS); 0 = the "
-                        f"env's own choice, which measures the fastest (default: "
-                        f"{RUN_DEFAULTS['env_threads']}{kept}; see agents/training.py on "
-                        f"threads)")
+    run_flag("torch_threads", "torch.set_num_threads; 0 = torch's default of one per core "
+             "(default: {default}, which leaves the cores to the env{kept})")
+    run_flag("env_threads", "threads of the env's numba kernels (LSDIFF_NUM_THREADS); 0 = "
+             "the env's own choice, which measures the fastest (default: {default}{kept}; see "
+             "agents/training.py on threads)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard logs")
     p.add_argument("--verbose", type=int, default=d.verbose, choices=(0, 1, 2),

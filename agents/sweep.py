@@ -72,8 +72,6 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 log = logging.getLogger(__name__)
 
 #: how to install Ray Tune with the package
@@ -217,16 +215,19 @@ def load_sweep(path: str | Path, **overrides: Any) -> SweepSpec:
     ``timesteps``); ValueError naming the key for anything a trial would fail on."""
     from .bench.suite import SUITE_IDS
     from .training import RUN_DEFAULTS, TrainConfig
-    from .zoo_config import ZOO_KEYS, algo_arguments, hyperparams_file, load_hyperparams
+    from .zoo_config import (
+        ZOO_KEYS,
+        algo_arguments,
+        hyperparams_file,
+        load_hyperparams,
+        read_yaml_mapping,
+    )
     from .zoo_config import split_hyperparams as split
 
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"sweep file {path} does not exist (the shipped example: "
-                         f"agents/hyperparams/ppo_sweep.yml)")
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, Mapping):
-        raise ValueError(f"{path}: expected a mapping of {', '.join(SWEEP_KEYS)}")
+    data = read_yaml_mapping(path, "sweep file",
+                             "the shipped example: agents/hyperparams/ppo_sweep.yml",
+                             ", ".join(SWEEP_KEYS))
     unknown = sorted(set(data) - set(SWEEP_KEYS))
     if unknown:
         raise ValueError(f"{path}: unknown key(s) {', '.join(map(str, unknown))}; a sweep file "

@@ -79,15 +79,24 @@ def algo_arguments(algo: str) -> set[str]:
             - {"self", "policy", "env", "_init_setup_model"})
 
 
+def read_yaml_mapping(path: Path, what: str, shipped: str, expected: str) -> Mapping[Any, Any]:
+    """The mapping a YAML file ``path`` holds (an empty file: an empty one); ValueError if
+    the file, a ``what`` (e.g. ``sweep file``), does not exist (``shipped`` names the ones
+    that come with the package) or holds something else than a mapping of ``expected``."""
+    if not path.is_file():
+        raise ValueError(f"{what} {path} does not exist ({shipped})")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{path}: expected a mapping of {expected}")
+    return data
+
+
 def load_hyperparams(config_file: Path, env_id: str) -> dict[str, Any]:
     """The entry for ``env_id`` of an rl-zoo3-format YAML file (or its ``default``)."""
     config_file = Path(config_file)
-    if not config_file.is_file():
-        raise ValueError(f"hyperparameter file {config_file} does not exist (the shipped ones: "
-                         f"{HYPERPARAMS_DIR}/<algo>.yml)")
-    entries = yaml.safe_load(config_file.read_text()) or {}
-    if not isinstance(entries, Mapping):
-        raise ValueError(f"{config_file}: expected a mapping of env id -> hyperparameters")
+    entries = read_yaml_mapping(config_file, "hyperparameter file",
+                                f"the shipped ones: {HYPERPARAMS_DIR}/<algo>.yml",
+                                "env id -> hyperparameters")
     if env_id in entries:
         return dict(entries[env_id])
     if "default" in entries:

@@ -56,16 +56,20 @@ def _bool(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected a boolean (true/false), got {text!r}")
 
 
+def _add_switch(parser: argparse.ArgumentParser, flag: str, default: bool, help: str) -> None:
+    """Add a CleanRL-style boolean flag: ``--flag`` alone is true, ``--flag false`` (or
+    no, 0, off) is false."""
+    parser.add_argument(flag, type=_bool, default=default, nargs="?", const=True, help=help)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--exp-name", type=str, default=Path(__file__).stem,
                         help="the name of this experiment (printed)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the experiment")
-    parser.add_argument("--torch-deterministic", type=_bool, default=True, nargs="?",
-                        const=True, help="torch.backends.cudnn.deterministic")
-    parser.add_argument("--cuda", type=_bool, default=False, nargs="?", const=True,
-                        help="train on CUDA if available")
+    _add_switch(parser, "--torch-deterministic", True, "torch.backends.cudnn.deterministic")
+    _add_switch(parser, "--cuda", False, "train on CUDA if available")
     parser.add_argument("--torch-threads", type=int, default=1,
                         help="torch threads (a 64-unit MLP gains nothing from more)")
     # algorithm
@@ -79,8 +83,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="lanes of the native vector env")
     parser.add_argument("--num-steps", type=int, default=128,
                         help="steps per lane per policy rollout")
-    parser.add_argument("--anneal-lr", type=_bool, default=True, nargs="?", const=True,
-                        help="anneal the learning rate linearly to 0")
+    _add_switch(parser, "--anneal-lr", True, "anneal the learning rate linearly to 0")
     parser.add_argument("--gamma", type=float, default=0.99, help="the discount factor")
     parser.add_argument("--gae-lambda", type=float, default=0.95,
                         help="the lambda of generalised advantage estimation")
@@ -88,20 +91,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="minibatches per epoch")
     parser.add_argument("--update-epochs", type=int, default=10,
                         help="epochs of updates per rollout")
-    parser.add_argument("--norm-adv", type=_bool, default=True, nargs="?", const=True,
-                        help="normalise advantages per minibatch")
+    _add_switch(parser, "--norm-adv", True, "normalise advantages per minibatch")
     parser.add_argument("--clip-coef", type=float, default=0.2,
                         help="the surrogate clipping coefficient")
-    parser.add_argument("--clip-vloss", type=_bool, default=True, nargs="?", const=True,
-                        help="clip the value loss")
+    _add_switch(parser, "--clip-vloss", True, "clip the value loss")
     parser.add_argument("--ent-coef", type=float, default=0.0, help="entropy coefficient")
     parser.add_argument("--vf-coef", type=float, default=0.5, help="value function coefficient")
     parser.add_argument("--max-grad-norm", type=float, default=0.5,
                         help="the maximum norm for gradient clipping")
     parser.add_argument("--target-kl", type=float, default=None,
                         help="stop an update's epochs early above this approximate KL")
-    parser.add_argument("--norm-reward", type=_bool, default=True, nargs="?", const=True,
-                        help="scale rewards by the running std of the discounted return")
+    _add_switch(parser, "--norm-reward", True,
+                "scale rewards by the running std of the discounted return")
     parser.add_argument("--obs-clip", type=float, default=10.0,
                         help="clip normalised observations to +-this")
     parser.add_argument("--log-every", type=int, default=5,

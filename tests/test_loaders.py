@@ -387,23 +387,20 @@ def _fake_sb3_zip(path: Path, data: dict) -> Path:
 def test_not_an_sb3_zip(tmp_path: Path, models: dict[str, Path]) -> None:
     text = tmp_path / "model.txt"
     text.write_text("hello")
-    with pytest.raises(ValueError, match="model.txt is not a zip file"):
-        load_sb3(text)
     torch.jit.script(_Tiny()).save(str(tmp_path / "tiny.pt"))  # a zip, but not SB3's
-    with pytest.raises(ValueError, match="not a stable-baselines3 model zip.*no 'data'"):
-        load_sb3(tmp_path / "tiny.pt")
     unknown = _fake_sb3_zip(tmp_path / "unknown.zip",
                             {"policy_class": {"__module__": "my_project.policies"}})
-    with pytest.raises(ValueError, match="cannot tell which algorithm.*PPO, A2C, SAC"):
-        load_sb3(unknown)
-    with pytest.raises(ValueError, match="'Foo' is not known.*TD3, DDPG"):
-        load_sb3(unknown, algorithm="Foo")
     dqn = _fake_sb3_zip(tmp_path / "dqn.zip",
                         {"policy_class": {"__module__": "stable_baselines3.dqn.policies"}})
-    with pytest.raises(ValueError, match="DQN model, a discrete-action algorithm"):
-        load_sb3(dqn)
-    with pytest.raises(ValueError, match="dqn.zip: stable-baselines3 cannot load it"):
-        load_sb3(dqn, algorithm="PPO")
+    for path, algorithm, message in (
+            (text, None, "model.txt is not a zip file"),
+            (tmp_path / "tiny.pt", None, "not a stable-baselines3 model zip.*no 'data'"),
+            (unknown, None, "cannot tell which algorithm.*PPO, A2C, SAC"),
+            (unknown, "Foo", "'Foo' is not known.*TD3, DDPG"),
+            (dqn, None, "DQN model, a discrete-action algorithm"),
+            (dqn, "PPO", "dqn.zip: stable-baselines3 cannot load it")):
+        with pytest.raises(ValueError, match=message):
+            load_sb3(path, algorithm=algorithm)
     assert set(SB3_ALGORITHMS) >= {"PPO", "A2C", "SAC", "TD3", "DDPG", "TQC", "TRPO"}
 
 
