@@ -118,7 +118,8 @@ def _mpc_on_two_nodes(ex: RayExecutor, tmp: Path) -> None:
 
 
 def _headroom_on_two_nodes(address: str, tmp: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """A short oracle (2 seeds, tasks of 1 seed, one of 2 tuning seeds): the same JSON."""
+    """A short oracle (2 seeds in tasks of 1 seed, the 2 tuning seeds in one task): the
+    same JSON."""
     argv = ["--env", IDS[0], "--seeds", "0:2", "--tune-seeds", "0:2", "--budget",
             str(len(CONSTANT_GRID) + 8), "--knots", "3", "--restarts", "1", "--popsize", "8",
             "--random", "3", "--json", str(tmp / "headroom.json"), "--no-progress"]

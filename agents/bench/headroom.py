@@ -84,8 +84,9 @@ Usage::
     python benchmarks/headroom.py --env suite --executor ray --address HEAD:6379 --chunk 4
 
 With ``--executor ray`` (:mod:`agents.bench.executors`, docs/cluster.md) the work runs as
-Ray tasks: the tuning of each id by chunks of ``--chunk`` tuning seeds, then each id's
-evaluation seeds by chunks (every policy, the oracle and ``--random`` on them), and the
+Ray tasks: the tuning of each id by chunks of ``TUNE_CHUNK`` tuning seeds (or ``--chunk``
+if larger), then each id's evaluation seeds by chunks of ``--chunk`` (every policy, the
+oracle and ``--random`` on them), and the
 shared schedule in one task per id; the JSON line is the local run's, byte for byte (the
 executor flags are not part of its ``command``).
 """
@@ -133,9 +134,15 @@ SIMPLE_RULES = ("best constant", "phase rule", "slip feedback")
 #: ``--oracle-base`` choices naming one rule -> its policy name
 BASES = {"phase_rule": "phase rule", "slip_feedback": "slip feedback",
          "state_machine": "state machine"}
-#: seeds per task with ``--executor ray`` (evaluation seeds: each costs the oracle's whole
-#: ``--budget``; tuning seeds are cut the same way)
+#: evaluation seeds per task with ``--executor ray``: each costs the oracle's whole
+#: ``--budget`` (216 episodes a seed at 200), and the oracle searches one seed at a time,
+#: so small tasks cost no more CPU than one task of all the seeds
 DEFAULT_CHUNK = 4
+#: tuning seeds per task with ``--executor ray``: a tuning seed is ~31 short episodes, all
+#: of a task's seeds and candidates batched as lanes of one vector env; 30 seeds weigh
+#: about what 4 evaluation seeds do, where tasks of 2 tuning seeds cost 38 % more CPU
+#: than one task of 8 (narrower batches; measured on LSDiffCorner-v0)
+TUNE_CHUNK = 30
 
 
 def parse_range(text: str, flag: str) -> tuple[int, int]:
@@ -406,12 +413,13 @@ def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
     from agents.bench.executors import Task, chunks, seed_text
 
     size = None if executor.name == "local" else (chunk or executor.chunk or DEFAULT_CHUNK)
+    tune_size = None if size is None else max(size, TUNE_CHUNK)
     search = {"budget": budget, "knots": knots, "restarts": restarts, "popsize": popsize}
     with executor:
         tasks = [Task((i, k), tune_task, (env_id, part, oracle_base == "best"),
                       f"{env_id} tuning {seed_text(part)}", env_id, tuple(part))
                  for i, env_id in enumerate(env_ids)
-                 for k, part in enumerate(chunks(tune_seeds, size))]
+                 for k, part in enumerate(chunks(tune_seeds, tune_size))]
         tuning = task_values(executor.run(tasks, bar), "headroom")
         setup = {}
         for i, env_id in enumerate(env_ids):
