@@ -158,3 +158,58 @@ def test_cli_help(capsys):
         main(["--help"])
     assert exc.value.code == 0
     assert "--episodes-per-id" in capsys.readouterr().out
+
+
+def _residual_net(seed: int, scale: float) -> MLPNetwork:
+    """A residual network (amplitude 0.3) with random weights times ``scale``."""
+    rng = np.random.default_rng(seed)
+    spec = HistorySpec(frames=2, stride=3)
+    width = spec.n_features() + 1
+    return MLPNetwork(spec=spec, mean=np.zeros(width), scale=np.ones(width),
+                      weights=[scale * rng.normal(size=(width, 8)),
+                               scale * rng.normal(size=(8, 1))],
+                      biases=[np.zeros(8), np.zeros(1)], residual=0.3)
+
+
+def test_a_residual_network_with_zero_output_plays_the_state_machine():
+    """z = 0 everywhere: the residual student is its base, the state machine calibrated for
+    the id, episode for episode."""
+    seeds = [99_990, 99_991]
+    student = DistilledController(ENV, network=_residual_net(0, 0.0))
+    sm = agents.make_controller("state_machine", env_id=ENV)
+    played, base = run_episodes([student, sm], ENV, seeds)
+    assert [fi["score"] for fi in played] == [fi["score"] for fi in base]
+    with pytest.raises(ValueError, match="residual"):
+        MLPNetwork(spec=HistorySpec(), mean=np.zeros(1), scale=np.ones(1), weights=[],
+                   biases=[], residual=1.5)
+
+
+def test_a_residual_network_round_trips_and_its_onnx_agrees(tmp_path):
+    ort = pytest.importorskip("onnxruntime")
+    net = _residual_net(1, 0.5)
+    net.save(tmp_path)
+    again = MLPNetwork.load(tmp_path)
+    assert again.residual == 0.3
+    x = np.random.default_rng(2).uniform(-1, 1, size=(64, net.n_features))
+    x[:, -1] = np.linspace(0.0, 1.0, 64)  # the base share
+    assert np.array_equal(again.action(x), net.action(x))
+    share = net.share(x)
+    assert np.all(np.abs(share - x[:, -1]) <= 0.3 + 1e-12) and np.all((share >= 0) & (share <= 1))
+    net.export_onnx(tmp_path / "model.onnx")
+    session = ort.InferenceSession(str(tmp_path / "model.onnx"))
+    (onnx_action,) = session.run(None, {session.get_inputs()[0].name: x.astype(np.float32)})
+    assert np.allclose(onnx_action, net.action(x), atol=1e-5)
+
+
+def test_tiny_residual_dagger_run_with_the_mpc_teacher(tmp_path):
+    settings = DistillSettings(iterations=1, episodes_per_id=1, epochs=1, ids=(ENV,),
+                               val_episodes=1, hidden=8, teacher=TINY_TEACHER,
+                               teacher_name="mpc", residual=0.25)
+    meta = distill(tmp_path, settings, command="test", progress=False)
+    assert meta["teacher"] == "mpc" and meta["n_features"] == settings.spec.n_features() + 1
+    ctrl = agents.make_controller("mpc_distilled", env_id=ENV, path=tmp_path)
+    assert ctrl.network.residual == 0.25 and ctrl.base is not None
+    (infos,) = run_episodes(ctrl, ENV, [99_997])
+    assert np.isfinite(infos[0]["score"])
+    with pytest.raises(ValueError, match="teacher_name"):
+        DistillSettings(teacher_name="oracle")

@@ -64,8 +64,9 @@ def calibration(controller: str, env_id: str,
     sets ``throttle_on``),
     the state machine's parameters tuned for ``env_id`` (unless ``given`` sets ``params``
     or ``env_id``; fields that ``given`` sets apply on top of them), ``env_id`` itself to
-    PPO (a residual model's base takes that id's calibration) and to the model-based
-    controllers (:data:`MODEL_BASED`: the id's options are their model's nominal values),
+    PPO and ``mpc_distilled`` (a residual model's base takes that id's calibration) and to
+    the model-based controllers (:data:`MODEL_BASED`: the id's options are their model's
+    nominal values),
     and the car
     (``vehicle_of(env_id)``) that the model-based units (state machine, yaw feedback) are
     programmed for (unless ``given`` sets ``vehicle``)."""
@@ -74,7 +75,8 @@ def calibration(controller: str, env_id: str,
     if controller in ("phase_rule", "slip_feedback") and "throttle_on" not in given:
         out["env_id"] = env_id
     if (controller == "state_machine" and not {"params", "env_id"} & set(given)) or (
-            controller in ("ppo", "ppo_residual", *MODEL_BASED) and "env_id" not in given):
+            controller in ("ppo", "ppo_residual", "mpc_distilled", *MODEL_BASED)
+            and "env_id" not in given):
         out["env_id"] = env_id
     if controller in ("state_machine", "yaw_feedback") and "vehicle" not in given:
         out["vehicle"] = vehicle_of(env_id)

@@ -1,7 +1,8 @@
-"""Train ``mpc_distilled``: behaviour cloning of ``mpc_privileged`` with DAgger.
+"""Train ``mpc_distilled``: behaviour cloning of an MPC teacher with DAgger.
 
 Each iteration plays ``episodes_per_id`` episodes of every id with the teacher
-(:func:`agents.mpc.privileged_mpc`, told the static hidden draws) attached to the same
+(``mpc_privileged``, :func:`agents.mpc.privileged_mpc`, told the static hidden draws, or
+``mpc``, which estimates them from the sensors as the student must) attached to the same
 lanes, so that it labels every state the car visits with its clutch share there:
 
 * iteration 0: the teacher drives;
@@ -11,7 +12,9 @@ lanes, so that it labels every state the car visits with its clutch share there:
 
 The labelled states aggregate over the iterations, and after each one a fresh MLP (tanh
 hidden layers, :class:`agents.mpc.distilled.MLPNetwork`) is fitted with torch by the mean
-squared error of the share, then played against the state machine on held-out episodes
+squared error of the share (a residual student, ``residual`` = A > 0: of its correction
+of the state machine's share, the teacher's correction clipped to [-A, A]), then played
+against the state machine on held-out episodes
 (paired, the same seeds). Every seed comes from :data:`agents.bench.suite.TUNE_SEEDS`:
 training seeds from ``[0, 90 000)``, validation from ``90 000 + ...`` (see
 :func:`validation_seeds`), never a reported seed.
@@ -49,7 +52,6 @@ from agents.bench.rollout import run_episodes
 from agents.bench.suite import SUITE_IDS, TUNE_SEEDS, calibration
 from agents.registry import make_controller
 
-from .controller import privileged_mpc
 from .distilled import (
     META_FILE,
     ONNX_FILE,
@@ -58,6 +60,8 @@ from .distilled import (
     HistorySpec,
     MLPNetwork,
     ObsHistory,
+    base_state_machine,
+    with_base_share,
 )
 
 log = logging.getLogger(__name__)
@@ -68,6 +72,8 @@ TRAIN_SEED_END = 90_000
 VALIDATION_SEED_BASE = 90_000
 #: first seed of the held-out evaluation (id j's are EVALUATION_SEED_BASE + 200 j + k)
 EVALUATION_SEED_BASE = 95_000
+#: the teachers a student can imitate
+TEACHERS = ("mpc_privileged", "mpc")
 
 
 @dataclass
@@ -87,7 +93,10 @@ class DistillSettings:
         factor per further iteration.
     lr, batch_size, weight_decay : Adam's step, mini-batch (samples) and L2 weight.
     val_episodes : held-out episodes per id for each iteration's validation (0: none).
-    teacher : keyword arguments of :func:`privileged_mpc` (planner settings).
+    teacher : keyword arguments of the teacher (planner settings).
+    teacher_name : the teacher, ``"mpc_privileged"`` or ``"mpc"``.
+    residual : 0: the student gives the share; A in (0, 1]: a correction in [-A, A] of the
+        share of the state machine (calibrated per id), whose share is its last feature.
     workers : processes that play the ids in parallel.
     """
 
@@ -108,6 +117,8 @@ class DistillSettings:
     weight_decay: float = 0.0
     val_episodes: int = 4
     teacher: dict[str, Any] = field(default_factory=dict)
+    teacher_name: str = "mpc_privileged"
+    residual: float = 0.0
     workers: int = 1
 
     def __post_init__(self) -> None:
@@ -121,6 +132,12 @@ class DistillSettings:
         if not 0.0 <= self.beta <= 1.0 or not 0.0 <= self.beta_decay <= 1.0:
             raise ValueError(f"beta = {self.beta}, beta_decay = {self.beta_decay}: expected "
                              f"values in [0, 1]")
+        if self.teacher_name not in TEACHERS:
+            raise ValueError(f"teacher_name = {self.teacher_name!r}: choose among "
+                             f"{', '.join(TEACHERS)}")
+        if not 0.0 <= self.residual <= 1.0:
+            raise ValueError(f"residual = {self.residual}: expected a share amplitude in "
+                             f"[0, 1] (0: no base controller)")
         unknown = sorted(set(self.ids) - set(SUITE_IDS))
         if unknown or not self.ids:
             raise ValueError(f"ids {list(self.ids)}: choose among {', '.join(SUITE_IDS)}")
@@ -163,7 +180,8 @@ def validation_seeds(env_id: str, episodes: int, base: int = VALIDATION_SEED_BAS
 # ----------------------------------------------------------------------------------------
 def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
             student: dict[str, np.ndarray] | None, mixture: float,
-            teacher: dict[str, Any]) -> dict[str, Any]:
+            teacher: dict[str, Any], teacher_name: str = "mpc_privileged",
+            residual: float = 0.0) -> dict[str, Any]:
     """Play one episode per seed of ``env_id`` and label every step with the teacher.
 
     Parameters
@@ -173,7 +191,10 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
     student : the student network's arrays (:meth:`MLPNetwork.arrays`), or None (the
         teacher drives).
     mixture : the teacher's weight in the played share (1: the teacher drives).
-    teacher : keyword arguments of :func:`privileged_mpc` on top of the id's calibration.
+    teacher : keyword arguments of the teacher on top of the id's calibration.
+    teacher_name : the teacher (:data:`TEACHERS`).
+    residual : > 0: the features end with the state machine's share (a residual
+        student's input, :func:`agents.mpc.distilled.with_base_share`).
 
     Returns
     -------
@@ -191,14 +212,19 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
     labels: list[np.ndarray] = []
     try:
         obs, _ = venv.reset(seed=[int(s) for s in seeds])
-        ctrl = privileged_mpc(**{**calibration("mpc_privileged", env_id), **teacher})
+        ctrl = make_controller(teacher_name, **{**calibration(teacher_name, env_id), **teacher})
         playing = np.ones(n, dtype=bool)
         ctrl.attach(venv.unwrapped.batch, np.arange(n), playing)
         history = ObsHistory(n, spec)
+        base = base_state_machine(env_id) if residual else None
+        base_state = None if base is None else base.initial_state(n)
         state, scores = None, np.zeros(n)
         while playing.any():
             told, state = ctrl.predict(obs, state)
             x = history.push(obs)
+            if base is not None:
+                base_action, base_state = base.act(obs, base_state)
+                x = with_base_share(x, base_action)
             share = 0.5 * (told[:, 0].astype(np.float64) + 1.0)
             features.append(x[playing].astype(np.float32))
             labels.append(share[playing].astype(np.float32))
@@ -227,7 +253,7 @@ def validate(env_id: str, seeds: Sequence[int],
     """Paired scores of the student and the state machine (its calibration for ``env_id``)
     on ``seeds``: per-episode ``student`` and ``state_machine`` scores (m/s) and
     failures."""
-    ctrl = DistilledController(network=MLPNetwork.from_arrays(student))
+    ctrl = DistilledController(env_id, network=MLPNetwork.from_arrays(student))
     sm = make_controller("state_machine", **calibration("state_machine", env_id))
     infos = run_episodes([ctrl, sm], env_id, seeds, names=["mpc_distilled", "state_machine"])
     out: dict[str, Any] = {"seeds": [int(s) for s in seeds]}
@@ -239,8 +265,10 @@ def validate(env_id: str, seeds: Sequence[int],
 
 def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
         seed: int) -> tuple[MLPNetwork, dict[str, float]]:
-    """Fit a fresh MLP to the labels ``share`` by MSE (torch, Adam); return it and the
-    training's ``mse`` (last epoch's mean), ``mse_first`` and ``wall_s``."""
+    """Fit a fresh MLP to the labels ``share`` by MSE (torch, Adam): of the share, or for a
+    residual student (``settings.residual`` = A > 0) of its correction ``A tanh(z)`` of
+    the base share (the last feature) against the label's, clipped to [-A, A]; return it
+    and the training's ``mse`` (last epoch's mean), ``mse_first`` and ``wall_s``."""
     import torch
 
     t0 = time.perf_counter()
@@ -248,7 +276,12 @@ def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
     mean = features.mean(axis=0).astype(np.float64)
     scale = np.maximum(features.std(axis=0).astype(np.float64), 1e-3)
     x = torch.tensor((features - mean) / scale, dtype=torch.float32)
-    y = torch.tensor(share, dtype=torch.float32)
+    amplitude = settings.residual
+    if amplitude:
+        target = np.clip(share - features[:, -1], -amplitude, amplitude)
+    else:
+        target = share
+    y = torch.tensor(target, dtype=torch.float32)
     sizes = [features.shape[1]] + [settings.hidden] * settings.layers + [1]
     linears = [torch.nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
     modules: list[torch.nn.Module] = []
@@ -265,7 +298,9 @@ def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
         total = 0.0
         for start in range(0, x.shape[0], settings.batch_size):
             idx = order[start:start + settings.batch_size]
-            loss = torch.mean((torch.sigmoid(model(x[idx])[:, 0]) - y[idx]) ** 2)
+            z = model(x[idx])[:, 0]
+            pred = amplitude * torch.tanh(z) if amplitude else torch.sigmoid(z)
+            loss = torch.mean((pred - y[idx]) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -274,7 +309,8 @@ def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
         losses.append(total / x.shape[0])
     net = MLPNetwork(spec=settings.spec, mean=mean, scale=scale,
                      weights=[lin.weight.detach().double().numpy().T.copy() for lin in linears],
-                     biases=[lin.bias.detach().double().numpy().copy() for lin in linears])
+                     biases=[lin.bias.detach().double().numpy().copy() for lin in linears],
+                     residual=amplitude)
     return net, {"mse": losses[-1], "mse_first": losses[0],
                  "wall_s": time.perf_counter() - t0}
 
@@ -367,11 +403,11 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     val = {env_id: validation_seeds(env_id, settings.val_episodes) for env_id in settings.ids} \
         if settings.val_episodes else {}
     meta: dict[str, Any] = {
-        "controller": "mpc_distilled", "teacher": "mpc_privileged",
+        "controller": "mpc_distilled", "teacher": settings.teacher_name,
         "command": command if command is not None else " ".join(
             ["python -m agents.mpc.distill", *sys.argv[1:]]),
         "settings": asdict(settings) | {"ids": list(settings.ids)},
-        "spec": asdict(spec), "n_features": spec.n_features(),
+        "spec": asdict(spec), "n_features": spec.n_features() + (1 if settings.residual else 0),
         "seed_policy": f"training seeds drawn from [0, {TRAIN_SEED_END}) (TUNE_SEEDS) by "
                        f"seed {settings.seed}; validation seeds {VALIDATION_SEED_BASE} + 100 "
                        f"x (suite index) + k; no reported seed",
@@ -399,7 +435,8 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             parts: list[dict[str, Any]] = []
             labels_i = int((stored == i).sum())
         else:
-            tasks = [(env_id, seeds[i][j], spec, student, mix, settings.teacher)
+            tasks = [(env_id, seeds[i][j], spec, student, mix, settings.teacher,
+                      settings.teacher_name, settings.residual)
                      for j, env_id in enumerate(settings.ids)]
             with tqdm(total=len(tasks), desc=f"DAgger {i} collect (beta {mix:.3g})",
                       disable=not progress, unit="id") as bar:
@@ -545,7 +582,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The command line (``--help``)."""
     d = DistillSettings()
     p = argparse.ArgumentParser(prog="python -m agents.mpc.distill", description=(
-        "Train mpc_distilled: behaviour cloning of mpc_privileged with DAgger on tuning "
+        "Train mpc_distilled: behaviour cloning of an MPC teacher with DAgger on tuning "
         "seeds (iteration 0 the teacher drives, later ones the student with the teacher "
         "mixed in), validated against the state machine on held-out tuning seeds."))
     p.add_argument("--out", type=Path, required=True, help="output folder")
@@ -568,7 +605,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--val-episodes", type=int, default=d.val_episodes,
                    help="held-out validation episodes per id and iteration")
     p.add_argument("--teacher", type=json.loads, default={},
-                   help='privileged_mpc settings as JSON, e.g. \'{"candidates": 16}\'')
+                   help='the teacher\'s settings as JSON, e.g. \'{"candidates": 16}\'')
+    p.add_argument("--teacher-controller", choices=TEACHERS, default=d.teacher_name,
+                   help=f"the teacher (default {d.teacher_name}; mpc estimates the hidden "
+                        f"draws from the sensors, as the student must)")
+    p.add_argument("--residual", type=float, default=d.residual, metavar="A", help=(
+        "a residual student: a correction in [-A, A] of the state machine's share "
+        "(calibrated per id) instead of the share itself (default 0: off)"))
     p.add_argument("--workers", type=int, default=d.workers, help="parallel processes")
     p.add_argument("--evaluate-episodes", type=int, default=0, help=(
         "after training, play the best network against the state machine on this many "
@@ -583,7 +626,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         seed=args.seed, ids=tuple(args.ids), frames=args.frames, stride=args.stride,
         memory=not args.no_memory, hidden=args.hidden, layers=args.layers, beta=args.beta,
         beta_decay=args.beta_decay, lr=args.lr, batch_size=args.batch_size,
-        val_episodes=args.val_episodes, teacher=args.teacher, workers=args.workers)
+        val_episodes=args.val_episodes, teacher=args.teacher,
+        teacher_name=args.teacher_controller, residual=args.residual, workers=args.workers)
     command = " ".join(["python -m agents.mpc.distill",
                         *(sys.argv[1:] if argv is None else argv)])
     meta = distill(args.out, settings, command=command, progress=not args.quiet,

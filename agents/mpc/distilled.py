@@ -1,4 +1,4 @@
-"""``mpc_distilled``: a small network that imitates ``mpc_privileged`` from the observations.
+"""``mpc_distilled``: a small network that imitates an MPC teacher from the observations.
 
 The teacher (:func:`agents.mpc.privileged_mpc`) is told the episode's static hidden draws
 (friction, the driver's aggressiveness, the car) and plans on forks of the real car; the
@@ -13,9 +13,13 @@ apex speed the aggressiveness, cruise throttle and engine speed the car):
 
 The network is an MLP (tanh hidden layers) on those features normalised by the training
 data's mean and spread; its output ``z`` gives the clutch force share ``sigmoid(z)``, i.e.
-the action ``tanh(z / 2)`` in [-1, 1]. Inference runs in NumPy from the weights in
-``weights.npz`` (no torch); the same network, normalisation included, is exported to
-``model.onnx`` (input ``features`` ``(n, n_features)``, output ``action`` ``(n, 1)``).
+the action ``tanh(z / 2)`` in [-1, 1]. A *residual* network (``residual`` = A > 0) corrects
+the state machine instead: the state machine, calibrated for the id as the benchmark makes
+it, gives its share ``b`` as one more feature (the last), and the network's share is
+``clip(b + A tanh(z), 0, 1)``; with ``z = 0`` it is the state machine. Inference runs in
+NumPy from the weights in ``weights.npz`` (no torch); the same network, normalisation
+included, is exported to ``model.onnx`` (input ``features`` ``(n, n_features)``, output
+``action`` ``(n, 1)``).
 :mod:`agents.mpc.distill` trains it (behaviour cloning with DAgger).
 """
 
@@ -120,6 +124,8 @@ class MLPNetwork:
     mean, scale : the features' normalisation ``(x - mean) / scale`` (``(n_features,)``).
     weights, biases : per layer, ``(n_in, n_out)`` and ``(n_out,)``; the last layer has one
         output, the logit of the clutch force share.
+    residual : 0: the output is the share's logit; A in (0, 1]: the output ``z`` corrects
+        the state machine's share ``b`` (the last feature) to ``clip(b + A tanh(z), 0, 1)``.
     """
 
     spec: HistorySpec
@@ -127,9 +133,13 @@ class MLPNetwork:
     scale: np.ndarray
     weights: list[np.ndarray]
     biases: list[np.ndarray]
+    residual: float = 0.0
 
     def __post_init__(self) -> None:
-        width = self.spec.n_features()
+        if not 0.0 <= self.residual <= 1.0:
+            raise ValueError(f"MLPNetwork.residual = {self.residual!r}: expected a share "
+                             f"amplitude in [0, 1] (0: no base controller)")
+        width = self.spec.n_features() + (1 if self.residual else 0)
         shapes = [w.shape for w in self.weights]
         if (self.mean.shape != (width,) or self.scale.shape != (width,) or not shapes
                 or shapes[0][0] != width or shapes[-1][1] != 1
@@ -154,18 +164,25 @@ class MLPNetwork:
 
     def share(self, features: np.ndarray) -> np.ndarray:
         """Clutch force share p / p_max in [0, 1], shape ``(n,)``."""
+        if self.residual:
+            base = np.asarray(features, dtype=np.float64)[:, -1]
+            return np.clip(base + self.residual * np.tanh(self.logit(features)), 0.0, 1.0)
         return 0.5 * (1.0 + np.tanh(0.5 * self.logit(features)))
 
     def action(self, features: np.ndarray) -> np.ndarray:
-        """Action ``(n, 1)`` in [-1, 1] (float32): ``tanh(z / 2) = 2 sigmoid(z) - 1``."""
-        return np.tanh(0.5 * self.logit(features)).astype(np.float32).reshape(-1, 1)
+        """Action ``(n, 1)`` in [-1, 1] (float32): ``tanh(z / 2) = 2 sigmoid(z) - 1``, or
+        ``2 share - 1`` for a residual network."""
+        action = (2.0 * self.share(features) - 1.0 if self.residual
+                  else np.tanh(0.5 * self.logit(features)))
+        return action.astype(np.float32).reshape(-1, 1)
 
     # ------------------------------------------------------------------------------------
     def arrays(self) -> dict[str, np.ndarray]:
         """The network as named arrays (what :meth:`save` writes)."""
         out: dict[str, np.ndarray] = {
             "frames": np.array(self.spec.frames), "stride": np.array(self.spec.stride),
-            "memory": np.array(self.spec.memory), "mean": self.mean, "scale": self.scale}
+            "memory": np.array(self.spec.memory), "mean": self.mean, "scale": self.scale,
+            "residual": np.array(self.residual)}
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             out[f"w{i}"], out[f"b{i}"] = w, b
         return out
@@ -179,7 +196,8 @@ class MLPNetwork:
         return cls(spec=spec, mean=np.asarray(arrays["mean"], np.float64),
                    scale=np.asarray(arrays["scale"], np.float64),
                    weights=[np.asarray(arrays[f"w{i}"], np.float64) for i in range(layers)],
-                   biases=[np.asarray(arrays[f"b{i}"], np.float64) for i in range(layers)])
+                   biases=[np.asarray(arrays[f"b{i}"], np.float64) for i in range(layers)],
+                   residual=float(arrays["residual"]) if "residual" in arrays else 0.0)
 
     def save(self, folder: str | Path) -> Path:
         """Write ``weights.npz`` into ``folder`` (created); return its path."""
@@ -228,11 +246,15 @@ class MLPNetwork:
                         layer.bias.copy_(torch.tensor(b, dtype=torch.float32))
                     self.layers.append(layer)
 
-            def forward(self, x: torch.Tensor) -> torch.Tensor:
-                x = (x - self.mean) / self.scale
+            def forward(self, features: torch.Tensor) -> torch.Tensor:
+                x = (features - self.mean) / self.scale
                 for layer in self.layers[:-1]:
                     x = torch.tanh(layer(x))
-                return torch.tanh(0.5 * self.layers[-1](x))
+                z = self.layers[-1](x)
+                if not net.residual:
+                    return torch.tanh(0.5 * z)
+                share = features[:, -1:] + net.residual * torch.tanh(z)
+                return 2.0 * torch.clamp(share, 0.0, 1.0) - 1.0
 
         return _Module().eval()
 
@@ -243,13 +265,22 @@ def read_meta(folder: str | Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
+@dataclass
+class ResidualMemory:
+    """A residual student's state: its observation memory and its base state machine's."""
+
+    history: ObsHistory
+    base: Any
+
+
 class DistilledController(Controller):
-    """``mpc_distilled``: the student network of ``mpc_privileged`` (see the module docstring).
+    """``mpc_distilled``: the student network of an MPC teacher (see the module docstring).
 
     Parameters
     ----------
-    env_id : accepted for the benchmark's uniform calls and ignored: one network plays
-        every id and sees only the observations.
+    env_id : the id whose calibration a residual network's state machine takes (as the
+        benchmark makes it; None: the flagship's); a direct network ignores it: one
+        network plays every id and sees only the observations.
     path : a folder with ``weights.npz`` (default: the shipped
         ``agents/pretrained/mpc_distilled/``) or the ``.npz`` file.
     network : a network to play instead of reading ``path`` (training uses it).
@@ -262,23 +293,54 @@ class DistilledController(Controller):
         self.env_id = env_id
         self.path = Path(DEFAULT_PATH if path is None else path)
         self.network = MLPNetwork.load(self.path) if network is None else network
+        self.base = base_state_machine(env_id) if self.network.residual else None
 
     def __repr__(self) -> str:
         return f"DistilledController({self.path}, {asdict(self.network.spec)})"
 
-    def initial_state(self, n: int) -> ObsHistory:
-        """Empty memories of ``n`` lanes."""
-        return ObsHistory(n, self.network.spec)
+    def initial_state(self, n: int) -> ObsHistory | ResidualMemory:
+        """Empty memories of ``n`` lanes (and the base state machine's initial state)."""
+        history = ObsHistory(n, self.network.spec)
+        return history if self.base is None else ResidualMemory(history,
+                                                                self.base.initial_state(n))
 
-    def reset_lanes(self, state: ObsHistory, lanes: np.ndarray) -> ObsHistory:
+    def reset_lanes(self, state: ObsHistory | ResidualMemory,
+                    lanes: np.ndarray) -> ObsHistory | ResidualMemory:
         """Forget the past of the lanes in the bool mask ``lanes``."""
-        state.reset_lanes(lanes)
+        if isinstance(state, ResidualMemory):
+            state.history.reset_lanes(lanes)
+            state.base = self.base.reset_lanes(state.base, lanes)
+        else:
+            state.reset_lanes(lanes)
         return state
 
-    def act(self, obs: np.ndarray, state: ObsHistory) -> tuple[np.ndarray, ObsHistory]:
+    def act(self, obs: np.ndarray, state: ObsHistory | ResidualMemory
+            ) -> tuple[np.ndarray, ObsHistory | ResidualMemory]:
         """Actions ``(n, 1)`` in [-1, 1] from the network on the lanes' memories."""
-        if obs.shape[0] != state.low.shape[0]:
-            raise ValueError(f"mpc_distilled: the state holds {state.low.shape[0]} lanes, "
+        history = state.history if isinstance(state, ResidualMemory) else state
+        if obs.shape[0] != history.low.shape[0]:
+            raise ValueError(f"mpc_distilled: the state holds {history.low.shape[0]} lanes, "
                              f"predict got {obs.shape[0]} observations (pass state=None to "
                              f"start afresh)")
-        return self.network.action(state.push(obs)), state
+        features = history.push(obs)
+        if isinstance(state, ResidualMemory):
+            base_action, state.base = self.base.act(obs, state.base)
+            features = with_base_share(features, base_action)
+        return self.network.action(features), state
+
+
+def base_state_machine(env_id: str | None) -> Controller:
+    """The state machine a residual student corrects: its calibration for ``env_id`` (the
+    flagship's if None), as the benchmark makes it."""
+    from agents.bench.suite import calibration
+    from agents.registry import make_controller
+
+    return make_controller("state_machine",
+                           **calibration("state_machine", env_id or "LSDiffCorner-v0"))
+
+
+def with_base_share(features: np.ndarray, base_action: np.ndarray) -> np.ndarray:
+    """``features`` with the base controller's share ``(action + 1) / 2`` as the last
+    column (a residual network's input)."""
+    share = 0.5 * (np.asarray(base_action, dtype=np.float64).reshape(-1, 1) + 1.0)
+    return np.concatenate([features, share], axis=1)
