@@ -29,7 +29,7 @@ import numpy as np
 
 import lsdiff_env
 from lsdiff_env.vehicle.core import VehicleBatch
-from lsdiff_env.vehicle.layout import C_PCMD, C_STEER, C_THROTTLE
+from lsdiff_env.vehicle.layout import INPUT
 
 SUBSTEPS_PER_CALL = 20  # one 50 Hz control step of 1 ms physics steps
 
@@ -64,9 +64,9 @@ def substeps_per_second(n: int, seconds: float, preset: str) -> float:
     rng = np.random.default_rng(0)
     for i in range(n):
         cars.reset_car(i, 25.0, 3)
-    cars.C[:, C_STEER] = rng.uniform(-0.03, 0.03, n)
-    cars.C[:, C_THROTTLE] = rng.uniform(0.2, 0.8, n)
-    cars.C[:, C_PCMD] = rng.uniform(0.0, 0.2, n) * params.differential.p_max
+    cars.C[:, INPUT.steer] = rng.uniform(-0.03, 0.03, n)
+    cars.C[:, INPUT.throttle] = rng.uniform(0.2, 0.8, n)
+    cars.C[:, INPUT.p_cmd] = rng.uniform(0.0, 0.2, n) * params.differential.p_max
     for _ in range(8):  # compile / load from cache every kernel the thread choice tries
         cars.advance(SUBSTEPS_PER_CALL)
     calls, start = 0, time.perf_counter()

@@ -1,17 +1,18 @@
-"""Regenerate the tables of docs/environment.md from the code.
+"""Regenerate the tables of docs/environment.md and docs/design.md from the code.
 
 The environment's tables (action and observation spaces, observation entries, reward terms,
 options, registered scenarios) live in the code (``lsdiff_env.envs.kernel.OBS``,
 ``lsdiff_env.envs.reward.TERMS``, ``lsdiff_env.envs.config.CornerConfig``,
-``lsdiff_env.envs.registration.VARIANTS``). This script writes each between its pair of
-markers in docs/environment.md::
+``lsdiff_env.envs.registration.VARIANTS``), and so do the columns of every compiled row
+(the ``Record`` declarations, ``lsdiff_env.records``). This script writes each table between
+its pair of markers in its page (:data:`PAGES`)::
 
     <!-- BEGIN GENERATED observation: python docs/gen_tables.py -->
     ...
     <!-- END GENERATED observation -->
 
-    python docs/gen_tables.py           # rewrite docs/environment.md
-    python docs/gen_tables.py --check   # exit 1 if the committed page is out of date
+    python docs/gen_tables.py           # rewrite the pages
+    python docs/gen_tables.py --check   # exit 1 if a committed page is out of date
 
 ``tests/test_docs.py`` runs the check.
 """
@@ -26,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-PAGE = Path(__file__).resolve().parent / "environment.md"
+DOCS = Path(__file__).resolve().parent
 _BLOCK = re.compile(r"(<!-- BEGIN GENERATED (?P<name>[a-z_]+)[^>]*-->\n)(?P<body>.*?)"
                     r"(<!-- END GENERATED (?P=name) -->)", re.S)
 
@@ -120,45 +121,67 @@ def scenarios() -> str:
     return _table(("id", "in the flagship mix", "options over the defaults"), rows)
 
 
-GENERATORS: dict[str, Callable[[], str]] = {"spaces": spaces, "observation": observation,
-                                            "rewards": rewards, "options": options,
-                                            "scenarios": scenarios}
+def records() -> str:
+    """One table per compiled row: its columns with index, unit and meaning."""
+    from lsdiff_env.analysis.steady_state import SOLVER_IN_ROW, SOLVER_OUT_ROW
+    from lsdiff_env.envs.kernel import ENV_ROW, EPISODE_ROW
+    from lsdiff_env.scenario.driver import DRIVER_ROW, SCENARIO_ROW
+    from lsdiff_env.scenario.track import ROAD_ROW
+    from lsdiff_env.vehicle.layout import INPUT_ROW, PARAM_ROW, STATE_ROW, TEL_ROW
+
+    rows = (PARAM_ROW, STATE_ROW, INPUT_ROW, TEL_ROW, ROAD_ROW, SCENARIO_ROW, DRIVER_ROW,
+            ENV_ROW, EPISODE_ROW, SOLVER_IN_ROW, SOLVER_OUT_ROW)
+    return "\n\n".join(f"**{r.title}** (size {r.size})\n\n{_markdown(r.table())}"
+                       for r in rows)
 
 
-def render(page: str) -> str:
-    """``page`` with every generated block rewritten from the code."""
+#: the generated blocks of each page of docs/, by page file name
+PAGES: dict[str, dict[str, Callable[[], str]]] = {
+    "environment.md": {"spaces": spaces, "observation": observation, "rewards": rewards,
+                       "options": options, "scenarios": scenarios},
+    "design.md": {"records": records},
+}
+
+
+def render(page: str, name: str = "environment.md") -> str:
+    """``page`` (the text of docs/``name``) with every generated block rewritten from the
+    code."""
+    generators = PAGES[name]
     seen: set[str] = set()
 
     def fill(m: re.Match[str]) -> str:
-        name = m["name"]
-        if name not in GENERATORS:
-            raise ValueError(f"{PAGE.name}: unknown generated block {name!r}")
-        seen.add(name)
-        return m.group(1) + GENERATORS[name]() + "\n" + m.group(4)
+        block = m["name"]
+        if block not in generators:
+            raise ValueError(f"{name}: unknown generated block {block!r}")
+        seen.add(block)
+        return m.group(1) + generators[block]() + "\n" + m.group(4)
 
     out = _BLOCK.sub(fill, page)
-    missing = set(GENERATORS) - seen
+    missing = set(generators) - seen
     if missing:
-        raise ValueError(f"{PAGE.name}: no markers for {', '.join(sorted(missing))}")
+        raise ValueError(f"{name}: no markers for {', '.join(sorted(missing))}")
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true",
-                    help="exit 1 if docs/environment.md is not what the code generates")
+                    help="exit 1 if a page is not what the code generates")
     args = ap.parse_args(argv)
-    page = PAGE.read_text(encoding="utf-8")
-    new = render(page)
-    if args.check:
-        if new != page:
-            print(f"{PAGE} is out of date: run python docs/gen_tables.py", file=sys.stderr)
-            return 1
-        return 0
-    if new != page:
-        PAGE.write_text(new, encoding="utf-8")
-        print(f"wrote {PAGE}")
-    return 0
+    stale = 0
+    for name in PAGES:
+        path = DOCS / name
+        page = path.read_text(encoding="utf-8")
+        new = render(page, name)
+        if new == page:
+            continue
+        if args.check:
+            print(f"{path} is out of date: run python docs/gen_tables.py", file=sys.stderr)
+            stale = 1
+        else:
+            path.write_text(new, encoding="utf-8")
+            print(f"wrote {path}")
+    return stale
 
 
 if __name__ == "__main__":

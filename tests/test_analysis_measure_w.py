@@ -24,7 +24,7 @@ import pytest
 from lsdiff_env import get_preset
 from lsdiff_env.analysis import handling_surface, local_slope, w_from_manoeuvres
 from lsdiff_env.vehicle.core import VehicleBatch
-from lsdiff_env.vehicle.layout import C_PCMD, C_STEER, C_THROTTLE, S_R, S_U
+from lsdiff_env.vehicle.layout import INPUT, STATE
 
 P = get_preset("compact")
 L = P.chassis.l
@@ -37,20 +37,20 @@ def _ramp(t_end: float, u_ref, steer_law) -> tuple[np.ndarray, np.ndarray, np.nd
     """Closed-loop run in 3rd gear with a locked differential; returns u, r, steer."""
     car = VehicleBatch(P, 1, dt=1e-3)
     car.reset_car(0, u_ref(0.0), 3)
-    car.C[0, C_PCMD] = P.differential.p_max
+    car.C[0, INPUT.p_cmd] = P.differential.p_max
     n = int(round(t_end / CONTROL_DT))
     rec = np.zeros((n, 3))
     i_u = i_r = 0.0
     for k in range(n):
         t = k * CONTROL_DT
-        u, r = car.S[0, S_U], car.S[0, S_R]
+        u, r = car.S[0, STATE.u], car.S[0, STATE.r]
         e_u = u_ref(t) - u
         i_u += e_u * CONTROL_DT
         steer, i_r = steer_law(t, u, r, i_r)
-        car.C[0, C_THROTTLE] = min(max(0.25 + 0.5 * e_u + 0.2 * i_u, 0.0), 1.0)
-        car.C[0, C_STEER] = steer
+        car.C[0, INPUT.throttle] = min(max(0.25 + 0.5 * e_u + 0.2 * i_u, 0.0), 1.0)
+        car.C[0, INPUT.steer] = steer
         car.advance(round(CONTROL_DT / car.dt))
-        rec[k] = car.S[0, S_U], car.S[0, S_R], steer
+        rec[k] = car.S[0, STATE.u], car.S[0, STATE.r], steer
     return rec[:, 0], rec[:, 1], rec[:, 2]
 
 

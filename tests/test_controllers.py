@@ -34,7 +34,7 @@ from lsdiff_env.envs.kernel import (
     STEER_SCALE,
     V_SCALE,
 )
-from lsdiff_env.vehicle.layout import S_TF
+from lsdiff_env.vehicle.layout import STATE
 
 RULES = ["open", "locked", "passive", "phase_rule", "slip_feedback", "yaw_feedback",
          "state_machine"]
@@ -256,7 +256,7 @@ def test_lock_torque_estimate_tracks_the_simulated_clutch_torque():
     while not done:
         est.append(lock_torque_estimate(signals(o[None].astype(float)), SPORTS)[0])
         o, _, term, trunc, _ = env.step(np.ones(1, dtype=np.float32))
-        true.append(env.unwrapped.batch.vehicle.S[0, S_TF])
+        true.append(env.unwrapped.batch.vehicle.S[0, STATE.tf])
         done = term or trunc
     est, true = np.array(est), np.array(true)
     big = np.abs(true) > 50.0

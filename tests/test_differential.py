@@ -8,7 +8,7 @@ import pytest
 import lsdiff_env
 from lsdiff_env import DiffMode, Inputs, simulate
 from lsdiff_env.vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
-from lsdiff_env.vehicle.layout import C_PCMD, C_STEER, C_THROTTLE
+from lsdiff_env.vehicle.layout import INPUT
 
 F1 = lsdiff_env.get_preset("f1")
 
@@ -149,13 +149,14 @@ def test_batched_lanes_equal_single_cars_bit_for_bit(parallel_kernels):
     assert batch._advance.threads == parallel_kernels
     for i in range(n):
         batch.reset_car(i, 25.0, 3)
-    batch.C[:, C_STEER], batch.C[:, C_THROTTLE], batch.C[:, C_PCMD] = steer, throttle, p
+    batch.C[:, INPUT.steer], batch.C[:, INPUT.throttle] = steer, throttle
+    batch.C[:, INPUT.p_cmd] = p
     for _ in range(50):
         batch.advance(10)
     for i in (0, 7, n - 1):
         single = VehicleBatch(F1)
         single.reset_car(0, 25.0, 3)
-        single.C[0, C_STEER], single.C[0, C_THROTTLE], single.C[0, C_PCMD] = (
+        single.C[0, INPUT.steer], single.C[0, INPUT.throttle], single.C[0, INPUT.p_cmd] = (
             steer[i], throttle[i], p[i])
         for _ in range(50):
             single.advance(10)
@@ -168,17 +169,17 @@ def test_hydraulic_actuator_lags_and_rate_limits_the_clutch_force():
     (1 - exp(-dt / tau)), -rate dt, +rate dt), 0, p_max): a large step moves p at the rate
     limit, a command beyond the range settles at p_max. (The exact first-order lag itself
     is checked to 1e-9 by tests/test_runtime.py.)"""
-    from lsdiff_env.vehicle.layout import S_PACT
+    from lsdiff_env.vehicle.layout import STATE
 
     diff = F1.differential
     car = VehicleBatch(F1, actuator=True)
     car.reset_car(0, 20.0, 2)
-    car.C[0, C_PCMD] = 0.01 * diff.p_max  # small step: first-order lag, time constant tau
+    car.C[0, INPUT.p_cmd] = 0.01 * diff.p_max  # small step: first-order lag, time constant tau
     car.advance(round(diff.actuator_tau / car.dt))
-    start = car.S[0, S_PACT]
+    start = car.S[0, STATE.p_act]
     assert 0.0 < start < 0.01 * diff.p_max  # on its way, never past the command
-    car.C[0, C_PCMD] = 10 * diff.p_max  # beyond the range: clipped to p_max, rate-limited
+    car.C[0, INPUT.p_cmd] = 10 * diff.p_max  # beyond the range: clipped to p_max, rate-limited
     car.advance(10)
-    assert car.S[0, S_PACT] - start == pytest.approx(10 * car.dt * diff.actuator_rate)
+    assert car.S[0, STATE.p_act] - start == pytest.approx(10 * car.dt * diff.actuator_rate)
     car.advance(5000)
-    assert car.S[0, S_PACT] == pytest.approx(diff.p_max)
+    assert car.S[0, STATE.p_act] == pytest.approx(diff.p_max)

@@ -1,12 +1,14 @@
-"""The documentation's generated tables are the code's: docs/environment.md is what
-``python docs/gen_tables.py`` writes, and every relative link of README and docs/ lands on
-a file."""
+"""The documentation's generated tables are the code's: docs/environment.md and
+docs/design.md are what ``python docs/gen_tables.py`` writes, and every relative link of
+README and docs/ lands on a file."""
 
 from __future__ import annotations
 
 import importlib.util
 import re
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -19,10 +21,12 @@ def _gen_tables():
     return module
 
 
-def test_environment_page_is_up_to_date() -> None:
+@pytest.mark.parametrize("name", ["environment.md", "design.md"])
+def test_generated_pages_are_up_to_date(name: str) -> None:
     gen = _gen_tables()
-    page = gen.PAGE.read_text(encoding="utf-8")
-    assert gen.render(page) == page, "docs/environment.md is stale: run python docs/gen_tables.py"
+    assert set(gen.PAGES) == {"environment.md", "design.md"}
+    page = (gen.DOCS / name).read_text(encoding="utf-8")
+    assert gen.render(page, name) == page, f"docs/{name} is stale: run python docs/gen_tables.py"
 
 
 def test_generated_tables_list_every_name() -> None:

@@ -7,19 +7,8 @@ import pytest
 
 import lsdiff_env  # noqa: F401
 from lsdiff_env.envs import LSDiffCornerVectorEnv
-from lsdiff_env.scenario.driver import D_PHASE, D_S, driver_update
-from lsdiff_env.vehicle.layout import (
-    C_MB11,
-    C_PCMD,
-    C_STEER,
-    C_THROTTLE,
-    S_PACT,
-    S_R,
-    S_TF,
-    S_U,
-    S_W21,
-    S_W22,
-)
+from lsdiff_env.scenario.driver import DRIVER, driver_update
+from lsdiff_env.vehicle.layout import INPUT, STATE
 
 SEEDS = 24
 
@@ -39,14 +28,14 @@ def _run(p_share, n=SEEDS, seed=100, **kw):
         _, r, term, trunc, info = venv.step(np.full((n, 1), 2 * p_share - 1, np.float32))
         ret += np.where(done, 0, r)
         live = ~done
-        mid = live & (D[:, D_PHASE] == 2)
+        mid = live & (D[:, DRIVER.phase] == 2)
         # handling H = delta - l / R_actual, R_actual = u / r (thesis [2.8]: H = alpha1 - alpha2)
-        h = sign * (C[:, C_STEER] - wheelbase * S[:, S_R] / np.maximum(S[:, S_U], 1))
+        h = sign * (C[:, INPUT.steer] - wheelbase * S[:, STATE.r] / np.maximum(S[:, STATE.u], 1))
         stats["mid_r"] += np.where(mid, h, 0)
         stats["mid_n"] += mid
-        ex = live & (D[:, D_PHASE] == 3)
-        inner = np.where(sign > 0, S[:, S_W21], S[:, S_W22])
-        outer = np.where(sign > 0, S[:, S_W22], S[:, S_W21])
+        ex = live & (D[:, DRIVER.phase] == 3)
+        inner = np.where(sign > 0, S[:, STATE.w21], S[:, STATE.w22])
+        outer = np.where(sign > 0, S[:, STATE.w22], S[:, STATE.w21])
         stats["exit_spin"] += np.where(ex, (inner - outer) * 0.33, 0)
         stats["exit_n"] += ex
         for i in np.flatnonzero((term | trunc) & ~done):
@@ -113,13 +102,13 @@ def test_driver_goes_through_the_phases_in_order_and_brakes_before_the_corner():
     phases, pedal_before, thr_after = [], 0.0, 0.0
     while True:
         *_, term, trunc, info = env.step(np.zeros(1, np.float32))
-        ph = int(b.D[0, D_PHASE])
+        ph = int(b.D[0, DRIVER.phase])
         if not phases or phases[-1] != ph:
             phases.append(ph)
         if ph == 0:
-            pedal_before = max(pedal_before, b.vehicle.C[0, C_MB11])
+            pedal_before = max(pedal_before, b.vehicle.C[0, INPUT.mb11])
         if ph == 3:
-            thr_after = max(thr_after, b.vehicle.C[0, C_THROTTLE])
+            thr_after = max(thr_after, b.vehicle.C[0, INPUT.throttle])
         if term or trunc:
             break
     assert phases == [0, 1, 2, 3]
@@ -140,7 +129,8 @@ def test_driver_does_not_see_the_clutch_command():
     for p, tf in ((0.0, 0.0), (1.0e4, 350.0)):
         P, S, C = b.vehicle.P[0].copy(), b.vehicle.S[0].copy(), b.vehicle.C[0].copy()
         D, gear = b.D[0].copy(), b.vehicle.gear.copy()
-        C[C_PCMD], S[S_PACT], S[S_TF] = p, p, tf
+        C[INPUT.p_cmd], S[STATE.p_act], S[STATE.tf] = p, p, tf
         driver_update(P, S, C, gear, 0, b.TR[0], b.NPTS[0], b.Q[0], D)
-        outs.append((C[C_STEER], C[C_THROTTLE], C[C_MB11], gear[0], D[D_S], D[D_PHASE]))
+        outs.append((C[INPUT.steer], C[INPUT.throttle], C[INPUT.mb11], gear[0], D[DRIVER.s],
+                     D[DRIVER.phase]))
     assert outs[0] == outs[1]

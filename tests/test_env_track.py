@@ -10,10 +10,7 @@ from lsdiff_env.scenario.driver import corner_speed, grip_limit
 from lsdiff_env.scenario.track import (
     DS,
     NTR,
-    TR_HEADING,
-    TR_KAPPA,
-    TR_X,
-    TR_Y,
+    ROAD,
     CornerGeometry,
     build_centreline,
     path_frame,
@@ -35,22 +32,22 @@ def _table(direction=1, radius=40.0, theta=math.pi / 2, share=0.3):
 @pytest.mark.parametrize("direction", [1, -1])
 def test_heading_turns_by_theta_and_arc_has_radius_r(direction):
     g, st, tab, n = _table(direction)
-    assert tab[-1, TR_HEADING] == pytest.approx(direction * g.turn_angle, abs=1e-12)
+    assert tab[-1, ROAD.heading] == pytest.approx(direction * g.turn_angle, abs=1e-12)
     j1, j2 = int(st["s1"] / DS) + 2, int(st["s2"] / DS) - 2
-    assert np.allclose(tab[j1:j2, TR_KAPPA], direction / g.radius)
+    assert np.allclose(tab[j1:j2, ROAD.kappa], direction / g.radius)
     # points of the arc lie on a circle of radius R around one centre
-    h, x, y = tab[j1, TR_HEADING], tab[j1, TR_X], tab[j1, TR_Y]
+    h, x, y = tab[j1, ROAD.heading], tab[j1, ROAD.x], tab[j1, ROAD.y]
     cx, cy = x - direction * g.radius * math.sin(h), y + direction * g.radius * math.cos(h)
-    dist = np.hypot(tab[j1:j2, TR_X] - cx, tab[j1:j2, TR_Y] - cy)
+    dist = np.hypot(tab[j1:j2, ROAD.x] - cx, tab[j1:j2, ROAD.y] - cy)
     assert np.allclose(dist, g.radius, atol=1e-4)
     # curvature is continuous (clothoids): no jump bigger than one table step's ramp
-    assert np.max(np.abs(np.diff(tab[:n, TR_KAPPA]))) <= DS / (g.radius * g.lc) + 1e-12
+    assert np.max(np.abs(np.diff(tab[:n, ROAD.kappa]))) <= DS / (g.radius * g.lc) + 1e-12
 
 
 def test_pure_arc_when_no_clothoid():
     g, st, tab, n = _table(share=0.0)
     assert g.lc == 0.0 and g.la == pytest.approx(g.radius * g.turn_angle)
-    assert tab[-1, TR_HEADING] == pytest.approx(g.turn_angle)
+    assert tab[-1, ROAD.heading] == pytest.approx(g.turn_angle)
 
 
 @pytest.mark.parametrize("direction", [1, -1])
@@ -60,7 +57,8 @@ def test_path_frame_recovers_station_offset_and_heading_error(direction):
     hint = 0
     for s in np.linspace(5.0, st["s_exit"], 40):
         off, dpsi = rng.uniform(-3, 3), rng.uniform(-0.3, 0.3)
-        x0, y0, h = sample(tab, n, s, TR_X), sample(tab, n, s, TR_Y), sample(tab, n, s, TR_HEADING)
+        x0, y0 = sample(tab, n, s, ROAD.x), sample(tab, n, s, ROAD.y)
+        h = sample(tab, n, s, ROAD.heading)
         x, y = x0 - off * math.sin(h), y0 + off * math.cos(h)
         hint, s_got, e_y, e_psi = path_frame(tab, n, x, y, h + dpsi, hint)
         # chord interpolation: errors of order DS^2 / R

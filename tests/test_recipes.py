@@ -4,7 +4,10 @@ enough for the change to reach the environment.
 Recipe 4.4 (a reward term) is done here as a newcomer would: one edit of
 ``lsdiff_env/envs/reward.py`` (a row in ``TERMS``, its ``TERM_*`` constant and its line in
 ``reward_terms``), nothing else; a fresh process compiles the copy (an empty cache of its
-own, no native module: about a minute) and steps both environments.
+own, no native module: about a minute) and steps both environments.  Recipe 4.8 (a state
+variable of the car) likewise: one ``Column`` appended to ``STATE_ROW`` and its update in
+``dynamics.substep``; the state grows by one column and every existing one stays
+bit-identical.
 """
 
 from __future__ import annotations
@@ -60,22 +63,36 @@ print(json.dumps({"rows": rows, "default": DEFAULT_WEIGHTS["sideslip_sq"],
 """
 
 
-def test_a_reward_term_added_in_one_file_reaches_both_environments(tmp_path: Path) -> None:
+def _edited_copy(tmp_path: Path, edits: dict[str, tuple[tuple[str, str], ...]]) -> Path:
+    """A copy of the package under ``tmp_path`` with ``edits`` ((old, new) text pairs, each
+    old text found once) applied to its files, by path inside the package."""
     copy = tmp_path / "lsdiff_env"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    reward = copy / "envs" / "reward.py"
-    text = reward.read_text()
-    for old, new in REWARD_EDITS:
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    reward.write_text(text)
+    for rel, pairs in edits.items():
+        path = copy / rel
+        text = path.read_text()
+        for old, new in pairs:
+            assert text.count(old) == 1, old
+            text = text.replace(old, new)
+        path.write_text(text)
+    return tmp_path
 
-    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "c"),
-           "LSDIFF_NATIVE": "0"}
-    out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, cwd=tmp_path,
+
+def _run(script: str, root: Path, cache: Path | None) -> dict:
+    """The JSON ``script`` prints last, run in a fresh process on the package under
+    ``root`` without the native module (in a cache of its own where ``cache`` is given)."""
+    env = {**os.environ, "PYTHONPATH": str(root), "LSDIFF_NATIVE": "0"}
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache)
+    out = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
                          capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    got = json.loads(out.stdout.strip().splitlines()[-1])
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_reward_term_added_in_one_file_reaches_both_environments(tmp_path: Path) -> None:
+    root = _edited_copy(tmp_path, {"envs/reward.py": REWARD_EDITS})
+    got = _run(_SCRIPT, root, tmp_path / "c")
     rows = got["rows"]
     assert len(rows) > 10
     for term, expected, reward, total in rows:
@@ -84,3 +101,46 @@ def test_a_reward_term_added_in_one_file_reaches_both_environments(tmp_path: Pat
     assert min(term for term, *_ in rows) < 0.0  # the car slides: the new term costs
     assert got["default"] == 0.0 and got["documented"]
     assert got["vector"] == [0.0, 0.0]  # default weight 0
+
+
+#: (old, new) text edits of the recipe 4.8: a column appended to STATE_ROW, its update
+STATE_EDITS = {
+    "vehicle/layout.py": (
+        ('    Column("t", "s", "time"),\n))\nSTATE = STATE_ROW.index',
+         '    Column("t", "s", "time"),\n'
+         '    Column("odometer", "m", "distance travelled: the integral of u dt"),\n'
+         '))\nSTATE = STATE_ROW.index'),),
+    "vehicle/dynamics.py": (
+        ("    S[STATE.t] += dt\n",
+         "    S[STATE.t] += dt\n    S[STATE.odometer] += dt * S[STATE.u]\n"),),
+}
+
+#: steps the single environment; prints its state row, the record's size and names
+_STATE_SCRIPT = """
+import json
+import numpy as np
+from lsdiff_env.envs import LSDiffCornerEnv
+from lsdiff_env.vehicle.layout import STATE_ROW
+
+env = LSDiffCornerEnv()
+env.reset(seed=3)
+for _ in range(300):
+    _, _, term, trunc, _ = env.step(np.full(1, 0.3, np.float32))
+    if term or trunc:
+        break
+S = env._batch.vehicle.S
+print(json.dumps({"shape": list(S.shape), "size": STATE_ROW.size, "names": STATE_ROW.names,
+                  "row": S[0].tolist()}))
+"""
+
+
+def test_a_state_variable_added_as_one_column_grows_the_state_only(tmp_path: Path) -> None:
+    before = _run(_STATE_SCRIPT, PACKAGE.parent, None)
+    after = _run(_STATE_SCRIPT, _edited_copy(tmp_path, STATE_EDITS), tmp_path / "c")
+    n = before["size"]
+    assert before["shape"] == [1, n]
+    assert after["size"] == n + 1 and after["shape"] == [1, n + 1]
+    assert after["names"] == [*before["names"], "odometer"]
+    assert after["row"][:n] == before["row"]  # every existing column bit-identical
+    t, odometer = before["row"][before["names"].index("t")], after["row"][n]
+    assert 0.0 < odometer < 100.0 * t  # the new column is updated: speeds below 100 m/s

@@ -1,90 +1,129 @@
-"""Every compiled row is declared once as a names tuple: sizes and column constants agree.
+"""Every compiled row is declared once as a Record: indices, sizes and the arrays agree.
 
-The compiled code indexes plain float arrays with module constants (``S_U``, ``Q_MU``, ...)
-and numba does not check bounds, so a name without its constant, a stale constant or a
-hand-kept count would write past a row silently.  For every row module this checks that
-the row's size equals its names (plus array blocks, for P) and that every integer constant
-with the row's prefix is the index of the name it spells (``X_FOO_BAR`` for ``"foo_bar"``,
-underscores and case ignored), with no name left without a constant.
+The compiled code indexes plain float arrays with the records' indices (``S[STATE.u]``,
+``Q[SCENARIO.mu]``, ...) and numba does not check bounds, so an index out of order, a block
+counted wrong or an array allocated with another size would write past a row silently.
+For every record this checks that its index runs 0 .. size - 1 in declaration order (a
+block spanning its length), that every column has a unit and a meaning, that the kept size
+names are the records' sizes and that the arrays the code allocates have them.
 """
 
 from __future__ import annotations
 
 import importlib
-from types import ModuleType
+from dataclasses import fields
 
+import numpy as np
 import pytest
 
-from lsdiff_env.envs import kernel, reward
+from lsdiff_env import get_preset
+from lsdiff_env.envs import kernel
+from lsdiff_env.records import Column, Record
 from lsdiff_env.scenario import driver, track
 from lsdiff_env.vehicle import layout
 
 # the package re-exports a function of the same name, so import the module by path
 steady_state = importlib.import_module("lsdiff_env.analysis.steady_state")
 
-#: (module, names tuple, constant prefix, size constant, array blocks ((name, length), ...)
-#: after the names, a leading block (name, length) of names that one constant indexes)
-ROWS = [
-    (layout, "PARAM_NAMES", "P_", "NP", layout.P_BLOCKS, None),
-    (layout, "STATE_NAMES", "S_", "NS", (), None),
-    (layout, "INPUT_NAMES", "C_", "NC", (), None),
-    (layout, "TEL_NAMES", "T_", "NT", (), None),
-    (track, "TR_NAMES", "TR_", "NTR", (), None),
-    (driver, "Q_NAMES", "Q_", "NQ", (), None),
-    (driver, "D_NAMES", "D_", "ND", (), None),
-    (kernel, "E_NAMES", "E_", "NE", (), ("w", reward.NTERM)),  # the reward weights
-    (kernel, "A_NAMES", "A_", "NA", (), None),
-    (steady_state, "IN_NAMES", "I_", "N_IN", (), None),
-    (steady_state, "OUT_NAMES", "O_", "N_OUT", (), None),
+#: (module, record) of every compiled row
+RECORDS = [
+    (layout, "PARAM_ROW"), (layout, "STATE_ROW"), (layout, "INPUT_ROW"), (layout, "TEL_ROW"),
+    (track, "ROAD_ROW"), (driver, "SCENARIO_ROW"), (driver, "DRIVER_ROW"),
+    (kernel, "ENV_ROW"), (kernel, "EPISODE_ROW"),
+    (steady_state, "SOLVER_IN_ROW"), (steady_state, "SOLVER_OUT_ROW"),
 ]
+_IDS = [name for _, name in RECORDS]
 
 
-def _key(name: str) -> str:
-    return name.replace("_", "").upper()
+@pytest.mark.parametrize(("module", "name"), RECORDS, ids=_IDS)
+def test_index_runs_over_the_row_in_declaration_order(module: object, name: str) -> None:
+    record = getattr(module, name)
+    index = getattr(module, name.removesuffix("_ROW"))  # the compiled code's namespace
+    assert index is record.index
+    assert index._fields == record.names == tuple(c.name for c in record.columns)
+    k = 0
+    for column, at in zip(record.columns, index, strict=True):
+        assert type(at) is int and at == k, (column.name, at, k)
+        k += column.length
+    assert record.size == k
 
 
-def _constants(module: ModuleType, prefix: str) -> dict[str, int]:
-    """Integer constants of ``module`` named ``prefix...`` and defined there (not imported
-    row constants of another module, which have their own prefix)."""
-    return {k: v for k, v in vars(module).items()
-            if k.startswith(prefix) and k[len(prefix):].isupper() and type(v) is int}
+@pytest.mark.parametrize(("module", "name"), RECORDS, ids=_IDS)
+def test_every_column_has_a_unit_and_a_meaning(module: object, name: str) -> None:
+    for column in getattr(module, name).columns:
+        assert isinstance(column.unit, str), column
+        assert column.meaning.strip(), column
 
 
-@pytest.mark.parametrize(("module", "names_attr", "prefix", "size_attr", "blocks", "leading"),
-                         ROWS, ids=[f"{m.__name__.rsplit('.', 1)[1]}.{n}" for m, n, *_ in ROWS])
-def test_row_constants_match_names(module: ModuleType, names_attr: str, prefix: str,
-                                   size_attr: str, blocks: tuple,
-                                   leading: tuple[str, int] | None) -> None:
-    names = getattr(module, names_attr)
-    keys = [_key(n) for n in names]
-    assert len(set(keys)) == len(keys), f"{names_attr} has names that spell the same constant"
-    assert getattr(module, size_attr) == len(names) + sum(n for _, n in blocks)
+def test_kept_size_names_are_the_records_sizes() -> None:
+    assert layout.NT == layout.TEL_ROW.size
+    assert track.NTR == track.ROAD_ROW.size
+    assert steady_state.N_OUT == steady_state.SOLVER_OUT_ROW.size
 
-    first = 0 if leading is None else leading[1]
-    expected = {_key(n): j for j, n in enumerate(names) if j >= first}
-    if leading is not None:
-        expected[_key(leading[0])] = 0
-    offset = len(names)
-    for block, length in blocks:
-        expected[_key(block)] = offset
-        offset += length
-    found = {_key(k[len(prefix):]): v for k, v in _constants(module, prefix).items()}
-    stale = sorted(set(found) - set(expected))
-    assert not stale, f"constants {prefix}{stale} of {module.__name__} name no column"
-    missing = sorted(set(expected) - set(found))
-    assert not missing, f"{names_attr} names {missing} have no {prefix}* constant"
-    wrong = {k: (found[k], j) for k, j in expected.items() if found[k] != j}
-    assert not wrong, f"{prefix}* constants at the wrong index (have, want): {wrong}"
+
+def test_the_arrays_the_code_allocates_have_the_records_sizes() -> None:
+    from lsdiff_env.envs.batch import CornerBatch
+    from lsdiff_env.envs.config import CornerConfig
+    from lsdiff_env.vehicle.core import VehicleBatch
+
+    params = get_preset("sports")
+    assert layout.pack_params(params).shape == (layout.PARAM_ROW.size,)
+    car = VehicleBatch(params, n=2)
+    assert car.P.shape == (2, layout.PARAM_ROW.size)
+    assert car.S.shape == (2, layout.STATE_ROW.size)
+    assert car.C.shape == (2, layout.INPUT_ROW.size)
+    batch = CornerBatch(2, CornerConfig())
+    assert batch.P.shape == (2, layout.PARAM_ROW.size)
+    assert batch.TR.shape[2] == track.ROAD_ROW.size
+    assert batch.Q.shape == (2, driver.SCENARIO_ROW.size)
+    assert batch.D.shape == (2, driver.DRIVER_ROW.size)
+    assert batch.E.shape == (2, kernel.ENV_ROW.size)
+    assert batch.A.shape == (2, kernel.EPISODE_ROW.size)
+    assert batch.tel.shape[2] == layout.TEL_ROW.size
+    row = steady_state.pack(params)
+    assert row.shape == (steady_state.SOLVER_IN_ROW.size,)
+    q = steady_state.quantities(np.array([0.01, 0.5, 30.0, 0.01, 0.01]), row, 0, 5.0, 0.01)
+    assert q.shape == (steady_state.SOLVER_OUT_ROW.size,)
+
+
+def test_blocks_follow_their_tables() -> None:
+    from lsdiff_env.envs.reward import NTERM
+    from lsdiff_env.vehicle.params import Driveline
+
+    lengths = {c.name: c.length for c in layout.PARAM_ROW.columns if c.length > 1}
+    assert lengths == {"map_w": Driveline.MAX_MAP_POINTS, "map_t": Driveline.MAX_MAP_POINTS,
+                       "gear": Driveline.MAX_GEARS}
+    assert kernel.ENV_ROW.columns[0] == Column("w", "", kernel.ENV_ROW.columns[0].meaning, NTERM)
+    assert kernel.ENV.w == 0
+
+
+@pytest.mark.parametrize(("columns", "message"), [
+    ((Column("a", "m", "x"), Column("a", "m", "y")), "duplicate"),
+    ((Column("not a name", "m", "x"),), "identifier"),
+    ((Column("class", "", "x"),), "identifier"),
+    ((Column("_hidden", "", "x"),), "identifier"),
+    ((Column("a", "m", "x", length=0),), "length"),
+])
+def test_record_refuses_a_bad_declaration(columns: tuple[Column, ...], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Record("bad", columns)
+
+
+def test_table_lists_every_column_with_its_unit() -> None:
+    record = Record("demo", (Column("a", "m", "first"), Column("b", "", "a | b", length=3),
+                             Column("c", "s", "last")))
+    assert record.size == 5 and tuple(record.index) == (0, 1, 4)
+    assert record.table().splitlines() == [
+        "| index | name | unit | meaning |", "|---|---|---|---|",
+        "| 0 | `a` | `m` | first |", "| 1-3 | `b` | - | a \\| b |", "| 4 | `c` | `s` | last |"]
 
 
 def test_driver_columns_are_the_driver_parameters() -> None:
-    from dataclasses import fields
-
-    import numpy as np
-
     d = driver.DriverParams(preview_time=0.61, countersteer_beta=0.021)
-    q = np.zeros(driver.NQ)
+    q = np.zeros(driver.SCENARIO_ROW.size)
     driver.write_driver_row(q, d)
+    n_scenario = len(driver.SCENARIO_NAMES)
+    assert driver.SCENARIO_ROW.names[n_scenario:] == tuple(f.name for f in fields(d))
     for f in fields(driver.DriverParams):
-        assert q[driver.Q_NAMES.index(f.name)] == getattr(d, f.name)
-    assert not q[:len(driver.SCENARIO_NAMES)].any()
+        assert q[getattr(driver.SCENARIO, f.name)] == getattr(d, f.name)
+    assert not q[:n_scenario].any()

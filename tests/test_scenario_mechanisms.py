@@ -16,16 +16,9 @@ from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.registration import FLAGSHIP_SLICES, VARIANTS
 from lsdiff_env.scenario import PHASES
 from lsdiff_env.scenario.draw import draw_scenario
-from lsdiff_env.scenario.driver import _DRIVER_RANGES, D_THROTTLE, DriverParams
-from lsdiff_env.scenario.track import (
-    DS,
-    NTR,
-    TR_HEADING,
-    TR_KAPPA,
-    CornerGeometry,
-    build_centreline,
-)
-from lsdiff_env.vehicle.layout import C_MU11, C_MU21
+from lsdiff_env.scenario.driver import _DRIVER_RANGES, DRIVER, DriverParams
+from lsdiff_env.scenario.track import DS, NTR, ROAD, CornerGeometry, build_centreline
+from lsdiff_env.vehicle.layout import INPUT
 
 
 def test_s_bend_turns_one_way_then_back_by_the_second_angle() -> None:
@@ -38,11 +31,11 @@ def test_s_bend_turns_one_way_then_back_by_the_second_angle() -> None:
     build_centreline(tab, n, st["s0"], g.lc, g.la, 1 / 30.0, st["s_second"], g.lc2, g.la2,
                      -1 / 60.0)
     j_link = int((st["s_second"] - 5.0) / DS)
-    assert tab[j_link, TR_HEADING] == pytest.approx(1.0, abs=1e-9)  # first corner done
-    assert tab[j_link, TR_KAPPA] == 0.0  # the straight link
-    assert tab[-1, TR_HEADING] == pytest.approx(1.0 - 0.8, abs=1e-9)
+    assert tab[j_link, ROAD.heading] == pytest.approx(1.0, abs=1e-9)  # first corner done
+    assert tab[j_link, ROAD.kappa] == 0.0  # the straight link
+    assert tab[-1, ROAD.heading] == pytest.approx(1.0 - 0.8, abs=1e-9)
     j_apex = int(st["s_apex"] / DS)
-    assert tab[j_apex, TR_KAPPA] == pytest.approx(-1 / 60.0)  # the apex is the second's
+    assert tab[j_apex, ROAD.kappa] == pytest.approx(-1 / 60.0)  # the apex is the second's
     assert g.final_direction == -1
     assert st["s0"] < st["s1"] < st["s_second"] < st["s_apex"] < st["s2"] < st["s3"]
 
@@ -55,8 +48,8 @@ def _run(env_id: str, seed: int, **options: object) -> list[dict[str, float]]:
     rows = []
     while True:
         *_, term, trunc, info = env.step(np.array([1.0], np.float32))
-        rows.append({"throttle": b.D[0, D_THROTTLE], "mu_front": b.vehicle.C[0, C_MU11],
-                     "mu_rear": b.vehicle.C[0, C_MU21], "phase": info["phase"]})
+        rows.append({"throttle": b.D[0, DRIVER.throttle], "mu_front": b.vehicle.C[0, INPUT.mu11],
+                     "mu_rear": b.vehicle.C[0, INPUT.mu21], "phase": info["phase"]})
         if term or trunc:
             env.close()
             return rows

@@ -199,17 +199,18 @@ def test_rolling_backwards_stays_finite_and_brakes_stop_it():
     finite; a brake opposes the rotation and stops a wheel at zero, never spinning it the
     other way (section 7)."""
     from lsdiff_env.vehicle.core import VehicleBatch
-    from lsdiff_env.vehicle.layout import C_MB11, C_MB22, S_U, S_W11, S_W22
+    from lsdiff_env.vehicle.layout import INPUT, STATE
 
     car = VehicleBatch(SPORTS)
     car.reset_car(0, -4.0, 1)  # reverse rotation: every W < 0
     car.advance(500)
-    assert car.state_is_finite()[0] and -4.0 < car.S[0, S_U] < 0.0
-    car.C[0, C_MB11:C_MB22 + 1] = SPORTS.brakes.wheel_torques(0.5)
+    assert car.state_is_finite()[0] and -4.0 < car.S[0, STATE.u] < 0.0
+    car.C[0, INPUT.mb11:INPUT.mb22 + 1] = SPORTS.brakes.wheel_torques(0.5)
     car.advance(3000)
     assert car.state_is_finite()[0]
-    assert abs(car.S[0, S_U]) < 0.05
-    assert np.all(car.S[0, S_W11:S_W22 + 1] <= 0.0)  # stopped from below, never pushed forward
+    assert abs(car.S[0, STATE.u]) < 0.05
+    # stopped from below, never pushed forward
+    assert np.all(car.S[0, STATE.w11:STATE.w22 + 1] <= 0.0)
 
 
 def test_t_end_between_control_instants_stops_at_t_end():

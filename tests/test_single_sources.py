@@ -9,12 +9,7 @@ from pathlib import Path
 import pytest
 
 import lsdiff_env
-from lsdiff_env.vehicle.layout import (
-    P_FZ1_STATIC,
-    P_FZ2_STATIC,
-    P_HALF_RHO_S,
-    pack_params,
-)
+from lsdiff_env.vehicle.layout import PARAM, pack_params
 from lsdiff_env.vehicle.tyre import MIN_FRICTION_SHARE, magic_formula
 
 
@@ -22,10 +17,10 @@ from lsdiff_env.vehicle.tyre import MIN_FRICTION_SHARE, magic_formula
 def test_packed_row_holds_the_parameters_derived_values(preset: str) -> None:
     car = lsdiff_env.get_preset(preset)
     row = pack_params(car)
-    assert (row[P_FZ1_STATIC], row[P_FZ2_STATIC]) == car.static_loads()
-    assert row[P_HALF_RHO_S] == car.aero.half_rho_s
+    assert (row[PARAM.fz1_static], row[PARAM.fz2_static]) == car.static_loads()
+    assert row[PARAM.half_rho_s] == car.aero.half_rho_s
     c = car.chassis
-    assert 2.0 * row[P_FZ2_STATIC] == c.m * lsdiff_env.vehicle.params.G_ACC * c.a1 / c.l
+    assert 2.0 * row[PARAM.fz2_static] == c.m * lsdiff_env.vehicle.params.G_ACC * c.a1 / c.l
 
 
 def test_friction_is_clipped_like_the_tyre_model_beyond_its_load_range() -> None:

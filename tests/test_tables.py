@@ -8,16 +8,17 @@ import numpy as np
 from lsdiff_env.envs import kernel, reward
 from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.corner import LSDiffCornerEnv
-from lsdiff_env.scenario.driver import D_S, Q_S_EXIT
+from lsdiff_env.scenario.driver import DRIVER, SCENARIO
 
 
 def test_reward_table_drives_weights_columns_and_docs() -> None:
     assert reward.TERM_NAMES == tuple(t.name for t in reward.TERMS)
     assert CornerConfig().weights == {t.name: t.weight for t in reward.TERMS}
     assert sorted(kernel.WEIGHT_COLUMNS.values()) == list(range(reward.NTERM))
+    assert kernel.ENV_ROW.columns[0].length == reward.NTERM  # the weights block
     for t in reward.TERMS:
         assert getattr(reward, f"TERM_{t.name.upper()}") == reward.TERM_NAMES.index(t.name)
-        assert kernel.E_NAMES[kernel.WEIGHT_COLUMNS[t.name]] == f"w_{t.name}"
+        assert kernel.WEIGHT_COLUMNS[t.name] == kernel.ENV.w + reward.TERM_NAMES.index(t.name)
         assert f"``{t.name}`` [{t.weight:g}]" in LSDiffCornerEnv.__doc__
 
 
@@ -70,7 +71,7 @@ def test_option_bounds_are_what_validation_enforces() -> None:
 
 def test_observation_table_matches_what_observe_writes() -> None:
     from lsdiff_env.envs.batch import CornerBatch
-    from lsdiff_env.vehicle.layout import C_THROTTLE, P_PMAX, S_PACT
+    from lsdiff_env.vehicle.layout import INPUT, PARAM, STATE
 
     assert kernel.OBS_NAMES == tuple(o.name for o in kernel.OBS)
     assert kernel.NOBS == len(kernel.OBS)
@@ -83,9 +84,9 @@ def test_observation_table_matches_what_observe_writes() -> None:
         batch.step()
     obs, vb = batch.obs[0], batch.vehicle
     names = kernel.OBS_NAMES
-    assert obs[names.index("throttle")] == np.float32(vb.C[0, C_THROTTLE])
-    assert obs[names.index("p")] == np.float32(vb.S[0, S_PACT] / vb.P[0, P_PMAX])
-    d = (batch.Q[0, Q_S_EXIT] - batch.D[0, D_S]) / kernel.DIST_SCALE
+    assert obs[names.index("throttle")] == np.float32(vb.C[0, INPUT.throttle])
+    assert obs[names.index("p")] == np.float32(vb.S[0, STATE.p_act] / vb.P[0, PARAM.pmax])
+    d = (batch.Q[0, SCENARIO.s_exit] - batch.D[0, DRIVER.s]) / kernel.DIST_SCALE
     assert obs[names.index("distance_to_exit")] == np.float32(d)
 
 

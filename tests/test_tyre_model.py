@@ -9,7 +9,7 @@ import pytest
 
 import lsdiff_env
 from lsdiff_env.vehicle.io import load_params, save_params
-from lsdiff_env.vehicle.layout import P_MODEL_F, P_MODEL_R, V_REG, pack_params
+from lsdiff_env.vehicle.layout import PARAM, V_REG, pack_params
 from lsdiff_env.vehicle.params import Tyres
 from lsdiff_env.vehicle.tyre import (
     TyreModel,
@@ -69,8 +69,8 @@ def test_model_field_validates_packs_and_round_trips(tmp_path) -> None:
         dataclasses.replace(TYRE, model=7)
     car = _with_tyres(TyreModel.SATURATING_LINEAR)
     row = pack_params(car)
-    assert row[P_MODEL_F] == row[P_MODEL_R] == 1.0
-    assert pack_params(SPORTS)[P_MODEL_R] == 0.0
+    assert row[PARAM.model_f] == row[PARAM.model_r] == 1.0
+    assert pack_params(SPORTS)[PARAM.model_r] == 0.0
     save_params(car, tmp_path / "car.toml")
     assert load_params(tmp_path / "car.toml") == car
 

@@ -22,8 +22,8 @@ from agents.base import Controller
 from agents.bench.stats import DIRECTION, METRICS, UNITS
 from lsdiff_env.analysis.plots import save_figure
 from lsdiff_env.envs import scene
-from lsdiff_env.scenario.driver import D_KAPPA, D_S
-from lsdiff_env.vehicle.layout import P_PMAX, P_R2, S_PACT, S_R, S_U, S_V, S_W21, S_W22, S_X, S_Y
+from lsdiff_env.scenario.driver import DRIVER
+from lsdiff_env.vehicle.layout import PARAM, STATE
 
 #: telemetry channels recorded per control step
 CHANNELS = ("s", "speed", "p", "rear_speed_difference", "yaw_rate", "yaw_rate_reference",
@@ -74,9 +74,10 @@ def record_telemetry(env_id: str, controller: Controller, seed: int) -> dict[str
             start = False
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
-            rows.append((d[D_S], math.hypot(st[S_U], st[S_V]), st[S_PACT] / prm[P_PMAX],
-                         (st[S_W22] - st[S_W21]) * prm[P_R2], st[S_R], st[S_U] * d[D_KAPPA],
-                         st[S_X], st[S_Y]))
+            rows.append((d[DRIVER.s], math.hypot(st[STATE.u], st[STATE.v]),
+                         st[STATE.p_act] / prm[PARAM.pmax],
+                         (st[STATE.w22] - st[STATE.w21]) * prm[PARAM.r2], st[STATE.r],
+                         st[STATE.u] * d[DRIVER.kappa], st[STATE.x], st[STATE.y]))
     finally:
         env.close()
     data = np.array(rows)

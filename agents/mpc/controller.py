@@ -29,7 +29,7 @@ import numpy as np
 
 from agents.base import Controller
 from lsdiff_env.envs.batch import CornerBatch
-from lsdiff_env.scenario.driver import D_PHASE
+from lsdiff_env.scenario.driver import DRIVER
 from lsdiff_env.validation import check_int
 
 from .estimator import HiddenDrawEstimator
@@ -169,7 +169,7 @@ class MPCController(Controller):
         if self._estimator is not None:
             self._estimator.observe(real, lanes)
             self._estimator.running &= playing
-        phase = real.D[lanes, D_PHASE]
+        phase = real.D[lanes, DRIVER.phase]
         due = np.flatnonzero(playing & (phase >= self.settings.plan_from) & (
             (state.since < 0) | (state.since >= self.replan_steps)))
         if due.size:

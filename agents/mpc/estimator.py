@@ -35,7 +35,7 @@ import numpy as np
 from lsdiff_env.envs import OBS_NAMES
 from lsdiff_env.envs.batch import CornerBatch
 from lsdiff_env.envs.config import CornerConfig
-from lsdiff_env.scenario.driver import D_PHASE
+from lsdiff_env.scenario.driver import DRIVER
 
 from .knowledge import Hypothesis, cars, draw_range, model_scenario
 
@@ -111,7 +111,7 @@ class HiddenDrawEstimator:
             if not self.braked[j]:
                 self.cruise_error[j] += err
         self._predicted[:] = False
-        self.running &= real.D[lanes, D_PHASE] < FREEZE_PHASE
+        self.running &= real.D[lanes, DRIVER.phase] < FREEZE_PHASE
 
     def predict(self, real: CornerBatch, lanes: np.ndarray, actions: np.ndarray) -> None:
         """Step every running lane's bank one control interval from ``real``'s state now with

@@ -25,9 +25,9 @@ import numpy as np
 
 from lsdiff_env.envs.batch import CornerBatch
 from lsdiff_env.envs.config import CornerConfig
-from lsdiff_env.envs.kernel import A_EXIT_SPEED, EXIT, RUNNING
+from lsdiff_env.envs.kernel import EPISODE, EXIT, RUNNING
 from lsdiff_env.scenario.draw import Scenario
-from lsdiff_env.scenario.driver import D_S, PHASES, Q_S_EXIT
+from lsdiff_env.scenario.driver import DRIVER, PHASES, SCENARIO
 from lsdiff_env.validation import Bounds, check_field, check_fields, is_integer
 
 #: constant shares among the first iteration's candidates (0 open, 1 the largest force)
@@ -170,9 +170,10 @@ class Planner:
             ended = live & (m.outcome[rows] != RUNNING)
             if ended.any():
                 done = rows[ended]
-                covered = np.clip(m.D[done, D_S] / np.maximum(m.Q[done, Q_S_EXIT], 1e-9),
+                covered = np.clip(m.D[done, DRIVER.s]
+                                  / np.maximum(m.Q[done, SCENARIO.s_exit], 1e-9),
                                   0.0, 1.0)
-                fitness[ended] = np.where(m.outcome[done] == EXIT, m.A[done, A_EXIT_SPEED],
+                fitness[ended] = np.where(m.outcome[done] == EXIT, m.A[done, EPISODE.exit_speed],
                                           covered - 1.0)
                 m.active[done] = 0
                 live &= ~ended

@@ -68,6 +68,7 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import root
 
+from ..records import Column, Record
 from ..validation import check_number
 from ..vehicle._jit import jit
 from ..vehicle.params import G_ACC, VehicleParams
@@ -98,37 +99,85 @@ REASONS: dict[int, str] = {
     REASON_OUTSIDE_DOMAIN: "outside the domain: needs ay > 0, s > 0, u > 0 (left turns)",
 }
 
-# --- packed parameters: one float row for the compiled kernel (``I_X_Y`` is "x_y") -------
-#: chassis (as in :class:`~lsdiff_env.vehicle.params.Chassis`, with wheelbase l and the
-#: load-transfer coefficients B1, B2), static loads of one front and one rear tyre (N), the
-#: Magic Formula coefficients front and rear, aero drag and downforce 0.5 rho S c (N s^2/m^2),
-#: front downforce share, road friction, the linear tyres' C0 and k front and rear [1.30],
-#: and the model switches (1.0 = on)
-IN_NAMES = (
-    "m", "a1", "a2", "t1", "t2", "l", "b1", "b2", "d1", "d2", "f01", "f02",
-    "q1f", "q2f", "q3f", "q4f", "cf", "ef", "q1r", "q2r", "q3r", "q4r", "cr", "er",
-    "model_f", "model_r", "k_drag", "k_down", "balance", "mu", "c01", "k1", "c02", "k2",
-    "nonlinear_tyres", "exact_slips", "open_differential", "mz2_loads",
-)
-(I_M, I_A1, I_A2, I_T1, I_T2, I_L, I_B1, I_B2, I_D1, I_D2, I_F01, I_F02,
- I_Q1F, I_Q2F, I_Q3F, I_Q4F, I_CF, I_EF, I_Q1R, I_Q2R, I_Q3R, I_Q4R, I_CR, I_ER,
- I_MODEL_F, I_MODEL_R, I_K_DRAG, I_K_DOWN, I_BALANCE, I_MU, I_C01, I_K1, I_C02, I_K2,
- I_NONLINEAR_TYRES, I_EXACT_SLIPS, I_OPEN_DIFFERENTIAL, I_MZ2_LOADS) = range(len(IN_NAMES))
-N_IN = len(IN_NAMES)
+# --- packed parameters: one float row for the compiled kernel ------------------------------
+def _axles(name: str, unit: str, meaning: str) -> tuple[Column, ...]:
+    """The front (``name`` + f) and rear (+ r) columns of a tyre coefficient."""
+    return (Column(f"{name}f", unit, f"front {meaning}"),
+            Column(f"{name}r", unit, f"rear {meaning}"))
 
-# --- quantities computed by the kernel (``O_X_Y`` is "x_y") ------------------------------
-#: speed u, yaw rate r, ay, s = l/R, v, steer delta, rear slip ratios, lateral load
-#: transfers dFz1, dFz2, rear drive forces, lateral forces, vertical loads, aero drag, and
-#: two flags (1.0 = set): a tyre beyond its force peak, no valid state (e.g. a lifted wheel)
-OUT_NAMES = (
-    "u", "r", "ay", "s", "v", "delta", "chi21", "chi22", "dfz1", "dfz2",
-    "fx21", "fx22", "fy11", "fy12", "fy21", "fy22", "fz11", "fz12", "fz21", "fz22",
-    "aero_drag", "beyond_peak", "invalid",
-)
-(O_U, O_R, O_AY, O_S, O_V, O_DELTA, O_CHI21, O_CHI22, O_DFZ1, O_DFZ2,
- O_FX21, O_FX22, O_FY11, O_FY12, O_FY21, O_FY22, O_FZ11, O_FZ12, O_FZ21, O_FZ22,
- O_AERO_DRAG, O_BEYOND_PEAK, O_INVALID) = range(len(OUT_NAMES))
-N_OUT = len(OUT_NAMES)
+
+def _magic_formula(axle: str) -> tuple[Column, ...]:
+    """The Magic Formula coefficients of one axle (``axle`` f or r) [1.25-1.29]."""
+    side = "front" if axle == "f" else "rear"
+    return (Column(f"q1{axle}", "1/N", f"{side} friction slope"),
+            Column(f"q2{axle}", "", f"{side} friction at zero load"),
+            Column(f"q3{axle}", "N", f"{side} slip stiffness scale"),
+            Column(f"q4{axle}", "N", f"{side} slip stiffness load"),
+            Column(f"c{axle}", "", f"{side} shape factor C"),
+            Column(f"e{axle}", "", f"{side} curvature factor E"))
+
+
+#: the solver's parameter row: the car (as in :class:`~lsdiff_env.vehicle.params.Chassis`),
+#: its tyres and aero, the road friction and the model switches (1.0 = on)
+SOLVER_IN_ROW = Record("I: steady-state solver parameters", (
+    Column("m", "kg", "mass"),
+    Column("a1", "m", "front axle to the centre of gravity"),
+    Column("a2", "m", "rear axle to the centre of gravity"),
+    Column("t1", "m", "front track"),
+    Column("t2", "m", "rear track"),
+    Column("l", "m", "wheelbase"),
+    Column("b1", "", "front lateral load-transfer coefficient B1"),
+    Column("b2", "", "rear lateral load-transfer coefficient B2"),
+    Column("d1", "m", "front roll-centre height"),
+    Column("d2", "m", "rear roll-centre height"),
+    Column("f01", "N", "static load of one front tyre"),
+    Column("f02", "N", "static load of one rear tyre"),
+    *_magic_formula("f"),
+    *_magic_formula("r"),
+    *_axles("model_", "", "force law (a TyreModel value)"),
+    Column("k_drag", "N s^2/m^2", "aero drag 0.5 rho S cx"),
+    Column("k_down", "N s^2/m^2", "aero downforce 0.5 rho S cz"),
+    Column("balance", "", "front downforce share"),
+    Column("mu", "", "road friction"),
+    Column("c01", "N", "front linear tyre's C0 [1.30]"),
+    Column("k1", "", "front linear tyre's k [1.30]"),
+    Column("c02", "N", "rear linear tyre's C0 [1.30]"),
+    Column("k2", "", "rear linear tyre's k [1.30]"),
+    Column("nonlinear_tyres", "", "1.0: the car's force law, else linear tyres"),
+    Column("exact_slips", "", "1.0: exact slips, else small-angle"),
+    Column("open_differential", "", "1.0: open differential, else locked"),
+    Column("mz2_loads", "", "1.0: the load transfers include the Mz2 terms of [1.36]"),
+))
+SOLVER_IN = SOLVER_IN_ROW.index
+
+# --- quantities computed by the kernel --------------------------------------------------------
+SOLVER_OUT_ROW = Record("O: steady-state quantities", (
+    Column("u", "m/s", "speed"),
+    Column("r", "rad/s", "yaw rate"),
+    Column("ay", "m/s^2", "lateral acceleration"),
+    Column("s", "1/m", "s = l/R"),
+    Column("v", "m/s", "lateral speed"),
+    Column("delta", "rad", "steer"),
+    Column("chi21", "", "slip ratio, rear left"),
+    Column("chi22", "", "slip ratio, rear right"),
+    Column("dfz1", "N", "front lateral load transfer"),
+    Column("dfz2", "N", "rear lateral load transfer"),
+    Column("fx21", "N", "drive force, rear left"),
+    Column("fx22", "N", "drive force, rear right"),
+    Column("fy11", "N", "lateral force, front left"),
+    Column("fy12", "N", "lateral force, front right"),
+    Column("fy21", "N", "lateral force, rear left"),
+    Column("fy22", "N", "lateral force, rear right"),
+    Column("fz11", "N", "vertical load, front left"),
+    Column("fz12", "N", "vertical load, front right"),
+    Column("fz21", "N", "vertical load, rear left"),
+    Column("fz22", "N", "vertical load, rear right"),
+    Column("aero_drag", "N", "aero drag"),
+    Column("beyond_peak", "", "1.0: a tyre beyond its force peak"),
+    Column("invalid", "", "1.0: no valid state (e.g. a lifted wheel)"),
+))
+SOLVER_OUT = SOLVER_OUT_ROW.index
+N_OUT = SOLVER_OUT_ROW.size
 
 
 def check_vehicle(params: object) -> VehicleParams:
@@ -158,8 +207,8 @@ def pack(params: VehicleParams, tyres: TyreKind = "nonlinear", slips: SlipModel 
     b1, b2 = c.load_transfer
     c01, k1 = linear_tyre_constants(tf.q3, tf.q4, f01)
     c02, k2 = linear_tyre_constants(tr.q3, tr.q4, f02)
-    row = np.zeros(N_IN)
-    row[:I_MZ2_LOADS + 1] = (
+    row = np.zeros(SOLVER_IN_ROW.size)
+    row[:SOLVER_IN.mz2_loads + 1] = (
         c.m, c.a1, c.a2, c.t1, c.t2, c.l, b1, b2, c.d1, c.d2, f01, f02,
         tf.q1, tf.q2, tf.q3, tf.q4, tf.C, tf.E, tr.q1, tr.q2, tr.q3, tr.q4, tr.C, tr.E,
         tf.model, tr.model,
@@ -172,23 +221,25 @@ def pack(params: VehicleParams, tyres: TyreKind = "nonlinear", slips: SlipModel 
 @jit
 def _secant(P: np.ndarray, s: float, fz: float, front: bool) -> float:
     """Ft/s of one tyre (N per unit slip): the car's force law or linear [1.27, 1.30]."""
-    if P[I_NONLINEAR_TYRES] > 0.5:
+    if P[SOLVER_IN.nonlinear_tyres] > 0.5:
         if front:
-            return secant_stiffness(int(P[I_MODEL_F]), s, fz, P[I_MU], P[I_Q1F], P[I_Q2F],
-                                    P[I_Q3F], P[I_Q4F], P[I_CF], P[I_EF])
-        return secant_stiffness(int(P[I_MODEL_R]), s, fz, P[I_MU], P[I_Q1R], P[I_Q2R],
-                                P[I_Q3R], P[I_Q4R], P[I_CR], P[I_ER])
+            return secant_stiffness(int(P[SOLVER_IN.model_f]), s, fz, P[SOLVER_IN.mu],
+                                    P[SOLVER_IN.q1f], P[SOLVER_IN.q2f], P[SOLVER_IN.q3f],
+                                    P[SOLVER_IN.q4f], P[SOLVER_IN.cf], P[SOLVER_IN.ef])
+        return secant_stiffness(int(P[SOLVER_IN.model_r]), s, fz, P[SOLVER_IN.mu],
+                                P[SOLVER_IN.q1r], P[SOLVER_IN.q2r], P[SOLVER_IN.q3r],
+                                P[SOLVER_IN.q4r], P[SOLVER_IN.cr], P[SOLVER_IN.er])
     if front:
-        k = P[I_C01] + P[I_K1] * (fz - P[I_F01])
+        k = P[SOLVER_IN.c01] + P[SOLVER_IN.k1] * (fz - P[SOLVER_IN.f01])
     else:
-        k = P[I_C02] + P[I_K2] * (fz - P[I_F02])
+        k = P[SOLVER_IN.c02] + P[SOLVER_IN.k2] * (fz - P[SOLVER_IN.f02])
     return max(k, 0.0) if fz > 0.0 else 0.0
 
 
 @jit
 def _past_peak(P: np.ndarray, s: float, fz: float, front: bool) -> bool:
     """True when dFt/ds < 0 at slip ``s``: the falling branch of the force curve."""
-    if P[I_NONLINEAR_TYRES] < 0.5 or s < 1e-6:
+    if P[SOLVER_IN.nonlinear_tyres] < 0.5 or s < 1e-6:
         return False
     s2 = s * (1.0 + 1e-5)
     return s2 * _secant(P, s2, fz, front) < s * _secant(P, s, fz, front)
@@ -198,15 +249,16 @@ def _past_peak(P: np.ndarray, s: float, fz: float, front: bool) -> bool:
 def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) -> np.ndarray:
     """Every steady-state quantity at the scaled unknowns ``x`` (see module docstring).
 
-    Returns an (N_OUT,) array indexed by the ``O_*`` constants (:data:`OUT_NAMES`);
-    ``O_INVALID`` is 1 where the unknowns leave the domain: no forward speed (u <= 0; outside
-    ``MODE_U_DELTA`` also ay <= 0 or s <= 0, which give none) or a rolling speed <= 0.
+    Returns an (N_OUT,) array indexed by :data:`SOLVER_OUT` (columns of
+    :data:`SOLVER_OUT_ROW`); ``SOLVER_OUT.invalid`` is 1 where the unknowns leave the
+    domain: no forward speed (u <= 0; outside ``MODE_U_DELTA`` also ay <= 0 or s <= 0,
+    which give none) or a rolling speed <= 0.
     """
     q = np.zeros(N_OUT)
-    m, l = P[I_M], P[I_L]
-    a1, a2, t1, t2 = P[I_A1], P[I_A2], P[I_T1], P[I_T2]
+    m, l = P[SOLVER_IN.m], P[SOLVER_IN.l]
+    a1, a2, t1, t2 = P[SOLVER_IN.a1], P[SOLVER_IN.a2], P[SOLVER_IN.t1], P[SOLVER_IN.t2]
     mg = m * G_ACC
-    open_diff = P[I_OPEN_DIFFERENTIAL] > 0.5
+    open_diff = P[SOLVER_IN.open_differential] > 0.5
     beta = x[0]
     if mode == MODE_AY_S:
         ay, s, delta = p1, p2, x[1]
@@ -224,7 +276,7 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     else:
         u = 0.0
     if u <= 0.0:
-        q[O_INVALID] = 1.0
+        q[SOLVER_OUT.invalid] = 1.0
         return q
     r = s * u / l
     v = beta * u
@@ -233,17 +285,17 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     else:
         chi21, chi22, z1, z2 = x[2], x[2], x[3], x[4]
     dz1, dz2 = z1 * mg, z2 * mg
-    down = P[I_K_DOWN] * u * u
-    f1 = P[I_F01] + 0.5 * P[I_BALANCE] * down
-    f2 = P[I_F02] + 0.5 * (1.0 - P[I_BALANCE]) * down
+    down = P[SOLVER_IN.k_down] * u * u
+    f1 = P[SOLVER_IN.f01] + 0.5 * P[SOLVER_IN.balance] * down
+    f2 = P[SOLVER_IN.f02] + 0.5 * (1.0 - P[SOLVER_IN.balance]) * down
     fz11, fz12, fz21, fz22 = f1 - dz1, f1 + dz1, f2 - dz2, f2 + dz2
     vf = v + r * a1
     w21, w22 = u * (1.0 + chi21), u * (1.0 + chi22)  # rear rolling speeds W2j R2
-    if P[I_EXACT_SLIPS] > 0.5:  # [1.20, 1.21], front wheels rolling freely (sx1j = 0)
+    if P[SOLVER_IN.exact_slips] > 0.5:  # [1.20, 1.21], front wheels rolling freely (sx1j = 0)
         v11 = (u - r * t1 / 2.0) + vf * delta
         v12 = (u + r * t1 / 2.0) + vf * delta
         if v11 <= 0.0 or v12 <= 0.0 or w21 <= 0.0 or w22 <= 0.0:
-            q[O_INVALID] = 1.0
+            q[SOLVER_OUT.invalid] = 1.0
             return q
         sy11 = (-(u - r * t1 / 2.0) * delta + vf) / v11
         sy12 = (-(u + r * t1 / 2.0) * delta + vf) / v12
@@ -262,15 +314,19 @@ def quantities(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) ->
     k12 = _secant(P, abs(sy12), fz12, True)
     k21 = _secant(P, s21, fz21, False)
     k22 = _secant(P, s22, fz22, False)
-    q[O_U], q[O_R], q[O_AY], q[O_S], q[O_V], q[O_DELTA] = u, r, ay, s, v, delta
-    q[O_CHI21], q[O_CHI22], q[O_DFZ1], q[O_DFZ2] = chi21, chi22, dz1, dz2
-    q[O_FX21], q[O_FX22] = -k21 * sx21, -k22 * sx22
-    q[O_FY11], q[O_FY12], q[O_FY21], q[O_FY22] = -k11 * sy11, -k12 * sy12, -k21 * sy21, -k22 * sy22
-    q[O_FZ11], q[O_FZ12], q[O_FZ21], q[O_FZ22] = fz11, fz12, fz21, fz22
-    q[O_AERO_DRAG] = P[I_K_DRAG] * u * u
+    (q[SOLVER_OUT.u], q[SOLVER_OUT.r], q[SOLVER_OUT.ay], q[SOLVER_OUT.s], q[SOLVER_OUT.v],
+     q[SOLVER_OUT.delta]) = u, r, ay, s, v, delta
+    (q[SOLVER_OUT.chi21], q[SOLVER_OUT.chi22], q[SOLVER_OUT.dfz1],
+     q[SOLVER_OUT.dfz2]) = chi21, chi22, dz1, dz2
+    q[SOLVER_OUT.fx21], q[SOLVER_OUT.fx22] = -k21 * sx21, -k22 * sx22
+    (q[SOLVER_OUT.fy11], q[SOLVER_OUT.fy12], q[SOLVER_OUT.fy21],
+     q[SOLVER_OUT.fy22]) = -k11 * sy11, -k12 * sy12, -k21 * sy21, -k22 * sy22
+    (q[SOLVER_OUT.fz11], q[SOLVER_OUT.fz12], q[SOLVER_OUT.fz21],
+     q[SOLVER_OUT.fz22]) = fz11, fz12, fz21, fz22
+    q[SOLVER_OUT.aero_drag] = P[SOLVER_IN.k_drag] * u * u
     peak = (_past_peak(P, abs(sy11), fz11, True) or _past_peak(P, abs(sy12), fz12, True)
             or _past_peak(P, s21, fz21, False) or _past_peak(P, s22, fz22, False))
-    q[O_BEYOND_PEAK] = 1.0 if peak else 0.0
+    q[SOLVER_OUT.beyond_peak] = 1.0 if peak else 0.0
     return q
 
 
@@ -280,21 +336,24 @@ def residual(x: np.ndarray, P: np.ndarray, mode: int, p1: float, p2: float) -> n
     n = x.shape[0]
     out = np.empty(n)
     q = quantities(x, P, mode, p1, p2)
-    if q[O_INVALID] > 0.5:
+    if q[SOLVER_OUT.invalid] > 0.5:
         out[:] = 1e3
         return out
-    m, l, t1, t2 = P[I_M], P[I_L], P[I_T1], P[I_T2]
+    m, l, t1, t2 = P[SOLVER_IN.m], P[SOLVER_IN.l], P[SOLVER_IN.t1], P[SOLVER_IN.t2]
     mg = m * G_ACC
-    fx2 = q[O_FX21] + q[O_FX22]
-    fy1 = q[O_FY11] + q[O_FY12]
-    fy2 = q[O_FY21] + q[O_FY22]
-    dfx = q[O_FX22] - q[O_FX21]
-    mz = dfx if P[I_MZ2_LOADS] > 0.5 else 0.0
-    out[0] = (m * q[O_V] * q[O_R] + fx2 - fy1 * q[O_DELTA] - q[O_AERO_DRAG]) / mg
-    out[1] = (-m * q[O_AY] + fy1 + fy2) / mg
-    out[2] = (fy1 * P[I_A1] - fy2 * P[I_A2] + dfx * t2 / 2.0) / (mg * l)
-    out[3] = (-q[O_DFZ1] + m * P[I_B1] * q[O_AY] - mz * t2 * P[I_D1] / (2.0 * l * t1)) / mg
-    out[4] = (-q[O_DFZ2] + m * P[I_B2] * q[O_AY] + mz * P[I_D2] / (2.0 * l)) / mg
+    fx2 = q[SOLVER_OUT.fx21] + q[SOLVER_OUT.fx22]
+    fy1 = q[SOLVER_OUT.fy11] + q[SOLVER_OUT.fy12]
+    fy2 = q[SOLVER_OUT.fy21] + q[SOLVER_OUT.fy22]
+    dfx = q[SOLVER_OUT.fx22] - q[SOLVER_OUT.fx21]
+    mz = dfx if P[SOLVER_IN.mz2_loads] > 0.5 else 0.0
+    out[0] = (m * q[SOLVER_OUT.v] * q[SOLVER_OUT.r] + fx2 - fy1 * q[SOLVER_OUT.delta]
+              - q[SOLVER_OUT.aero_drag]) / mg
+    out[1] = (-m * q[SOLVER_OUT.ay] + fy1 + fy2) / mg
+    out[2] = (fy1 * P[SOLVER_IN.a1] - fy2 * P[SOLVER_IN.a2] + dfx * t2 / 2.0) / (mg * l)
+    out[3] = (-q[SOLVER_OUT.dfz1] + m * P[SOLVER_IN.b1] * q[SOLVER_OUT.ay]
+              - mz * t2 * P[SOLVER_IN.d1] / (2.0 * l * t1)) / mg
+    out[4] = (-q[SOLVER_OUT.dfz2] + m * P[SOLVER_IN.b2] * q[SOLVER_OUT.ay]
+              + mz * P[SOLVER_IN.d2] / (2.0 * l)) / mg
     if n == 6:
         out[5] = dfx / mg
     return out
@@ -366,7 +425,7 @@ def linear_coefficients(params: VehicleParams) -> dict[str, float]:
 # --- the solver --------------------------------------------------------------------------
 @dataclass
 class PointSolution:
-    """One solved (or rejected) steady state; ``q`` indexed by the ``O_*`` constants."""
+    """One solved (or rejected) steady state; ``q`` indexed by :data:`SOLVER_OUT`."""
 
     x: np.ndarray
     q: np.ndarray
@@ -491,13 +550,14 @@ class SteadyStateSolver:
         return PointSolution(nan, np.full(N_OUT, np.nan), reason)
 
     def _classify(self, x: np.ndarray, q: np.ndarray) -> int:
-        if q[O_INVALID] > 0.5:
+        if q[SOLVER_OUT.invalid] > 0.5:
             return REASON_OUTSIDE_DOMAIN
-        if abs(x[0]) > 0.5 or abs(q[O_CHI21]) > 0.5 or abs(q[O_CHI22]) > 0.5:
+        if abs(x[0]) > 0.5 or abs(q[SOLVER_OUT.chi21]) > 0.5 or abs(q[SOLVER_OUT.chi22]) > 0.5:
             return REASON_SPIN
-        if min(q[O_FZ11], q[O_FZ12], q[O_FZ21], q[O_FZ22]) <= 0.0:
+        if min(q[SOLVER_OUT.fz11], q[SOLVER_OUT.fz12], q[SOLVER_OUT.fz21],
+               q[SOLVER_OUT.fz22]) <= 0.0:
             return REASON_WHEEL_LIFT
-        if q[O_BEYOND_PEAK] > 0.5:
+        if q[SOLVER_OUT.beyond_peak] > 0.5:
             return REASON_BEYOND_PEAK
         return REASON_OK
 
@@ -515,16 +575,19 @@ def outputs(q: np.ndarray, params: VehicleParams) -> dict[str, float]:
     ``chi`` the rear mean (W21 + W22) R2 / (2 u) - 1, ``Mz2 = (Fx22 - Fx21) t2/2`` [1.19].
     """
     c = params.chassis
-    u, r, v, delta = q[O_U], q[O_R], q[O_V], q[O_DELTA]
+    u, r, v, delta = q[SOLVER_OUT.u], q[SOLVER_OUT.r], q[SOLVER_OUT.v], q[SOLVER_OUT.delta]
     return {
-        "ay": q[O_AY], "s": q[O_S], "u": u, "r": r, "v": v, "beta": v / u if u else np.nan,
-        "delta": delta, "H": delta - q[O_S],
+        "ay": q[SOLVER_OUT.ay], "s": q[SOLVER_OUT.s], "u": u, "r": r, "v": v,
+        "beta": v / u if u else np.nan, "delta": delta, "H": delta - q[SOLVER_OUT.s],
         "alpha1": delta - (v + c.a1 * r) / u if u else np.nan,
         "alpha2": -(v - c.a2 * r) / u if u else np.nan,
-        "chi": 0.5 * (q[O_CHI21] + q[O_CHI22]), "chi21": q[O_CHI21], "chi22": q[O_CHI22],
-        "dFz1": q[O_DFZ1], "dFz2": q[O_DFZ2],
-        "Fx2": q[O_FX21] + q[O_FX22], "Fy1": q[O_FY11] + q[O_FY12],
-        "Fy2": q[O_FY21] + q[O_FY22], "Mz2": (q[O_FX22] - q[O_FX21]) * c.t2 / 2.0,
+        "chi": 0.5 * (q[SOLVER_OUT.chi21] + q[SOLVER_OUT.chi22]),
+        "chi21": q[SOLVER_OUT.chi21], "chi22": q[SOLVER_OUT.chi22],
+        "dFz1": q[SOLVER_OUT.dfz1], "dFz2": q[SOLVER_OUT.dfz2],
+        "Fx2": q[SOLVER_OUT.fx21] + q[SOLVER_OUT.fx22],
+        "Fy1": q[SOLVER_OUT.fy11] + q[SOLVER_OUT.fy12],
+        "Fy2": q[SOLVER_OUT.fy21] + q[SOLVER_OUT.fy22],
+        "Mz2": (q[SOLVER_OUT.fx22] - q[SOLVER_OUT.fx21]) * c.t2 / 2.0,
     }
 
 

@@ -8,33 +8,19 @@ from typing import Any
 import numpy as np
 
 from ..scenario.draw import Scenario, draw_scenario
-from ..scenario.driver import D_PHASE, D_TRACK_INDEX, ND, NQ, PHASES
+from ..scenario.driver import DRIVER, DRIVER_ROW, PHASES, SCENARIO_ROW
 from ..scenario.pack import pack_scenario
 from ..scenario.track import NTR
 from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
-from ..vehicle.layout import NT, P_ACT_RATE, P_ACT_TAU, P_G, S_ECLUTCH, S_T, S_U, S_V
+from ..vehicle.layout import NT, PARAM, STATE
 from ..vehicle.params import G_ACC
 from ..vehicle.threads import KernelChooser
 from .config import CornerConfig
 from .kernel import (
-    A_CONTROL_STEPS,
-    A_CORNER_START_TIME,
-    A_E_CLUTCH_START,
-    A_EXIT_SPEED,
-    A_EXIT_TIME,
-    A_MAX_ABS_BETA,
-    A_P_SHARE_SUM,
-    A_YAW_ERROR_SQ_SUM,
-    E_CONTROL_DT,
-    E_DRIVER_STEPS,
-    E_HALF_CAR_WIDTH,
-    E_MAX_STEPS,
-    E_SIDESLIP_THRESHOLD,
-    E_SPIN_HEADING,
-    E_SPIN_SIDESLIP,
-    E_STALL_SPEED,
-    NA,
-    NE,
+    ENV,
+    ENV_ROW,
+    EPISODE,
+    EPISODE_ROW,
     NOBS,
     NON_FINITE,
     OUTCOMES,
@@ -79,8 +65,9 @@ class CornerBatch:
         self._set_lanes(LaneArrays(
             P=vb.P, S=vb.S, C=vb.C, mode=vb.mode, gear=vb.gear,
             TR=np.zeros((n, 1024, NTR)), NPTS=np.full(n, 2, dtype=np.int64),
-            Q=np.zeros((n, NQ)), D=np.zeros((n, ND)), E=np.zeros((n, NE)),
-            A=np.zeros((n, NA)), act=np.zeros(n), active=np.ones(n, dtype=np.uint8),
+            Q=np.zeros((n, SCENARIO_ROW.size)), D=np.zeros((n, DRIVER_ROW.size)),
+            E=np.zeros((n, ENV_ROW.size)), A=np.zeros((n, EPISODE_ROW.size)), act=np.zeros(n),
+            active=np.ones(n, dtype=np.uint8),
             noise=np.zeros((n, NOBS)), obs=np.zeros((n, NOBS), dtype=np.float32),
             rew=np.zeros(n), terms=np.zeros((n, NTERM)), outcome=np.zeros(n, dtype=np.int64),
             tel=np.zeros((1, 1, NT))))
@@ -109,7 +96,7 @@ class CornerBatch:
         vb = self.vehicle
         vb.reset_car(i, sc.entry_speed, sc.gear, p0)
         self.D[i] = 0.0
-        self.D[i, D_TRACK_INDEX] = 0
+        self.D[i, DRIVER.track_index] = 0
         self.noise_std[i] = sc.sensor_noise
         self._draw_noise(i, rng)
         reset_lane_kernel(i, self.lanes)
@@ -125,7 +112,7 @@ class CornerBatch:
         if vb.params[i] is not params:
             vb.set_params(i, params)
         prm_row = vb.P[i]
-        prm_row[P_ACT_TAU], prm_row[P_ACT_RATE] = sc.actuator_tau, sc.actuator_rate
+        prm_row[PARAM.act_tau], prm_row[PARAM.act_rate] = sc.actuator_tau, sc.actuator_rate
         n_pts = sc.geometry.n_points()
         if n_pts > self.TR.shape[1]:
             self._grow_table(n_pts)
@@ -134,14 +121,14 @@ class CornerBatch:
         e = self.E[i]
         for name, w in cfg.weights.items():
             e[WEIGHT_COLUMNS[name]] = w
-        e[E_SIDESLIP_THRESHOLD], e[E_SPIN_SIDESLIP] = cfg.sideslip_threshold, cfg.spin_sideslip
-        e[E_SPIN_HEADING], e[E_STALL_SPEED] = cfg.spin_heading, cfg.stall_speed
+        e[ENV.sideslip_threshold], e[ENV.spin_sideslip] = cfg.sideslip_threshold, cfg.spin_sideslip
+        e[ENV.spin_heading], e[ENV.stall_speed] = cfg.spin_heading, cfg.stall_speed
         c = params.chassis
-        e[E_HALF_CAR_WIDTH] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
-        e[E_CONTROL_DT] = self.control_dt
-        e[E_DRIVER_STEPS] = max(1, int(round(sc.driver.update_dt / cfg.physics_dt)))
-        e[E_MAX_STEPS] = self.max_steps[i]
-        assert prm_row[P_G] == G_ACC
+        e[ENV.half_car_width] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
+        e[ENV.control_dt] = self.control_dt
+        e[ENV.driver_steps] = max(1, int(round(sc.driver.update_dt / cfg.physics_dt)))
+        e[ENV.max_steps] = self.max_steps[i]
+        assert prm_row[PARAM.g] == G_ACC
         self.scenarios[i] = sc
 
     def _draw_noise(self, i: int, rng: np.random.Generator) -> None:
@@ -165,7 +152,7 @@ class CornerBatch:
             i = int(np.argmax(self.outcome == NON_FINITE))
             raise FloatingPointError(
                 f"lane {i}: the car's state became non-finite at t = "
-                f"{vb.S[i, S_T]:.3f} s in scenario {self.scenarios[i].summary()}; this is a "
+                f"{vb.S[i, STATE.t]:.3f} s in scenario {self.scenarios[i].summary()}; this is a "
                 "simulator bug or a vehicle far outside its parameter ranges: please report "
                 "it with this scenario")
 
@@ -251,25 +238,25 @@ class CornerBatch:
         the kernel has not ended (outcome "running", or "timeout" at the time limit) the
         exit speed and the end of ``corner_time`` are the car's speed and time now."""
         a, st = self.A[i], self.vehicle.S[i]
-        tc0 = a[A_CORNER_START_TIME]
-        steps = max(a[A_CONTROL_STEPS], 1.0)
+        tc0 = a[EPISODE.corner_start_time]
+        steps = max(a[EPISODE.control_steps], 1.0)
         ended = int(self.outcome[i]) not in (RUNNING, TIMEOUT)
-        speed = a[A_EXIT_SPEED] if ended else math.hypot(st[S_U], st[S_V])
-        t_end = a[A_EXIT_TIME] if ended else st[S_T]
+        speed = a[EPISODE.exit_speed] if ended else math.hypot(st[STATE.u], st[STATE.v])
+        t_end = a[EPISODE.exit_time] if ended else st[STATE.t]
         return {
             "outcome": OUTCOMES[int(self.outcome[i])],
             "exit_speed": float(speed),
             "corner_time": float(t_end - tc0) if tc0 >= 0.0 else math.nan,
-            "max_abs_beta": float(a[A_MAX_ABS_BETA]),
-            "yaw_rate_rms_error": float(math.sqrt(a[A_YAW_ERROR_SQ_SUM] / steps)),
-            "clutch_heat": float(self.vehicle.S[i, S_ECLUTCH] - a[A_E_CLUTCH_START]),
-            "mean_p": float(a[A_P_SHARE_SUM] / steps),
+            "max_abs_beta": float(a[EPISODE.max_abs_beta]),
+            "yaw_rate_rms_error": float(math.sqrt(a[EPISODE.yaw_error_sq_sum] / steps)),
+            "clutch_heat": float(self.vehicle.S[i, STATE.e_clutch] - a[EPISODE.e_clutch_start]),
+            "mean_p": float(a[EPISODE.p_share_sum] / steps),
         }
 
     def set_time_limit(self, i: int, steps: int) -> None:
         """Lane ``i``'s time limit in control steps, from now on (this episode too)."""
         self.max_steps[i] = steps
-        self.E[i, E_MAX_STEPS] = steps
+        self.E[i, ENV.max_steps] = steps
 
     def episode_flags(self) -> tuple[np.ndarray, np.ndarray]:
         """Gymnasium's ``(terminated, truncated)`` of every lane from its outcome: terminated
@@ -280,7 +267,7 @@ class CornerBatch:
     def phase(self, i: int) -> int:
         """The driver's phase in lane ``i``: an index into :data:`PHASES`
         (0 braking, 1 end_of_braking, 2 mid_corner, 3 traction)."""
-        return int(self.D[i, D_PHASE])
+        return int(self.D[i, DRIVER.phase])
 
     def phase_name(self, i: int) -> str:
         """The driver's phase name in lane ``i`` (:data:`PHASES`)."""

@@ -12,10 +12,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..vehicle.layout import (
-    S_X,
-    S_Y,
-)
+from ..vehicle.layout import STATE
 from . import scene
 from .batch import CornerBatch
 from .config import config_from_kwargs, options_doc, options_signature
@@ -264,7 +261,7 @@ class LSDiffCornerEnv(gym.Env, EzPickle):
             self._episode_over = True
         if self.render_mode is not None:
             st = b.vehicle.S[0]
-            self._trace.append((st[S_X], st[S_Y]))
+            self._trace.append((st[STATE.x], st[STATE.y]))
             if self.render_mode == "human":
                 self.render()
         return b.obs[0].copy(), float(b.rew[0]), terminated, truncated, info

@@ -4,10 +4,15 @@ reward and termination of N lanes in one call.
 The single environment is the N = 1 case of the same kernel, so single and vector
 environments can never disagree.  The kernels take the lanes' arrays as one
 :class:`LaneArrays` (a NamedTuple, which numba passes as one value and reads by field
-name), declared once below with each array's shape, type and meaning; the column names of
-each row come from :mod:`lsdiff_env.vehicle.layout`, :mod:`lsdiff_env.scenario.track`,
-:mod:`lsdiff_env.scenario.driver`, this module (``E``, ``A``, the observation) and
-:mod:`.reward` (the reward terms' names, weights and indices).
+name), declared once below with each array's shape, type and meaning.  The columns of
+each row are a :class:`~lsdiff_env.records.Record` declared in one place:
+:mod:`lsdiff_env.vehicle.layout` (``PARAM``, ``STATE``, ``INPUT``, ``TEL``),
+:mod:`lsdiff_env.scenario.track` (``ROAD``), :mod:`lsdiff_env.scenario.driver`
+(``SCENARIO``, ``DRIVER``) and this module (:data:`ENV_ROW`, the reward weights and limits,
+and :data:`EPISODE_ROW`, the episode accumulators); the kernels index the rows through
+the records' indices, global namedtuples that numba reads as constants (``e[ENV.w + k]``,
+``a_[EPISODE.s]``).  The observation comes from :data:`OBS` and the reward terms' names,
+weights and indices from :mod:`.reward`.
 """
 
 from __future__ import annotations
@@ -19,50 +24,13 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import native
-from ..scenario.driver import (
-    D_COUNTDOWN,
-    D_EPSI,
-    D_EY,
-    D_KAPPA,
-    D_PEDAL,
-    D_S,
-    D_TRACK_INDEX,
-    Q_GRIP_SPEED,
-    Q_HALF_WIDTH,
-    Q_S0,
-    Q_S_EXIT,
-    driver_update,
-)
-from ..scenario.track import TR_KAPPA, path_frame, sample
+from ..records import Column, Record
+from ..scenario.driver import DRIVER, SCENARIO, driver_update
+from ..scenario.track import ROAD, path_frame, sample
 from ..vehicle._jit import jit, jit_parallel, prange
 from ..vehicle.driveline import overall_ratio
 from ..vehicle.dynamics import SLIP_21, SLIP_22, substep
-from ..vehicle.layout import (
-    C_PCMD,
-    C_STEER,
-    C_THROTTLE,
-    P_G,
-    P_NGEAR,
-    P_PMAX,
-    P_R1,
-    P_R2,
-    P_REVLIM,
-    S_AX,
-    S_AY,
-    S_ECLUTCH,
-    S_PACT,
-    S_PSI,
-    S_R,
-    S_T,
-    S_U,
-    S_V,
-    S_W11,
-    S_W12,
-    S_W21,
-    S_W22,
-    S_X,
-    S_Y,
-)
+from ..vehicle.layout import INPUT, PARAM, STATE
 from .doc_tables import markdown_table
 from .reward import NTERM, TERM_NAMES, StepFacts, reward_terms
 
@@ -124,44 +92,50 @@ def observations_doc() -> str:
     return markdown_table(("idx", "name", "scale", "meaning"), rows)
 
 
-NO_ACTION = 2.0  # marks 'no previous action' in A_PREV_ACTION
+NO_ACTION = 2.0  # marks 'no previous action' in EPISODE.prev_action
 
 # --- outcomes ---------------------------------------------------------------------------
 OUTCOMES: tuple[str, ...] = ("running", "exit", "spin", "off_track", "stalled", "timeout",
                              "non_finite")
 RUNNING, EXIT, SPIN, OFF_TRACK, STALLED, TIMEOUT, NON_FINITE = range(len(OUTCOMES))
 
-# --- env parameter row E (the constant of "x_y" is ``E_X_Y``) ------------------------------
-#: reward weights (one per term, in :data:`TERM_NAMES` order), then the limits: sideslip
-#: where the sideslip term starts, sideslip and heading error that end an episode as a spin
-#: (rad), stall speed (m/s), half the car's width (m), control period (s), the driver's
-#: period in physics steps and the episode's time limit in control steps (the one place the
-#: limit is decided: a lane still running after that many steps ends as ``TIMEOUT``)
-#: (the weights are the block ``E[E_W:E_W + NTERM]``, so a term added to the reward table
-#: needs no constant here)
-E_W = 0
-E_NAMES = tuple(f"w_{name}" for name in TERM_NAMES) + (
-    "sideslip_threshold", "spin_sideslip", "spin_heading", "stall_speed", "half_car_width",
-    "control_dt", "driver_steps", "max_steps")
-(E_SIDESLIP_THRESHOLD, E_SPIN_SIDESLIP, E_SPIN_HEADING, E_STALL_SPEED, E_HALF_CAR_WIDTH,
- E_CONTROL_DT, E_DRIVER_STEPS, E_MAX_STEPS) = range(E_W + NTERM, len(E_NAMES))
-NE = len(E_NAMES)
+# --- env parameter row E -----------------------------------------------------------------
+#: the reward weights, then the limits (a term added to the reward table needs no column
+#: here: it widens the block)
+ENV_ROW = Record("E: reward weights and limits of each lane", (
+    Column("w", "", "reward weights, one per term in TERM_NAMES order", NTERM),
+    Column("sideslip_threshold", "rad", "sideslip where the sideslip term starts"),
+    Column("spin_sideslip", "rad", "sideslip that ends an episode as a spin"),
+    Column("spin_heading", "rad", "heading error that ends an episode as a spin"),
+    Column("stall_speed", "m/s", "stall speed"),
+    Column("half_car_width", "m", "half the car's width"),
+    Column("control_dt", "s", "control period"),
+    Column("driver_steps", "", "the driver's period in physics steps"),
+    Column("max_steps", "", "the episode's time limit in control steps (the one place the "
+                            "limit is decided: a lane still running after that many steps "
+                            "ends as TIMEOUT)"),
+))
+ENV = ENV_ROW.index
 #: E column of each reward term's weight, by term name
-WEIGHT_COLUMNS: dict[str, int] = {name: E_W + k for k, name in enumerate(TERM_NAMES)}
+WEIGHT_COLUMNS: dict[str, int] = {name: ENV.w + k for k, name in enumerate(TERM_NAMES)}
 
-# --- episode accumulators A (the constant of "x_y" is ``A_X_Y``) ---------------------------
-#: previous action (:data:`NO_ACTION` before the first step), station (m), speed (m/s) and
-#: time (s) at the last control step, largest |sideslip| (rad), sum of squared yaw-rate
-#: errors ((rad/s)^2), control steps taken, time the corner started (s, -1 before), clutch
-#: slip energy at the last control step and at the start (J), exit speed (m/s) and time
-#: (s), sum of the applied p / p_max after each control step
-A_NAMES = ("prev_action", "s", "speed", "t", "max_abs_beta", "yaw_error_sq_sum",
-           "control_steps", "corner_start_time", "e_clutch", "e_clutch_start", "exit_speed",
-           "exit_time", "p_share_sum")
-(A_PREV_ACTION, A_S, A_SPEED, A_T, A_MAX_ABS_BETA, A_YAW_ERROR_SQ_SUM, A_CONTROL_STEPS,
- A_CORNER_START_TIME, A_E_CLUTCH, A_E_CLUTCH_START, A_EXIT_SPEED, A_EXIT_TIME,
- A_P_SHARE_SUM) = range(len(A_NAMES))
-NA = len(A_NAMES)
+# --- episode accumulators A -----------------------------------------------------------------
+EPISODE_ROW = Record("A: episode accumulators of each lane", (
+    Column("prev_action", "", "previous action (NO_ACTION before the first step)"),
+    Column("s", "m", "station at the last control step"),
+    Column("speed", "m/s", "speed at the last control step"),
+    Column("t", "s", "time at the last control step"),
+    Column("max_abs_beta", "rad", "largest |sideslip|"),
+    Column("yaw_error_sq_sum", "(rad/s)^2", "sum of squared yaw-rate errors"),
+    Column("control_steps", "", "control steps taken"),
+    Column("corner_start_time", "s", "time the corner started (-1 before)"),
+    Column("e_clutch", "J", "clutch slip energy at the last control step"),
+    Column("e_clutch_start", "J", "clutch slip energy at the start"),
+    Column("exit_speed", "m/s", "exit speed"),
+    Column("exit_time", "s", "exit time"),
+    Column("p_share_sum", "", "sum of the applied p / p_max after each control step"),
+))
+EPISODE = EPISODE_ROW.index
 
 
 @jit
@@ -184,17 +158,20 @@ class LaneField:
 #: record's fields, their numba types (the native module's signatures) and the table of
 #: :class:`LaneArrays`' docstring come from here
 LANE_FIELDS: tuple[LaneField, ...] = (
-    LaneField("P", "f8[:, :]", "(N, NP)", "each car's parameters (`vehicle/layout.py`)"),
-    LaneField("S", "f8[:, :]", "(N, NS)", "each car's continuous state and energy accounts"),
-    LaneField("C", "f8[:, :]", "(N, NC)", "each car's inputs held over a control interval"),
+    LaneField("P", "f8[:, :]", "(N, PARAM_ROW.size)", "each car's parameters (`PARAM_ROW`)"),
+    LaneField("S", "f8[:, :]", "(N, STATE_ROW.size)", "each car's continuous state and energy "
+              "accounts (`STATE_ROW`)"),
+    LaneField("C", "f8[:, :]", "(N, INPUT_ROW.size)", "each car's inputs held over a control "
+              "interval (`INPUT_ROW`)"),
     LaneField("mode", "i8[:]", "(N,)", "differential mode (`DiffMode`)"),
     LaneField("gear", "i8[:]", "(N,)", "engaged gear"),
-    LaneField("TR", "f8[:, :, :]", "(N, M, NTR)", "centreline tables (`scenario/track.py`)"),
+    LaneField("TR", "f8[:, :, :]", "(N, M, NTR)", "centreline tables (`ROAD_ROW`)"),
     LaneField("NPTS", "i8[:]", "(N,)", "the tables' lengths"),
-    LaneField("Q", "f8[:, :]", "(N, NQ)", "scenario rows (`scenario/driver.py`)"),
-    LaneField("D", "f8[:, :]", "(N, ND)", "driver states"),
-    LaneField("E", "f8[:, :]", "(N, NE)", "reward weights and limits (`E_NAMES`)"),
-    LaneField("A", "f8[:, :]", "(N, NA)", "episode accumulators (`A_NAMES`)"),
+    LaneField("Q", "f8[:, :]", "(N, SCENARIO_ROW.size)", "scenario rows (`SCENARIO_ROW`)"),
+    LaneField("D", "f8[:, :]", "(N, DRIVER_ROW.size)", "driver states (`DRIVER_ROW`)"),
+    LaneField("E", "f8[:, :]", "(N, ENV_ROW.size)", "reward weights and limits (`ENV_ROW`)"),
+    LaneField("A", "f8[:, :]", "(N, EPISODE_ROW.size)", "episode accumulators "
+              "(`EPISODE_ROW`)"),
     LaneField("act", "f8[:]", "(N,)", "actions in [-1, 1]"),
     LaneField("active", "u1[:]", "(N,)", "1 for the lanes to step"),
     LaneField("noise", "f8[:, :]", "(N, NOBS)", "sensor noise added to the observation "
@@ -233,32 +210,33 @@ def observe(i: int, lanes: LaneArrays) -> None:
     """
     p, s_, c, d, q = lanes.P[i], lanes.S[i], lanes.C[i], lanes.D[i], lanes.Q[i]
     o, noise = lanes.obs[i], lanes.noise[i]
-    r1, r2 = p[P_R1], p[P_R2]
+    r1, r2 = p[PARAM.r1], p[PARAM.r2]
     g = lanes.gear[i]
     mode = lanes.mode[i]
     tau = overall_ratio(p, g)
-    u = s_[S_U]
-    beta = math.atan2(s_[S_V], max(abs(u), 1.0))
+    u = s_[STATE.u]
+    beta = math.atan2(s_[STATE.v], max(abs(u), 1.0))
     table, n = lanes.TR[i], lanes.NPTS[i]
-    s = d[D_S]
+    s = d[DRIVER.s]
     vals = (
-        s_[S_W11] * r1 / V_SCALE, s_[S_W12] * r1 / V_SCALE,
-        s_[S_W21] * r2 / V_SCALE, s_[S_W22] * r2 / V_SCALE,
-        s_[S_R] / R_SCALE, s_[S_AX] / p[P_G], s_[S_AY] / p[P_G],
-        c[C_STEER] / STEER_SCALE, c[C_THROTTLE], d[D_PEDAL], g / p[P_NGEAR],
-        0.5 * (s_[S_W21] + s_[S_W22]) / tau / p[P_REVLIM], s_[S_PACT] / p[P_PMAX],
-        (s_[S_W22] - s_[S_W21]) * r2 / DW_SCALE,
+        s_[STATE.w11] * r1 / V_SCALE, s_[STATE.w12] * r1 / V_SCALE,
+        s_[STATE.w21] * r2 / V_SCALE, s_[STATE.w22] * r2 / V_SCALE,
+        s_[STATE.r] / R_SCALE, s_[STATE.ax] / p[PARAM.g], s_[STATE.ay] / p[PARAM.g],
+        c[INPUT.steer] / STEER_SCALE, c[INPUT.throttle], d[DRIVER.pedal], g / p[PARAM.ngear],
+        0.5 * (s_[STATE.w21] + s_[STATE.w22]) / tau / p[PARAM.revlim],
+        s_[STATE.p_act] / p[PARAM.pmax],
+        (s_[STATE.w22] - s_[STATE.w21]) * r2 / DW_SCALE,
         1.0 if mode == SLIP_21 else (-1.0 if mode == SLIP_22 else 0.0),
-        beta / BETA_SCALE, d[D_EY] / q[Q_HALF_WIDTH], d[D_EPSI] / EPSI_SCALE,
+        beta / BETA_SCALE, d[DRIVER.e_y] / q[SCENARIO.half_width], d[DRIVER.e_psi] / EPSI_SCALE,
     )
     for k in range(len(vals)):
         o[k] = _clip(vals[k] + noise[k], -OBS_BOUND, OBS_BOUND)
     base = len(vals)
     for k in range(len(PREVIEW)):
-        kap = sample(table, n, s + PREVIEW[k], TR_KAPPA) * KAP_SCALE
+        kap = sample(table, n, s + PREVIEW[k], ROAD.kappa) * KAP_SCALE
         o[base + k] = _clip(kap + noise[base + k], -OBS_BOUND, OBS_BOUND)
     k = base + len(PREVIEW)
-    o[k] = _clip((q[Q_S_EXIT] - s) / DIST_SCALE + noise[k], -OBS_BOUND, OBS_BOUND)
+    o[k] = _clip((q[SCENARIO.s_exit] - s) / DIST_SCALE + noise[k], -OBS_BOUND, OBS_BOUND)
     if not math.isfinite(u):
         for k in range(NOBS):
             o[k] = 0.0
@@ -268,14 +246,14 @@ def observe(i: int, lanes: LaneArrays) -> None:
 def update_frame(i: int, lanes: LaneArrays) -> None:
     """Project lane ``i``'s car on its centreline; store row, s, e_y, e_psi and curvature."""
     s_, d = lanes.S[i], lanes.D[i]
-    if not (math.isfinite(s_[S_X]) and math.isfinite(s_[S_Y])):
+    if not (math.isfinite(s_[STATE.x]) and math.isfinite(s_[STATE.y])):
         return
     table, n = lanes.TR[i], lanes.NPTS[i]
-    j, s, e_y, e_psi = path_frame(table, n, s_[S_X], s_[S_Y], s_[S_PSI],
-                                  int(d[D_TRACK_INDEX]))
-    d[D_TRACK_INDEX] = j
-    d[D_S], d[D_EY], d[D_EPSI] = s, e_y, e_psi
-    d[D_KAPPA] = sample(table, n, s, TR_KAPPA)
+    j, s, e_y, e_psi = path_frame(table, n, s_[STATE.x], s_[STATE.y], s_[STATE.psi],
+                                  int(d[DRIVER.track_index]))
+    d[DRIVER.track_index] = j
+    d[DRIVER.s], d[DRIVER.e_y], d[DRIVER.e_psi] = s, e_y, e_psi
+    d[DRIVER.kappa] = sample(table, n, s, ROAD.kappa)
 
 
 @jit
@@ -283,32 +261,32 @@ def _lane_step(i: int, lanes: LaneArrays, n_sub: int, dt: float) -> None:
     p, st, c, q, d = lanes.P[i], lanes.S[i], lanes.C[i], lanes.Q[i], lanes.D[i]
     e, a_ = lanes.E[i], lanes.A[i]
     a = _clip(lanes.act[i], -1.0, 1.0)
-    c[C_PCMD] = 0.5 * (a + 1.0) * p[P_PMAX]
+    c[INPUT.p_cmd] = 0.5 * (a + 1.0) * p[PARAM.pmax]
     table, n = lanes.TR[i], lanes.NPTS[i]
-    n_drv = int(e[E_DRIVER_STEPS])
+    n_drv = int(e[ENV.driver_steps])
     for _k in range(n_sub):
-        if d[D_COUNTDOWN] <= 0.0:
+        if d[DRIVER.countdown] <= 0.0:
             driver_update(p, st, c, lanes.gear, i, table, n, q, d)
-            d[D_COUNTDOWN] = n_drv
-        d[D_COUNTDOWN] -= 1.0
+            d[DRIVER.countdown] = n_drv
+        d[DRIVER.countdown] -= 1.0
         substep(p, st, c, lanes.mode, lanes.gear, i, dt, lanes.tel, 0, False)
     update_frame(i, lanes)
 
-    u, v, r = st[S_U], st[S_V], st[S_R]
-    s, e_y, e_psi, kap = d[D_S], d[D_EY], d[D_EPSI], d[D_KAPPA]
+    u, v, r = st[STATE.u], st[STATE.v], st[STATE.r]
+    s, e_y, e_psi, kap = d[DRIVER.s], d[DRIVER.e_y], d[DRIVER.e_psi], d[DRIVER.kappa]
     speed = math.sqrt(u * u + v * v)
     beta = math.atan2(v, max(abs(u), 1.0))
-    t = st[S_T]
-    ctrl_dt = e[E_CONTROL_DT]
+    t = st[STATE.t]
+    ctrl_dt = e[ENV.control_dt]
 
     # episode statistics
-    a_[A_MAX_ABS_BETA] = max(a_[A_MAX_ABS_BETA], abs(beta))
+    a_[EPISODE.max_abs_beta] = max(a_[EPISODE.max_abs_beta], abs(beta))
     yerr = r - u * kap
-    a_[A_YAW_ERROR_SQ_SUM] += yerr * yerr
-    a_[A_CONTROL_STEPS] += 1.0
-    a_[A_P_SHARE_SUM] += st[S_PACT] / p[P_PMAX]
-    if a_[A_CORNER_START_TIME] < 0.0 and s >= q[Q_S0]:
-        a_[A_CORNER_START_TIME] = t
+    a_[EPISODE.yaw_error_sq_sum] += yerr * yerr
+    a_[EPISODE.control_steps] += 1.0
+    a_[EPISODE.p_share_sum] += st[STATE.p_act] / p[PARAM.pmax]
+    if a_[EPISODE.corner_start_time] < 0.0 and s >= q[SCENARIO.s0]:
+        a_[EPISODE.corner_start_time] = t
 
     # termination
     out = RUNNING
@@ -316,32 +294,34 @@ def _lane_step(i: int, lanes: LaneArrays, n_sub: int, dt: float) -> None:
     v_exit = speed
     if not finite:  # never passed off as an outcome: the Python side raises
         out = NON_FINITE
-    elif s >= q[Q_S_EXIT]:
+    elif s >= q[SCENARIO.s_exit]:
         out = EXIT
-        w = (q[Q_S_EXIT] - a_[A_S]) / max(s - a_[A_S], 1e-9)
-        v_exit = a_[A_SPEED] + w * (speed - a_[A_SPEED])
-        a_[A_EXIT_SPEED] = v_exit
-        a_[A_EXIT_TIME] = a_[A_T] + w * (t - a_[A_T])
-    elif abs(beta) > e[E_SPIN_SIDESLIP] or abs(e_psi) > e[E_SPIN_HEADING]:
+        w = (q[SCENARIO.s_exit] - a_[EPISODE.s]) / max(s - a_[EPISODE.s], 1e-9)
+        v_exit = a_[EPISODE.speed] + w * (speed - a_[EPISODE.speed])
+        a_[EPISODE.exit_speed] = v_exit
+        a_[EPISODE.exit_time] = a_[EPISODE.t] + w * (t - a_[EPISODE.t])
+    elif abs(beta) > e[ENV.spin_sideslip] or abs(e_psi) > e[ENV.spin_heading]:
         out = SPIN
-    elif abs(e_y) + e[E_HALF_CAR_WIDTH] > q[Q_HALF_WIDTH]:
+    elif abs(e_y) + e[ENV.half_car_width] > q[SCENARIO.half_width]:
         out = OFF_TRACK
-    elif u < e[E_STALL_SPEED]:
+    elif u < e[ENV.stall_speed]:
         out = STALLED
-    elif a_[A_CONTROL_STEPS] >= e[E_MAX_STEPS]:  # the time limit: truncation, no failure
+    elif a_[EPISODE.control_steps] >= e[ENV.max_steps]:  # the time limit: truncation, no failure
         out = TIMEOUT
     failed = SPIN <= out <= STALLED
     if failed:
-        a_[A_EXIT_SPEED] = speed
-        a_[A_EXIT_TIME] = t
+        a_[EPISODE.exit_speed] = speed
+        a_[EPISODE.exit_time] = t
 
     # reward terms
     tm = lanes.terms[i]
-    reward_terms(tm, e[E_W:E_W + NTERM], StepFacts(
-        s=s, s_prev=a_[A_S], s_exit=q[Q_S_EXIT], speed=speed, speed_prev=a_[A_SPEED],
-        exit_speed=v_exit, grip_speed=q[Q_GRIP_SPEED], yaw_error=yerr, beta=beta,
-        sideslip_threshold=e[E_SIDESLIP_THRESHOLD], dt=ctrl_dt,
-        clutch_energy=st[S_ECLUTCH] - a_[A_E_CLUTCH], action=a, prev_action=a_[A_PREV_ACTION],
+    reward_terms(tm, e[ENV.w:ENV.w + NTERM], StepFacts(
+        s=s, s_prev=a_[EPISODE.s], s_exit=q[SCENARIO.s_exit], speed=speed,
+        speed_prev=a_[EPISODE.speed],
+        exit_speed=v_exit, grip_speed=q[SCENARIO.grip_speed], yaw_error=yerr, beta=beta,
+        sideslip_threshold=e[ENV.sideslip_threshold], dt=ctrl_dt,
+        clutch_energy=st[STATE.e_clutch] - a_[EPISODE.e_clutch], action=a,
+        prev_action=a_[EPISODE.prev_action],
         finite=finite, failed=failed))
     lanes.outcome[i] = out
     total = 0.0
@@ -349,11 +329,11 @@ def _lane_step(i: int, lanes: LaneArrays, n_sub: int, dt: float) -> None:
         total += tm[k]
     lanes.rew[i] = total
 
-    a_[A_PREV_ACTION] = a
-    a_[A_S] = s
-    a_[A_SPEED] = speed
-    a_[A_T] = t
-    a_[A_E_CLUTCH] = st[S_ECLUTCH]
+    a_[EPISODE.prev_action] = a
+    a_[EPISODE.s] = s
+    a_[EPISODE.speed] = speed
+    a_[EPISODE.t] = t
+    a_[EPISODE.e_clutch] = st[STATE.e_clutch]
     observe(i, lanes)
 
 
@@ -379,21 +359,21 @@ def reset_lane_kernel(i: int, lanes: LaneArrays) -> None:
     """After lane ``i``'s car reset: path frame, accumulators, first observation."""
     update_frame(i, lanes)
     d = lanes.D[i]
-    d[D_COUNTDOWN] = 0.0  # the driver's first update comes with the first physics step
+    d[DRIVER.countdown] = 0.0  # the driver's first update comes with the first physics step
     st = lanes.S[i]
     a_ = lanes.A[i]
-    a_[A_PREV_ACTION] = NO_ACTION  # the first step has no previous command to compare with
-    a_[A_S] = d[D_S]
-    a_[A_SPEED] = math.sqrt(st[S_U] ** 2 + st[S_V] ** 2)
-    a_[A_T] = st[S_T]
-    a_[A_MAX_ABS_BETA] = 0.0
-    a_[A_YAW_ERROR_SQ_SUM] = 0.0
-    a_[A_CONTROL_STEPS] = 0.0
-    a_[A_CORNER_START_TIME] = -1.0
-    a_[A_E_CLUTCH] = st[S_ECLUTCH]
-    a_[A_E_CLUTCH_START] = st[S_ECLUTCH]
-    a_[A_EXIT_SPEED] = 0.0
-    a_[A_EXIT_TIME] = 0.0
-    a_[A_P_SHARE_SUM] = 0.0
+    a_[EPISODE.prev_action] = NO_ACTION  # the first step has no previous command to compare with
+    a_[EPISODE.s] = d[DRIVER.s]
+    a_[EPISODE.speed] = math.sqrt(st[STATE.u] ** 2 + st[STATE.v] ** 2)
+    a_[EPISODE.t] = st[STATE.t]
+    a_[EPISODE.max_abs_beta] = 0.0
+    a_[EPISODE.yaw_error_sq_sum] = 0.0
+    a_[EPISODE.control_steps] = 0.0
+    a_[EPISODE.corner_start_time] = -1.0
+    a_[EPISODE.e_clutch] = st[STATE.e_clutch]
+    a_[EPISODE.e_clutch_start] = st[STATE.e_clutch]
+    a_[EPISODE.exit_speed] = 0.0
+    a_[EPISODE.exit_time] = 0.0
+    a_[EPISODE.p_share_sum] = 0.0
     observe(i, lanes)
 

@@ -11,22 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from ..scenario.driver import D_PEDAL
-from ..scenario.track import DS, TR_HEADING, TR_X, TR_Y
+from ..scenario.driver import DRIVER
+from ..scenario.track import DS, ROAD
 from ..vehicle.dynamics import combined_slips
-from ..vehicle.layout import (
-    C_STEER,
-    C_THROTTLE,
-    P_KC,
-    P_KS,
-    S_PACT,
-    S_PSI,
-    S_TF,
-    S_U,
-    S_V,
-    S_X,
-    S_Y,
-)
+from ..vehicle.layout import INPUT, PARAM, STATE
 from ..vehicle.modes import DiffMode
 from .batch import CornerBatch
 from .render import TrackDrawing
@@ -40,10 +28,10 @@ def track_drawing(batch: CornerBatch, lane: int) -> TrackDrawing:
     n = int(batch.NPTS[lane])
     tab = batch.TR[lane, :n]
     j = min(int(sc.geometry.stations()["s_exit"] / DS), n - 1)
-    x, y, h = tab[j, TR_X], tab[j, TR_Y], tab[j, TR_HEADING]
+    x, y, h = tab[j, ROAD.x], tab[j, ROAD.y], tab[j, ROAD.heading]
     hw = sc.geometry.half_width
     nx, ny = -math.sin(h) * hw, math.cos(h) * hw
-    return TrackDrawing(centre_xy=tab[:, [TR_X, TR_Y]].copy(), half_width=hw,
+    return TrackDrawing(centre_xy=tab[:, [ROAD.x, ROAD.y]].copy(), half_width=hw,
                         exit_line=((x - nx, y - ny), (x + nx, y + ny)))
 
 
@@ -54,19 +42,19 @@ def frame(batch: CornerBatch, lane: int, trace: Iterable[tuple[float, float]]) -
     st, c, p = vb.S[lane], vb.C[lane], vb.P[lane]
     ch = vb.params[lane].chassis
     mode = DiffMode(int(vb.mode[lane]))
-    pact = st[S_PACT]
-    tf_max = (p[P_KS] if mode == DiffMode.LOCKED else p[P_KC]) * pact
-    tf_ratio = abs(st[S_TF]) / tf_max if tf_max > 1e-9 else 0.0
+    pact = st[STATE.p_act]
+    tf_max = (p[PARAM.ks] if mode == DiffMode.LOCKED else p[PARAM.kc]) * pact
+    tf_ratio = abs(st[STATE.tf]) / tf_max if tf_max > 1e-9 else 0.0
     slips = np.zeros(4)
-    combined_slips(p, st, c[C_STEER], slips)
+    combined_slips(p, st, c[INPUT.steer], slips)
     hud = {
-        "speed": f"{math.hypot(st[S_U], st[S_V]) * 3.6:5.1f} km/h",
+        "speed": f"{math.hypot(st[STATE.u], st[STATE.v]) * 3.6:5.1f} km/h",
         "gear": str(int(vb.gear[lane])), "p": f"{pact / 1000:5.2f} kN",
         "|Tf|/Tf_max": f"{tf_ratio:4.2f}", "diff": mode.name,
-        "throttle/brake": f"{c[C_THROTTLE]:4.2f} / {batch.D[lane, D_PEDAL]:4.2f}",
-        "steer": f"{math.degrees(c[C_STEER]):5.1f} deg", "phase": batch.phase_name(lane),
+        "throttle/brake": f"{c[INPUT.throttle]:4.2f} / {batch.D[lane, DRIVER.pedal]:4.2f}",
+        "steer": f"{math.degrees(c[INPUT.steer]):5.1f} deg", "phase": batch.phase_name(lane),
     }
-    return {"x": st[S_X], "y": st[S_Y], "psi": st[S_PSI], "wheel_slip": slips.tolist(),
-            "steer": c[C_STEER], "trace": np.array(list(trace), dtype=float).reshape(-1, 2),
+    return {"x": st[STATE.x], "y": st[STATE.y], "psi": st[STATE.psi], "wheel_slip": slips.tolist(),
+            "steer": c[INPUT.steer], "trace": np.array(list(trace), dtype=float).reshape(-1, 2),
             "hud": hud, "car_length": ch.l + 1.6, "car_width": max(ch.t1, ch.t2) + 0.2,
             "wheelbase": ch.l}

@@ -25,7 +25,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..validation import is_integer
-from ..vehicle.layout import S_X, S_Y
+from ..vehicle.layout import STATE
 from . import scene
 from .batch import FINAL_INFO_KEYS, CornerBatch
 from .config import config_from_kwargs, options_signature
@@ -194,7 +194,7 @@ class LSDiffCornerVectorEnv(VectorEnv):
         b.step(self._rngs if (b.noise_std > 0).any() else None)
         self._steps[~restarting] += 1
         if self.render_mode is not None:
-            for trace, (x, y) in zip(self._traces, b.vehicle.S[:, [S_X, S_Y]].tolist(),
+            for trace, (x, y) in zip(self._traces, b.vehicle.S[:, [STATE.x, STATE.y]].tolist(),
                                      strict=True):
                 trace.append((x, y))
         rewards = np.where(restarting, 0.0, b.rew)

@@ -62,43 +62,15 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..records import Column, Record
 from ..validation import Bounds, check_fields, check_in_range
 from ..vehicle._jit import jit
 from ..vehicle.brakes import wheel_brake_torques
 from ..vehicle.driveline import engine_torque, overall_ratio
-from ..vehicle.layout import (
-    C_MB11,
-    C_MB12,
-    C_MB21,
-    C_MB22,
-    C_STEER,
-    C_THROTTLE,
-    P_A1,
-    P_BAL,
-    P_BFRONT,
-    P_BMAX,
-    P_CX,
-    P_FZ2_STATIC,
-    P_G,
-    P_HALF_RHO_S,
-    P_L,
-    P_M,
-    P_NGEAR,
-    P_R1,
-    P_R2,
-    P_REVLIM,
-    S_PSI,
-    S_R,
-    S_U,
-    S_V,
-    S_W21,
-    S_W22,
-    S_X,
-    S_Y,
-)
+from ..vehicle.layout import INPUT, PARAM, STATE
 from ..vehicle.params import G_ACC, VehicleParams
 from .road import road_friction
-from .track import DS, TR_KAPPA, TR_V_REF, TR_X, TR_Y, path_frame, sample
+from .track import DS, ROAD, path_frame, sample
 
 PHASES = ("braking", "end_of_braking", "mid_corner", "traction")
 
@@ -202,45 +174,74 @@ _DRIVER_RANGES: dict[str, Bounds] = {
 
 
 # --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
-#: the scenario columns of Q (the constant of "x_y" is ``Q_X_Y``): turn direction (+1 left,
-#: -1 right), stations (m) of the corner's start, the arc's start, the apex, the arc's end,
-#: the corner's end and the exit line, half the road width (m), road friction scale, the
-#: driver's effective lateral friction, downforce per unit mass and speed squared
-#: 0.5 rho S cz / m (1/m), entry, apex-target and grip-limit speeds (m/s), split-friction
-#: scale and arc radius (m)
-SCENARIO_NAMES = (
-    "direction", "s0", "s1", "s_apex", "s2", "s3", "s_exit", "half_width", "mu", "mu_eff",
-    "qz_per_mass", "entry_speed", "apex_speed", "grip_speed", "split_mu", "radius",
-    "patch_mu", "patch_start", "patch_end",
+_SCENARIO_COLUMNS = (
+    Column("direction", "", "turn direction, +1 left, -1 right"),
+    Column("s0", "m", "station of the corner's start"),
+    Column("s1", "m", "station of the arc's start"),
+    Column("s_apex", "m", "station of the apex"),
+    Column("s2", "m", "station of the arc's end"),
+    Column("s3", "m", "station of the corner's end"),
+    Column("s_exit", "m", "station of the exit line"),
+    Column("half_width", "m", "half the road width"),
+    Column("mu", "", "road friction scale"),
+    Column("mu_eff", "", "the driver's effective lateral friction"),
+    Column("qz_per_mass", "1/m", "downforce per unit mass and speed squared, 0.5 rho S cz / m"),
+    Column("entry_speed", "m/s", "entry speed"),
+    Column("apex_speed", "m/s", "apex-target speed"),
+    Column("grip_speed", "m/s", "grip-limit speed of the arc"),
+    Column("split_mu", "", "split-friction scale"),
+    Column("radius", "m", "arc radius"),
+    Column("patch_mu", "", "friction scale of the low-grip patch"),
+    Column("patch_start", "m", "station of the patch's start"),
+    Column("patch_end", "m", "station of the patch's end"),
 )
+#: the scenario columns of Q (:func:`lsdiff_env.scenario.pack.scenario_columns` fills them)
+SCENARIO_NAMES = tuple(c.name for c in _SCENARIO_COLUMNS)
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """``name : text`` entries of the Attributes section of ``cls``'s docstring, by name."""
+    docs: dict[str, str] = {}
+    name = ""
+    for line in (cls.__doc__ or "").split("Attributes", 1)[-1].splitlines():
+        head, sep, text = line.strip().partition(" : ")
+        if sep and head.isidentifier():
+            name, docs[head] = head, text
+        elif name and line.strip():
+            docs[name] += " " + line.strip()
+    return docs
+
+
+_DRIVER_DOCS = _attribute_docs(DriverParams)
 #: every column of Q: the scenario columns, then one per :class:`DriverParams` field
-Q_NAMES = SCENARIO_NAMES + tuple(f.name for f in fields(DriverParams))
-(Q_DIRECTION, Q_S0, Q_S1, Q_S_APEX, Q_S2, Q_S3, Q_S_EXIT, Q_HALF_WIDTH, Q_MU, Q_MU_EFF,
- Q_QZ_PER_MASS, Q_ENTRY_SPEED, Q_APEX_SPEED, Q_GRIP_SPEED, Q_SPLIT_MU, Q_RADIUS,
- Q_PATCH_MU, Q_PATCH_START, Q_PATCH_END,
- Q_PREVIEW_TIME, Q_PREVIEW_MIN, Q_YAW_DAMPING, Q_MAX_STEER, Q_STEER_RATE, Q_COUNTERSTEER,
- Q_COUNTERSTEER_BETA, Q_OVERASK, Q_BETA_LIFT, Q_LIFT_GAIN_BETA, Q_YAW_LIFT, Q_LIFT_GAIN_YAW,
- Q_LIFT_LAG, Q_THROTTLE_RATE, Q_UPSHIFT, Q_DOWNSHIFT, Q_MIN_GEAR_TIME, Q_SPEED_GAIN,
- Q_BRAKE_SHARE, Q_UPDATE_DT, Q_LIFTOFF_DELAY, Q_LIFTOFF_TIME) = range(len(Q_NAMES))
-NQ = len(Q_NAMES)
-FIRST_DRIVER_COLUMN = len(SCENARIO_NAMES)  # first driver column
+SCENARIO_ROW = Record("Q: scenario row of each lane", _SCENARIO_COLUMNS + tuple(
+    Column(f.name, _DRIVER_RANGES[f.name].unit, f"driver: {_DRIVER_DOCS[f.name]}")
+    for f in fields(DriverParams)))
+SCENARIO = SCENARIO_ROW.index
 
 # --- driver state row D -----------------------------------------------------------------
-#: the driver's state: row of the centreline table it last projected on, road-wheel steer
-#: (rad), throttle, brake pedal, slide-reflex lift, time in gear (s), phase (index into
-#: :data:`PHASES`), physics steps to its next update, path frame (station s, lateral
-#: offset e_y, heading error e_psi, road curvature under the car)
-D_NAMES = ("track_index", "steer", "throttle", "pedal", "lift", "time_in_gear", "phase",
-           "countdown", "s", "e_y", "e_psi", "kappa", "time_after_apex")
-(D_TRACK_INDEX, D_STEER, D_THROTTLE, D_PEDAL, D_LIFT, D_TIME_IN_GEAR, D_PHASE, D_COUNTDOWN,
- D_S, D_EY, D_EPSI, D_KAPPA, D_TIME_AFTER_APEX) = range(len(D_NAMES))
-ND = len(D_NAMES)
+DRIVER_ROW = Record("D: driver state of each lane", (
+    Column("track_index", "", "row of the centreline table it last projected on"),
+    Column("steer", "rad", "road-wheel steer"),
+    Column("throttle", "", "throttle in [0, 1]"),
+    Column("pedal", "", "brake pedal in [0, 1]"),
+    Column("lift", "", "slide-reflex throttle lift"),
+    Column("time_in_gear", "s", "time in the current gear"),
+    Column("phase", "", "phase, an index into PHASES"),
+    Column("countdown", "", "physics steps to the next update"),
+    Column("s", "m", "path frame: station"),
+    Column("e_y", "m", "path frame: lateral offset"),
+    Column("e_psi", "rad", "path frame: heading error"),
+    Column("kappa", "1/m", "road curvature under the car"),
+    Column("time_after_apex", "s", "time since the apex"),
+))
+DRIVER = DRIVER_ROW.index
 
 
 def write_driver_row(q: np.ndarray, d: DriverParams) -> None:
     """Copy ``d`` into the driver columns of the scenario row ``q`` (one per field)."""
-    for k, f in enumerate(fields(DriverParams)):
-        q[FIRST_DRIVER_COLUMN + k] = getattr(d, f.name)
+    for f in fields(DriverParams):
+        q[getattr(SCENARIO, f.name)] = getattr(d, f.name)
 
 
 _MU_RANGE = Bounds(0.0, math.inf, "", "road friction scale", open_lo=True)
@@ -306,7 +307,7 @@ def corner_speed(kappa: float, mu_eff: float, qzm: float, g: float, v_cap: float
 def fill_speed_profile(table: np.ndarray, n: int, mu_eff: float, qzm: float, g: float,
                        aggressiveness: float, brake_share: float, v_entry: float,
                        s_apex: float) -> None:
-    """The driver's target speed (column TR_V_REF, m/s) along the road.
+    """The driver's target speed (column ROAD.v_ref, m/s) along the road.
 
     Before the apex (``s_apex``, m): ``aggressiveness * corner_speed(kappa)`` where the
     road curves, reached by braking backwards at ``brake_share`` of the friction circle
@@ -319,17 +320,17 @@ def fill_speed_profile(table: np.ndarray, n: int, mu_eff: float, qzm: float, g: 
     j_apex = min(int(s_apex / DS), n - 1)
     v_next = 1e9
     for j in range(n - 1, -1, -1):
-        vc = aggressiveness * corner_speed(table[j, TR_KAPPA], mu_eff, qzm, g, 1e3)
+        vc = aggressiveness * corner_speed(table[j, ROAD.kappa], mu_eff, qzm, g, 1e3)
         if j >= j_apex:
             v_next = min(v_next, vc)
-            table[j, TR_V_REF] = v_next
+            table[j, ROAD.v_ref] = v_next
             continue
         a_tot = mu_eff * (g + qzm * v_next * v_next)
-        a_lat = v_next * v_next * abs(table[j, TR_KAPPA])
+        a_lat = v_next * v_next * abs(table[j, ROAD.kappa])
         a_lon = brake_share * math.sqrt(max(a_tot * a_tot - a_lat * a_lat, 0.0))
         v = min(math.sqrt(v_next * v_next + 2.0 * a_lon * DS), vc)
         v_next = v
-        table[j, TR_V_REF] = min(v, v_entry)
+        table[j, ROAD.v_ref] = min(v, v_entry)
 
 
 @jit
@@ -337,7 +338,7 @@ def _drive_force_throttle(P: np.ndarray, we: float, tau: float, force: float) ->
     """Throttle (0..1) for the engine to give the drive force ``force`` (N) at the road."""
     full = engine_torque(P, we, 1.0)
     drag = -engine_torque(P, we, 0.0)
-    te = force * P[P_R2] * tau
+    te = force * P[PARAM.r2] * tau
     return min(max((te + drag) / max(full + drag, 1.0), 0.0), 1.0)
 
 
@@ -349,108 +350,109 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
     ``P``, ``S``, ``C`` are the car's rows of the core's arrays, ``table`` its centreline
     (``n`` rows), ``Q`` its scenario row and ``D`` its driver-state row.
     """
-    ddt = Q[Q_UPDATE_DT]
-    u, v, r = S[S_U], S[S_V], S[S_R]
-    x, y, psi = S[S_X], S[S_Y], S[S_PSI]
-    j, s, e_y, e_psi = path_frame(table, n, x, y, psi, int(D[D_TRACK_INDEX]))
-    D[D_TRACK_INDEX] = j
-    kap = sample(table, n, s, TR_KAPPA)
-    D[D_S], D[D_EY], D[D_EPSI], D[D_KAPPA] = s, e_y, e_psi, kap
+    ddt = Q[SCENARIO.update_dt]
+    u, v, r = S[STATE.u], S[STATE.v], S[STATE.r]
+    x, y, psi = S[STATE.x], S[STATE.y], S[STATE.psi]
+    j, s, e_y, e_psi = path_frame(table, n, x, y, psi, int(D[DRIVER.track_index]))
+    D[DRIVER.track_index] = j
+    kap = sample(table, n, s, ROAD.kappa)
+    D[DRIVER.s], D[DRIVER.e_y], D[DRIVER.e_psi], D[DRIVER.kappa] = s, e_y, e_psi, kap
     uu = max(u, 1.0)
-    dirn = Q[Q_DIRECTION]
-    m, l = P[P_M], P[P_L]
+    dirn = Q[SCENARIO.direction]
+    m, l = P[PARAM.m], P[PARAM.l]
 
     # --- steering: preview point, pure pursuit, yaw-rate damping, authority and rate limits
-    lp = max(Q[Q_PREVIEW_MIN], Q[Q_PREVIEW_TIME] * uu)
-    dx = sample(table, n, s + lp, TR_X) - x
-    dy = sample(table, n, s + lp, TR_Y) - y
+    lp = max(Q[SCENARIO.preview_min], Q[SCENARIO.preview_time] * uu)
+    dx = sample(table, n, s + lp, ROAD.x) - x
+    dy = sample(table, n, s + lp, ROAD.y) - y
     c, sn = math.cos(psi), math.sin(psi)
     xv = c * dx + sn * dy
     yv = -sn * dx + c * dy
     k_cmd = 2.0 * yv / max(xv * xv + yv * yv, 1.0)
     beta = math.atan2(v, uu)
-    delta = l * k_cmd + Q[Q_YAW_DAMPING] * (uu * k_cmd - r)
+    delta = l * k_cmd + Q[SCENARIO.yaw_damping] * (uu * k_cmd - r)
     # counter-steer: front wheels turned towards the direction of travel in a slide
-    b_cs = Q[Q_COUNTERSTEER_BETA]
-    delta += Q[Q_COUNTERSTEER] * (beta - min(max(beta, -b_cs), b_cs))
-    delta = min(max(delta, -Q[Q_MAX_STEER]), Q[Q_MAX_STEER])
-    step = Q[Q_STEER_RATE] * ddt
-    delta = D[D_STEER] + min(max(delta - D[D_STEER], -step), step)
-    D[D_STEER] = delta
+    b_cs = Q[SCENARIO.countersteer_beta]
+    delta += Q[SCENARIO.countersteer] * (beta - min(max(beta, -b_cs), b_cs))
+    delta = min(max(delta, -Q[SCENARIO.max_steer]), Q[SCENARIO.max_steer])
+    step = Q[SCENARIO.steer_rate] * ddt
+    delta = D[DRIVER.steer] + min(max(delta - D[DRIVER.steer], -step), step)
+    D[DRIVER.steer] = delta
 
     # --- speed: braking / holding before the apex, traction after it
     gear = gear_arr[i]
     tau = overall_ratio(P, gear)
-    we = 0.5 * (S[S_W21] + S[S_W22]) / tau
-    drag_force = P[P_HALF_RHO_S] * P[P_CX] * u * abs(u)
+    we = 0.5 * (S[STATE.w21] + S[STATE.w22]) / tau
+    drag_force = P[PARAM.half_rho_s] * P[PARAM.cx] * u * abs(u)
     thr_target = 0.0
     a_brake = 0.0
-    if s < Q[Q_S_APEX]:
+    if s < Q[SCENARIO.s_apex]:
         s_look = s + 0.3 * uu
-        v_ref = sample(table, n, s_look, TR_V_REF)
-        v_a = sample(table, n, s_look + DS, TR_V_REF)
+        v_ref = sample(table, n, s_look, ROAD.v_ref)
+        v_a = sample(table, n, s_look + DS, ROAD.v_ref)
         a_ff = max((v_ref * v_ref - v_a * v_a) / (2.0 * DS), 0.0)
         err = u - v_ref
         if err > 0.0 and (a_ff > 0.0 or err > 0.5):
-            a_brake = a_ff + Q[Q_SPEED_GAIN] * err
+            a_brake = a_ff + Q[SCENARIO.speed_gain] * err
         else:
-            force = drag_force + m * Q[Q_SPEED_GAIN] * (v_ref - u)
+            force = drag_force + m * Q[SCENARIO.speed_gain] * (v_ref - u)
             thr_target = _drive_force_throttle(P, we, tau, force)
-        phase = 0.0 if s < Q[Q_S0] else (1.0 if s < Q[Q_S1] else 2.0)
+        phase = 0.0 if s < Q[SCENARIO.s0] else (1.0 if s < Q[SCENARIO.s1] else 2.0)
     else:
         phase = 3.0
-        fz2 = 2.0 * P[P_FZ2_STATIC] + (1.0 - P[P_BAL]) * Q[Q_QZ_PER_MASS] * m * u * u
-        fy2 = m * P[P_A1] / l * u * u * max(abs(kap), abs(k_cmd))
-        cap = math.sqrt(max((Q[Q_MU_EFF] * fz2) ** 2 - fy2 * fy2, 0.0))
-        thr_target = _drive_force_throttle(P, we, tau, Q[Q_OVERASK] * cap + drag_force)
-    D[D_PHASE] = phase
+        fz2 = 2.0 * P[PARAM.fz2_static] + (1.0 - P[PARAM.bal]) * Q[SCENARIO.qz_per_mass] * m * u * u
+        fy2 = m * P[PARAM.a1] / l * u * u * max(abs(kap), abs(k_cmd))
+        cap = math.sqrt(max((Q[SCENARIO.mu_eff] * fz2) ** 2 - fy2 * fy2, 0.0))
+        thr_target = _drive_force_throttle(P, we, tau, Q[SCENARIO.overask] * cap + drag_force)
+    D[DRIVER.phase] = phase
 
     # --- slide reflex: lift on sideslip beyond beta_lift and on yaw-rate excess, with a lag
-    b_ex = max(abs(beta) - Q[Q_BETA_LIFT], 0.0)
+    b_ex = max(abs(beta) - Q[SCENARIO.beta_lift], 0.0)
     turn = dirn if kap == 0.0 else math.copysign(1.0, kap)  # the bend under the car
-    r_ex = max(turn * (r - u * kap) - Q[Q_YAW_LIFT], 0.0)
-    z = Q[Q_LIFT_GAIN_BETA] * b_ex + Q[Q_LIFT_GAIN_YAW] * r_ex
-    D[D_LIFT] += (z - D[D_LIFT]) * min(ddt / Q[Q_LIFT_LAG], 1.0)
-    thr_target *= max(1.0 - D[D_LIFT], 0.0)
-    thr = D[D_THROTTLE]
-    thr = min(thr_target, thr + Q[Q_THROTTLE_RATE] * ddt)
+    r_ex = max(turn * (r - u * kap) - Q[SCENARIO.yaw_lift], 0.0)
+    z = Q[SCENARIO.lift_gain_beta] * b_ex + Q[SCENARIO.lift_gain_yaw] * r_ex
+    D[DRIVER.lift] += (z - D[DRIVER.lift]) * min(ddt / Q[SCENARIO.lift_lag], 1.0)
+    thr_target *= max(1.0 - D[DRIVER.lift], 0.0)
+    thr = D[DRIVER.throttle]
+    thr = min(thr_target, thr + Q[SCENARIO.throttle_rate] * ddt)
     if phase == 3.0:
-        D[D_TIME_AFTER_APEX] += ddt
-        t_lift = D[D_TIME_AFTER_APEX] - Q[Q_LIFTOFF_DELAY]
-        if Q[Q_LIFTOFF_TIME] > 0.0 and 0.0 <= t_lift < Q[Q_LIFTOFF_TIME]:
+        D[DRIVER.time_after_apex] += ddt
+        t_lift = D[DRIVER.time_after_apex] - Q[SCENARIO.liftoff_delay]
+        if Q[SCENARIO.liftoff_time] > 0.0 and 0.0 <= t_lift < Q[SCENARIO.liftoff_time]:
             thr = 0.0  # lift-off (ISO 9816 power-off): the throttle closes at once
-    D[D_THROTTLE] = thr
+    D[DRIVER.throttle] = thr
 
     # --- brakes: a deceleration request turned into pedal and wheel torques
     pedal = 0.0
     if a_brake > 0.0:
-        g = P[P_G]
-        a_cap = Q[Q_MU_EFF] * (g + Q[Q_QZ_PER_MASS] * u * u)
+        g = P[PARAM.g]
+        a_cap = Q[SCENARIO.mu_eff] * (g + Q[SCENARIO.qz_per_mass] * u * u)
         a_brake = min(a_brake, a_cap)
-        r_mean = 0.5 * (P[P_R1] + P[P_R2])
-        pedal = min(max((m * a_brake - drag_force) * r_mean / P[P_BMAX], 0.0), 1.0)
-    D[D_PEDAL] = pedal
-    front, rear = wheel_brake_torques(pedal, P[P_BMAX], P[P_BFRONT])
+        r_mean = 0.5 * (P[PARAM.r1] + P[PARAM.r2])
+        pedal = min(max((m * a_brake - drag_force) * r_mean / P[PARAM.bmax], 0.0), 1.0)
+    D[DRIVER.pedal] = pedal
+    front, rear = wheel_brake_torques(pedal, P[PARAM.bmax], P[PARAM.bfront])
 
-    C[C_STEER] = delta
-    C[C_THROTTLE] = thr
-    C[C_MB11] = front
-    C[C_MB12] = front
-    C[C_MB21] = rear
-    C[C_MB22] = rear
+    C[INPUT.steer] = delta
+    C[INPUT.throttle] = thr
+    C[INPUT.mb11] = front
+    C[INPUT.mb12] = front
+    C[INPUT.mb21] = rear
+    C[INPUT.mb22] = rear
 
     # --- the road's friction under each wheel (the scenario's, not the driver's plan)
-    road_friction(P, C, dirn, Q[Q_MU], Q[Q_SPLIT_MU], Q[Q_S_APEX], Q[Q_PATCH_MU],
-                  Q[Q_PATCH_START], Q[Q_PATCH_END], s, e_y, e_psi)
+    road_friction(P, C, dirn, Q[SCENARIO.mu], Q[SCENARIO.split_mu], Q[SCENARIO.s_apex],
+                  Q[SCENARIO.patch_mu],
+                  Q[SCENARIO.patch_start], Q[SCENARIO.patch_end], s, e_y, e_psi)
 
     # --- gears on engine speed, with a minimum time in gear
-    D[D_TIME_IN_GEAR] += ddt
-    if D[D_TIME_IN_GEAR] >= Q[Q_MIN_GEAR_TIME]:
-        rev = P[P_REVLIM]
-        if we > Q[Q_UPSHIFT] * rev and gear < int(P[P_NGEAR]):
+    D[DRIVER.time_in_gear] += ddt
+    if D[DRIVER.time_in_gear] >= Q[SCENARIO.min_gear_time]:
+        rev = P[PARAM.revlim]
+        if we > Q[SCENARIO.upshift] * rev and gear < int(P[PARAM.ngear]):
             gear_arr[i] = gear + 1
-            D[D_TIME_IN_GEAR] = 0.0
+            D[DRIVER.time_in_gear] = 0.0
         elif gear > 1 and (we < 0.3 * rev or (phase < 3.0 and we * tau / overall_ratio(
-                P, gear - 1) < Q[Q_DOWNSHIFT] * rev)):
+                P, gear - 1) < Q[SCENARIO.downshift] * rev)):
             gear_arr[i] = gear - 1
-            D[D_TIME_IN_GEAR] = 0.0
+            D[DRIVER.time_in_gear] = 0.0

@@ -2,7 +2,7 @@
 
 :func:`pack_scenario` writes one lane's centreline table (positions, curvature and the
 driver's target speed, :mod:`lsdiff_env.scenario.track`) and its whole scenario row ``Q``
-(:data:`~lsdiff_env.scenario.driver.Q_NAMES`): every scenario column by name, then the
+(:data:`~lsdiff_env.scenario.driver.SCENARIO_ROW`): every scenario column by name, then the
 driver's parameters.  Nothing outside this module fills a column of ``Q``.
 """
 

@@ -3,10 +3,10 @@
 The road's friction is part of the scenario, not of the driver: the driver does not plan
 for a split-friction exit or a low-grip patch, it only meets them.  :func:`road_friction`
 writes the friction scale under each of the four wheels into the core's input row (columns
-``C_MU11`` .. ``C_MU22``) from the road's columns of the scenario row (``Q_MU``,
-``Q_SPLIT_MU``, ``Q_PATCH_*``: :mod:`lsdiff_env.scenario.pack` fills them, the driver's
-update passes them on) and the car's path frame (station s, lateral offset e_y, heading
-error e_psi).
+``INPUT.mu11`` .. ``INPUT.mu22``) from the road's columns of the scenario row
+(``SCENARIO.mu``, ``SCENARIO.split_mu``, ``SCENARIO.patch_*``: :mod:`lsdiff_env.scenario.pack`
+fills them, the driver's update passes them on) and the car's path frame (station s, lateral
+offset e_y, heading error e_psi).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ..vehicle._jit import jit
-from ..vehicle.layout import C_MU11, C_MU12, C_MU21, C_MU22, P_A1, P_A2, P_T1, P_T2
+from ..vehicle.layout import INPUT, PARAM
 
 
 @jit
@@ -37,7 +37,7 @@ def road_friction(P: np.ndarray, C: np.ndarray, dirn: float, mu: float, split_mu
     mu11 = mu12 = mu21 = mu22 = mu
     if split_mu < 1.0 and s > s_apex:
         ce, se = math.cos(e_psi), math.sin(e_psi)
-        t1, t2, a1, a2 = P[P_T1], P[P_T2], P[P_A1], P[P_A2]
+        t1, t2, a1, a2 = P[PARAM.t1], P[PARAM.t2], P[PARAM.a1], P[PARAM.a2]
         low = mu * split_mu
         if dirn * (e_y + 0.5 * t1 * ce + a1 * se) > 0.0:
             mu11 = low
@@ -49,10 +49,10 @@ def road_friction(P: np.ndarray, C: np.ndarray, dirn: float, mu: float, split_mu
             mu22 = low
     # --- a low-friction patch across the road between two stations (not in the driver's plan)
     if patch_mu < 1.0:
-        if patch_start <= s + P[P_A1] <= patch_end:
+        if patch_start <= s + P[PARAM.a1] <= patch_end:
             mu11 *= patch_mu
             mu12 *= patch_mu
-        if patch_start <= s - P[P_A2] <= patch_end:
+        if patch_start <= s - P[PARAM.a2] <= patch_end:
             mu21 *= patch_mu
             mu22 *= patch_mu
-    C[C_MU11], C[C_MU12], C[C_MU21], C[C_MU22] = mu11, mu12, mu21, mu22
+    C[INPUT.mu11], C[INPUT.mu12], C[INPUT.mu21], C[INPUT.mu22] = mu11, mu12, mu21, mu22

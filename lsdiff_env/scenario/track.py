@@ -8,9 +8,10 @@ road ``exit_distance`` m after the end of the corner.  Stations along the centre
     0 ── s0 (corner start) ── s1 (arc start) ── s_apex (middle of the arc) ── s2 (arc end)
       ── s3 (corner end) ── s_exit (exit line) ── s_end
 
-The centreline is tabulated every :data:`DS` m in a float64 table (columns ``TR_*``): x, y
-(m, global frame: start at the origin heading along +x), heading (rad), curvature (1/m,
-+ = left) and the driver's target speed (m/s, filled by :mod:`lsdiff_env.scenario.driver`).
+The centreline is tabulated every :data:`DS` m in a float64 table (columns
+:data:`ROAD_ROW`): x, y (m, global frame: start at the origin heading along +x), heading
+(rad), curvature (1/m, + = left) and the driver's target speed (m/s, filled by
+:mod:`lsdiff_env.scenario.driver`).
 Between table points the centreline is the straight chord (error DS^2 / (8 R), 2 mm at
 R = 15 m).  The compiled :func:`path_frame` projects a car onto it: station s, lateral
 offset (m, + = left of the centreline) and heading error (rad, car minus road).
@@ -25,14 +26,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..records import Column, Record
 from ..validation import Bounds, check_fields
 from ..vehicle._jit import jit
 
 DS = 0.5  # m, spacing of the centreline table
-#: columns of the centreline table: position, heading, curvature, driver's target speed
-TR_NAMES = ("x", "y", "heading", "kappa", "v_ref")
-TR_X, TR_Y, TR_HEADING, TR_KAPPA, TR_V_REF = range(len(TR_NAMES))
-NTR = len(TR_NAMES)
+#: columns of the centreline table, one row every DS of station
+ROAD_ROW = Record("TR: centreline table", (
+    Column("x", "m", "position, east"),
+    Column("y", "m", "position, north"),
+    Column("heading", "rad", "heading of the centreline"),
+    Column("kappa", "1/m", "curvature, positive to the left"),
+    Column("v_ref", "m/s", "the driver's target speed"),
+))
+ROAD = ROAD_ROW.index
+NTR = ROAD_ROW.size
 TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs road ahead)
 
 
@@ -187,7 +195,7 @@ def _curvature(s: float, s0: float, lc: float, la: float, k0: float) -> float:
 def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
                      k0: float, s0b: float = 1e18, lc2: float = 0.0, la2: float = 0.0,
                      k0b: float = 0.0) -> None:
-    """Fill rows 0..n-1 of ``table`` (columns TR_X..TR_KAPPA) for the corner.
+    """Fill rows 0..n-1 of ``table`` (columns ROAD.x..ROAD.kappa) for the corner.
 
     ``k0`` = direction / R (1/m).  A second corner starts at ``s0b`` with clothoids
     ``lc2``, arc ``la2`` and arc curvature ``k0b`` (its heading and curvature add to the
@@ -206,11 +214,11 @@ def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
             hb = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
             x += DS * (math.cos(ha) + 4.0 * math.cos(hm) + math.cos(hb)) / 6.0
             y += DS * (math.sin(ha) + 4.0 * math.sin(hm) + math.sin(hb)) / 6.0
-        table[j, TR_X] = x
-        table[j, TR_Y] = y
-        table[j, TR_HEADING] = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
-        table[j, TR_KAPPA] = (_curvature(s, s0, lc, la, k0)
-                              + _curvature(s, s0b, lc2, la2, k0b))
+        table[j, ROAD.x] = x
+        table[j, ROAD.y] = y
+        table[j, ROAD.heading] = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
+        table[j, ROAD.kappa] = (_curvature(s, s0, lc, la, k0)
+                                + _curvature(s, s0b, lc2, la2, k0b))
 
 
 @jit
@@ -221,8 +229,8 @@ def wrap_angle(a: float) -> float:
 
 @jit
 def _dist2(table: np.ndarray, j: int, x: float, y: float) -> float:
-    dx = x - table[j, TR_X]
-    dy = y - table[j, TR_Y]
+    dx = x - table[j, ROAD.x]
+    dy = y - table[j, ROAD.y]
     return dx * dx + dy * dy
 
 
@@ -251,20 +259,20 @@ def path_frame(table: np.ndarray, n: int, x: float, y: float, psi: float,
         j -= 1
         d = dp
     # chord j -> j+1; step back one chord if the car is behind row j
-    h = table[j, TR_HEADING]
+    h = table[j, ROAD.heading]
     c, sn = math.cos(h), math.sin(h)
-    along = (x - table[j, TR_X]) * c + (y - table[j, TR_Y]) * sn
+    along = (x - table[j, ROAD.x]) * c + (y - table[j, ROAD.y]) * sn
     if along < 0.0 and j > 0:
         j -= 1
-    x0, y0 = table[j, TR_X], table[j, TR_Y]
-    tx, ty = table[j + 1, TR_X] - x0, table[j + 1, TR_Y] - y0
+    x0, y0 = table[j, ROAD.x], table[j, ROAD.y]
+    tx, ty = table[j + 1, ROAD.x] - x0, table[j + 1, ROAD.y] - y0
     norm = math.sqrt(tx * tx + ty * ty)
     tx /= norm
     ty /= norm
     along = (x - x0) * tx + (y - y0) * ty
     e_y = tx * (y - y0) - ty * (x - x0)
     t = min(max(along / DS, 0.0), 1.0)
-    hdg = table[j, TR_HEADING] + t * (table[j + 1, TR_HEADING] - table[j, TR_HEADING])
+    hdg = table[j, ROAD.heading] + t * (table[j + 1, ROAD.heading] - table[j, ROAD.heading])
     s = j * DS + along
     return j, s, e_y, wrap_angle(psi - hdg)
 

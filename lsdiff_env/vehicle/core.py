@@ -16,22 +16,7 @@ import numpy as np
 from ..validation import Bounds, check_in_range, is_integer
 from ._jit import jit, jit_parallel, prange
 from .dynamics import LOCKED, substep
-from .layout import (
-    C_MU11,
-    C_MU22,
-    NC,
-    NP,
-    NS,
-    NT,
-    S_GEARPREV,
-    S_PACT,
-    S_U,
-    S_W11,
-    S_W12,
-    S_W21,
-    S_W22,
-    pack_params,
-)
+from .layout import INPUT, INPUT_ROW, NT, PARAM_ROW, STATE, STATE_ROW, pack_params
 from .params import VehicleParams
 from .threads import KernelChooser
 
@@ -88,10 +73,10 @@ class VehicleBatch:
         self.dt = float(dt)
         self.actuator = actuator
         self._advance = KernelChooser(advance, advance_parallel, self.n, PARALLEL_MIN_CARS)
-        self.P = np.zeros((self.n, NP))
-        self.S = np.zeros((self.n, NS))
-        self.C = np.zeros((self.n, NC))
-        self.C[:, C_MU11:C_MU22 + 1] = 1.0
+        self.P = np.zeros((self.n, PARAM_ROW.size))
+        self.S = np.zeros((self.n, STATE_ROW.size))
+        self.C = np.zeros((self.n, INPUT_ROW.size))
+        self.C[:, INPUT.mu11:INPUT.mu22 + 1] = 1.0
         self.mode = np.full(self.n, LOCKED, dtype=np.int64)
         self.gear = np.ones(self.n, dtype=np.int64)
         single = isinstance(params, VehicleParams)
@@ -120,15 +105,15 @@ class VehicleBatch:
             raise ValueError(f"reset_car.gear = {gear!r} is invalid: expected an integer gear "
                              f"1..{prm.driveline.n_gears}")
         self.S[i] = 0.0
-        self.S[i, S_U] = speed
-        self.S[i, S_W11] = self.S[i, S_W12] = speed / prm.tyres.front.radius
-        self.S[i, S_W21] = self.S[i, S_W22] = speed / prm.tyres.rear.radius
-        self.S[i, S_PACT] = p
-        self.S[i, S_GEARPREV] = gear
+        self.S[i, STATE.u] = speed
+        self.S[i, STATE.w11] = self.S[i, STATE.w12] = speed / prm.tyres.front.radius
+        self.S[i, STATE.w21] = self.S[i, STATE.w22] = speed / prm.tyres.rear.radius
+        self.S[i, STATE.p_act] = p
+        self.S[i, STATE.gear_prev] = gear
         self.gear[i] = gear
         self.mode[i] = LOCKED
         self.C[i] = 0.0
-        self.C[i, C_MU11:C_MU22 + 1] = 1.0
+        self.C[i, INPUT.mu11:INPUT.mu22 + 1] = 1.0
 
     def advance(self, n_sub: int, telemetry: np.ndarray | None = None) -> None:
         """Advance all cars ``n_sub`` physics steps with the current inputs ``C``.

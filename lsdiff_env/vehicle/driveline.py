@@ -6,27 +6,16 @@ import numpy as np
 
 from ..validation import check_number
 from ._jit import jit
-from .layout import (
-    P_DRAG0,
-    P_DRAGC,
-    P_FINAL,
-    P_GEAR,
-    P_IDLE,
-    P_MAP_T,
-    P_MAP_W,
-    P_NGEAR,
-    P_NMAP,
-    P_REVLIM,
-)
+from .layout import PARAM
 from .params import VehicleParams
 
 
 @jit
 def overall_ratio(P: np.ndarray, gear: int) -> float:
     """tau = Wc / We for ``gear`` (1-based, clipped to the gearbox) [4.17]."""
-    n = int(P[P_NGEAR])
+    n = int(P[PARAM.ngear])
     g = min(max(gear, 1), n)
-    return 1.0 / (P[P_GEAR + g - 1] * P[P_FINAL])
+    return 1.0 / (P[PARAM.gear + g - 1] * P[PARAM.final])
 
 
 @jit
@@ -38,20 +27,20 @@ def engine_torque(P: np.ndarray, we: float, throttle: float) -> float:
     ``drag_torque0 + drag_coeff We`` is friction, so it fades to zero as We -> 0 below idle
     (it never spins the engine backwards).  Above the rev limit the fuel is cut.
     """
-    n = int(P[P_NMAP])
-    if we <= P[P_MAP_W]:
-        full = P[P_MAP_T]
-    elif we >= P[P_MAP_W + n - 1]:
-        full = P[P_MAP_T + n - 1]
+    n = int(P[PARAM.nmap])
+    if we <= P[PARAM.map_w]:
+        full = P[PARAM.map_t]
+    elif we >= P[PARAM.map_w + n - 1]:
+        full = P[PARAM.map_t + n - 1]
     else:
         k = 1
-        while P[P_MAP_W + k] < we:
+        while P[PARAM.map_w + k] < we:
             k += 1
-        w0 = P[P_MAP_W + k - 1]
-        t0 = P[P_MAP_T + k - 1]
-        full = t0 + (P[P_MAP_T + k] - t0) * (we - w0) / (P[P_MAP_W + k] - w0)
-    drag = (P[P_DRAG0] + P[P_DRAGC] * abs(we)) * min(max(we, 0.0) / P[P_IDLE], 1.0)
-    if we > P[P_REVLIM]:
+        w0 = P[PARAM.map_w + k - 1]
+        t0 = P[PARAM.map_t + k - 1]
+        full = t0 + (P[PARAM.map_t + k] - t0) * (we - w0) / (P[PARAM.map_w + k] - w0)
+    drag = (P[PARAM.drag0] + P[PARAM.dragc] * abs(we)) * min(max(we, 0.0) / P[PARAM.idle], 1.0)
+    if we > P[PARAM.revlim]:
         return -drag
     return throttle * full - (1.0 - throttle) * drag
 

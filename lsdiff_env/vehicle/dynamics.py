@@ -40,135 +40,7 @@ import numpy as np
 
 from ._jit import jit
 from .driveline import engine_torque, overall_ratio
-from .layout import (
-    C_MB11,
-    C_MB12,
-    C_MB21,
-    C_MB22,
-    C_MU11,
-    C_MU12,
-    C_MU21,
-    C_MU22,
-    C_PCMD,
-    C_STEER,
-    C_THROTTLE,
-    P_A1,
-    P_A2,
-    P_ACT_ON,
-    P_ACT_RATE,
-    P_ACT_TAU,
-    P_B1,
-    P_B2,
-    P_BAL,
-    P_CF,
-    P_CR,
-    P_CX,
-    P_CZ,
-    P_EF,
-    P_EPS,
-    P_ER,
-    P_FZ1_STATIC,
-    P_FZ2_STATIC,
-    P_H,
-    P_HALF_RHO_S,
-    P_HD,
-    P_HDRAG,
-    P_J,
-    P_JA,
-    P_JC,
-    P_JE,
-    P_JW,
-    P_KC,
-    P_KS,
-    P_L,
-    P_LD,
-    P_M,
-    P_MODEL_F,
-    P_MODEL_R,
-    P_PMAX,
-    P_Q1F,
-    P_Q1R,
-    P_Q2F,
-    P_Q2R,
-    P_Q3F,
-    P_Q3R,
-    P_Q4F,
-    P_Q4R,
-    P_R1,
-    P_R2,
-    P_T1,
-    P_T2,
-    P_V0,
-    S_AX,
-    S_AY,
-    S_EAERO,
-    S_EBRAKE,
-    S_ECLUTCH,
-    S_EENGINE,
-    S_ESHIFT,
-    S_ETYRE,
-    S_GEARPREV,
-    S_NSWITCH,
-    S_PACT,
-    S_PSI,
-    S_R,
-    S_T,
-    S_TF,
-    S_U,
-    S_V,
-    S_W11,
-    S_W12,
-    S_W21,
-    S_W22,
-    S_X,
-    S_Y,
-    T_AX,
-    T_AY,
-    T_FX11,
-    T_FX12,
-    T_FX21,
-    T_FX22,
-    T_FY11,
-    T_FY12,
-    T_FY21,
-    T_FY22,
-    T_FZ11,
-    T_FZ12,
-    T_FZ21,
-    T_FZ22,
-    T_GEAR,
-    T_MB11,
-    T_MB12,
-    T_MB21,
-    T_MB22,
-    T_MODE,
-    T_P,
-    T_PSI,
-    T_R,
-    T_STEER,
-    T_SX11,
-    T_SX12,
-    T_SX21,
-    T_SX22,
-    T_SY11,
-    T_SY12,
-    T_SY21,
-    T_SY22,
-    T_T,
-    T_TE,
-    T_TF,
-    T_TFMAX,
-    T_THROTTLE,
-    T_U,
-    T_V,
-    T_W11,
-    T_W12,
-    T_W21,
-    T_W22,
-    T_WE,
-    T_X,
-    T_Y,
-)
+from .layout import INPUT, PARAM, STATE, TEL
 from .modes import DiffMode
 from .tyre import theoretical_slips, tyre_forces
 
@@ -212,52 +84,52 @@ def _record(tel: np.ndarray, i: int, k: int, S: np.ndarray, mode: int, tf: float
             gear: int, te: float, we: float, mb11: float, mb12: float, mb21: float,
             mb22: float) -> None:
     row = tel[i, k]
-    row[T_T] = S[S_T]
-    row[T_U] = S[S_U]
-    row[T_V] = S[S_V]
-    row[T_R] = S[S_R]
-    row[T_W11] = S[S_W11]
-    row[T_W12] = S[S_W12]
-    row[T_W21] = S[S_W21]
-    row[T_W22] = S[S_W22]
-    row[T_MODE] = mode
-    row[T_TF] = tf
-    row[T_TFMAX] = tf_max
-    row[T_FX11] = fx11
-    row[T_FX12] = fx12
-    row[T_FX21] = fx21
-    row[T_FX22] = fx22
-    row[T_FY11] = fy11
-    row[T_FY12] = fy12
-    row[T_FY21] = fy21
-    row[T_FY22] = fy22
-    row[T_FZ11] = fz11
-    row[T_FZ12] = fz12
-    row[T_FZ21] = fz21
-    row[T_FZ22] = fz22
-    row[T_SX11] = sx11
-    row[T_SX12] = sx12
-    row[T_SX21] = sx21
-    row[T_SX22] = sx22
-    row[T_SY11] = sy11
-    row[T_SY12] = sy12
-    row[T_SY21] = sy21
-    row[T_SY22] = sy22
-    row[T_P] = p
-    row[T_THROTTLE] = throttle
-    row[T_STEER] = steer
-    row[T_GEAR] = gear
-    row[T_X] = S[S_X]
-    row[T_Y] = S[S_Y]
-    row[T_PSI] = S[S_PSI]
-    row[T_AX] = S[S_AX]
-    row[T_AY] = S[S_AY]
-    row[T_TE] = te
-    row[T_WE] = we
-    row[T_MB11] = mb11
-    row[T_MB12] = mb12
-    row[T_MB21] = mb21
-    row[T_MB22] = mb22
+    row[TEL.t] = S[STATE.t]
+    row[TEL.u] = S[STATE.u]
+    row[TEL.v] = S[STATE.v]
+    row[TEL.r] = S[STATE.r]
+    row[TEL.w11] = S[STATE.w11]
+    row[TEL.w12] = S[STATE.w12]
+    row[TEL.w21] = S[STATE.w21]
+    row[TEL.w22] = S[STATE.w22]
+    row[TEL.mode] = mode
+    row[TEL.Tf] = tf
+    row[TEL.Tf_max] = tf_max
+    row[TEL.fx11] = fx11
+    row[TEL.fx12] = fx12
+    row[TEL.fx21] = fx21
+    row[TEL.fx22] = fx22
+    row[TEL.fy11] = fy11
+    row[TEL.fy12] = fy12
+    row[TEL.fy21] = fy21
+    row[TEL.fy22] = fy22
+    row[TEL.fz11] = fz11
+    row[TEL.fz12] = fz12
+    row[TEL.fz21] = fz21
+    row[TEL.fz22] = fz22
+    row[TEL.sx11] = sx11
+    row[TEL.sx12] = sx12
+    row[TEL.sx21] = sx21
+    row[TEL.sx22] = sx22
+    row[TEL.sy11] = sy11
+    row[TEL.sy12] = sy12
+    row[TEL.sy21] = sy21
+    row[TEL.sy22] = sy22
+    row[TEL.p] = p
+    row[TEL.throttle] = throttle
+    row[TEL.steer] = steer
+    row[TEL.gear] = gear
+    row[TEL.x] = S[STATE.x]
+    row[TEL.y] = S[STATE.y]
+    row[TEL.psi] = S[STATE.psi]
+    row[TEL.ax] = S[STATE.ax]
+    row[TEL.ay] = S[STATE.ay]
+    row[TEL.Te] = te
+    row[TEL.We] = we
+    row[TEL.mb11] = mb11
+    row[TEL.mb12] = mb12
+    row[TEL.mb21] = mb21
+    row[TEL.mb22] = mb22
 
 
 @jit
@@ -265,7 +137,7 @@ def contact_velocities(P: np.ndarray, u: float, v: float, r: float,
                        steer: float) -> tuple[float, float, float, float, float, float, float]:
     """Contact-point velocities in the wheel frames [4.4, 4.5] (small steer angle), m/s:
     ``(vx11, vy11, vx12, vy12, vx21, vx22, vy2)`` (both rear wheels share vy2)."""
-    a1, a2, t1, t2 = P[P_A1], P[P_A2], P[P_T1], P[P_T2]
+    a1, a2, t1, t2 = P[PARAM.a1], P[PARAM.a2], P[PARAM.t1], P[PARAM.t2]
     vf = v + r * a1
     ul1, ur1 = u - r * t1 / 2.0, u + r * t1 / 2.0
     return (ul1 + vf * steer, -ul1 * steer + vf, ur1 + vf * steer, -ur1 * steer + vf,
@@ -277,12 +149,12 @@ def combined_slips(P: np.ndarray, S: np.ndarray, steer: float, out: np.ndarray) 
     """Write the combined slip magnitudes |s| of wheels 11, 12, 21, 22 of one car into
     ``out`` (4,), the same slips the tyre forces use [4.4, 4.5]."""
     vx11, vy11, vx12, vy12, vx21, vx22, vy2 = contact_velocities(
-        P, S[S_U], S[S_V], S[S_R], steer)
-    r1, r2, v0 = P[P_R1], P[P_R2], P[P_V0]
-    for j, (vx, vy, w, radius) in enumerate(((vx11, vy11, S[S_W11], r1),
-                                             (vx12, vy12, S[S_W12], r1),
-                                             (vx21, vy2, S[S_W21], r2),
-                                             (vx22, vy2, S[S_W22], r2))):
+        P, S[STATE.u], S[STATE.v], S[STATE.r], steer)
+    r1, r2, v0 = P[PARAM.r1], P[PARAM.r2], P[PARAM.v0]
+    for j, (vx, vy, w, radius) in enumerate(((vx11, vy11, S[STATE.w11], r1),
+                                             (vx12, vy12, S[STATE.w12], r1),
+                                             (vx21, vy2, S[STATE.w21], r2),
+                                             (vx22, vy2, S[STATE.w22], r2))):
         sx, sy = theoretical_slips(vx, vy, w, radius, v0)
         out[j] = math.sqrt(sx * sx + sy * sy)
 
@@ -292,72 +164,75 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
             gear_arr: np.ndarray, i: int, dt: float, tel: np.ndarray, k: int,
             record: bool) -> None:
     """Advance car ``i`` (rows ``P``, ``S``, ``C`` of the batch) by ``dt`` seconds."""
-    u, v, r = S[S_U], S[S_V], S[S_R]
-    w11, w12, w21, w22 = S[S_W11], S[S_W12], S[S_W21], S[S_W22]
-    steer = C[C_STEER]
-    throttle = _clip(C[C_THROTTLE], 0.0, 1.0)
-    mb11, mb12 = max(C[C_MB11], 0.0), max(C[C_MB12], 0.0)
-    mb21, mb22 = max(C[C_MB21], 0.0), max(C[C_MB22], 0.0)
+    u, v, r = S[STATE.u], S[STATE.v], S[STATE.r]
+    w11, w12, w21, w22 = S[STATE.w11], S[STATE.w12], S[STATE.w21], S[STATE.w22]
+    steer = C[INPUT.steer]
+    throttle = _clip(C[INPUT.throttle], 0.0, 1.0)
+    mb11, mb12 = max(C[INPUT.mb11], 0.0), max(C[INPUT.mb12], 0.0)
+    mb21, mb22 = max(C[INPUT.mb21], 0.0), max(C[INPUT.mb22], 0.0)
 
     # hydraulic actuator: first-order lag with a rate limit (or p applied directly).  The
     # lag is integrated exactly over the step with the command held (p moves the share
     # 1 - exp(-dt / tau) of the way to p_cmd), so any dt gives a p between the old p and
     # p_cmd, inside [0, p_max]; the rate limit only shortens that move.
-    p_cmd = _clip(C[C_PCMD], 0.0, P[P_PMAX])
-    if P[P_ACT_ON] > 0.5:
-        lim = P[P_ACT_RATE] * dt
-        share = -math.expm1(-dt / P[P_ACT_TAU])
-        p = _clip(S[S_PACT] + _clip((p_cmd - S[S_PACT]) * share, -lim, lim), 0.0, P[P_PMAX])
+    p_cmd = _clip(C[INPUT.p_cmd], 0.0, P[PARAM.pmax])
+    if P[PARAM.act_on] > 0.5:
+        lim = P[PARAM.act_rate] * dt
+        share = -math.expm1(-dt / P[PARAM.act_tau])
+        p = _clip(S[STATE.p_act] + _clip((p_cmd - S[STATE.p_act]) * share, -lim, lim), 0.0,
+                  P[PARAM.pmax])
     else:
         p = p_cmd
-    S[S_PACT] = p
+    S[STATE.p_act] = p
 
     # gearbox: a shift keeps the wheel speeds; the flywheel energy change is booked
     gear = gear_arr[i]
     tau = overall_ratio(P, gear)
-    je = P[P_JE]
+    je = P[PARAM.je]
     wc = 0.5 * (w21 + w22)
-    gear_prev = int(S[S_GEARPREV])
+    gear_prev = int(S[STATE.gear_prev])
     if gear_prev != gear:
         if gear_prev > 0:
             tau_old = overall_ratio(P, gear_prev)
-            S[S_ESHIFT] += 0.5 * je * wc * wc * (1.0 / tau_old**2 - 1.0 / tau**2)
-        S[S_GEARPREV] = gear
-    jt = P[P_JC] + je / (tau * tau)
+            S[STATE.e_shift] += 0.5 * je * wc * wc * (1.0 / tau_old**2 - 1.0 / tau**2)
+        S[STATE.gear_prev] = gear
+    jt = P[PARAM.jc] + je / (tau * tau)
     we = wc / tau
     te = engine_torque(P, we, throttle)
 
     # vertical loads [4.11-4.15] with the true accelerations of G
-    m, l, h = P[P_M], P[P_L], P[P_H]
-    a1, a2, t1, t2 = P[P_A1], P[P_A2], P[P_T1], P[P_T2]
-    qa = P[P_HALF_RHO_S]
-    fa = qa * P[P_CX] * u * abs(u)
-    down = qa * P[P_CZ] * u * u
-    pitch = (m * h * S[S_AX] + fa * P[P_HDRAG]) / (2.0 * l)
-    fz_f = P[P_FZ1_STATIC] - pitch + 0.5 * P[P_BAL] * down
-    fz_r = P[P_FZ2_STATIC] + pitch + 0.5 * (1.0 - P[P_BAL]) * down
-    dfz1 = m * P[P_B1] * S[S_AY]
-    dfz2 = m * P[P_B2] * S[S_AY]
+    m, l, h = P[PARAM.m], P[PARAM.l], P[PARAM.h]
+    a1, a2, t1, t2 = P[PARAM.a1], P[PARAM.a2], P[PARAM.t1], P[PARAM.t2]
+    qa = P[PARAM.half_rho_s]
+    fa = qa * P[PARAM.cx] * u * abs(u)
+    down = qa * P[PARAM.cz] * u * u
+    pitch = (m * h * S[STATE.ax] + fa * P[PARAM.hdrag]) / (2.0 * l)
+    fz_f = P[PARAM.fz1_static] - pitch + 0.5 * P[PARAM.bal] * down
+    fz_r = P[PARAM.fz2_static] + pitch + 0.5 * (1.0 - P[PARAM.bal]) * down
+    dfz1 = m * P[PARAM.b1] * S[STATE.ay]
+    dfz2 = m * P[PARAM.b2] * S[STATE.ay]
     fz11, fz12 = max(fz_f - dfz1, 0.0), max(fz_f + dfz1, 0.0)
     fz21, fz22 = max(fz_r - dfz2, 0.0), max(fz_r + dfz2, 0.0)
 
     vx11, vy11, vx12, vy12, vx21, vx22, vy2 = contact_velocities(P, u, v, r, steer)
 
-    r1, r2, v0 = P[P_R1], P[P_R2], P[P_V0]
-    qf1, qf2, qf3, qf4, cf, ef = P[P_Q1F], P[P_Q2F], P[P_Q3F], P[P_Q4F], P[P_CF], P[P_EF]
-    qr1, qr2, qr3, qr4, cr, er = P[P_Q1R], P[P_Q2R], P[P_Q3R], P[P_Q4R], P[P_CR], P[P_ER]
-    mf, mr = int(P[P_MODEL_F]), int(P[P_MODEL_R])
-    fx11, fy11, sx11, sy11, k11 = tyre_forces(vx11, vy11, w11, r1, fz11, C[C_MU11],
+    r1, r2, v0 = P[PARAM.r1], P[PARAM.r2], P[PARAM.v0]
+    qf1, qf2, qf3, qf4, cf, ef = (P[PARAM.q1f], P[PARAM.q2f], P[PARAM.q3f], P[PARAM.q4f],
+                                  P[PARAM.cf], P[PARAM.ef])
+    qr1, qr2, qr3, qr4, cr, er = (P[PARAM.q1r], P[PARAM.q2r], P[PARAM.q3r], P[PARAM.q4r],
+                                  P[PARAM.cr], P[PARAM.er])
+    mf, mr = int(P[PARAM.model_f]), int(P[PARAM.model_r])
+    fx11, fy11, sx11, sy11, k11 = tyre_forces(vx11, vy11, w11, r1, fz11, C[INPUT.mu11],
                                               qf1, qf2, qf3, qf4, cf, ef, v0, mf)
-    fx12, fy12, sx12, sy12, k12 = tyre_forces(vx12, vy12, w12, r1, fz12, C[C_MU12],
+    fx12, fy12, sx12, sy12, k12 = tyre_forces(vx12, vy12, w12, r1, fz12, C[INPUT.mu12],
                                               qf1, qf2, qf3, qf4, cf, ef, v0, mf)
-    fx21, fy21, sx21, sy21, k21 = tyre_forces(vx21, vy2, w21, r2, fz21, C[C_MU21],
+    fx21, fy21, sx21, sy21, k21 = tyre_forces(vx21, vy2, w21, r2, fz21, C[INPUT.mu21],
                                               qr1, qr2, qr3, qr4, cr, er, v0, mr)
-    fx22, fy22, sx22, sy22, k22 = tyre_forces(vx22, vy2, w22, r2, fz22, C[C_MU22],
+    fx22, fy22, sx22, sy22, k22 = tyre_forces(vx22, vy2, w22, r2, fz22, C[INPUT.mu22],
                                               qr1, qr2, qr3, qr4, cr, er, v0, mr)
 
     # front wheels [4.16], linearly implicit in the spin
-    jw = P[P_JW]
+    jw = P[PARAM.jw]
     b11 = _brake_torque(mb11, w11, -fx11 * r1)
     b12 = _brake_torque(mb12, w12, -fx12 * r1)
     w11n = _stop_at_zero(w11, w11 + dt * (-fx11 * r1 - b11) / (jw + dt * r1 * k11), mb11,
@@ -366,7 +241,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
                          -fx12 * r1)
 
     # rear axle and differential FSM [4.28-4.36, Fig. 4.8]
-    ja, ld, hd = P[P_JA], P[P_LD], P[P_HD]
+    ja, ld, hd = P[PARAM.ja], P[PARAM.ld], P[PARAM.hd]
     mode = mode_arr[i]
     drive = b_axle = b21 = b22 = tf = 0.0
     if mode == LOCKED:
@@ -375,18 +250,18 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
         share = mb21 / (mb21 + mb22) if mb21 + mb22 > 0.0 else 0.5
         b21, b22 = b_axle * share, b_axle * (1.0 - share)
         tf = (fx22 - fx21 + (b22 - b21) / r2) * r2 * hd / ld
-        if abs(tf) > P[P_KS] * p:
+        if abs(tf) > P[PARAM.ks] * p:
             mode = SLIP_21 if tf > 0.0 else SLIP_22
-            S[S_NSWITCH] += 1.0
+            S[STATE.n_switch] += 1.0
     step_mode = mode  # the mode that governs this step (telemetry records it)
     if mode == LOCKED:
-        tf_max = P[P_KS] * p
+        tf_max = P[PARAM.ks] * p
         jl = 2.0 * ja + jt
         wl = w21 + dt * (drive - b_axle) / (jl + dt * r2 * (k21 + k22))
         w21n = _stop_at_zero(w21, wl, mb21 + mb22, drive)
         w22n = w21n
     else:
-        tf_max = P[P_KC] * p
+        tf_max = P[PARAM.kc] * p
         sgn = 1.0 if mode == SLIP_21 else -1.0
         tf = sgn * tf_max
         # torques on each half-axle but for its brake (inertial coupling left out)
@@ -413,12 +288,12 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
         w22n = _stop_at_zero(w22, w22 + dw22, mb22, drive22)
         d_old = w21 - w22
         d_new = w21n - w22n
-        if d_new * sgn <= 0.0 or (abs(d_new) < P[P_EPS] and (d_new - d_old) * sgn < 0.0):
+        if d_new * sgn <= 0.0 or (abs(d_new) < P[PARAM.eps] and (d_new - d_old) * sgn < 0.0):
             w21n = w22n = 0.5 * (w21n + w22n)
             mode = LOCKED
-            S[S_NSWITCH] += 1.0
+            S[STATE.n_switch] += 1.0
     mode_arr[i] = mode
-    S[S_TF] = tf
+    S[STATE.tf] = tf
 
     # chassis [4.1-4.3]
     fx1, fy1 = fx11 + fx12, fy11 + fy12
@@ -430,7 +305,7 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     ay = fy_body / m
     du = ax + v * r
     dv = ay - u * r
-    dr = mz / P[P_J]
+    dr = mz / P[PARAM.J]
 
     if record:
         _record(tel, i, k, S, step_mode, tf, tf_max, fx11, fx12, fx21, fx22, fy11, fy12, fy21,
@@ -438,22 +313,22 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
                 p, throttle, steer, gear, te, we, b11, b12, b21, b22)
 
     # energy bookkeeping (powers at the start of the step)
-    S[S_EENGINE] += dt * te * we
-    S[S_ETYRE] -= dt * (fx11 * (vx11 - w11 * r1) + fy11 * vy11 + fx12 * (vx12 - w12 * r1)
-                        + fy12 * vy12 + fx21 * (vx21 - w21 * r2) + fy21 * vy2
-                        + fx22 * (vx22 - w22 * r2) + fy22 * vy2)
-    S[S_ECLUTCH] += dt * abs(tf) * ld / (2.0 * hd) * abs(w21 - w22)
-    S[S_EBRAKE] += dt * (b11 * w11 + b12 * w12 + b21 * w21 + b22 * w22)
-    S[S_EAERO] += dt * fa * u
+    S[STATE.e_engine] += dt * te * we
+    S[STATE.e_tyre] -= dt * (fx11 * (vx11 - w11 * r1) + fy11 * vy11 + fx12 * (vx12 - w12 * r1)
+                             + fy12 * vy12 + fx21 * (vx21 - w21 * r2) + fy21 * vy2
+                             + fx22 * (vx22 - w22 * r2) + fy22 * vy2)
+    S[STATE.e_clutch] += dt * abs(tf) * ld / (2.0 * hd) * abs(w21 - w22)
+    S[STATE.e_brake] += dt * (b11 * w11 + b12 * w12 + b21 * w21 + b22 * w22)
+    S[STATE.e_aero] += dt * fa * u
 
     # state update
-    cpsi, spsi = math.cos(S[S_PSI]), math.sin(S[S_PSI])
-    S[S_X] += dt * (u * cpsi - v * spsi)
-    S[S_Y] += dt * (u * spsi + v * cpsi)
-    S[S_PSI] += dt * r
-    S[S_U] = u + dt * du
-    S[S_V] = v + dt * dv
-    S[S_R] = r + dt * dr
-    S[S_W11], S[S_W12], S[S_W21], S[S_W22] = w11n, w12n, w21n, w22n
-    S[S_AX], S[S_AY] = ax, ay
-    S[S_T] += dt
+    cpsi, spsi = math.cos(S[STATE.psi]), math.sin(S[STATE.psi])
+    S[STATE.x] += dt * (u * cpsi - v * spsi)
+    S[STATE.y] += dt * (u * spsi + v * cpsi)
+    S[STATE.psi] += dt * r
+    S[STATE.u] = u + dt * du
+    S[STATE.v] = v + dt * dv
+    S[STATE.r] = r + dt * dr
+    S[STATE.w11], S[STATE.w12], S[STATE.w21], S[STATE.w22] = w11n, w12n, w21n, w22n
+    S[STATE.ax], S[STATE.ay] = ax, ay
+    S[STATE.t] += dt

@@ -12,25 +12,7 @@ import numpy as np
 from ..validation import Bounds, check_in_range, check_number, is_integer
 from .core import CLUTCH_RANGE, VehicleBatch
 from .driveline import automatic_gear, gear_for_speed
-from .layout import (
-    C_MB11,
-    C_MB22,
-    C_MU11,
-    C_MU22,
-    C_PCMD,
-    C_STEER,
-    C_THROTTLE,
-    NT,
-    S_NSWITCH,
-    S_R,
-    S_U,
-    S_V,
-    S_W11,
-    S_W22,
-    STATE_NAMES,
-    T_WE,
-    TEL_NAMES,
-)
+from .layout import INPUT, NT, STATE, TEL
 from .params import VehicleParams
 
 
@@ -101,9 +83,9 @@ class Telemetry:
 
     @classmethod
     def from_rows(cls, rows: np.ndarray, energy: dict[str, float], switches: int) -> Telemetry:
-        """Telemetry from the kernel's rows ``(n_steps, NT)`` (columns :data:`TEL_NAMES`),
+        """Telemetry from the kernel's rows ``(n_steps, NT)`` (columns :data:`TEL_ROW`),
         the energy balance (J) and the number of differential mode switches."""
-        col = {name: rows[:, j] for j, name in enumerate(TEL_NAMES)}
+        col = {name: rows[:, j] for name, j in TEL._asdict().items()}
 
         def wheels(prefix: str) -> np.ndarray:
             return np.stack([col[f"{prefix}{ij}"] for ij in ("11", "12", "21", "22")], axis=1)
@@ -123,8 +105,8 @@ def kinetic_energy(params: VehicleParams, state: np.ndarray, gear: int) -> float
     + 0.5 Jt Wc^2 with Jt = Jc + Je / tau^2 and Wc = (W21 + W22) / 2 [4.19-4.27].
     """
     c, d = params.chassis, params.driveline
-    u, v, r = state[S_U], state[S_V], state[S_R]
-    w11, w12, w21, w22 = state[S_W11:S_W22 + 1]
+    u, v, r = state[STATE.u], state[STATE.v], state[STATE.r]
+    w11, w12, w21, w22 = state[STATE.w11:STATE.w22 + 1]
     tau = d.tau(gear)
     jt = d.Jc + d.Je / tau**2
     wc = 0.5 * (w21 + w22)
@@ -290,7 +272,7 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
     car = VehicleBatch(params, 1, dt=dt, actuator=actuator)
     gear = gear_for_speed(params, initial_speed) if initial_gear is None else initial_gear
     car.reset_car(0, initial_speed, gear)
-    car.C[0, C_MU11:C_MU22 + 1] = mu_wheels
+    car.C[0, INPUT.mu11:INPUT.mu22 + 1] = mu_wheels
     ke0 = kinetic_energy(params, car.S[0], gear)
     n_steps = math.ceil(t_end / dt - 1e-9)  # the last control interval may be cut short
     n_ctrl = math.ceil(n_steps / n_sub)
@@ -303,11 +285,11 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
         if inp.gear is not None:
             car.gear[0] = inp.gear
         elif auto_shift and j > 0:
-            car.gear[0] = automatic_gear(params, int(car.gear[0]), rows[0, j * n_sub - 1, T_WE])
-        car.C[0, C_STEER] = inp.steer
-        car.C[0, C_THROTTLE] = inp.throttle
-        car.C[0, C_MB11:C_MB22 + 1] = inp.brake
-        car.C[0, C_PCMD] = inp.p
+            car.gear[0] = automatic_gear(params, int(car.gear[0]), rows[0, j * n_sub - 1, TEL.We])
+        car.C[0, INPUT.steer] = inp.steer
+        car.C[0, INPUT.throttle] = inp.throttle
+        car.C[0, INPUT.mb11:INPUT.mb22 + 1] = inp.brake
+        car.C[0, INPUT.p_cmd] = inp.p
         block = rows[:, j * n_sub:(j + 1) * n_sub]
         car.advance(block.shape[1], block)
         if not car.state_is_finite()[0]:
@@ -315,7 +297,7 @@ def simulate(params: VehicleParams, inputs: Callable[[float], Inputs], t_end: fl
                 f"the simulation became non-finite at t = {t + control_dt:.3f} s; "
                 "check the parameters (or report a bug with them)")
     s = car.S[0]
-    energy = {k: float(s[STATE_NAMES.index(f"e_{k}")]) for k in ENERGY_ACCOUNTS}
+    energy = {k: float(s[getattr(STATE, f"e_{k}")]) for k in ENERGY_ACCOUNTS}
     energy["kinetic_start"] = float(ke0)
     energy["kinetic_end"] = float(kinetic_energy(params, s, int(car.gear[0])))
-    return Telemetry.from_rows(rows[0], energy, int(s[S_NSWITCH]))
+    return Telemetry.from_rows(rows[0], energy, int(s[STATE.n_switch]))
