@@ -9,7 +9,10 @@
 CPU-bound load process (a torch matmul loop using torch's default threads, as training
 beside the env does; or a pure-Python loop per core), ``--rounds`` times in turn, and
 prints the medians and their ratios, all from that one run: contended / idle and vector /
-single env.
+single env. In the same rounds the vector env is also run with its kernel fixed
+(``LSDIFF_NUM_THREADS`` = 1: serial; = the cores: parallel), so that the measured choice
+is compared with what either fixed kernel gets at that moment: beside the load, against
+the serial kernel (the most one core gives), and idle, against the faster of the two.
 
 Everything runs as in training: 50 Hz control, 20 physics substeps of 1 ms, the driver
 model, observation, reward and termination inside the compiled kernel, autoreset on.
@@ -30,6 +33,7 @@ import gymnasium as gym
 import numpy as np
 
 import lsdiff_env  # noqa: F401 - registers the ids
+from lsdiff_env.vehicle.threads import ENV_VAR as THREADS_VAR
 
 
 def single_env_steps_per_s(steps: int = 20_000, env_id: str = "LSDiffCorner-v0") -> float:
@@ -50,9 +54,20 @@ def single_env_steps_per_s(steps: int = 20_000, env_id: str = "LSDiffCorner-v0")
 
 
 def vector_env_steps_per_s(num_envs: int, steps: int = 20_000,
-                           env_id: str = "LSDiffCorner-v0") -> float:
-    """Env-steps/s (lanes x steps / s) of ``gym.make_vec`` with the native vector env."""
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+                           env_id: str = "LSDiffCorner-v0", threads: str | None = None) -> float:
+    """Env-steps/s (lanes x steps / s) of ``gym.make_vec`` with the native vector env;
+    ``threads``: its ``LSDIFF_NUM_THREADS`` (None: as this process has it; the variable is
+    read when the batch is built)."""
+    saved = os.environ.get(THREADS_VAR)
+    if threads is not None:
+        os.environ[THREADS_VAR] = threads
+    try:
+        venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    finally:
+        if saved is None:
+            os.environ.pop(THREADS_VAR, None)
+        else:
+            os.environ[THREADS_VAR] = saved
     venv.reset(seed=0)
     actions = np.zeros((num_envs, 1), np.float32)
     for _ in range(20):
@@ -109,8 +124,14 @@ def _start_load(load: str) -> subprocess.Popen[bytes]:
 
 
 def _measure(steps: int, num_envs: int) -> dict[str, float]:
+    """The single env, the vector env as it chooses its kernel, and with it fixed serial
+    and parallel (on every core this process may use)."""
+    n = max(steps, 20 * num_envs)
+    cores = str(len(os.sched_getaffinity(0)))
     return {"single": single_env_steps_per_s(steps),
-            "vector": vector_env_steps_per_s(num_envs, max(steps, 20 * num_envs))}
+            "vector": vector_env_steps_per_s(num_envs, n),
+            "vector_serial": vector_env_steps_per_s(num_envs, n, threads="1"),
+            "vector_parallel": vector_env_steps_per_s(num_envs, n, threads=cores)}
 
 
 def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64,
@@ -136,6 +157,12 @@ def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64,
     res["vector_contended_over_idle"] = res["contended_vector"] / res["idle_vector"]
     res["vector_over_single_contended"] = res["contended_vector"] / res["contended_single"]
     res["vector_over_single_idle"] = res["idle_vector"] / res["idle_single"]
+    # the restated targets: >= 0.9 each (medians of the per-round ratios: the same moment)
+    res["contended_over_serial"] = float(np.median(
+        [r["contended_vector"] / r["contended_vector_serial"] for r in per_round]))
+    res["idle_over_best_fixed"] = float(np.median(
+        [r["idle_vector"] / max(r["idle_vector_serial"], r["idle_vector_parallel"])
+         for r in per_round]))
     res["rounds"] = rounds
     print(f"contended throughput: N = {num_envs} vector env and the single env, idle and "
           f"beside a {load!r} load ({len(os.sched_getaffinity(0))} cores; medians of "
@@ -143,13 +170,19 @@ def contended(steps: int = 20_000, load: str = "torch", num_envs: int = 64,
     print("| environment | idle steps/s | contended steps/s | contended / idle |")
     print("|---|---|---|---|")
     for name, key in (("gym.make single env", "single"),
-                      (f"native vector env, N = {num_envs}", "vector")):
+                      (f"native vector env, N = {num_envs}", "vector"),
+                      ("the same, serial kernel fixed", "vector_serial"),
+                      ("the same, parallel kernel fixed", "vector_parallel")):
         idle, busy = res[f"idle_{key}"], res[f"contended_{key}"]
         print(f"| {name} | {idle:.3g} | {busy:.3g} | {busy / idle:.2f} |")
     print(f"vector / single env: idle {res['vector_over_single_idle']:.1f}x, contended "
           f"{res['vector_over_single_contended']:.1f}x")
     ratios = ", ".join(f"{r['contended_vector'] / r['idle_vector']:.2f}" for r in per_round)
     print(f"vector contended / idle per round: {ratios}")
+    print(f"vector env (its own choice) over the serial kernel, contended: "
+          f"{res['contended_over_serial']:.2f}; over the faster fixed kernel, idle: "
+          f"{res['idle_over_best_fixed']:.2f} (medians of the per-round ratios; target "
+          f">= 0.9 each)")
     print(json.dumps({"env_contended": {k: round(v, 3) for k, v in res.items()}}))
     return res
 
