@@ -188,7 +188,7 @@ class ShuffledExecutor(LocalExecutor):
 
     name = "shuffled"
 
-    def run(self, tasks: Any, bar: Any = None) -> Any:
+    def run(self, tasks: Any, bar: Any = None, then: Any = None) -> Any:
         order = list(tasks)
         random.Random(3).shuffle(order)
-        return super().run(order, bar)
+        return super().run(order, bar, then)

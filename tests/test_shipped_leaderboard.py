@@ -14,8 +14,7 @@ import jsonschema
 import pytest
 
 from agents.bench import leaderboard
-from agents.bench.ladder import HEAVY_IDS, join_runs, ladder_table
-from agents.bench.oracle_file import read_oracle
+from agents.bench.ladder import HEAVY_IDS, ladder_table, oracle_of, restrict, stack_runs
 from agents.bench.results import SCHEMA_FILE
 from agents.bench.rollout import run_episodes
 from agents.bench.specs import build_controller, parse_spec
@@ -71,6 +70,8 @@ def test_a_sample_of_its_episodes_replays(run: dict, env_id: str) -> None:
 
 LADDER = ROOT / "results" / "leaderboard" / "ladder.json.gz"
 LADDER_DISTILLED = ROOT / "results" / "leaderboard" / "ladder_distilled.json.gz"
+#: the ladder's second 30 episodes of every id (seeds 1000030..1000059), every controller
+LADDER_30 = ROOT / "results" / "leaderboard" / "ladder_30.json.gz"
 #: the controllers whose rows are in the ladder's runs, not in the reference run
 LADDER_ONLY = (*MODEL_BASED, "mpc_distilled")
 ORACLE_FILE = ROOT / "benchmarks" / "results" / "headroom_suite.json"
@@ -78,18 +79,20 @@ ORACLE_FILE = ROOT / "benchmarks" / "results" / "headroom_suite.json"
 
 def test_the_ladder_runs_are_complete_current_and_on_the_page() -> None:
     """The model-based runs: valid, this suite version's, on the suite, with every
-    controller of the ladder, and docs/leaderboard.md shows their two ladder tables."""
-    runs = [leaderboard.load_run(path) for path in (LADDER, LADDER_DISTILLED)]
+    controller of the ladder on 60 episodes of every id, and docs/leaderboard.md shows
+    their two ladder tables."""
+    runs = [leaderboard.load_run(path) for path in (LADDER, LADDER_DISTILLED, LADDER_30)]
     for run in runs:
         jsonschema.validate(run, json.loads(SCHEMA_FILE.read_text()))
         assert run["complete"] and run["suite_version"] == SUITE_VERSION
         assert run["config"]["env_ids"] == list(SUITE_IDS)
-    ladder = join_runs(runs)
+    ladder = stack_runs(runs)
     assert set(LADDER_ONLY) <= set(ladder["config"]["names"])
-    oracle = read_oracle(ORACLE_FILE, SUITE_IDS, ladder["config"]["seeds"])
+    assert all(len(s) == 60 for s in ladder["config"]["seeds_by_env"].values())
     page = PAGE.read_text()
-    assert ladder_table(ladder, oracle, SUITE_IDS) in page
-    assert ladder_table(ladder, oracle, HEAVY_IDS) in page
+    for ids in (list(SUITE_IDS), list(HEAVY_IDS)):
+        part = restrict(ladder, ids)
+        assert ladder_table(part, oracle_of([str(ORACLE_FILE)], part, ids), ids) in page
 
 
 def test_a_ladder_episode_of_mpc_replays() -> None:

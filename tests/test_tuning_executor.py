@@ -42,9 +42,9 @@ class _Recording(ShuffledExecutor):
         self.chunk = chunk
         self.runs: list[list[Task]] = []
 
-    def run(self, tasks: Any, bar: Any = None) -> Any:
+    def run(self, tasks: Any, bar: Any = None, then: Any = None) -> Any:
         self.runs.append(list(tasks))
-        return super().run(tasks, bar)
+        return super().run(tasks, bar, then)
 
 
 def _tune(argv: list[str], out: Path, capsys: pytest.CaptureFixture[str],

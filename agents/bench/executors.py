@@ -205,6 +205,10 @@ class _Run:
         self._cancel(which)
 
 
+#: follow-up tasks of a finished task: ``then(outcome) -> tasks to run next``
+Then = Callable[["Outcome"], Sequence[Task]]
+
+
 class LocalExecutor:
     """Runs every task in this process, in order; the bar is told of every episode."""
 
@@ -223,12 +227,16 @@ class LocalExecutor:
     def check_specs(self, specs: Sequence[Any]) -> None:
         """Every spec runs locally, Python objects included."""
 
-    def run(self, tasks: Sequence[Task], bar: Any = None) -> _Run:
-        """Run ``tasks`` one after the other; an exception ends that task's outcome."""
+    def run(self, tasks: Sequence[Task], bar: Any = None, then: Then | None = None) -> _Run:
+        """Run ``tasks`` one after the other, then the follow-ups ``then`` gives for each
+        finished one (in the order they were given); an exception ends that task's
+        outcome."""
         dropped: list[Callable[[Task], bool]] = []
+        queue = list(tasks)
 
         def outcomes() -> Iterator[Outcome]:
-            for task in tasks:
+            while queue:
+                task = queue.pop(0)
                 if any(which(task) for which in dropped):
                     continue
                 counter = bar if bar is not None else Progress()
@@ -240,9 +248,12 @@ class LocalExecutor:
                                   seconds=time.perf_counter() - t0,
                                   cpu_seconds=time.process_time() - c0)
                     continue
-                yield Outcome(task, value=value, pid=os.getpid(),
+                out = Outcome(task, value=value, pid=os.getpid(),
                               seconds=time.perf_counter() - t0,
                               cpu_seconds=time.process_time() - c0)
+                if then is not None:
+                    queue.extend(then(out))
+                yield out
 
         return _Run(outcomes(), dropped.append)
 
@@ -562,9 +573,11 @@ class RayExecutor:
 
     # -- running tasks ---------------------------------------------------------------------
 
-    def run(self, tasks: Sequence[Task], bar: Any = None) -> _Run:
+    def run(self, tasks: Sequence[Task], bar: Any = None, then: Then | None = None) -> _Run:
         """Submit ``tasks`` and yield their :class:`Outcome` as they finish (the bar is
-        told of each finished task's episodes)."""
+        told of each finished task's episodes); the follow-ups ``then`` gives for a task
+        that succeeded are submitted at once, so that work which needs one task's value
+        does not wait for the whole batch."""
         import ray
 
         if self._remote is None:
@@ -576,12 +589,17 @@ class RayExecutor:
                    "retry_exceptions": False, "scheduling_strategy": "SPREAD",
                    "runtime_env": {"env_vars": self.env_vars()}}
         refs: dict[Any, Task] = {}
-        for task in tasks:
-            ref = self._remote.options(name=f"lsdiff {task.label}", **options).remote(
-                task.fn, task.args, prefix + repr(task.key), self._attempts,
-                self.cpus_per_task, cwd)
-            refs[ref] = task
-        pending = list(refs)
+        pending: list[Any] = []
+
+        def submit(batch: Iterable[Task]) -> None:
+            for task in batch:
+                ref = self._remote.options(name=f"lsdiff {task.label}", **options).remote(
+                    task.fn, task.args, prefix + repr(task.key), self._attempts,
+                    self.cpus_per_task, cwd)
+                refs[ref] = task
+                pending.append(ref)
+
+        submit(tasks)
 
         def cancel(which: Callable[[Task], bool]) -> None:
             for ref in [r for r in pending if which(refs[r])]:
@@ -597,7 +615,10 @@ class RayExecutor:
                     done, _ = ray.wait(pending, num_returns=1)
                     for ref in done:
                         pending.remove(ref)
-                        yield self._outcome(refs[ref], ref, bar, prefix)
+                        out = self._outcome(refs[ref], ref, bar, prefix)
+                        if then is not None and out.error is None:
+                            submit(then(out))
+                        yield out
             finally:
                 cancel(lambda task: True)
 

@@ -403,11 +403,12 @@ def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
                  shared: int = 0, shared_seeds: int = 30, shared_sigma: float = 0.3,
                  chunk: int | None = None) -> dict[str, dict[str, Any]]:
     """:func:`headroom_of` of every id in ``env_ids``, its work run by ``executor``
-    (:mod:`agents.bench.executors`): first the tuning of every id, by chunks of tuning
-    seeds, then the evaluation seeds of every id by (id, seed chunk), each chunk every
-    policy and the oracle (and ``--random``) on its seeds, and the shared schedule in one
-    task per id. ``chunk``: seeds per task (None: the executor's, else all of an id's in
-    one; the local executor runs one). The result is the same with every executor and
+    (:mod:`agents.bench.executors`): the tuning of every id, by chunks of tuning seeds,
+    and, as soon as an id's tuning is done (its follow-up tasks), its evaluation seeds by
+    (id, seed chunk), each chunk every policy and the oracle (and ``--random``) on its
+    seeds, and the shared schedule in one task; an id's evaluation does not wait for the
+    other ids' tuning. ``chunk``: seeds per task (None: the executor's, else all of an
+    id's in one; the local executor runs one). The result is the same with every executor and
     chunk: each seed's episodes and search are the same, and the per-seed values are put
     back in seed order before any mean is taken."""
     from agents.bench.executors import Task, chunks, seed_text
@@ -415,35 +416,44 @@ def run_headroom(executor: Any, env_ids: Sequence[str], seeds: list[int],
     size = None if executor.name == "local" else (chunk or executor.chunk or DEFAULT_CHUNK)
     tune_size = None if size is None else max(size, TUNE_CHUNK)
     search = {"budget": budget, "knots": knots, "restarts": restarts, "popsize": popsize}
+    tune_parts = {i: list(chunks(tune_seeds, tune_size)) for i in range(len(env_ids))}
+    tuning: dict[int, dict[int, Any]] = {i: {} for i in tune_parts}
+    setup: dict[str, tuple[float, dict[str, float], list[str], dict[str, float]]] = {}
+
+    def evaluation(out: Any) -> list[Task]:
+        """The evaluation tasks of an id, once the last of its tuning tasks is done."""
+        kind, i, k = out.task.key
+        if kind != "tune":
+            return []
+        tuning[i][k] = out.value
+        if len(tuning[i]) < len(tune_parts[i]):
+            return []
+        env_id = env_ids[i]
+        parts = [tuning[i][j] for j in sorted(tuning[i])]
+        per_seed = [sum((p["scores"][g] for p in parts), [])
+                    for g in range(len(parts[0]["scores"]))]
+        best_constant, throttle_on, tuned_score = tuned(per_seed)
+        sm = (sum((p["state machine"] for p in parts), []) if oracle_base == "best"
+              else None)
+        bases, base_scores = pick_bases(oracle_base, tuned_score, sm)
+        setup[env_id] = (best_constant, throttle_on, bases, base_scores)
+        tasks = [Task(("eval", i, k), seeds_task, (env_id, part, best_constant, throttle_on,
+                                                    bases, search, random, amplitude),
+                      f"{env_id} {seed_text(part)}", env_id, tuple(part))
+                 for k, part in enumerate(chunks(seeds, size))]
+        if shared > 0:
+            tasks.append(Task(("eval", i, -1), shared_task, (
+                env_id, seeds, tune_seeds[:shared_seeds], bases, best_constant,
+                throttle_on, shared, knots, shared_sigma),
+                f"{env_id} shared schedule", env_id, tuple(tune_seeds[:shared_seeds])))
+        return tasks
+
     with executor:
-        tasks = [Task((i, k), tune_task, (env_id, part, oracle_base == "best"),
+        tasks = [Task(("tune", i, k), tune_task, (env_id, part, oracle_base == "best"),
                       f"{env_id} tuning {seed_text(part)}", env_id, tuple(part))
-                 for i, env_id in enumerate(env_ids)
-                 for k, part in enumerate(chunks(tune_seeds, tune_size))]
-        tuning = task_values(executor.run(tasks, bar), "headroom")
-        setup = {}
-        for i, env_id in enumerate(env_ids):
-            parts = [v for key, v in sorted(tuning.items()) if key[0] == i]
-            per_seed = [sum((p["scores"][g] for p in parts), [])
-                        for g in range(len(parts[0]["scores"]))]
-            best_constant, throttle_on, tuned_score = tuned(per_seed)
-            sm = (sum((p["state machine"] for p in parts), []) if oracle_base == "best"
-                  else None)
-            bases, base_scores = pick_bases(oracle_base, tuned_score, sm)
-            setup[env_id] = (best_constant, throttle_on, bases, base_scores)
-        tasks = []
-        for i, env_id in enumerate(env_ids):
-            best_constant, throttle_on, bases, _ = setup[env_id]
-            tasks += [Task((i, k), seeds_task, (env_id, part, best_constant, throttle_on,
-                                                bases, search, random, amplitude),
-                           f"{env_id} {seed_text(part)}", env_id, tuple(part))
-                      for k, part in enumerate(chunks(seeds, size))]
-            if shared > 0:
-                tasks.append(Task((i, -1), shared_task, (
-                    env_id, seeds, tune_seeds[:shared_seeds], bases, best_constant,
-                    throttle_on, shared, knots, shared_sigma),
-                    f"{env_id} shared schedule", env_id, tuple(tune_seeds[:shared_seeds])))
-        evaluated = task_values(executor.run(tasks, bar), "headroom")
+                 for i, env_id in enumerate(env_ids) for k, part in enumerate(tune_parts[i])]
+        values = task_values(executor.run(tasks, bar, then=evaluation), "headroom")
+    evaluated = {key[1:]: v for key, v in values.items() if key[0] == "eval"}
     out = {}
     for i, env_id in enumerate(env_ids):
         best_constant, throttle_on, bases, base_scores = setup[env_id]
