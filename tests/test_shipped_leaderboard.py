@@ -95,10 +95,13 @@ def test_the_ladder_runs_are_complete_current_and_on_the_page() -> None:
         assert ladder_table(part, oracle_of([str(ORACLE_FILE)], part, ids), ids) in page
 
 
-def test_a_ladder_episode_of_mpc_replays() -> None:
-    """One stored episode of ``mpc`` is what the code plays today, bit for bit."""
-    ladder = leaderboard.load_run(LADDER)
-    env_id, seed = "LSDiffHairpin-v0", ladder["config"]["seeds"][0]
+@pytest.mark.parametrize(("path", "env_id"), [(LADDER, "LSDiffHairpin-v0"),
+                                             (LADDER_30, "LSDiffPowerLiftOff-v0")])
+def test_a_ladder_episode_of_mpc_replays(path: Path, env_id: str) -> None:
+    """One stored episode of ``mpc`` in each half of the ladder is what the code plays
+    today, bit for bit."""
+    ladder = leaderboard.load_run(path)
+    seed = ladder["config"]["seeds"][0]
     ctrl = build_controller(parse_spec("mpc", list_controllers()), env_id,
                             ladder["config"]["controller_args"].get("mpc", {}))
     (played,) = run_episodes([ctrl], env_id, [seed])
