@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from agents.bench.executors import seed_text
 from agents.bench.leaderboard import load_run
 from agents.bench.oracle_file import read_oracle
 from agents.bench.stats import DIRECTION, headroom, mean_ci, metric_values, paired_difference
@@ -101,22 +102,17 @@ def stack_runs(runs: Sequence[dict]) -> dict:
     for block in joined:
         missing = [n for n in names if n not in block["config"]["names"]]
         if missing:
-            raise ValueError(f"the runs on seeds {_seed_text(block['config']['seeds'])} lack "
+            raise ValueError(f"the runs on {seed_text(block['config']['seeds'])} lack "
                              f"{', '.join(missing)}: stack runs of the same controllers")
         for env_id in block["config"]["env_ids"]:
             have = seeds_by_env.setdefault(env_id, [])
             twice = sorted(set(have) & set(block["config"]["seeds"]))
             if twice:
-                raise ValueError(f"two runs played {env_id} on seeds {_seed_text(twice)}: "
+                raise ValueError(f"two runs played {env_id} on {seed_text(twice)}: "
                                  f"stack runs of other seeds")
             have += block["config"]["seeds"]
         episodes += [e for e in block["episodes"] if e["controller"] in names]
     return {"config": {"names": names, "seeds_by_env": seeds_by_env}, "episodes": episodes}
-
-
-def _seed_text(seeds: Sequence[int]) -> str:
-    return f"{seeds[0]}..{seeds[-1]}" if list(seeds) == list(range(seeds[0], seeds[-1] + 1)) \
-        else ", ".join(map(str, seeds))
 
 
 def restrict(run: dict, env_ids: Sequence[str], seeds: Sequence[int] | None = None) -> dict:
@@ -147,7 +143,7 @@ def oracle_of(paths: Sequence[str], run: dict, env_ids: Sequence[str]) -> dict:
             except ValueError as err:
                 errors.append(str(err))
         else:
-            raise ValueError(f"no --oracle file holds {env_id} on seeds {_seed_text(seeds)}: "
+            raise ValueError(f"no --oracle file holds {env_id} on {seed_text(seeds)}: "
                              + "; ".join(errors))
     return out
 
