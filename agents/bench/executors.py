@@ -357,21 +357,14 @@ def _make_warm() -> Callable[..., dict[str, Any]]:
     return warm
 
 
-def _make_attempts() -> Any:
-    """The actor that counts each task's attempts (pickled by value, like the warm-up)."""
+def task_attempt() -> int:
+    """The running Ray task's attempt, from 1: Ray numbers a task's runs from 0 and adds
+    one at each retry. Read from the worker itself, so that the task does not wait on
+    anything as it starts (a task blocked in ``ray.get`` hands its CPU back, and Ray
+    starts another task on it)."""
+    from ray._private.worker import global_worker
 
-    class Attempts:
-        def __init__(self) -> None:
-            self.counts: dict[str, int] = {}
-
-        def begin(self, key: str) -> int:
-            self.counts[key] = self.counts.get(key, 0) + 1
-            return self.counts[key]
-
-        def count(self, key: str) -> int:
-            return self.counts.get(key, 0)
-
-    return Attempts
+    return int(global_worker.core_worker.get_current_task_attempt_number()) + 1
 
 
 def apply_threads(k: int) -> None:
@@ -382,13 +375,14 @@ def apply_threads(k: int) -> None:
         torch.set_num_threads(k)
 
 
-def run_task(fn: Callable[..., Any], args: tuple[Any, ...], key: str, attempts: Any,
-             threads: int, cwd: str) -> dict[str, Any]:
-    """A task in a Ray worker: count the attempt, set the threads, run in the driver's
-    folder where it exists here, and report the node, the process and the episodes."""
+def run_task(fn: Callable[..., Any], args: tuple[Any, ...], threads: int,
+             cwd: str) -> dict[str, Any]:
+    """A task in a Ray worker: set the threads, run in the driver's folder where it exists
+    here, and report the node, the process, the attempt and the episodes (an exception
+    leaves with its attempt as ``lsdiff_attempt``)."""
     import ray
 
-    attempt = int(ray.get(attempts.begin.remote(key))) if attempts is not None else 1
+    attempt = task_attempt()
     apply_threads(threads)
     here = os.getcwd()
     counter = Progress()
@@ -397,6 +391,9 @@ def run_task(fn: Callable[..., Any], args: tuple[Any, ...], key: str, attempts: 
         if cwd and os.path.isdir(cwd):
             os.chdir(cwd)
         value = fn(*args, progress=counter)
+    except Exception as err:
+        err.lsdiff_attempt = attempt  # type: ignore[attr-defined]
+        raise
     finally:
         os.chdir(here)
     return {"value": value, "node_id": ray.get_runtime_context().get_node_id(),
@@ -443,9 +440,7 @@ class RayExecutor:
         self.task_log: list[Outcome] = []
         self.warmed: dict[str, dict[str, Any]] = {}  # node id -> the warm-up's report
         self._depth = 0
-        self._runs = 0
         self._owned = False
-        self._attempts: Any = None
         self._remote: Any = None
 
     # -- the session ----------------------------------------------------------------------
@@ -500,19 +495,13 @@ class RayExecutor:
             self.close()
 
     def close(self) -> None:
-        """Shut down the Ray connection if this executor made it (else only its attempt
-        counter goes)."""
+        """Shut down the Ray connection if this executor made it."""
         import ray
 
         if self._owned:
             _WARMED.pop(ray.get_runtime_context().get_job_id(), None)
             ray.shutdown()
-        elif self._attempts is not None and ray.is_initialized():
-            try:
-                ray.kill(self._attempts)
-            except Exception:  # already gone with its node: nothing to stop
-                log.debug("ray: the attempt counter was gone")
-        self._owned, self._attempts, self._remote = False, None, None
+        self._owned, self._remote = False, None
 
     def _connect(self) -> None:
         ray = import_ray()
@@ -535,7 +524,6 @@ class RayExecutor:
         self._remote = ray.remote(run_task)
         try:
             self._warm_nodes()
-            self._attempts = ray.remote(num_cpus=0)(_make_attempts()).remote()
         except BaseException:
             self.close()
             raise
@@ -583,8 +571,6 @@ class RayExecutor:
         if self._remote is None:
             raise RuntimeError("RayExecutor.run outside its session: use `with executor:`")
         cwd = os.getcwd()
-        self._runs += 1  # a task's attempts are counted under its run and key
-        prefix = f"{self._runs}:"
         options = {"num_cpus": self.cpus_per_task, "max_retries": self.max_retries,
                    "retry_exceptions": False, "scheduling_strategy": "SPREAD",
                    "runtime_env": {"env_vars": self.env_vars()}}
@@ -594,8 +580,7 @@ class RayExecutor:
         def submit(batch: Iterable[Task]) -> None:
             for task in batch:
                 ref = self._remote.options(name=f"lsdiff {task.label}", **options).remote(
-                    task.fn, task.args, prefix + repr(task.key), self._attempts,
-                    self.cpus_per_task, cwd)
+                    task.fn, task.args, self.cpus_per_task, cwd)
                 refs[ref] = task
                 pending.append(ref)
 
@@ -615,7 +600,7 @@ class RayExecutor:
                     done, _ = ray.wait(pending, num_returns=1)
                     for ref in done:
                         pending.remove(ref)
-                        out = self._outcome(refs[ref], ref, bar, prefix)
+                        out = self._outcome(refs[ref], ref, bar)
                         if then is not None and out.error is None:
                             submit(then(out))
                         yield out
@@ -624,14 +609,19 @@ class RayExecutor:
 
         return _Run(outcomes(), cancel)
 
-    def _outcome(self, task: Task, ref: Any, bar: Any, prefix: str) -> Outcome:
+    def _outcome(self, task: Task, ref: Any, bar: Any) -> Outcome:
         import ray
 
         try:
             res = ray.get(ref)
         except ray.exceptions.RayError as err:
-            attempts = self._count(prefix + repr(task.key))
             cause = err.cause if isinstance(err, ray.exceptions.RayTaskError) else err
+            # the task's own exception carries its attempt; a task whose worker died at
+            # every attempt has used them all
+            died = (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
+                    ray.exceptions.OutOfMemoryError)
+            attempts = getattr(cause, "lsdiff_attempt",
+                               self.max_retries + 1 if isinstance(err, died) else 1)
             out = Outcome(task, error=cause if isinstance(cause, BaseException) else err,
                           attempts=attempts)
             if attempts > 1:
@@ -649,14 +639,6 @@ class RayExecutor:
                 bar.update(out.episodes)
         self.task_log.append(out)
         return out
-
-    def _count(self, key: str) -> int:
-        import ray
-
-        try:
-            return int(ray.get(self._attempts.count.remote(key), timeout=10))
-        except Exception:  # the counter is gone: say it ran at least once
-            return 1
 
 
 def failure_text(err: BaseException) -> str:
