@@ -124,7 +124,7 @@ def overhead(ex: RayExecutor, n: int) -> dict[str, float]:
 
 
 def oracle_work(env_ids: list[str], seeds: int, tune_seeds: int, budget: int,
-                chunk: int) -> Any:
+                chunk: int | None) -> Any:
     """``work(executor)``: the headroom oracle of ``env_ids`` on that many evaluation and
     tuning seeds (one CMA-ES run of ``budget`` episodes a seed), as ``headroom.py`` runs it;
     returns its result as JSON text, which must not depend on the executor."""
@@ -145,7 +145,7 @@ def benchmark_work(env_ids: list[str], controllers: list[str], episodes: int) ->
 
 
 def make_work(oracle: bool, env_ids: list[str], controllers: list[str], episodes: int,
-              seeds: int, tune_seeds: int, budget: int, chunk: int,
+              seeds: int, tune_seeds: int, budget: int, chunk: int | None,
               warm: bool = False) -> Any:
     """The timed work (``warm``: its small warm-up) from the command line's settings: a
     picklable description, so that :func:`side_by_side`'s processes build the same."""
@@ -153,7 +153,7 @@ def make_work(oracle: bool, env_ids: list[str], controllers: list[str], episodes
         if warm:
             return oracle_work(env_ids[:1], 1, 1, budget, chunk)
         return oracle_work(env_ids, seeds, tune_seeds, budget, chunk)
-    return benchmark_work(env_ids, controllers, min(episodes, 2 * chunk) if warm else episodes)
+    return benchmark_work(env_ids, controllers, min(episodes, 4) if warm else episodes)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,7 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", default="open,locked,phase_rule,state_machine",
                     help="controllers (default open,locked,phase_rule,state_machine)")
     ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray (default 2)")
-    ap.add_argument("--chunk", type=int, default=30, help="seeds per Ray task (default 30)")
+    ap.add_argument("--chunk", type=int, default=None,
+                    help="seeds per Ray task (default: lsdiff-bench's, suite_chunk; the "
+                         "oracle's, 4)")
     ap.add_argument("--repeats", type=int, default=2, help="timed rounds (default 2)")
     ap.add_argument("--oracle", action="store_true",
                     help="time the headroom oracle instead of a benchmark")
@@ -182,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tasks", type=int, default=200,
                     help="do-nothing tasks for the overhead (default 200)")
     args = ap.parse_args(argv)
-    if min(args.episodes, args.workers, args.chunk, args.repeats, args.tasks,
+    if min(args.episodes, args.workers, args.chunk or 1, args.repeats, args.tasks,
            args.oracle_seeds, args.tune_seeds) < 1:
         ap.error("every count must be >= 1")
     env_ids = list(SUITE_IDS) if args.envs == "suite" else args.envs.split(",")

@@ -37,7 +37,7 @@ from test_tuning_executor import tuning_on_two_nodes
 
 from agents.bench import headroom
 from agents.bench.cli import main as bench_main
-from agents.bench.evaluate import IncompleteRunError, evaluate
+from agents.bench.evaluate import IncompleteRunError, evaluate, resolve_specs
 from agents.bench.executors import (
     ClusterUnreachableError,
     RayExecutor,
@@ -45,6 +45,7 @@ from agents.bench.executors import (
     missing_package_message,
     run_suite_tasks,
     strip_executor_flags,
+    suite_chunk,
 )
 from agents.bench.oracle import CONSTANT_GRID
 from agents.registry import make_controller
@@ -202,6 +203,19 @@ def test_chunked_tasks_in_any_order_give_the_local_records(chunk: int) -> None:
     run = run_suite_tasks(ShuffledExecutor(), specs, {}, IDS, seeds, chunk=chunk)
     assert run.error is None and run.records == local
     assert len(run.outcomes) == len(IDS) * -(-len(seeds) // chunk)
+
+
+def test_default_chunk_keeps_ids_whole_while_every_slot_gets_four_tasks() -> None:
+    """No --chunk: the 13 suite ids on 2 CPUs are a task each; 4 ids on 2 CPUs, half an id
+    (8 tasks); a cluster of 64 CPUs cuts every id of the suite into 20 tasks of 3 seeds;
+    never a chunk of 0."""
+    assert suite_chunk(60, 13, 2) == 60
+    assert suite_chunk(60, 4, 2) == 30
+    assert suite_chunk(60, 13, 64) == 3
+    assert suite_chunk(1, 1, 64) == 1
+    run = run_suite_tasks(ShuffledExecutor(), resolve_specs(CONTROLLERS), {}, IDS,
+                          [0, 1, 2, 3, 4])  # 2 ids on the shuffler's 1 slot: 2 tasks each
+    assert sorted(len(o.task.seeds) for o in run.outcomes) == [2, 2, 3, 3]
 
 
 # -- bad input --------------------------------------------------------------------------------

@@ -92,7 +92,7 @@ from typing import Any
 
 from agents.bench.evaluate import IncompleteRunError, _command, evaluate
 from agents.bench.executors import (
-    DEFAULT_CHUNK,
+    TASKS_PER_SLOT,
     ExecutorError,
     add_executor_flags,
     executor_from_flags,
@@ -154,7 +154,8 @@ def build_parser(known: Sequence[str] = ()) -> argparse.ArgumentParser:
                     help="print every metric and the per-id tables (always in summary.md)")
     ap.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_executor_flags(ap, f"every controller on them; default {DEFAULT_CHUNK}")
+    add_executor_flags(ap, "every controller on them; default: an id's seeds in as few "
+                           f"tasks as give every CPU {TASKS_PER_SLOT}")
     return ap
 
 

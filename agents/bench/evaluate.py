@@ -211,7 +211,7 @@ def evaluate(controllers: Mapping[str, Any] | Sequence[str], envs: Sequence[str]
         first id's first episode).
     :param command: the command line recorded in the results (default: this call).
     :param executor: where the episodes run: ``"local"`` (this process, the default),
-        ``"ray"`` (a Ray cluster, tasks of :data:`agents.bench.executors.DEFAULT_CHUNK`
+        ``"ray"`` (a Ray cluster, tasks of :func:`agents.bench.executors.suite_chunk`
         seeds), or an executor object (``RayExecutor(address=..., chunk=...)``); the
         results are the same with every executor (see :mod:`agents.bench.executors`).
     :param address: the Ray cluster for ``executor="ray"`` (default: ``RAY_ADDRESS``, else

@@ -4,7 +4,7 @@ tasks on a Ray cluster (``ray``); ``lsdiff-bench --executor`` and ``benchmarks/h
 
 ``local`` is the embedded path: nothing here imports Ray, one process plays each id's
 episodes as the lanes of one vector env. ``ray`` cuts the work into tasks by (env id, seed
-chunk), ``chunk`` seeds each (:data:`DEFAULT_CHUNK` for ``lsdiff-bench``; the oracle's
+chunk), ``chunk`` seeds each (for ``lsdiff-bench`` :func:`suite_chunk` by default; the oracle's
 ``headroom.py`` uses :data:`agents.bench.headroom.DEFAULT_CHUNK`, a seed there costing its
 whole search budget), and sends each task the controller *specs* (never an environment
 or a built controller: every task builds its own environment and controllers inside the
@@ -58,8 +58,9 @@ log = logging.getLogger(__name__)
 
 #: the executors ``--executor`` accepts
 EXECUTORS = ("local", "ray")
-#: seeds per ``lsdiff-bench`` task with ``--executor ray`` (every controller on them)
-DEFAULT_CHUNK = 20
+#: tasks per worker slot that ``lsdiff-bench``'s tasks aim for when no chunk is given
+#: (:func:`suite_chunk`)
+TASKS_PER_SLOT = 4
 #: seconds to wait for something to answer at a Ray address before giving up
 CONNECT_TIMEOUT = 10.0
 #: Ray's own default of retries of a task whose worker died
@@ -180,6 +181,19 @@ def seed_text(seeds: Sequence[int]) -> str:
     """``"seed 5"`` or ``"seeds 5..9"``."""
     seeds = list(seeds)
     return f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}..{seeds[-1]}"
+
+
+def suite_chunk(n_seeds: int, n_ids: int, slots: int) -> int:
+    """Seeds per ``lsdiff-bench`` task when none is given: each id's seeds in as few tasks
+    as still give every worker slot :data:`TASKS_PER_SLOT` tasks.
+
+    A task plays its seeds as the lanes of one vector env, so wide tasks cost less CPU per
+    episode (on a 2-core machine, tasks of 30 of an id's 60 seeds spent 23 % more CPU
+    than the whole id in one, docs/cluster.md); enough tasks per slot keep the workers
+    evenly busy to the end.  4 ids x 60 seeds on 2 slots: 30; the 13 suite ids: 60.
+    """
+    per_id = max(1, -(-TASKS_PER_SLOT * slots // max(n_ids, 1)))
+    return max(1, -(-n_seeds // per_id))
 
 
 def chunks(seeds: Sequence[int], size: int | None) -> list[list[int]]:
@@ -406,7 +420,7 @@ class RayExecutor:
 
     :param address: the cluster (``host:port`` of the head's GCS, ``ray://host:port``,
         ``auto``); None: ``RAY_ADDRESS``, else ``"local"``: a Ray started for the run.
-    :param chunk: seeds per task (None: the caller's default).
+    :param chunk: seeds per task (None: the caller's default, e.g. :func:`suite_chunk`).
     :param cpus_per_task: ``num_cpus`` of every task, and its thread count.
     :param num_cpus: CPUs of a local Ray started here (None: every core).
     :param max_retries: Ray's retries of a task whose worker died.
@@ -478,6 +492,14 @@ class RayExecutor:
     def env_vars(self) -> dict[str, str]:
         """The environment of every task (:func:`worker_env_vars`)."""
         return worker_env_vars(self.cpus_per_task, self._started_here)
+
+    @property
+    def slots(self) -> int:
+        """Tasks the cluster runs at once: its CPUs over ``cpus_per_task`` (at least 1)."""
+        import ray
+
+        cpus = ray.cluster_resources().get("CPU", 0) if ray.is_initialized() else 0
+        return max(1, int(cpus // self.cpus_per_task))
 
     @property
     def _started_here(self) -> bool:
@@ -812,7 +834,8 @@ def run_suite_tasks(executor: RayExecutor | LocalExecutor, specs: Sequence[Any],
     error of the earliest failing id is the run's.
     """
     executor.check_specs(specs)
-    chunk = chunk or executor.chunk or DEFAULT_CHUNK
+    chunk = (chunk or executor.chunk
+             or suite_chunk(len(seeds), len(env_ids), getattr(executor, "slots", 1)))
     names = [s.display for s in specs]
     shipped = [_shipped(s) for s in specs]
     kwargs = {n: dict(controller_args.get(n, {})) for n in names}
