@@ -11,16 +11,20 @@ that many consecutive columns and is indexed at its first.  From the declaration
 * :attr:`Record.size` (the row length, blocks counted) and :attr:`Record.names`;
 * :meth:`Record.table`, the Markdown table of the columns (``docs/design.md``).
 
-Adding a column is one :class:`Column` in its record: the indices after it, the size and
-the documentation follow.
+The declarations are data: each layer keeps its rows in a ``rows.toml`` beside its code
+(``vehicle/``, ``scenario/``, ``envs/``, ``analysis/``), read by :func:`load_records`.
+Adding a column is one line there: the indices after it, the size and the documentation
+follow.
 """
 
 from __future__ import annotations
 
 import keyword
-from collections.abc import Iterable
+import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from itertools import accumulate
+from pathlib import Path
 from typing import Any, NamedTuple
 
 
@@ -79,4 +83,50 @@ class Record:
         return "\n".join(rows)
 
 
-__all__ = ["Column", "Record"]
+def _column(entry: Any, lengths: Mapping[str, int], where: str) -> Column:
+    """A :class:`Column` from a ``[name, unit, meaning(, length)]`` entry of a row file."""
+    if (not isinstance(entry, list) or len(entry) not in (3, 4)
+            or not all(isinstance(x, str) for x in entry[:3])):
+        raise ValueError(f"{where}: column {entry!r} is invalid: expected [name, unit, "
+                         f"meaning] or [name, unit, meaning, length]")
+    name, unit, meaning, *rest = entry
+    length = rest[0] if rest else 1
+    if isinstance(length, str):
+        if length not in lengths:
+            raise ValueError(f"{where}: column {name!r} has length {length!r}, which names "
+                             f"no constant: expected a number or one of {sorted(lengths)}")
+        length = lengths[length]
+    if isinstance(length, bool) or not isinstance(length, int):
+        raise ValueError(f"{where}: column {name!r} has length {length!r}: expected an "
+                         f"integer")
+    return Column(name, unit, meaning, length)
+
+
+def load_records(path: Path | str, lengths: Mapping[str, int] | None = None
+                 ) -> dict[str, Record]:
+    """Every :class:`Record` of the row file ``path``, by its table's key.
+
+    A table a row: ``title`` and ``columns``, a list of ``[name, unit, meaning]`` or
+    ``[name, unit, meaning, length]`` entries; a length is a number or names one of
+    ``lengths`` (e.g. ``{"MAX_GEARS": 8}``). Raises ``ValueError`` naming the file, the
+    row and the entry for anything else, and :class:`Record`'s errors likewise.
+    """
+    path = Path(path)
+    with path.open("rb") as f:
+        data = tomllib.load(f)
+    records = {}
+    for key, table in data.items():
+        where = f"{path.name} [{key}]"
+        if (not isinstance(table, dict) or set(table) != {"title", "columns"}
+                or not isinstance(table["columns"], list)):
+            raise ValueError(f"{where}: expected a table of exactly `title` and `columns` "
+                             f"(a list of columns)")
+        columns = [_column(entry, lengths or {}, where) for entry in table["columns"]]
+        try:
+            records[key] = Record(str(table["title"]), columns)
+        except ValueError as err:
+            raise ValueError(f"{path.name}: {err}") from None
+    return records
+
+
+__all__ = ["Column", "Record", "load_records"]

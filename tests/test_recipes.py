@@ -5,8 +5,8 @@ Recipe 4.4 (a reward term) is done here as a newcomer would: one edit of
 ``lsdiff_env/envs/reward.py`` (a row in ``TERMS``, its ``TERM_*`` constant and its line in
 ``reward_terms``), nothing else; a fresh process compiles the copy (an empty cache of its
 own, no native module: about a minute) and steps both environments.  Recipe 4.8 (a state
-variable of the car) likewise: one ``Column`` appended to ``STATE_ROW`` and its update in
-``dynamics.substep``; the state grows by one column and every existing one stays
+variable of the car) likewise: one column appended to ``STATE`` in ``vehicle/rows.toml``
+and its update in ``dynamics.substep``; the state grows by one column and every existing one stays
 bit-identical.
 """
 
@@ -103,13 +103,13 @@ def test_a_reward_term_added_in_one_file_reaches_both_environments(tmp_path: Pat
     assert got["vector"] == [0.0, 0.0]  # default weight 0
 
 
-#: (old, new) text edits of the recipe 4.8: a column appended to STATE_ROW, its update
+#: (old, new) text edits of the recipe 4.8: a column appended to STATE, its update
 STATE_EDITS = {
-    "vehicle/layout.py": (
-        ('    Column("t", "s", "time"),\n))\nSTATE = STATE_ROW.index',
-         '    Column("t", "s", "time"),\n'
-         '    Column("odometer", "m", "distance travelled: the integral of u dt"),\n'
-         '))\nSTATE = STATE_ROW.index'),),
+    "vehicle/rows.toml": (
+        ('    ["t", "s", "time"],\n]\n\n[INPUT]',
+         '    ["t", "s", "time"],\n'
+         '    ["odometer", "m", "distance travelled: the integral of u dt"],\n'
+         ']\n\n[INPUT]'),),
     "vehicle/dynamics.py": (
         ("    S[STATE.t] += dt\n",
          "    S[STATE.t] += dt\n    S[STATE.odometer] += dt * S[STATE.u]\n"),),

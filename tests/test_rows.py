@@ -1,4 +1,5 @@
-"""Every compiled row is declared once as a Record: indices, sizes and the arrays agree.
+"""Every compiled row is declared once (a table of a ``rows.toml``, read into a Record):
+indices, sizes and the arrays agree; a bad row file is refused naming its row and entry.
 
 The compiled code indexes plain float arrays with the records' indices (``S[STATE.u]``,
 ``Q[SCENARIO.mu]``, ...) and numba does not check bounds, so an index out of order, a block
@@ -12,13 +13,14 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from lsdiff_env import get_preset
 from lsdiff_env.envs import kernel
-from lsdiff_env.records import Column, Record
+from lsdiff_env.records import Column, Record, load_records
 from lsdiff_env.scenario import driver, track
 from lsdiff_env.vehicle import layout
 
@@ -107,6 +109,30 @@ def test_blocks_follow_their_tables() -> None:
 def test_record_refuses_a_bad_declaration(columns: tuple[Column, ...], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         Record("bad", columns)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ('[R]\ntitle = "r"\ncolumns = [["a", "m"]]\n', "invalid"),
+    ('[R]\ntitle = "r"\ncolumns = [["a", "m", "x", "NOPE"]]\n', "names no constant"),
+    ('[R]\ntitle = "r"\ncolumns = [["a", "m", "x", 1.5]]\n', "integer"),
+    ('[R]\ncolumns = [["a", "m", "x"]]\n', "title"),
+    ('[R]\ntitle = "r"\ncolumns = [["a", "m", "x"], ["a", "s", "y"]]\n', "duplicate"),
+])
+def test_a_bad_row_file_names_its_row_and_entry(tmp_path: Path, text: str,
+                                                message: str) -> None:
+    path = tmp_path / "rows.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message) as info:
+        load_records(path, {"K": 3})
+    assert "rows.toml" in str(info.value)
+
+
+def test_a_row_file_gives_its_records_with_named_lengths(tmp_path: Path) -> None:
+    path = tmp_path / "rows.toml"
+    path.write_text('[R]\ntitle = "r"\ncolumns = [["a", "m", "x"], ["b", "", "y", "K"], '
+                    '["c", "s", "z", 2]]\n')
+    record = load_records(path, {"K": 3})["R"]
+    assert record.title == "r" and record.size == 6 and tuple(record.index) == (0, 1, 4)
 
 
 def test_table_lists_every_column_with_its_unit() -> None:

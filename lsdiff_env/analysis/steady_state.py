@@ -63,12 +63,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from scipy.optimize import root
 
-from ..records import Column, Record
+from ..records import load_records
 from ..validation import check_number
 from ..vehicle._jit import jit
 from ..vehicle.params import G_ACC, VehicleParams
@@ -100,82 +101,15 @@ REASONS: dict[int, str] = {
 }
 
 # --- packed parameters: one float row for the compiled kernel ------------------------------
-def _axles(name: str, unit: str, meaning: str) -> tuple[Column, ...]:
-    """The front (``name`` + f) and rear (+ r) columns of a tyre coefficient."""
-    return (Column(f"{name}f", unit, f"front {meaning}"),
-            Column(f"{name}r", unit, f"rear {meaning}"))
-
-
-def _magic_formula(axle: str) -> tuple[Column, ...]:
-    """The Magic Formula coefficients of one axle (``axle`` f or r) [1.25-1.29]."""
-    side = "front" if axle == "f" else "rear"
-    return (Column(f"q1{axle}", "1/N", f"{side} friction slope"),
-            Column(f"q2{axle}", "", f"{side} friction at zero load"),
-            Column(f"q3{axle}", "N", f"{side} slip stiffness scale"),
-            Column(f"q4{axle}", "N", f"{side} slip stiffness load"),
-            Column(f"c{axle}", "", f"{side} shape factor C"),
-            Column(f"e{axle}", "", f"{side} curvature factor E"))
-
-
+#: the rows of this module, declared in ``rows.toml`` beside it
+_ROWS = load_records(Path(__file__).with_name("rows.toml"))
 #: the solver's parameter row: the car (as in :class:`~lsdiff_env.vehicle.params.Chassis`),
 #: its tyres and aero, the road friction and the model switches (1.0 = on)
-SOLVER_IN_ROW = Record("I: steady-state solver parameters", (
-    Column("m", "kg", "mass"),
-    Column("a1", "m", "front axle to the centre of gravity"),
-    Column("a2", "m", "rear axle to the centre of gravity"),
-    Column("t1", "m", "front track"),
-    Column("t2", "m", "rear track"),
-    Column("l", "m", "wheelbase"),
-    Column("b1", "", "front lateral load-transfer coefficient B1"),
-    Column("b2", "", "rear lateral load-transfer coefficient B2"),
-    Column("d1", "m", "front roll-centre height"),
-    Column("d2", "m", "rear roll-centre height"),
-    Column("f01", "N", "static load of one front tyre"),
-    Column("f02", "N", "static load of one rear tyre"),
-    *_magic_formula("f"),
-    *_magic_formula("r"),
-    *_axles("model_", "", "force law (a TyreModel value)"),
-    Column("k_drag", "N s^2/m^2", "aero drag 0.5 rho S cx"),
-    Column("k_down", "N s^2/m^2", "aero downforce 0.5 rho S cz"),
-    Column("balance", "", "front downforce share"),
-    Column("mu", "", "road friction"),
-    Column("c01", "N", "front linear tyre's C0 [1.30]"),
-    Column("k1", "", "front linear tyre's k [1.30]"),
-    Column("c02", "N", "rear linear tyre's C0 [1.30]"),
-    Column("k2", "", "rear linear tyre's k [1.30]"),
-    Column("nonlinear_tyres", "", "1.0: the car's force law, else linear tyres"),
-    Column("exact_slips", "", "1.0: exact slips, else small-angle"),
-    Column("open_differential", "", "1.0: open differential, else locked"),
-    Column("mz2_loads", "", "1.0: the load transfers include the Mz2 terms of [1.36]"),
-))
+SOLVER_IN_ROW = _ROWS["SOLVER_IN"]
 SOLVER_IN = SOLVER_IN_ROW.index
 
 # --- quantities computed by the kernel --------------------------------------------------------
-SOLVER_OUT_ROW = Record("O: steady-state quantities", (
-    Column("u", "m/s", "speed"),
-    Column("r", "rad/s", "yaw rate"),
-    Column("ay", "m/s^2", "lateral acceleration"),
-    Column("s", "1/m", "s = l/R"),
-    Column("v", "m/s", "lateral speed"),
-    Column("delta", "rad", "steer"),
-    Column("chi21", "", "slip ratio, rear left"),
-    Column("chi22", "", "slip ratio, rear right"),
-    Column("dfz1", "N", "front lateral load transfer"),
-    Column("dfz2", "N", "rear lateral load transfer"),
-    Column("fx21", "N", "drive force, rear left"),
-    Column("fx22", "N", "drive force, rear right"),
-    Column("fy11", "N", "lateral force, front left"),
-    Column("fy12", "N", "lateral force, front right"),
-    Column("fy21", "N", "lateral force, rear left"),
-    Column("fy22", "N", "lateral force, rear right"),
-    Column("fz11", "N", "vertical load, front left"),
-    Column("fz12", "N", "vertical load, front right"),
-    Column("fz21", "N", "vertical load, rear left"),
-    Column("fz22", "N", "vertical load, rear right"),
-    Column("aero_drag", "N", "aero drag"),
-    Column("beyond_peak", "", "1.0: a tyre beyond its force peak"),
-    Column("invalid", "", "1.0: no valid state (e.g. a lifted wheel)"),
-))
+SOLVER_OUT_ROW = _ROWS["SOLVER_OUT"]
 SOLVER_OUT = SOLVER_OUT_ROW.index
 N_OUT = SOLVER_OUT_ROW.size
 

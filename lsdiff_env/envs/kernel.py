@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from .. import native
-from ..records import Column, Record
+from ..records import load_records
 from ..scenario.driver import DRIVER, SCENARIO, driver_update
 from ..scenario.track import ROAD, path_frame, sample
 from ..vehicle._jit import jit, jit_parallel, prange
@@ -106,41 +107,17 @@ TERMINATES: tuple[bool, ...] = tuple(o in (EXIT, SPIN, OFF_TRACK, STALLED)
 TRUNCATES: tuple[bool, ...] = tuple(o == TIMEOUT for o in range(len(OUTCOMES)))
 
 # --- env parameter row E -----------------------------------------------------------------
+#: the rows of this module, declared in ``rows.toml`` beside it
+_ROWS = load_records(Path(__file__).with_name("rows.toml"), {"NTERM": NTERM})
 #: the reward weights, then the limits (a term added to the reward table needs no column
-#: here: it widens the block)
-ENV_ROW = Record("E: reward weights and limits of each lane", (
-    Column("w", "", "reward weights, one per term in TERM_NAMES order", NTERM),
-    Column("sideslip_threshold", "rad", "sideslip where the sideslip term starts"),
-    Column("spin_sideslip", "rad", "sideslip that ends an episode as a spin"),
-    Column("spin_heading", "rad", "heading error that ends an episode as a spin"),
-    Column("stall_speed", "m/s", "stall speed"),
-    Column("half_car_width", "m", "half the car's width"),
-    Column("control_dt", "s", "control period"),
-    Column("driver_steps", "", "the driver's period in physics steps"),
-    Column("max_steps", "", "the episode's time limit in control steps (the one place the "
-                            "limit is decided: a lane still running after that many steps "
-                            "ends as TIMEOUT)"),
-))
+#: there: it widens the block)
+ENV_ROW = _ROWS["ENV"]
 ENV = ENV_ROW.index
 #: E column of each reward term's weight, by term name
 WEIGHT_COLUMNS: dict[str, int] = {name: ENV.w + k for k, name in enumerate(TERM_NAMES)}
 
 # --- episode accumulators A -----------------------------------------------------------------
-EPISODE_ROW = Record("A: episode accumulators of each lane", (
-    Column("prev_action", "", "previous action (NO_ACTION before the first step)"),
-    Column("s", "m", "station at the last control step"),
-    Column("speed", "m/s", "speed at the last control step"),
-    Column("t", "s", "time at the last control step"),
-    Column("max_abs_beta", "rad", "largest |sideslip|"),
-    Column("yaw_error_sq_sum", "(rad/s)^2", "sum of squared yaw-rate errors"),
-    Column("control_steps", "", "control steps taken"),
-    Column("corner_start_time", "s", "time the corner started (-1 before)"),
-    Column("e_clutch", "J", "clutch slip energy at the last control step"),
-    Column("e_clutch_start", "J", "clutch slip energy at the start"),
-    Column("exit_speed", "m/s", "exit speed"),
-    Column("exit_time", "s", "exit time"),
-    Column("p_share_sum", "", "sum of the applied p / p_max after each control step"),
-))
+EPISODE_ROW = _ROWS["EPISODE"]
 EPISODE = EPISODE_ROW.index
 
 

@@ -59,10 +59,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
-from ..records import Column, Record
+from ..records import Column, Record, load_records
 from ..validation import Bounds, check_fields, check_in_range
 from ..vehicle._jit import jit
 from ..vehicle.brakes import wheel_brake_torques
@@ -174,27 +175,10 @@ _DRIVER_RANGES: dict[str, Bounds] = {
 
 
 # --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
-_SCENARIO_COLUMNS = (
-    Column("direction", "", "turn direction, +1 left, -1 right"),
-    Column("s0", "m", "station of the corner's start"),
-    Column("s1", "m", "station of the arc's start"),
-    Column("s_apex", "m", "station of the apex"),
-    Column("s2", "m", "station of the arc's end"),
-    Column("s3", "m", "station of the corner's end"),
-    Column("s_exit", "m", "station of the exit line"),
-    Column("half_width", "m", "half the road width"),
-    Column("mu", "", "road friction scale"),
-    Column("mu_eff", "", "the driver's effective lateral friction"),
-    Column("qz_per_mass", "1/m", "downforce per unit mass and speed squared, 0.5 rho S cz / m"),
-    Column("entry_speed", "m/s", "entry speed"),
-    Column("apex_speed", "m/s", "apex-target speed"),
-    Column("grip_speed", "m/s", "grip-limit speed of the arc"),
-    Column("split_mu", "", "split-friction scale"),
-    Column("radius", "m", "arc radius"),
-    Column("patch_mu", "", "friction scale of the low-grip patch"),
-    Column("patch_start", "m", "station of the patch's start"),
-    Column("patch_end", "m", "station of the patch's end"),
-)
+#: the rows of this module, declared in ``rows.toml`` beside it (Q's scenario columns; the
+#: driver's columns of Q follow from :class:`DriverParams` below)
+_ROWS = load_records(Path(__file__).with_name("rows.toml"))
+_SCENARIO_COLUMNS = _ROWS["SCENARIO"].columns
 #: the scenario columns of Q (:func:`lsdiff_env.scenario.pack.scenario_columns` fills them)
 SCENARIO_NAMES = tuple(c.name for c in _SCENARIO_COLUMNS)
 
@@ -214,27 +198,13 @@ def _attribute_docs(cls: type) -> dict[str, str]:
 
 _DRIVER_DOCS = _attribute_docs(DriverParams)
 #: every column of Q: the scenario columns, then one per :class:`DriverParams` field
-SCENARIO_ROW = Record("Q: scenario row of each lane", _SCENARIO_COLUMNS + tuple(
+SCENARIO_ROW = Record(_ROWS["SCENARIO"].title, _SCENARIO_COLUMNS + tuple(
     Column(f.name, _DRIVER_RANGES[f.name].unit, f"driver: {_DRIVER_DOCS[f.name]}")
     for f in fields(DriverParams)))
 SCENARIO = SCENARIO_ROW.index
 
 # --- driver state row D -----------------------------------------------------------------
-DRIVER_ROW = Record("D: driver state of each lane", (
-    Column("track_index", "", "row of the centreline table it last projected on"),
-    Column("steer", "rad", "road-wheel steer"),
-    Column("throttle", "", "throttle in [0, 1]"),
-    Column("pedal", "", "brake pedal in [0, 1]"),
-    Column("lift", "", "slide-reflex throttle lift"),
-    Column("time_in_gear", "s", "time in the current gear"),
-    Column("phase", "", "phase, an index into PHASES"),
-    Column("countdown", "", "physics steps to the next update"),
-    Column("s", "m", "path frame: station"),
-    Column("e_y", "m", "path frame: lateral offset"),
-    Column("e_psi", "rad", "path frame: heading error"),
-    Column("kappa", "1/m", "road curvature under the car"),
-    Column("time_after_apex", "s", "time since the apex"),
-))
+DRIVER_ROW = _ROWS["DRIVER"]
 DRIVER = DRIVER_ROW.index
 
 

@@ -23,22 +23,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from ..records import Column, Record
+from ..records import load_records
 from ..validation import Bounds, check_fields
 from ..vehicle._jit import jit
 
 DS = 0.5  # m, spacing of the centreline table
 #: columns of the centreline table, one row every DS of station
-ROAD_ROW = Record("TR: centreline table", (
-    Column("x", "m", "position, east"),
-    Column("y", "m", "position, north"),
-    Column("heading", "rad", "heading of the centreline"),
-    Column("kappa", "1/m", "curvature, positive to the left"),
-    Column("v_ref", "m/s", "the driver's target speed"),
-))
+ROAD_ROW = load_records(Path(__file__).with_name("rows.toml"))["ROAD"]
 ROAD = ROAD_ROW.index
 NTR = ROAD_ROW.size
 TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs road ahead)
