@@ -1,4 +1,5 @@
-"""Fixtures shared by the test modules: thread settings that no test leaks to the next."""
+"""Fixtures shared by the test modules: thread settings that no test leaks to the next, and
+one Ray token for every Ray a test process starts."""
 
 from __future__ import annotations
 
@@ -8,8 +9,13 @@ from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 
 import pytest
+from ray_cluster import SESSION_TOKEN
 
 from lsdiff_env.vehicle.threads import ENV_VAR, available_threads
+
+# Ray keeps the first token a process connects with: a local Ray started after a test
+# cluster (or before it) must have the same one, or it refuses this process
+os.environ["RAY_AUTH_TOKEN"] = SESSION_TOKEN
 
 
 @contextmanager
