@@ -5,20 +5,21 @@ overhead per task.
 In one run: a ``--episodes``-episode benchmark (every controller of ``--controllers`` on
 the ids of ``--envs``) in this process on one core (``LSDIFF_NUM_THREADS=1``), and the
 same on a local Ray started for the run with ``--workers`` CPUs, one per task (tasks of
-``--chunk`` seeds), the two alternating over ``--repeats`` rounds so that a change of
-the machine's load hits both alike; each timed over ``evaluate`` (building the
-controllers, the checks and every episode), after one untimed warm-up of each (the
-compile cache, Ray's worker processes). The Ray session's start (``ray.init`` and the
-per-node warm-up) is timed apart: it is paid once per run of ``lsdiff-bench``, not per
-task. Before all that, what the machine allows now: the CPU ``--workers`` spinning
-processes get together over what one gets alone (another job's load shows there); and in
-each round (``--side-by-side``, the default) ``--workers`` copies of the local run at once
-in as many processes, nothing split or scheduled: the most that many processes gain on
-this work here, the cores' shared caches and memory included (Ray's speed-up is reported
-as a share of it). Then
-the overhead of a task: ``--tasks`` tasks that do nothing, one at a time (the
-round trip of one task) and all at once (the throughput of the workers). Checks that
-both paths give the same episodes, and ends with one JSON line
+``--chunk`` seeds), the two alternating over ``--repeats`` rounds (local first in even
+rounds, Ray first in odd ones) so that a change of the machine's load hits both alike;
+the speed-up is the median over the rounds of each round's local / Ray time; each is
+timed over ``evaluate`` (building the controllers, the checks and every episode), after
+one untimed warm-up of each (the compile cache, Ray's worker processes). The Ray
+session's start (``ray.init`` and the per-node warm-up) is timed apart: it is paid once
+per run of ``lsdiff-bench``, not per task. Before all that, what the machine allows now:
+the CPU ``--workers`` spinning processes get together over what one gets alone (another
+job's load shows there); and in each round (``--side-by-side``, the default)
+``--workers`` copies of the local run at once in as many processes, nothing split or
+scheduled: the most that many processes gain on this work here, the cores' shared caches
+and memory included (Ray's speed-up is reported as a share of it). Then the overhead of a
+task: ``--tasks`` tasks that do nothing, one at a time (the round trip of one task) and
+all at once (the throughput of the workers). Checks that both paths give the same
+episodes, and ends with one JSON line
 (``{"ray_speedup": {...}}``)::
 
     python benchmarks/ray_speedup.py [--episodes 60] [--workers 2] [--repeats 2]
@@ -214,17 +215,24 @@ def main(argv: list[str] | None = None) -> int:
     rounds: list[dict[str, Any]] = []
     try:
         warm(ex)  # warm-up: every worker started
-        for _ in range(args.repeats):
-            wall, cpu, local = cpu_timed(lambda: work(LocalExecutor()))
-            r: dict[str, Any] = {"local_s": wall, "local_cpu_s": cpu}
-            ex.task_log.clear()
-            wall, cpu, remote = cpu_timed(lambda: work(ex))
+        for k in range(args.repeats):
+            # local then Ray in even rounds, Ray then local in odd ones: a drift of the
+            # host's speed during a round favours neither
+            r: dict[str, Any] = {}
+            for path in (("local", "ray") if k % 2 == 0 else ("ray", "local")):
+                if path == "local":
+                    wall, cpu, local = cpu_timed(lambda: work(LocalExecutor()))
+                    r.update(local_s=wall, local_cpu_s=cpu)
+                else:
+                    ex.task_log.clear()
+                    wall, cpu, remote = cpu_timed(lambda: work(ex))
+                    r.update(ray_s=wall, ray_driver_cpu_s=cpu)
             assert remote == local, "the Ray run's result differs from the local one"
+            r["speedup"] = r["local_s"] / r["ray_s"]
             per_worker: dict[int, float] = {}
             for o in ex.task_log:
                 per_worker[o.pid] = per_worker.get(o.pid, 0.0) + o.cpu_seconds
-            r.update(ray_s=wall, ray_driver_cpu_s=cpu,
-                     ray_tasks_cpu_s=sum(o.cpu_seconds for o in ex.task_log),
+            r.update(ray_tasks_cpu_s=sum(o.cpu_seconds for o in ex.task_log),
                      ray_tasks_wall_s=sum(o.seconds for o in ex.task_log),
                      ray_busiest_worker_cpu_s=max(per_worker.values()))
             if args.side_by_side:
@@ -241,13 +249,15 @@ def main(argv: list[str] | None = None) -> int:
         return statistics.median(r[key] for r in rounds)
 
     lo, ra = med("local_s"), med("ray_s")
+    ratios = sorted(r["speedup"] for r in rounds)
     # what the same work would take with a core to each process: the local run's CPU time
     # against the Ray driver's plus its busiest worker's (CPU time hardly depends on load)
     ideal = med("local_cpu_s") / (med("ray_driver_cpu_s") + med("ray_busiest_worker_cpu_s"))
     out = {"work": "oracle" if args.oracle else "benchmark", "episodes": episodes,
            "env_ids": env_ids, "controllers": None if args.oracle else controllers,
            "workers": args.workers, "chunk": args.chunk, "tasks": tasks, "rounds": rounds,
-           "speedup": lo / ra, "speedup_cpu_estimate": ideal, "machine_ceiling": ceiling,
+           "speedup": med("speedup"), "speedup_rounds": [r["speedup"] for r in rounds],
+           "speedup_cpu_estimate": ideal, "machine_ceiling": ceiling,
            "work_ceiling": med("work_ceiling") if args.side_by_side else None,
            "ray_start_s": start, **cost,
            "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
@@ -258,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  Ray, {args.workers} workers, {tasks} tasks  : {ra:7.2f} s wall ({episodes / ra:6.1f} "
           f"episodes/s), tasks {med('ray_tasks_cpu_s'):6.2f} s CPU in "
           f"{med('ray_tasks_wall_s'):6.2f} s, driver {med('ray_driver_cpu_s'):5.2f} s CPU")
-    print(f"  speed-up {lo / ra:.2f}x measured (wall); {ideal:.2f}x from CPU times (a core "
+    print(f"  speed-up {med('speedup'):.2f}x measured (wall; median of the rounds' local / Ray, "
+          f"rounds {ratios[0]:.2f} to {ratios[-1]:.2f}); {ideal:.2f}x from CPU times (a core "
           f"to each process: local CPU / (Ray driver + busiest worker CPU))")
     print(f"  this machine now: {args.workers} spinning processes get {ceiling:.2f}x the CPU "
           f"of one (the most any {args.workers} workers could gain here)")
@@ -267,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {args.workers} copies of the local run at once: {wc:.2f}x the work of one "
               f"alone ({med('alone_s'):.2f} s alone, {med('together_s'):.2f} s together): "
               f"the most {args.workers} processes gain on this work here; Ray takes "
-              f"{lo / ra / wc:.0%} of it")
+              f"{med('speedup') / wc:.0%} of it")
     print(f"  Ray session start (ray.init + warm-up, once per run): {start:.1f} s")
     print(f"  per task: {cost['round_trip_ms']:.1f} ms round trip, "
           f"{cost['per_task_ms_fanned']:.1f} ms each over {args.workers} workers")
