@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray (default 2)")
     ap.add_argument("--chunk", type=int, default=None,
                     help="seeds per Ray task (default: lsdiff-bench's, suite_chunk; the "
-                         "oracle's, 4)")
+                         "oracle's, 2)")
     ap.add_argument("--repeats", type=int, default=2, help="timed rounds (default 2)")
     ap.add_argument("--oracle", action="store_true",
                     help="time the headroom oracle instead of a benchmark")

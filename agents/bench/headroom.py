@@ -136,8 +136,9 @@ BASES = {"phase_rule": "phase rule", "slip_feedback": "slip feedback",
          "state_machine": "state machine"}
 #: evaluation seeds per task with ``--executor ray``: each costs the oracle's whole
 #: ``--budget`` (216 episodes a seed at 200), and the oracle searches one seed at a time,
-#: so small tasks cost no more CPU than one task of all the seeds
-DEFAULT_CHUNK = 4
+#: so small tasks cost no more CPU than one task of all the seeds (the suite oracle on 4
+#: seeds an id: tasks of 2 spent 1 % more CPU than the local run), and end the run evenly
+DEFAULT_CHUNK = 2
 #: tuning seeds per task with ``--executor ray``: a tuning seed is ~31 short episodes, all
 #: of a task's seeds and candidates batched as lanes of one vector env; 30 seeds weigh
 #: about what 4 evaluation seeds do, where tasks of 2 tuning seeds cost 38 % more CPU
