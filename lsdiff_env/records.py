@@ -14,7 +14,8 @@ that many consecutive columns and is indexed at its first.  From the declaration
 The declarations are data: each layer keeps its rows in a ``rows.toml`` beside its code
 (``vehicle/``, ``scenario/``, ``envs/``, ``analysis/``), read by :func:`load_records`.
 Adding a column is one line there: the indices after it, the size and the documentation
-follow.
+follow (and a fresh compile cache: its folder is named after a hash that covers the row
+files, :mod:`lsdiff_env.vehicle._jit`).
 """
 
 from __future__ import annotations

@@ -153,3 +153,21 @@ def test_driver_columns_are_the_driver_parameters() -> None:
     for f in fields(driver.DriverParams):
         assert q[getattr(driver.SCENARIO, f.name)] == getattr(d, f.name)
     assert not q[:n_scenario].any()
+
+
+def test_an_edited_row_file_gives_a_fresh_compile_cache(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """The kernels read the row layouts as constants, so the compile cache's folder (named
+    after the package's hash) must change with a row file, as it does with a module."""
+    import shutil
+
+    from lsdiff_env.vehicle import _jit
+
+    copy = tmp_path / "lsdiff_env"
+    shutil.copytree(_jit._PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(_jit, "_PACKAGE", copy)
+    before = _jit._source_hash()
+    rows = copy / "vehicle" / "rows.toml"
+    rows.write_text(rows.read_text().replace('["t", "s", "time"],',
+                                             '["t", "s", "time"],\n    ["extra", "m", "x"],'))
+    assert _jit._source_hash() != before

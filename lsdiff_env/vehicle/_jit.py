@@ -12,8 +12,9 @@ compiled code calls compiled code.
 
 numba keys each cached kernel on the timestamp of its own source file only, so a kernel
 that calls a function of another module keeps stale machine code when that module
-changes.  We therefore point numba's cache at a folder named after a hash of the whole
-package's source, under ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/lsdiff_env`` (an
+changes, and a row layout read from a ``rows.toml`` is frozen into the kernels as
+constants.  We therefore point numba's cache at a folder named after a hash of the whole
+package's source and row files, under ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/lsdiff_env`` (an
 absolute path only, as the XDG spec asks), else ``~/.cache/lsdiff_env``: any edit gives a
 fresh cache, an unchanged package starts from compiled code.  If that folder cannot be
 written, the cache goes to the temporary folder, and if that fails too the kernels are
@@ -72,8 +73,10 @@ QUICK_COMPILE = "a second or two"
 
 
 def _source_hash() -> str:
+    """A hash of numba's version, every module of the package and every row file (the
+    layouts the kernels read as constants, :mod:`lsdiff_env.records`)."""
     digest = hashlib.sha1(importlib.metadata.version("numba").encode())
-    for path in sorted(_PACKAGE.rglob("*.py")):
+    for path in sorted([*_PACKAGE.rglob("*.py"), *_PACKAGE.rglob("rows.toml")]):
         digest.update(path.relative_to(_PACKAGE).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
