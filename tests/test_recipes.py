@@ -7,7 +7,9 @@ Recipe 4.4 (a reward term) is done here as a newcomer would: one edit of
 own, no native module: about a minute) and steps both environments.  Recipe 4.8 (a state
 variable of the car) likewise: one column appended to ``STATE`` in ``vehicle/rows.toml``
 and its update in ``dynamics.substep``; the state grows by one column and every existing one stays
-bit-identical.
+bit-identical.  Recipe 4.5, step 2 (an option the kernel reads): one field of
+``CornerConfig`` with ``kernel=True`` is a keyword of both envs, documented, validated, and
+a column of every lane's ``E`` row holding its value.
 """
 
 from __future__ import annotations
@@ -144,3 +146,47 @@ def test_a_state_variable_added_as_one_column_grows_the_state_only(tmp_path: Pat
     assert after["row"][:n] == before["row"]  # every existing column bit-identical
     t, odometer = before["row"][before["names"].index("t")], after["row"][n]
     assert 0.0 < odometer < 100.0 * t  # the new column is updated: speeds below 100 m/s
+
+
+#: (old, new) text edits of the recipe 4.5, step 2: a lane constant the kernel may read
+OPTION_EDITS = {
+    "envs/config.py": (
+        ('                                 "stalled", low=0.5, high=20.0, unit="m/s", '
+         'kernel=True)\n',
+         '                                 "stalled", low=0.5, high=20.0, unit="m/s", '
+         'kernel=True)\n'
+         '    max_yaw_rate: float = _option(3.0, "number", "float", "a yaw-rate limit",\n'
+         '                                  low=0.0, high=10.0, unit="rad/s", kernel=True)\n'),),
+}
+
+#: builds both envs of the edited copy with the new option; prints what the test checks
+_OPTION_SCRIPT = """
+import json
+from lsdiff_env.envs import LSDiffCornerEnv, LSDiffCornerVectorEnv
+from lsdiff_env.envs.kernel import ENV, ENV_ROW
+
+env = LSDiffCornerEnv(max_yaw_rate=1.5)
+env.reset(seed=0)
+single = float(env._batch.E[0, ENV.max_yaw_rate])
+env.reset(seed=1, options={"max_yaw_rate": 0.5})
+venv = LSDiffCornerVectorEnv(2, max_yaw_rate=2.5)
+venv.reset(seed=0)
+try:
+    LSDiffCornerEnv(max_yaw_rate=-1.0)
+    refused = ""
+except ValueError as err:
+    refused = str(err)
+column = ENV_ROW.columns[ENV_ROW.names.index("max_yaw_rate")]
+print(json.dumps({"single": single, "reset": float(env._batch.E[0, ENV.max_yaw_rate]),
+                  "vector": venv._batch.E[:, ENV.max_yaw_rate].tolist(),
+                  "column": [column.unit, column.meaning], "refused": refused,
+                  "documented": "| max_yaw_rate " in LSDiffCornerEnv.__doc__}))
+"""
+
+
+def test_a_kernel_option_declared_once_reaches_every_lane(tmp_path: Path) -> None:
+    got = _run(_OPTION_SCRIPT, _edited_copy(tmp_path, OPTION_EDITS), tmp_path / "c")
+    assert got["single"] == 1.5 and got["reset"] == 0.5 and got["vector"] == [2.5, 2.5]
+    assert got["column"] == ["rad/s", "a yaw-rate limit"]
+    assert "max_yaw_rate" in got["refused"]
+    assert got["documented"]

@@ -15,7 +15,7 @@ from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
 from ..vehicle.layout import NT, PARAM, STATE
 from ..vehicle.params import G_ACC
 from ..vehicle.threads import KernelChooser
-from .config import CornerConfig
+from .config import KERNEL_OPTIONS, CornerConfig
 from .kernel import (
     ENV,
     ENV_ROW,
@@ -130,8 +130,8 @@ class CornerBatch:
         e = self.E[i]
         for name, w in cfg.weights.items():
             e[WEIGHT_COLUMNS[name]] = w
-        e[ENV.sideslip_threshold], e[ENV.spin_sideslip] = cfg.sideslip_threshold, cfg.spin_sideslip
-        e[ENV.spin_heading], e[ENV.stall_speed] = cfg.spin_heading, cfg.stall_speed
+        for name in KERNEL_OPTIONS:
+            e[getattr(ENV, name)] = getattr(cfg, name)
         c = params.chassis
         e[ENV.half_car_width] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
         e[ENV.control_dt] = self.control_dt

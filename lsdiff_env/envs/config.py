@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import Field, dataclass, field, fields, replace
 from typing import Any
 
+from ..records import Column
 from ..scenario.driver import DriverParams
 from ..validation import ValueOrRange, check_option_number, check_option_range
 from ..vehicle import VehicleParams, get_preset
@@ -40,7 +41,9 @@ class Option:
     columns of the docs table (``default_text`` None: the default's value) and
     ``bounds_text`` the bounds as the table shows them (None: ``low..high unit``);
     ``constructor_only`` options fix array shapes or the time step and cannot be given to
-    ``reset(options=...)``.
+    ``reset(options=...)``; a ``kernel`` option (a number) is read by the compiled step:
+    it is a column of every lane's ``E`` row, ``ENV.<name>`` (its unit and doc from here,
+    :data:`KERNEL_OPTIONS`), written at each reset.
     """
 
     kind: str
@@ -53,6 +56,7 @@ class Option:
     default_text: str | None = None
     bounds_text: str | None = None
     constructor_only: bool = False
+    kernel: bool = False
 
 
 def _option(default: Any, kind: str, type_name: str, doc: str, **meta: Any) -> Any:
@@ -131,18 +135,19 @@ class CornerConfig:
     sideslip_threshold: float = _option(math.radians(5.0), "number", "float",
                                         "sideslip where the sideslip term starts",
                                         low=0.0, high=0.5, unit="rad", default_text="5 deg",
-                                        bounds_text="0..0.5 rad")
+                                        bounds_text="0..0.5 rad", kernel=True)
     spin_sideslip: float = _option(math.radians(30.0), "number", "float",
                                    "sideslip that ends the episode (spin)",
                                    low=math.radians(25.0), high=math.pi / 2, unit="rad",
-                                   default_text="30 deg", bounds_text="25..90 deg")
+                                   default_text="30 deg", bounds_text="25..90 deg",
+                                   kernel=True)
     spin_heading: float = _option(math.radians(60.0), "number", "float",
                                   "heading error that ends the episode (spin)",
                                   low=math.radians(25.0), high=math.radians(170.0),
                                   unit="rad", default_text="60 deg",
-                                  bounds_text="25..170 deg")
+                                  bounds_text="25..170 deg", kernel=True)
     stall_speed: float = _option(2.0, "number", "float", "speed below which the car has "
-                                 "stalled", low=0.5, high=20.0, unit="m/s")
+                                 "stalled", low=0.5, high=20.0, unit="m/s", kernel=True)
     _driver: DriverParams = field(default_factory=DriverParams, repr=False)
     _driver_ranges: tuple[tuple[str, tuple[float, float]], ...] = field(default=(), repr=False)
     _weights: tuple[tuple[str, float], ...] = field(default=(), repr=False)
@@ -331,6 +336,17 @@ def option_fields() -> tuple[Field[Any], ...]:
 
 
 #: options that fix array shapes or the time step: constructor only, not reset(options)
+#: the options the compiled step reads, each a column of ``E`` (``Option.kernel``)
+KERNEL_OPTIONS: tuple[str, ...] = tuple(
+    f.name for f in option_fields() if f.metadata["option"].kernel)
+
+
+def kernel_option_columns() -> tuple[Column, ...]:
+    """The ``E`` columns of :data:`KERNEL_OPTIONS`: name, unit and doc of each option."""
+    return tuple(Column(f.name, f.metadata["option"].unit, f.metadata["option"].doc)
+                 for f in option_fields() if f.metadata["option"].kernel)
+
+
 CONSTRUCTOR_ONLY: tuple[str, ...] = tuple(
     f.name for f in option_fields() if f.metadata["option"].constructor_only)
 

@@ -25,13 +25,14 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import native
-from ..records import load_records
+from ..records import Record, load_records
 from ..scenario.driver import DRIVER, SCENARIO, driver_update
 from ..scenario.track import ROAD, path_frame, sample
 from ..vehicle._jit import jit, jit_parallel, prange
 from ..vehicle.driveline import overall_ratio
 from ..vehicle.dynamics import SLIP_21, SLIP_22, substep
 from ..vehicle.layout import INPUT, PARAM, STATE
+from .config import kernel_option_columns
 from .doc_tables import markdown_table
 from .reward import NTERM, TERM_NAMES, StepFacts, reward_terms
 
@@ -109,9 +110,10 @@ TRUNCATES: tuple[bool, ...] = tuple(o == TIMEOUT for o in range(len(OUTCOMES)))
 # --- env parameter row E -----------------------------------------------------------------
 #: the rows of this module, declared in ``rows.toml`` beside it
 _ROWS = load_records(Path(__file__).with_name("rows.toml"), {"NTERM": NTERM})
-#: the reward weights, then the limits (a term added to the reward table needs no column
-#: there: it widens the block)
-ENV_ROW = _ROWS["ENV"]
+#: the reward weights and the lane's constants from ``rows.toml`` (a term added to the
+#: reward table needs no column there: it widens the block), then one column per option
+#: the kernel reads (``Option.kernel`` of :class:`~lsdiff_env.envs.config.CornerConfig`)
+ENV_ROW = Record(_ROWS["ENV"].title, _ROWS["ENV"].columns + kernel_option_columns())
 ENV = ENV_ROW.index
 #: E column of each reward term's weight, by term name
 WEIGHT_COLUMNS: dict[str, int] = {name: ENV.w + k for k, name in enumerate(TERM_NAMES)}
