@@ -171,3 +171,19 @@ def test_an_edited_row_file_gives_a_fresh_compile_cache(tmp_path: Path,
     rows.write_text(rows.read_text().replace('["t", "s", "time"],',
                                              '["t", "s", "time"],\n    ["extra", "m", "x"],'))
     assert _jit._source_hash() != before
+
+
+def test_a_kernel_option_must_be_a_number(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An option the kernel reads is a lane constant of ``E``: a drawn range is refused."""
+    import dataclasses
+
+    from lsdiff_env.envs import config
+
+    drawn = dataclasses.field(default=(1.0, 2.0), metadata={"option": config.Option(
+        "range", "range", "a drawn value", unit="m", kernel=True)})
+    drawn.name = "drawn"
+    monkeypatch.setattr(config, "option_fields", lambda: (drawn,))
+    with pytest.raises(TypeError, match="drawn: kernel=True needs kind 'number'"):
+        config.kernel_option_columns()
+    assert [c.name for c in kernel.ENV_ROW.columns[-len(config.KERNEL_OPTIONS):]] == list(
+        config.KERNEL_OPTIONS)

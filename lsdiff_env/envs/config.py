@@ -335,18 +335,24 @@ def option_fields() -> tuple[Field[Any], ...]:
     return tuple(f for f in fields(CornerConfig) if "option" in f.metadata)
 
 
-#: options that fix array shapes or the time step: constructor only, not reset(options)
-#: the options the compiled step reads, each a column of ``E`` (``Option.kernel``)
-KERNEL_OPTIONS: tuple[str, ...] = tuple(
-    f.name for f in option_fields() if f.metadata["option"].kernel)
-
-
 def kernel_option_columns() -> tuple[Column, ...]:
-    """The ``E`` columns of :data:`KERNEL_OPTIONS`: name, unit and doc of each option."""
-    return tuple(Column(f.name, f.metadata["option"].unit, f.metadata["option"].doc)
-                 for f in option_fields() if f.metadata["option"].kernel)
+    """The ``E`` columns of the options with ``Option.kernel``: name, unit and doc of each,
+    in declaration order. Raises ``TypeError`` for a kernel option that is not a
+    ``"number"`` (a lane constant is one number)."""
+    columns = []
+    for f in option_fields():
+        opt = f.metadata["option"]
+        if opt.kernel:
+            if opt.kind != "number":
+                raise TypeError(f"CornerConfig.{f.name}: kernel=True needs kind 'number' "
+                                f"(a lane constant), not {opt.kind!r}")
+            columns.append(Column(f.name, opt.unit, opt.doc))
+    return tuple(columns)
 
 
+#: the options the compiled step reads, each a column of ``E`` (``Option.kernel``)
+KERNEL_OPTIONS: tuple[str, ...] = tuple(c.name for c in kernel_option_columns())
+#: options that fix array shapes or the time step: constructor only, not reset(options)
 CONSTRUCTOR_ONLY: tuple[str, ...] = tuple(
     f.name for f in option_fields() if f.metadata["option"].constructor_only)
 
