@@ -5,10 +5,11 @@ The single environment is the N = 1 case of the same kernel, so single and vecto
 environments can never disagree.  The kernels take the lanes' arrays as one
 :class:`LaneArrays` (a NamedTuple, which numba passes as one value and reads by field
 name), declared once below with each array's shape, type and meaning.  The columns of
-each row are a :class:`~lsdiff_env.records.Record` declared in one place:
-:mod:`lsdiff_env.vehicle.layout` (``PARAM``, ``STATE``, ``INPUT``, ``TEL``),
-:mod:`lsdiff_env.scenario.track` (``ROAD``), :mod:`lsdiff_env.scenario.driver`
-(``SCENARIO``, ``DRIVER``) and this module (:data:`ENV_ROW`, the reward weights and limits,
+each row are a :class:`~lsdiff_env.records.Record` declared in one place, the
+``rows.toml`` of its layer, and named by :mod:`lsdiff_env.vehicle.layout` (``PARAM``,
+``STATE``, ``INPUT``, ``TEL``), :mod:`lsdiff_env.scenario.track` (``ROAD``),
+:mod:`lsdiff_env.scenario.driver` (``SCENARIO``, ``DRIVER``) and this module
+(:data:`ENV_ROW`, the reward weights, the lane's constants and the options the kernel reads,
 and :data:`EPISODE_ROW`, the episode accumulators); the kernels index the rows through
 the records' indices, global namedtuples that numba reads as constants (``e[ENV.w + k]``,
 ``a_[EPISODE.s]``).  The observation comes from :data:`OBS` and the reward terms' names,

@@ -1,7 +1,8 @@
 """Array layouts shared by the compiled vehicle core and its callers.
 
 The core works on plain float64 arrays so that numba can compile it and N cars can be
-stepped in one call.  This module declares their columns:
+stepped in one call.  This module names their records (the columns are declared in
+``rows.toml`` beside it):
 
 * ``P`` (N, PARAM_ROW.size) parameters of each car, built by :func:`pack_params`;
 * ``S`` (N, STATE_ROW.size) continuous state and energy accumulators;
@@ -12,7 +13,8 @@ Integer state (differential mode, gear) lives in separate int64 arrays.
 
 Every compiled row of the package (these, the centreline table, the driver's Q and D
 rows, the environment's E and A rows, the steady-state solver's I and O rows) is declared
-once as a :class:`~lsdiff_env.records.Record` of named columns with units and meanings;
+once, in its layer's ``rows.toml``, and read into a :class:`~lsdiff_env.records.Record` of
+named columns with units and meanings;
 the compiled code indexes it through the record's index, a global namedtuple that numba
 reads as constants: ``S[STATE.u]``, ``P[PARAM.map_w + k]``.  A column added to a record
 moves the indices after it and the row's size with it; ``tests/test_rows.py`` checks every
