@@ -228,6 +228,7 @@ class LocalExecutor:
 
     name = "local"
     chunk: int | None = None  # the local path plays all of an id's seeds in one batch
+    slots = 1  # one task at a time
 
     def __enter__(self) -> LocalExecutor:
         return self
@@ -835,7 +836,7 @@ def run_suite_tasks(executor: RayExecutor | LocalExecutor, specs: Sequence[Any],
     """
     executor.check_specs(specs)
     chunk = (chunk or executor.chunk
-             or suite_chunk(len(seeds), len(env_ids), getattr(executor, "slots", 1)))
+             or suite_chunk(len(seeds), len(env_ids), executor.slots))
     names = [s.display for s in specs]
     shipped = [_shipped(s) for s in specs]
     kwargs = {n: dict(controller_args.get(n, {})) for n in names}
