@@ -25,7 +25,7 @@ def _table(direction=1, radius=40.0, theta=math.pi / 2, share=0.3):
     n = g.n_points()
     tab = np.zeros((n, NTR))
     st = g.stations()
-    build_centreline(tab, n, st["s0"], g.lc, g.la, direction / radius)
+    build_centreline(tab, n, st["s0"], *g.lengths(1), direction / radius)
     return g, st, tab, n
 
 
@@ -41,12 +41,12 @@ def test_heading_turns_by_theta_and_arc_has_radius_r(direction):
     dist = np.hypot(tab[j1:j2, ROAD.x] - cx, tab[j1:j2, ROAD.y] - cy)
     assert np.allclose(dist, g.radius, atol=1e-4)
     # curvature is continuous (clothoids): no jump bigger than one table step's ramp
-    assert np.max(np.abs(np.diff(tab[:n, ROAD.kappa]))) <= DS / (g.radius * g.lc) + 1e-12
+    assert np.max(np.abs(np.diff(tab[:n, ROAD.kappa]))) <= DS / (g.radius * g.lengths(1)[0]) + 1e-12
 
 
 def test_pure_arc_when_no_clothoid():
     g, st, tab, n = _table(share=0.0)
-    assert g.lc == 0.0 and g.la == pytest.approx(g.radius * g.turn_angle)
+    assert g.lengths(1) == (0.0, pytest.approx(g.radius * g.turn_angle))
     assert tab[-1, ROAD.heading] == pytest.approx(g.turn_angle)
 
 

@@ -28,7 +28,7 @@ def test_s_bend_turns_one_way_then_back_by_the_second_angle() -> None:
     st = g.stations()
     n = g.n_points()
     tab = np.zeros((n, NTR))
-    build_centreline(tab, n, st["s0"], g.lc, g.la, 1 / 30.0, st["s_second"], g.lc2, g.la2,
+    build_centreline(tab, n, st["s0"], *g.lengths(1), 1 / 30.0, st["s_second"], *g.lengths(2),
                      -1 / 60.0)
     j_link = int((st["s_second"] - 5.0) / DS)
     assert tab[j_link, ROAD.heading] == pytest.approx(1.0, abs=1e-9)  # first corner done

@@ -227,9 +227,38 @@ def handling_curve(params: VehicleParams, manoeuvre: Manoeuvre, value: float,
                          reason=reason, **data)
 
 
+# --- solved grids ---------------------------------------------------------------------------
+@dataclass(kw_only=True)
+class _SolvedGrid:
+    """What a solved 2-D grid holds beside its own arrays: the rear slip ratio ``chi`` and
+    the rear axle's moment ``Mz2`` (N m, [1.19]) at each point, ``valid`` and ``reason``
+    (codes of :data:`REASONS`), and the model options it was solved with."""
+
+    chi: np.ndarray
+    Mz2: np.ndarray
+    valid: np.ndarray
+    reason: np.ndarray
+    differential: str = "locked"
+    tyres: str = "nonlinear"
+    slips: str = "exact"
+
+    @property
+    def reasons(self) -> np.ndarray:
+        """Reason text of each grid point, in the grid's shape."""
+        return np.array(_reason_text(self.reason), dtype=object).reshape(self.reason.shape)
+
+    def _json(self, **arrays: np.ndarray) -> dict[str, Any]:
+        """JSON-ready dict of ``arrays`` and of this class's fields (NaN becomes None)."""
+        grids = {**arrays, "chi": self.chi, "Mz2": self.Mz2}
+        return {**{k: np.where(np.isnan(v), None, v).tolist() for k, v in grids.items()},
+                "valid": self.valid.tolist(), "reason": self.reason.tolist(),
+                "reasons": REASONS, "differential": self.differential, "tyres": self.tyres,
+                "slips": self.slips}
+
+
 # --- handling surface H(ay, s) -----------------------------------------------------------
 @dataclass
-class HandlingSurface:
+class HandlingSurface(_SolvedGrid):
     """The handling surface H(ay, s) = delta - s on a grid [2.8-2.15, Figs. 2.1, 2.2].
 
     ``ay`` (n_a,), m/s^2 and ``s`` (n_s,) = l/R define the grid; 2-D arrays are indexed
@@ -244,20 +273,8 @@ class HandlingSurface:
     w: np.ndarray
     delta: np.ndarray
     u: np.ndarray
-    chi: np.ndarray
-    Mz2: np.ndarray
     beta: np.ndarray
-    valid: np.ndarray
-    reason: np.ndarray
-    differential: str = "locked"
-    tyres: str = "nonlinear"
-    slips: str = "exact"
     wheelbase: float = field(default=float("nan"))
-
-    @property
-    def reasons(self) -> np.ndarray:
-        """Reason text of each grid point, (n_a, n_s)."""
-        return np.array(_reason_text(self.reason), dtype=object).reshape(self.reason.shape)
 
     def km(self, manoeuvre: Manoeuvre | float) -> np.ndarray:
         """Km = w . t on the grid for ``manoeuvre`` (see :func:`understeer_gradient`)."""
@@ -266,15 +283,8 @@ class HandlingSurface:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (NaN becomes None)."""
-        def clean(arr: np.ndarray) -> Any:
-            return np.where(np.isnan(arr), None, arr).tolist()
-
-        return {"ay": self.ay.tolist(), "s": self.s.tolist(), "H": clean(self.H),
-                "w_ay": clean(self.w[..., 0]), "w_s": clean(self.w[..., 1]),
-                "delta": clean(self.delta), "u": clean(self.u), "chi": clean(self.chi),
-                "Mz2": clean(self.Mz2), "valid": self.valid.tolist(),
-                "reason": self.reason.tolist(), "reasons": REASONS,
-                "differential": self.differential, "tyres": self.tyres, "slips": self.slips,
+        return {**self._json(ay=self.ay, s=self.s, H=self.H, w_ay=self.w[..., 0],
+                             w_s=self.w[..., 1], delta=self.delta, u=self.u),
                 "wheelbase": self.wheelbase}
 
 
@@ -399,7 +409,7 @@ def local_slope(x: np.ndarray, y: np.ndarray, at: float, half_width: float) -> f
 
 # --- surfaces A(u, delta), Y(u, delta) ---------------------------------------------------
 @dataclass
-class UVSurfaces:
+class UVSurfaces(_SolvedGrid):
     """Handling surfaces over the (u, delta) plane [3.1-3.12, Figs. 3.1-3.3].
 
     ``u`` (n_u,) m/s and ``delta`` (n_d,) rad define the grid; 2-D arrays ``[i, j]`` at
@@ -415,18 +425,6 @@ class UVSurfaces:
     e: np.ndarray
     f: np.ndarray
     s: np.ndarray
-    chi: np.ndarray
-    Mz2: np.ndarray
-    valid: np.ndarray
-    reason: np.ndarray
-    differential: str = "locked"
-    tyres: str = "nonlinear"
-    slips: str = "exact"
-
-    @property
-    def reasons(self) -> np.ndarray:
-        """Reason text of each grid point, (n_u, n_d)."""
-        return np.array(_reason_text(self.reason), dtype=object).reshape(self.reason.shape)
 
     def tangent(self, manoeuvre: Manoeuvre | Sequence[float] | np.ndarray) -> np.ndarray:
         """Tangent t = (du, ddelta) of a manoeuvre through each grid point (n_u, n_d, 2).
@@ -461,14 +459,8 @@ class UVSurfaces:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (NaN becomes None)."""
-        def clean(arr: np.ndarray) -> Any:
-            return np.where(np.isnan(arr), None, arr).tolist()
-
-        return {"u": self.u.tolist(), "delta": self.delta.tolist(), "A": clean(self.A),
-                "Y": clean(self.Y), "e": clean(self.e), "f": clean(self.f),
-                "valid": self.valid.tolist(), "reason": self.reason.tolist(),
-                "reasons": REASONS, "differential": self.differential, "tyres": self.tyres,
-                "slips": self.slips}
+        return self._json(u=self.u, delta=self.delta, A=self.A, Y=self.Y, e=self.e, f=self.f,
+                          s=self.s)
 
 
 def handling_surfaces_uv(params: VehicleParams, u: float | Sequence[float] | np.ndarray,

@@ -47,10 +47,10 @@ def pack_scenario(sc: Scenario, table: np.ndarray, q: np.ndarray) -> int:
     st = geom.stations()
     k0 = geom.direction / geom.radius
     if geom.is_chicane:
-        build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0, st["s_second"],
-                         geom.lc2, geom.la2, -geom.direction / geom.second_radius)
+        build_centreline(table, n_pts, st["s0"], *geom.lengths(1), k0, st["s_second"],
+                         *geom.lengths(2), -geom.direction / geom.second_radius)
     else:
-        build_centreline(table, n_pts, st["s0"], geom.lc, geom.la, k0)
+        build_centreline(table, n_pts, st["s0"], *geom.lengths(1), k0)
     columns = scenario_columns(sc)
     fill_speed_profile(table, n_pts, sc.mu_eff, columns["qz_per_mass"], G_ACC,
                        sc.aggressiveness, sc.driver.brake_share, sc.entry_speed,

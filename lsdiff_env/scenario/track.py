@@ -110,38 +110,30 @@ class CornerGeometry:
         """Turn direction of the corner whose exit is measured (+1 left, -1 right)."""
         return -self.direction if self.is_chicane else self.direction
 
-    @property
-    def lc2(self) -> float:
-        """Length of each clothoid of the second corner, m (0 without one)."""
-        return self.clothoid_share * self.second_radius * self.second_turn_angle
-
-    @property
-    def la2(self) -> float:
-        """Length of the second corner's arc, m (0 without one)."""
-        return self.second_radius * self.second_turn_angle - self.lc2
-
-    @property
-    def lc(self) -> float:
-        """Length of each clothoid, m: both together turn clothoid_share * theta."""
-        return self.clothoid_share * self.radius * self.turn_angle
-
-    @property
-    def la(self) -> float:
-        """Length of the circular arc, m."""
-        return self.radius * self.turn_angle - self.lc
+    def lengths(self, corner: int = 1) -> tuple[float, float]:
+        """Lengths (m) of each clothoid and of the arc of corner 1 or 2 (the second corner's
+        are 0 without one): the two clothoids together turn clothoid_share * theta."""
+        if corner not in (1, 2):
+            raise ValueError(f"corner = {corner!r} is invalid: expected 1 or 2")
+        radius, angle = ((self.radius, self.turn_angle) if corner == 1
+                         else (self.second_radius, self.second_turn_angle))
+        lc = self.clothoid_share * radius * angle
+        return lc, radius * angle - lc
 
     def stations(self) -> dict[str, float]:
         """Stations (m along the centreline) of the corner's landmarks."""
+        lc, la = self.lengths(1)
         s0 = self.entry_length
-        s1 = s0 + self.lc
-        s2 = s1 + self.la
-        s3 = s2 + self.lc
+        s1 = s0 + lc
+        s2 = s1 + la
+        s3 = s2 + lc
         s_second = math.inf
         if self.is_chicane:
+            lc2, la2 = self.lengths(2)
             s_second = s3 + self.link_length
-            s2 = s_second + self.lc2 + self.la2
-            s3 = s2 + self.lc2
-            s_apex = s2 - 0.5 * self.la2
+            s2 = s_second + lc2 + la2
+            s3 = s2 + lc2
+            s_apex = s2 - 0.5 * la2
         else:
             s_apex = 0.5 * (s1 + s2)
         s_exit = s3 + self.exit_distance

@@ -40,11 +40,16 @@ import numpy as np
 
 from ._jit import jit
 from .driveline import engine_torque, overall_ratio
-from .layout import INPUT, PARAM, STATE, TEL
+from .layout import INPUT, PARAM, STATE, TEL, TEL_FROM_STATE, wheel_block
 from .modes import DiffMode
 from .tyre import theoretical_slips, tyre_forces
 
 LOCKED, SLIP_21, SLIP_22 = int(DiffMode.LOCKED), int(DiffMode.SLIP_21), int(DiffMode.SLIP_22)
+#: four values, one per wheel in WHEELS order
+Wheels = tuple[float, float, float, float]
+#: the telemetry column of wheel 11 of each per-wheel quantity (the other three follow it)
+_TEL_FX, _TEL_FY, _TEL_FZ, _TEL_SX, _TEL_SY, _TEL_MB = (
+    wheel_block(TEL, quantity) for quantity in ("fx", "fy", "fz", "sx", "sy", "mb"))
 W_STOP = 1e-9  # rad/s: a wheel slower than this counts as stopped for the brake's hold logic
 
 
@@ -77,59 +82,30 @@ def _stop_at_zero(w_old: float, w_new: float, mb: float, drive: float) -> float:
 
 @jit
 def _record(tel: np.ndarray, i: int, k: int, S: np.ndarray, mode: int, tf: float,
-            tf_max: float, fx11: float, fx12: float, fx21: float, fx22: float, fy11: float,
-            fy12: float, fy21: float, fy22: float, fz11: float, fz12: float, fz21: float,
-            fz22: float, sx11: float, sx12: float, sx21: float, sx22: float, sy11: float,
-            sy12: float, sy21: float, sy22: float, p: float, throttle: float, steer: float,
-            gear: int, te: float, we: float, mb11: float, mb12: float, mb21: float,
-            mb22: float) -> None:
+            tf_max: float, fx: Wheels, fy: Wheels, fz: Wheels, sx: Wheels, sy: Wheels,
+            mb: Wheels, p: float, throttle: float, steer: float, gear: int, te: float,
+            we: float) -> None:
+    """Write car ``i``'s telemetry row ``k``: the state's entries by name, the per-wheel
+    quantities (each in :data:`WHEELS` order) and the step's other values."""
     row = tel[i, k]
-    row[TEL.t] = S[STATE.t]
-    row[TEL.u] = S[STATE.u]
-    row[TEL.v] = S[STATE.v]
-    row[TEL.r] = S[STATE.r]
-    row[TEL.w11] = S[STATE.w11]
-    row[TEL.w12] = S[STATE.w12]
-    row[TEL.w21] = S[STATE.w21]
-    row[TEL.w22] = S[STATE.w22]
+    for col, state_col in TEL_FROM_STATE:
+        row[col] = S[state_col]
+    for j in range(4):
+        row[_TEL_FX + j] = fx[j]
+        row[_TEL_FY + j] = fy[j]
+        row[_TEL_FZ + j] = fz[j]
+        row[_TEL_SX + j] = sx[j]
+        row[_TEL_SY + j] = sy[j]
+        row[_TEL_MB + j] = mb[j]
     row[TEL.mode] = mode
     row[TEL.Tf] = tf
     row[TEL.Tf_max] = tf_max
-    row[TEL.fx11] = fx11
-    row[TEL.fx12] = fx12
-    row[TEL.fx21] = fx21
-    row[TEL.fx22] = fx22
-    row[TEL.fy11] = fy11
-    row[TEL.fy12] = fy12
-    row[TEL.fy21] = fy21
-    row[TEL.fy22] = fy22
-    row[TEL.fz11] = fz11
-    row[TEL.fz12] = fz12
-    row[TEL.fz21] = fz21
-    row[TEL.fz22] = fz22
-    row[TEL.sx11] = sx11
-    row[TEL.sx12] = sx12
-    row[TEL.sx21] = sx21
-    row[TEL.sx22] = sx22
-    row[TEL.sy11] = sy11
-    row[TEL.sy12] = sy12
-    row[TEL.sy21] = sy21
-    row[TEL.sy22] = sy22
     row[TEL.p] = p
     row[TEL.throttle] = throttle
     row[TEL.steer] = steer
     row[TEL.gear] = gear
-    row[TEL.x] = S[STATE.x]
-    row[TEL.y] = S[STATE.y]
-    row[TEL.psi] = S[STATE.psi]
-    row[TEL.ax] = S[STATE.ax]
-    row[TEL.ay] = S[STATE.ay]
     row[TEL.Te] = te
     row[TEL.We] = we
-    row[TEL.mb11] = mb11
-    row[TEL.mb12] = mb12
-    row[TEL.mb21] = mb21
-    row[TEL.mb22] = mb22
 
 
 @jit
@@ -308,9 +284,10 @@ def substep(P: np.ndarray, S: np.ndarray, C: np.ndarray, mode_arr: np.ndarray,
     dr = mz / P[PARAM.J]
 
     if record:
-        _record(tel, i, k, S, step_mode, tf, tf_max, fx11, fx12, fx21, fx22, fy11, fy12, fy21,
-                fy22, fz11, fz12, fz21, fz22, sx11, sx12, sx21, sx22, sy11, sy12, sy21, sy22,
-                p, throttle, steer, gear, te, we, b11, b12, b21, b22)
+        _record(tel, i, k, S, step_mode, tf, tf_max, (fx11, fx12, fx21, fx22),
+                (fy11, fy12, fy21, fy22), (fz11, fz12, fz21, fz22), (sx11, sx12, sx21, sx22),
+                (sy11, sy12, sy21, sy22), (b11, b12, b21, b22), p, throttle, steer, gear, te,
+                we)
 
     # energy bookkeeping (powers at the start of the step)
     S[STATE.e_engine] += dt * te * we

@@ -24,6 +24,7 @@ record and ``docs/design.md`` shows their tables.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -50,6 +51,24 @@ INPUT = INPUT_ROW.index
 TEL_ROW = _ROWS["TEL"]
 TEL = TEL_ROW.index
 NT = TEL_ROW.size
+#: the wheels in the rows' order: front left, front right, rear left, rear right
+WHEELS: tuple[str, ...] = ("11", "12", "21", "22")
+#: (telemetry column, state column) of each telemetry entry that the state holds by name
+TEL_FROM_STATE: tuple[tuple[int, int], ...] = tuple(
+    (getattr(TEL, name), getattr(STATE, name)) for name in TEL_ROW.names
+    if name in STATE_ROW.names)
+
+
+def wheel_block(index: Any, quantity: str) -> int:
+    """The column of ``<quantity>11`` in the row of ``index``, whose wheels 12, 21 and 22
+    follow it in :data:`WHEELS` order (the compiled code writes the four by offset).
+
+    Raises ``ValueError`` where the row file does not put the four columns together."""
+    first = getattr(index, quantity + "11")
+    if tuple(getattr(index, quantity + w) for w in WHEELS) != tuple(range(first, first + 4)):
+        raise ValueError(f"the columns {quantity}11, {quantity}12, {quantity}21, {quantity}22 "
+                         "must follow each other in rows.toml")
+    return first
 
 
 def pack_params(params: VehicleParams, actuator: bool = False) -> np.ndarray:
