@@ -5,8 +5,8 @@ passenger car, only the linear-tyre handling coefficients
 
     K0 = 0.00333 s^2/m (1.87 deg/g),  G = -0.0163 s^2/m,  F = 0.519 m      [1.53, 1.54]
 
-and no chassis or tyre data.  This script shows how ``lsdiff_env.vehicle.presets.compact``
-was built:
+and no chassis or tyre data.  This script shows how the preset
+(``lsdiff_env/vehicle/cars/compact.toml``) was built:
 
 1. Chassis: plausible values for a current C-segment car (VW Golf / BMW 1-series class):
    1250 kg, wheelbase 2.60 m with 53 % of the weight on the front axle, tracks 1.52 m /
@@ -102,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
                       "max_abs_deviation_percent": max(
                           abs(100 * (coef_preset[k] / TARGETS[k] - 1)) for k in TARGETS)}))
     if not math.isclose(coef_preset["K0"], TARGETS["K0"], rel_tol=0.02):
-        print("note: the preset is not calibrated to these targets (edit presets.compact)")
+        print("note: the preset is not calibrated to these targets "
+              "(edit lsdiff_env/vehicle/cars/compact.toml)")
     return 0
 
 

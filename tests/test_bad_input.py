@@ -231,6 +231,10 @@ TOML = [
                                             "mm")),
     (_drop("tyres", "rear"), ("car.toml", "[tyres]", "[tyres.rear]")),
     (_set("driveline", "rev_limit", 8000.0), ("car.toml", "[driveline]", "rpm")),
+    (_set("driveline", "rev_limit_rpm", 8000), ("car.toml", "[driveline]", "both rev_limit",
+                                                "rev_limit_rpm", "keep one")),
+    (lambda d: d["driveline"].update(idle_speed_rpm="900", idle_speed=None) or
+     d["driveline"].pop("idle_speed"), ("car.toml", "idle_speed_rpm = '900'", "rpm")),
     (_set("driveline", "gear_ratios", 3.0), ("car.toml", "[driveline]", "gear_ratios",
                                              "list of numbers")),
     (_set("differential", "p_max", [1.0, 2.0]), ("car.toml", "[differential]", "p_max",

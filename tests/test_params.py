@@ -1,10 +1,14 @@
 """Vehicle parameters: presets, TOML round trip, derived quantities (their validation is in
 test_bad_input.py)."""
 
+import math
+
 import pytest
+import tomli_w
 
 import lsdiff_env
-from lsdiff_env.vehicle.io import load_params, save_params
+from lsdiff_env import get_preset
+from lsdiff_env.vehicle.io import load_params, params_to_dict, save_params
 
 
 @pytest.mark.parametrize("name", lsdiff_env.PRESETS)
@@ -14,6 +18,20 @@ def test_presets_build_and_round_trip_through_toml(name, tmp_path):
     path = tmp_path / f"{name}.toml"
     save_params(params, path)
     assert load_params(path) == params
+
+
+def test_engine_speeds_in_rpm_are_read_in_rad_per_s(tmp_path):
+    """A vehicle file may give its engine speeds in rpm (as the presets' files do)."""
+    data = params_to_dict(get_preset("sports"))
+    speeds = data["driveline"].pop("engine_speed")
+    data["driveline"]["engine_speed_rpm"] = [w * 60.0 / (2.0 * math.pi) for w in speeds]
+    data["driveline"]["rev_limit_rpm"] = 8000
+    del data["driveline"]["rev_limit"]
+    path = tmp_path / "car.toml"
+    path.write_text(tomli_w.dumps(data))
+    d = load_params(path).driveline
+    assert d.engine_speed == pytest.approx(speeds, rel=1e-15)
+    assert d.rev_limit == pytest.approx(8000 * 2.0 * math.pi / 60.0, rel=1e-15)
 
 
 def test_presets_use_a_static_capacity_above_the_kinetic_one():

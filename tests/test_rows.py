@@ -187,3 +187,22 @@ def test_a_kernel_option_must_be_a_number(monkeypatch: pytest.MonkeyPatch) -> No
         config.kernel_option_columns()
     assert [c.name for c in kernel.ENV_ROW.columns[-len(config.KERNEL_OPTIONS):]] == list(
         config.KERNEL_OPTIONS)
+
+
+def test_lane_fields_are_the_record_of_the_kernel() -> None:
+    """lanes.toml declares LaneArrays: one field per entry, in order, with its numba type."""
+    assert kernel.LaneArrays._fields == tuple(f.name for f in kernel.LANE_FIELDS)
+    assert kernel.LaneArrays.NUMBA_TYPES == tuple(f.numba_type for f in kernel.LANE_FIELDS)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ('fields = [["P", "f8[:, :]", "(N,)"]]', "fields[0]"),
+    ('fields = [["P", "f8[:, :]", "(N,)", 3]]', "four strings"),
+    ('lanes = []', "a list 'fields'"),
+])
+def test_a_bad_lane_file_names_its_entry(tmp_path: Path, text: str, message: str) -> None:
+    path = tmp_path / "lanes.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message.replace("[", r"\[")) as err:
+        kernel.load_lane_fields(path)
+    assert "lanes.toml" in str(err.value)

@@ -19,6 +19,7 @@ weights and indices from :mod:`.reward`.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -140,35 +141,26 @@ class LaneField:
     meaning: str
 
 
-#: the arrays of N lanes that the compiled step reads and writes, declared once: the
-#: record's fields, their numba types (the native module's signatures) and the table of
-#: :class:`LaneArrays`' docstring come from here
-LANE_FIELDS: tuple[LaneField, ...] = (
-    LaneField("P", "f8[:, :]", "(N, PARAM_ROW.size)", "each car's parameters (`PARAM_ROW`)"),
-    LaneField("S", "f8[:, :]", "(N, STATE_ROW.size)", "each car's continuous state and energy "
-              "accounts (`STATE_ROW`)"),
-    LaneField("C", "f8[:, :]", "(N, INPUT_ROW.size)", "each car's inputs held over a control "
-              "interval (`INPUT_ROW`)"),
-    LaneField("mode", "i8[:]", "(N,)", "differential mode (`DiffMode`)"),
-    LaneField("gear", "i8[:]", "(N,)", "engaged gear"),
-    LaneField("TR", "f8[:, :, :]", "(N, M, NTR)", "centreline tables (`ROAD_ROW`)"),
-    LaneField("NPTS", "i8[:]", "(N,)", "the tables' lengths"),
-    LaneField("Q", "f8[:, :]", "(N, SCENARIO_ROW.size)", "scenario rows (`SCENARIO_ROW`)"),
-    LaneField("D", "f8[:, :]", "(N, DRIVER_ROW.size)", "driver states (`DRIVER_ROW`)"),
-    LaneField("E", "f8[:, :]", "(N, ENV_ROW.size)", "reward weights and limits (`ENV_ROW`)"),
-    LaneField("A", "f8[:, :]", "(N, EPISODE_ROW.size)", "episode accumulators "
-              "(`EPISODE_ROW`)"),
-    LaneField("act", "f8[:]", "(N,)", "actions in [-1, 1]"),
-    LaneField("active", "u1[:]", "(N,)", "1 for the lanes to step"),
-    LaneField("noise", "f8[:, :]", "(N, NOBS)", "sensor noise added to the observation "
-              "(normalised units)"),
-    LaneField("obs", "f4[:, :]", "(N, NOBS)", "observations (`OBS_NAMES`)"),
-    LaneField("rew", "f8[:]", "(N,)", "this step's rewards"),
-    LaneField("terms", "f8[:, :]", "(N, NTERM)", "this step's reward terms (`TERM_NAMES`)"),
-    LaneField("outcome", "i8[:]", "(N,)", "outcomes (`OUTCOMES`)"),
-    LaneField("tel", "f8[:, :, :]", "(1, 1, NT)", "the physics step's telemetry buffer (not "
-              "recorded by the env)"),
-)
+def load_lane_fields(path: Path) -> tuple[LaneField, ...]:
+    """The :class:`LaneField` entries of the lane file ``path`` (``lanes.toml``).
+
+    Raises ``ValueError`` naming the file and the entry where one is not four strings."""
+    entries = tomllib.loads(path.read_text(encoding="utf-8")).get("fields")
+    if not isinstance(entries, list):
+        raise ValueError(f"{path}: expected a list 'fields' of [name, numba type, shape, "
+                         "meaning] entries")
+    for k, entry in enumerate(entries):
+        if (not isinstance(entry, list) or len(entry) != 4
+                or not all(isinstance(x, str) for x in entry)):
+            raise ValueError(f"{path}: fields[{k}] = {entry!r} is invalid: expected "
+                             "[name, numba type, shape, meaning], four strings")
+    return tuple(LaneField(*entry) for entry in entries)
+
+
+#: the arrays of N lanes that the compiled step reads and writes, declared once in
+#: ``lanes.toml`` beside this module: the record's fields, their numba types (the native
+#: module's signatures) and the table of :class:`LaneArrays`' docstring come from there
+LANE_FIELDS: tuple[LaneField, ...] = load_lane_fields(Path(__file__).with_name("lanes.toml"))
 
 
 def lane_arrays_doc() -> str:

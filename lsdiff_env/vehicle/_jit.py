@@ -73,10 +73,11 @@ QUICK_COMPILE = "a second or two"
 
 
 def _source_hash() -> str:
-    """A hash of numba's version, every module of the package and every row file (the
-    layouts the kernels read as constants, :mod:`lsdiff_env.records`)."""
+    """A hash of numba's version, every module of the package and every data file (among
+    them the row and lane layouts the kernels read as constants, :mod:`lsdiff_env.records`
+    and ``envs/lanes.toml``)."""
     digest = hashlib.sha1(importlib.metadata.version("numba").encode())
-    for path in sorted([*_PACKAGE.rglob("*.py"), *_PACKAGE.rglob("rows.toml")]):
+    for path in sorted([*_PACKAGE.rglob("*.py"), *_PACKAGE.rglob("*.toml")]):
         digest.update(path.relative_to(_PACKAGE).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

@@ -1,8 +1,14 @@
-"""Load and save :class:`VehicleParams` as TOML (one table per parameter group)."""
+"""Load and save :class:`VehicleParams` as TOML (one table per parameter group).
+
+Values are in the units of :mod:`lsdiff_env.vehicle.params` (SI); a ``[driveline]`` table
+may give its engine speeds in rpm instead, as ``engine_speed_rpm``, ``idle_speed_rpm`` and
+``rev_limit_rpm`` (the presets' files in ``lsdiff_env/vehicle/cars/`` do).
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -10,6 +16,12 @@ from typing import Any
 import tomli_w
 
 from .params import Aero, Brakes, Chassis, Differential, Driveline, TyreParams, Tyres, VehicleParams
+
+#: rad/s per rpm
+RPM = 2.0 * math.pi / 60.0
+#: keys of a [driveline] table in rpm: each one's field, in rad/s
+_RPM_KEYS: dict[str, str] = {"engine_speed_rpm": "engine_speed", "idle_speed_rpm": "idle_speed",
+                             "rev_limit_rpm": "rev_limit"}
 
 _GROUPS: dict[str, type] = {
     "chassis": Chassis,
@@ -51,6 +63,28 @@ def _build(cls: type, table: Any, where: str, source: str) -> Any:
         raise ValueError(f"{source}: [{where}] {exc}") from None
 
 
+def _rpm_to_si(table: Any, source: str) -> Any:
+    """``table`` (a [driveline] table) with its rpm keys (:data:`_RPM_KEYS`) as the fields
+    in rad/s."""
+    if not isinstance(table, dict):
+        return table
+    out = dict(table)
+    for key, name in _RPM_KEYS.items():
+        if key not in out:
+            continue
+        if name in out:
+            raise ValueError(f"{source}: [driveline] gives both {name} (rad/s) and {key} "
+                             "(rpm); keep one")
+        value = out.pop(key)
+        items = value if isinstance(value, list) else [value]
+        if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in items):
+            raise ValueError(f"{source}: [driveline] {key} = {value!r} is invalid: expected "
+                             "engine speeds in rpm (numbers)")
+        converted = [x * RPM for x in items]
+        out[name] = converted if isinstance(value, list) else converted[0]
+    return out
+
+
 def params_from_dict(data: dict[str, Any], source: str = "vehicle description") -> VehicleParams:
     """Inverse of :func:`params_to_dict`, validating every group.
 
@@ -67,7 +101,8 @@ def params_from_dict(data: dict[str, Any], source: str = "vehicle description") 
     if missing:
         raise ValueError(f"{source}: the vehicle description lacks the tables {missing}; "
                          "add them (a complete file is written by save_params)")
-    groups = {name: _build(cls, data[name], name, source) for name, cls in _GROUPS.items()}
+    given = {**data, "driveline": _rpm_to_si(data["driveline"], source)}
+    groups = {name: _build(cls, given[name], name, source) for name, cls in _GROUPS.items()}
     tyres = data["tyres"]
     if not isinstance(tyres, dict) or set(tyres) != {"front", "rear"}:
         got = sorted(tyres) if isinstance(tyres, dict) else repr(tyres)
