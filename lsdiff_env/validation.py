@@ -10,6 +10,7 @@ same everywhere.  Booleans, strings and ``None`` are refused where a number is e
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Mapping, Sequence
@@ -101,6 +102,29 @@ def check_fields(obj: object, bounds: Mapping[str, Bounds]) -> None:
     owner = type(obj).__name__
     for name, field_bounds in bounds.items():
         check_in_range(owner, name, getattr(obj, name), field_bounds)
+
+
+def bounded(lo: float, hi: float, unit: str, why: str = "", *, default: Any = dataclasses.MISSING,
+            open_lo: bool = False, open_hi: bool = False) -> Any:
+    """A dataclass field (default ``default``, none: required) that declares its range,
+    :class:`Bounds` ``(lo, hi, unit, why, open_lo, open_hi)``: the field, its unit and its
+    range in one line, checked by :func:`check_bounded_fields`."""
+    bounds = Bounds(lo, hi, unit, why, open_lo, open_hi)
+    return dataclasses.field(default=default, metadata={"bounds": bounds})
+
+
+def field_bounds(cls: Any) -> dict[str, Bounds]:
+    """The :class:`Bounds` of each field of the dataclass ``cls`` declared with
+    :func:`bounded`, by name, in declaration order."""
+    return {f.name: f.metadata["bounds"] for f in dataclasses.fields(cls)
+            if "bounds" in f.metadata}
+
+
+def check_bounded_fields(obj: Any) -> None:
+    """Check every field of the dataclass instance ``obj`` declared with :func:`bounded`
+    against its range (:func:`check_in_range`: the message names the class, the field,
+    the value and the range with its unit)."""
+    check_fields(obj, field_bounds(type(obj)))
 
 
 def as_float_tuple(obj: object, name: str, unit: str) -> tuple[float, ...]:

@@ -16,8 +16,9 @@ from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.registration import FLAGSHIP_SLICES, VARIANTS
 from lsdiff_env.scenario import PHASES
 from lsdiff_env.scenario.draw import draw_scenario
-from lsdiff_env.scenario.driver import _DRIVER_RANGES, DRIVER, DriverParams
+from lsdiff_env.scenario.driver import DRIVER, DriverParams
 from lsdiff_env.scenario.track import DS, NTR, ROAD, CornerGeometry, build_centreline
+from lsdiff_env.validation import field_bounds
 from lsdiff_env.vehicle.layout import INPUT
 
 
@@ -102,7 +103,7 @@ def test_mix_entries_are_validated_when_the_env_is_made() -> None:
 
 
 def test_every_driver_parameter_has_a_physical_range() -> None:
-    assert set(_DRIVER_RANGES) == {f.name for f in fields(DriverParams)}
+    assert set(field_bounds(DriverParams)) == {f.name for f in fields(DriverParams)}
     with pytest.raises(ValueError, match="liftoff_time"):
         DriverParams(liftoff_time=math.inf)
 

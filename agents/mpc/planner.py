@@ -28,20 +28,10 @@ from lsdiff_env.envs.config import CornerConfig
 from lsdiff_env.envs.kernel import EPISODE, EXIT, RUNNING
 from lsdiff_env.scenario.draw import Scenario
 from lsdiff_env.scenario.driver import DRIVER, PHASES, SCENARIO
-from lsdiff_env.validation import Bounds, check_field, check_fields, is_integer
+from lsdiff_env.validation import bounded, check_bounded_fields, check_field, is_integer
 
 #: constant shares among the first iteration's candidates (0 open, 1 the largest force)
 CONSTANT_SHARES: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
-
-
-#: the ranges of the settings in seconds and shares
-_BOUNDS: dict[str, Bounds] = {
-    "horizon": Bounds(0.0, 30.0, "s", "the time a plan spans", open_lo=True),
-    "segment": Bounds(0.0, 5.0, "s", "a plan's resolution", open_lo=True),
-    "replan_interval": Bounds(0.0, 5.0, "s", "the time between decisions", open_lo=True),
-    "noise": Bounds(0.0, 1.0, "", "a share of p_max", open_lo=True),
-    "hold": Bounds(0.0, 1.0, "", "a share of p_max"),
-}
 
 
 @dataclass(frozen=True)
@@ -65,19 +55,20 @@ class MPCSettings:
 
     candidates: int = 32
     iterations: int = 1
-    horizon: float = 2.0
-    segment: float = 0.2
-    replan_interval: float = 0.2
-    noise: float = 0.3
+    horizon: float = bounded(0.0, 30.0, "s", "the time a plan spans", default=2.0, open_lo=True)
+    segment: float = bounded(0.0, 5.0, "s", "a plan's resolution", default=0.2, open_lo=True)
+    replan_interval: float = bounded(0.0, 5.0, "s", "the time between decisions", default=0.2,
+                                     open_lo=True)
+    noise: float = bounded(0.0, 1.0, "", "a share of p_max", default=0.3, open_lo=True)
     plan_from: int = 1
-    hold: float = 0.0
+    hold: float = bounded(0.0, 1.0, "", "a share of p_max", default=0.0)
     seed: int = 0
 
     def __post_init__(self) -> None:
         for name, minimum in (("candidates", len(CONSTANT_SHARES) + 2), ("iterations", 1)):
             check_field(self, name, is_integer(getattr(self, name))
                         and getattr(self, name) >= minimum, f"an integer >= {minimum}")
-        check_fields(self, _BOUNDS)
+        check_bounded_fields(self)
         check_field(self, "plan_from", is_integer(self.plan_from)
                     and self.plan_from in range(len(PHASES)),
                     f"a phase index 0..{len(PHASES) - 1} ({', '.join(PHASES)})")

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -33,6 +33,7 @@ from .steady_state import (
     REASON_OK,
     REASONS,
     DifferentialKind,
+    PointSolution,
     SlipModel,
     SteadyStateSolver,
     TyreKind,
@@ -171,6 +172,28 @@ def _solve_path(solver: SteadyStateSolver, mode: int, p1: np.ndarray, p2: np.nda
                 first_ok = sol.x
         sols.append(sol)
     return sols, first_ok
+
+
+def _solve_grid(solver: SteadyStateSolver, mode: int, a: np.ndarray, b: np.ndarray,
+                along_a: bool, progress: bool, label: str
+                ) -> Iterator[tuple[int, int, PointSolution]]:
+    """Solve every point (a[i], b[j]) of a grid, path by path: each path runs along ``a``
+    (for each b[j], ``along_a``) or along ``b`` (for each a[i]) in ascending order, warm
+    started point to point (:func:`_solve_path`) and its first point from the first solved
+    point of the path before.  Yields ``(i, j, solution)`` for every point, a progress bar
+    (``label``) over the paths where ``progress``."""
+    ia, jb = np.argsort(a, kind="stable"), np.argsort(b, kind="stable")
+    paths, along = (jb, ia) if along_a else (ia, jb)
+    seed = None
+    for k in progress_bar(paths, paths.size, progress, label):
+        if along_a:
+            sols, first = _solve_path(solver, mode, a[ia], np.full(a.size, b[k]), seed)
+        else:
+            sols, first = _solve_path(solver, mode, np.full(b.size, a[k]), b[jb], seed)
+        if first is not None:
+            seed = first
+        for m, sol in zip(along, sols, strict=True):
+            yield (m, k, sol) if along_a else (k, m, sol)
 
 
 def handling_curve(params: VehicleParams, manoeuvre: Manoeuvre, value: float,
@@ -319,24 +342,18 @@ def handling_surface(params: VehicleParams, ay: float | Sequence[float] | np.nda
     w = np.full((na, ns, 2), np.nan)
     valid = np.zeros(shape, dtype=bool)
     reason = np.zeros(shape, dtype=np.int64)
-    ia = np.argsort(ay_arr, kind="stable")
-    js = np.argsort(s_arr, kind="stable")
-    seed = None
-    for j in progress_bar(js, ns, progress, "handling surface"):
-        sols, first = _solve_path(solver, MODE_AY_S, ay_arr[ia], np.full(na, s_arr[j]), seed)
-        if first is not None:
-            seed = first
-        for i, sol in zip(ia, sols, strict=True):
-            reason[i, j] = sol.reason
-            if not sol.ok:
-                continue
-            valid[i, j] = True
-            out = outputs(sol.q, params)
-            for name in fields_:
-                fields_[name][i, j] = out[name]
-            if gradient:
-                dx = solver.sensitivity(MODE_AY_S, float(ay_arr[i]), float(s_arr[j]), sol.x)
-                w[i, j] = (dx[1, 0], dx[1, 1] - 1.0)  # H = delta - s, x[1] = delta
+    for i, j, sol in _solve_grid(solver, MODE_AY_S, ay_arr, s_arr, True, progress,
+                                 "handling surface"):
+        reason[i, j] = sol.reason
+        if not sol.ok:
+            continue
+        valid[i, j] = True
+        out = outputs(sol.q, params)
+        for name in fields_:
+            fields_[name][i, j] = out[name]
+        if gradient:
+            dx = solver.sensitivity(MODE_AY_S, float(ay_arr[i]), float(s_arr[j]), sol.x)
+            w[i, j] = (dx[1, 0], dx[1, 1] - 1.0)  # H = delta - s, x[1] = delta
     log.debug("handling_surface: %d of %d points solved", int(valid.sum()), valid.size)
     return HandlingSurface(ay=ay_arr, s=s_arr, w=w, valid=valid, reason=reason,
                            differential=differential, tyres=tyres, slips=solver.slips,
@@ -492,27 +509,20 @@ def handling_surfaces_uv(params: VehicleParams, u: float | Sequence[float] | np.
     e, f = np.full(shape + (2,), np.nan), np.full(shape + (2,), np.nan)
     valid = np.zeros(shape, dtype=bool)
     reason = np.zeros(shape, dtype=np.int64)
-    iu = np.argsort(u_arr, kind="stable")
-    jd = np.argsort(d_arr, kind="stable")
-    seed = None
-    for i in progress_bar(iu, nu, progress, "A, Y surfaces"):
-        ui = float(u_arr[i])
-        sols, first = _solve_path(solver, MODE_U_DELTA, np.full(nd, ui), d_arr[jd], seed)
-        if first is not None:
-            seed = first
-        for j, sol in zip(jd, sols, strict=True):
-            reason[i, j] = sol.reason
-            if sol.reason != REASON_OK:
-                continue
-            valid[i, j] = True
-            out = outputs(sol.q, params)
-            sv = out["s"]
-            A[i, j], Y[i, j], s_grid[i, j] = out["delta"] - sv, out["ay"], sv
-            chi[i, j], mz2[i, j] = out["chi"], out["Mz2"]
-            dx = solver.sensitivity(MODE_U_DELTA, ui, float(d_arr[j]), sol.x)
-            ds_du, ds_dd = dx[1, 0], dx[1, 1]  # x[1] = s
-            e[i, j] = (-ds_du, 1.0 - ds_dd)
-            f[i, j] = (2.0 * ui * sv / l + ui * ui / l * ds_du, ui * ui / l * ds_dd)
+    for i, j, sol in _solve_grid(solver, MODE_U_DELTA, u_arr, d_arr, False, progress,
+                                 "A, Y surfaces"):
+        reason[i, j] = sol.reason
+        if sol.reason != REASON_OK:
+            continue
+        valid[i, j] = True
+        out = outputs(sol.q, params)
+        ui, sv = float(u_arr[i]), out["s"]
+        A[i, j], Y[i, j], s_grid[i, j] = out["delta"] - sv, out["ay"], sv
+        chi[i, j], mz2[i, j] = out["chi"], out["Mz2"]
+        dx = solver.sensitivity(MODE_U_DELTA, ui, float(d_arr[j]), sol.x)
+        ds_du, ds_dd = dx[1, 0], dx[1, 1]  # x[1] = s
+        e[i, j] = (-ds_du, 1.0 - ds_dd)
+        f[i, j] = (2.0 * ui * sv / l + ui * ui / l * ds_du, ui * ui / l * ds_dd)
     return UVSurfaces(u=u_arr, delta=d_arr, A=A, Y=Y, e=e, f=f, s=s_grid, chi=chi, Mz2=mz2,
                       valid=valid, reason=reason, differential=differential, tyres=tyres,
                       slips=solver.slips)

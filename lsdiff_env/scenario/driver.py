@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 
 from ..records import Column, Record, load_records
-from ..validation import Bounds, check_fields, check_in_range
+from ..validation import Bounds, bounded, check_bounded_fields, check_in_range
 from ..vehicle._jit import jit
 from ..vehicle.brakes import wheel_brake_torques
 from ..vehicle.driveline import engine_torque, overall_ratio
@@ -111,67 +111,51 @@ class DriverParams:
         s (0: no lift-off).
     """
 
-    preview_time: float = 0.7
-    preview_min: float = 6.0
-    yaw_damping: float = 0.15
-    max_steer: float = 0.30
-    steer_rate: float = 0.6
-    countersteer: float = 1.0
-    countersteer_beta: float = 0.03
-    overask: float = 2.0
-    beta_lift: float = 0.05
-    lift_gain_beta: float = 8.0
-    yaw_lift: float = 0.0
-    lift_gain_yaw: float = 3.0
-    lift_lag: float = 0.08
-    throttle_rate: float = 4.0
-    upshift: float = 0.95
-    downshift: float = 0.75
-    min_gear_time: float = 1.0
-    speed_gain: float = 2.0
-    brake_share: float = 0.85
-    update_dt: float = 0.01
-    liftoff_delay: float = 0.0
-    liftoff_time: float = 0.0
+    # each range admits the default with a wide margin and refuses a value in a usual wrong
+    # unit (degrees for radians, ms for s)
+    preview_time: float = bounded(0.0, 5.0, "s", "look-ahead time in s", default=0.7, open_lo=True)
+    preview_min: float = bounded(0.0, 100.0, "m", "shortest look-ahead distance in m", default=6.0)
+    yaw_damping: float = bounded(0.0, 5.0, "s", "steer per yaw-rate error, rad/(rad/s)",
+                                 default=0.15)
+    # road-wheel steer: 1 rad (57 deg) is beyond any steering lock; degrees are refused
+    max_steer: float = bounded(0.0, 1.0, "rad", "road-wheel steer in rad: is it in degrees?",
+                               default=0.30, open_lo=True)
+    steer_rate: float = bounded(0.0, 20.0, "rad/s", "road-wheel steer rate in rad/s: in deg/s?",
+                                default=0.6, open_lo=True)
+    countersteer: float = bounded(0.0, 10.0, "rad/rad", "counter-steer gain", default=1.0)
+    countersteer_beta: float = bounded(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?",
+                                       default=0.03)
+    overask: float = bounded(0.0, 10.0, "", "drive-force request over the rear axle's capacity",
+                             default=2.0)
+    beta_lift: float = bounded(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?", default=0.05)
+    lift_gain_beta: float = bounded(0.0, 1e3, "1/rad", "throttle lifted per rad of sideslip",
+                                    default=8.0)
+    yaw_lift: float = bounded(0.0, 10.0, "rad/s", "yaw-rate excess in rad/s: is it in deg/s?",
+                              default=0.0)
+    lift_gain_yaw: float = bounded(0.0, 1e3, "s/rad",
+                                   "throttle lifted per rad/s of yaw-rate excess", default=3.0)
+    lift_lag: float = bounded(0.0, 10.0, "s", "reflex time constant in s: is it in ms?",
+                              default=0.08, open_lo=True)
+    throttle_rate: float = bounded(0.0, 1e3, "1/s", "throttle rise rate", default=4.0, open_lo=True)
+    upshift: float = bounded(0.0, 1.0, "", "share of the rev limit", default=0.95)
+    downshift: float = bounded(0.0, 1.0, "", "share of the rev limit", default=0.75)
+    min_gear_time: float = bounded(0.0, 60.0, "s", "time between shifts in s: is it in ms?",
+                                   default=1.0)
+    speed_gain: float = bounded(0.0, 1e3, "1/s", "speed-error gain", default=2.0, open_lo=True)
+    brake_share: float = bounded(0.0, 1.0, "", "share of the friction circle", default=0.85,
+                                 open_lo=True)
+    update_dt: float = bounded(0.0, 1.0, "s", "driver update period in s: is it in ms?",
+                               default=0.01, open_lo=True)
+    liftoff_delay: float = bounded(0.0, 30.0, "s", "time after the apex in s: is it in ms?",
+                                   default=0.0)
+    liftoff_time: float = bounded(0.0, 30.0, "s", "lift-off duration in s: is it in ms?",
+                                  default=0.0)
 
     def __post_init__(self) -> None:
-        check_fields(self, _DRIVER_RANGES)
+        check_bounded_fields(self)
         if not self.downshift < self.upshift <= 1.0:
             raise ValueError(f"DriverParams.upshift = {self.upshift}, downshift = "
                              f"{self.downshift}: expected 0 <= downshift < upshift <= 1")
-
-
-# Physical ranges of the driver's parameters: each admits the defaults with a wide margin
-# and refuses a value in a usual wrong unit (degrees for radians, ms for s).
-_DRIVER_RANGES: dict[str, Bounds] = {
-    "preview_time": Bounds(0.0, 5.0, "s", "look-ahead time in s", open_lo=True),
-    "preview_min": Bounds(0.0, 100.0, "m", "shortest look-ahead distance in m"),
-    "yaw_damping": Bounds(0.0, 5.0, "s", "steer per yaw-rate error, rad/(rad/s)"),
-    # road-wheel steer: 1 rad (57 deg) is beyond any steering lock; degrees are refused
-    "max_steer": Bounds(0.0, 1.0, "rad", "road-wheel steer in rad: is it in degrees?",
-                        open_lo=True),
-    "steer_rate": Bounds(0.0, 20.0, "rad/s", "road-wheel steer rate in rad/s: in deg/s?",
-                         open_lo=True),
-    "countersteer": Bounds(0.0, 10.0, "rad/rad", "counter-steer gain"),
-    "countersteer_beta": Bounds(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
-    "overask": Bounds(0.0, 10.0, "", "drive-force request over the rear axle's capacity"),
-    "beta_lift": Bounds(0.0, 1.0, "rad", "sideslip in rad: is it in degrees?"),
-    "lift_gain_beta": Bounds(0.0, 1e3, "1/rad", "throttle lifted per rad of sideslip"),
-    "yaw_lift": Bounds(0.0, 10.0, "rad/s", "yaw-rate excess in rad/s: is it in deg/s?"),
-    "lift_gain_yaw": Bounds(0.0, 1e3, "s/rad", "throttle lifted per rad/s of yaw-rate excess"),
-    "lift_lag": Bounds(0.0, 10.0, "s", "reflex time constant in s: is it in ms?",
-                       open_lo=True),
-    "throttle_rate": Bounds(0.0, 1e3, "1/s", "throttle rise rate", open_lo=True),
-    "upshift": Bounds(0.0, 1.0, "", "share of the rev limit"),
-    "downshift": Bounds(0.0, 1.0, "", "share of the rev limit"),
-    "min_gear_time": Bounds(0.0, 60.0, "s", "time between shifts in s: is it in ms?"),
-    "speed_gain": Bounds(0.0, 1e3, "1/s", "speed-error gain", open_lo=True),
-    "brake_share": Bounds(0.0, 1.0, "", "share of the friction circle", open_lo=True),
-    "liftoff_delay": Bounds(0.0, 30.0, "s", "time after the apex in s: is it in ms?"),
-    "liftoff_time": Bounds(0.0, 30.0, "s", "lift-off duration in s: is it in ms?"),
-    "update_dt": Bounds(0.0, 1.0, "s", "driver update period in s: is it in ms?",
-                        open_lo=True),
-}
 
 
 # --- scenario row Q: geometry, road and driver parameters of one lane -----------------------
@@ -199,7 +183,7 @@ def _attribute_docs(cls: type) -> dict[str, str]:
 _DRIVER_DOCS = _attribute_docs(DriverParams)
 #: every column of Q: the scenario columns, then one per :class:`DriverParams` field
 SCENARIO_ROW = Record(_ROWS["SCENARIO"].title, _SCENARIO_COLUMNS + tuple(
-    Column(f.name, _DRIVER_RANGES[f.name].unit, f"driver: {_DRIVER_DOCS[f.name]}")
+    Column(f.name, f.metadata["bounds"].unit, f"driver: {_DRIVER_DOCS[f.name]}")
     for f in fields(DriverParams)))
 SCENARIO = SCENARIO_ROW.index
 
@@ -405,10 +389,8 @@ def driver_update(P: np.ndarray, S: np.ndarray, C: np.ndarray, gear_arr: np.ndar
 
     C[INPUT.steer] = delta
     C[INPUT.throttle] = thr
-    C[INPUT.mb11] = front
-    C[INPUT.mb12] = front
-    C[INPUT.mb21] = rear
-    C[INPUT.mb22] = rear
+    C[INPUT.mb11] = C[INPUT.mb12] = front
+    C[INPUT.mb21] = C[INPUT.mb22] = rear
 
     # --- the road's friction under each wheel (the scenario's, not the driver's plan)
     road_friction(P, C, dirn, Q[SCENARIO.mu], Q[SCENARIO.split_mu], Q[SCENARIO.s_apex],

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..records import load_records
-from ..validation import Bounds, check_fields
+from ..validation import bounded, check_bounded_fields
 from ..vehicle._jit import jit
 
 DS = 0.5  # m, spacing of the centreline table
@@ -37,20 +37,6 @@ ROAD_ROW = load_records(Path(__file__).with_name("rows.toml"))["ROAD"]
 ROAD = ROAD_ROW.index
 NTR = ROAD_ROW.size
 TAIL = 60.0  # m of exit straight tabulated past the exit line (preview needs road ahead)
-
-
-_GEOMETRY_RANGES = {
-    "radius": Bounds(0.0, math.inf, "m", "arc radius in m", open_lo=True),
-    "turn_angle": Bounds(0.0, math.pi, "rad", "heading change in rad: is it in degrees?",
-                         open_lo=True),
-    "clothoid_share": Bounds(0.0, 1.0, "", "share of the turn in the clothoids"),
-    "entry_length": Bounds(0.0, math.inf, "m", "entry straight in m"),
-    "exit_distance": Bounds(0.0, math.inf, "m", "corner end to exit line in m"),
-    "half_width": Bounds(0.0, math.inf, "m", "half the road width in m", open_lo=True),
-    "second_radius": Bounds(0.0, math.inf, "m", "second arc radius in m (0: none)"),
-    "second_turn_angle": Bounds(0.0, math.pi, "rad", "heading change in rad: is it in degrees?"),
-    "link_length": Bounds(0.0, math.inf, "m", "straight between the corners in m"),
-}
 
 
 @dataclass(frozen=True)
@@ -77,21 +63,25 @@ class CornerGeometry:
     link_length : straight between the two corners, m.
     """
 
-    radius: float
-    turn_angle: float
+    radius: float = bounded(0.0, math.inf, "m", "arc radius in m", open_lo=True)
+    turn_angle: float = bounded(0.0, math.pi, "rad", "heading change in rad: is it in degrees?",
+                                open_lo=True)
     direction: int
-    clothoid_share: float
-    entry_length: float
-    exit_distance: float
-    half_width: float
-    second_radius: float = 0.0
-    second_turn_angle: float = 0.0
-    link_length: float = 0.0
+    clothoid_share: float = bounded(0.0, 1.0, "", "share of the turn in the clothoids")
+    entry_length: float = bounded(0.0, math.inf, "m", "entry straight in m")
+    exit_distance: float = bounded(0.0, math.inf, "m", "corner end to exit line in m")
+    half_width: float = bounded(0.0, math.inf, "m", "half the road width in m", open_lo=True)
+    second_radius: float = bounded(0.0, math.inf, "m", "second arc radius in m (0: none)",
+                                   default=0.0)
+    second_turn_angle: float = bounded(0.0, math.pi, "rad",
+                                       "heading change in rad: is it in degrees?", default=0.0)
+    link_length: float = bounded(0.0, math.inf, "m", "straight between the corners in m",
+                                 default=0.0)
 
     def __post_init__(self) -> None:
         """Refuse a geometry outside its documented ranges (it would give stations out of
         order or NaN), naming the field, its value, unit and range."""
-        check_fields(self, _GEOMETRY_RANGES)
+        check_bounded_fields(self)
         if self.direction not in (-1, 1):
             raise ValueError(f"CornerGeometry.direction = {self.direction!r} is invalid: "
                              f"expected +1 (left turn) or -1 (right turn)")
@@ -146,36 +136,32 @@ class CornerGeometry:
 
 
 @jit
-def _heading(s: float, s0: float, lc: float, la: float, k0: float) -> float:
-    """Heading (rad) at station ``s`` of the piecewise-linear curvature profile."""
+def _profile(s: float, s0: float, lc: float, la: float, k0: float) -> tuple[float, float]:
+    """Heading (rad) and curvature (1/m) at station ``s`` of one corner's piecewise-linear
+    curvature profile: from ``s0`` a clothoid of ``lc``, the arc of ``la`` at curvature
+    ``k0`` and a clothoid of ``lc`` back to straight."""
     if s <= s0:
-        return 0.0
+        return 0.0, 0.0
     q = s - s0
     if q <= lc:
-        return k0 * q * q / (2.0 * lc) if lc > 0.0 else 0.0
+        return (k0 * q * q / (2.0 * lc) if lc > 0.0 else 0.0), k0 * q / lc
     q -= lc
     if q <= la:
-        return k0 * lc / 2.0 + k0 * q
+        return k0 * lc / 2.0 + k0 * q, k0
     q -= la
     if q <= lc:
-        return k0 * lc / 2.0 + k0 * la + k0 * (q - q * q / (2.0 * lc))
-    return k0 * (lc + la)
+        return k0 * lc / 2.0 + k0 * la + k0 * (q - q * q / (2.0 * lc)), k0 * (1.0 - q / lc)
+    return k0 * (lc + la), 0.0
 
 
 @jit
-def _curvature(s: float, s0: float, lc: float, la: float, k0: float) -> float:
-    if s <= s0:
-        return 0.0
-    q = s - s0
-    if q <= lc:
-        return k0 * q / lc
-    q -= lc
-    if q <= la:
-        return k0
-    q -= la
-    if q <= lc:
-        return k0 * (1.0 - q / lc)
-    return 0.0
+def _centreline_at(s: float, s0: float, lc: float, la: float, k0: float, s0b: float,
+                  lc2: float, la2: float, k0b: float) -> tuple[float, float]:
+    """Heading (rad) and curvature (1/m) at station ``s`` of the two corners' profiles
+    (:func:`_profile`) added."""
+    h1, k1 = _profile(s, s0, lc, la, k0)
+    h2, k2 = _profile(s, s0b, lc2, la2, k0b)
+    return h1 + h2, k1 + k2
 
 
 @jit
@@ -193,19 +179,17 @@ def build_centreline(table: np.ndarray, n: int, s0: float, lc: float, la: float,
     y = 0.0
     for j in range(n):
         s = j * DS
+        heading, kappa = _centreline_at(s, s0, lc, la, k0, s0b, lc2, la2, k0b)
         if j > 0:
             sa = s - DS
-            ha = _heading(sa, s0, lc, la, k0) + _heading(sa, s0b, lc2, la2, k0b)
-            hm = (_heading(sa + 0.5 * DS, s0, lc, la, k0)
-                  + _heading(sa + 0.5 * DS, s0b, lc2, la2, k0b))
-            hb = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
-            x += DS * (math.cos(ha) + 4.0 * math.cos(hm) + math.cos(hb)) / 6.0
-            y += DS * (math.sin(ha) + 4.0 * math.sin(hm) + math.sin(hb)) / 6.0
+            ha = _centreline_at(sa, s0, lc, la, k0, s0b, lc2, la2, k0b)[0]
+            hm = _centreline_at(sa + 0.5 * DS, s0, lc, la, k0, s0b, lc2, la2, k0b)[0]
+            x += DS * (math.cos(ha) + 4.0 * math.cos(hm) + math.cos(heading)) / 6.0
+            y += DS * (math.sin(ha) + 4.0 * math.sin(hm) + math.sin(heading)) / 6.0
         table[j, ROAD.x] = x
         table[j, ROAD.y] = y
-        table[j, ROAD.heading] = _heading(s, s0, lc, la, k0) + _heading(s, s0b, lc2, la2, k0b)
-        table[j, ROAD.kappa] = (_curvature(s, s0, lc, la, k0)
-                                + _curvature(s, s0b, lc2, la2, k0b))
+        table[j, ROAD.heading] = heading
+        table[j, ROAD.kappa] = kappa
 
 
 @jit
