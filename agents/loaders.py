@@ -44,19 +44,13 @@ from .base import Controller
 
 N_OBS = len(OBS_NAMES)
 
-#: algorithm name -> (module, class) of every algorithm :func:`load_sb3` knows
+#: algorithm name -> (module, class) of every algorithm :func:`load_sb3` knows (each class
+#: is named as its algorithm)
 SB3_ALGORITHMS: dict[str, tuple[str, str]] = {
-    "PPO": ("stable_baselines3", "PPO"),
-    "A2C": ("stable_baselines3", "A2C"),
-    "SAC": ("stable_baselines3", "SAC"),
-    "TD3": ("stable_baselines3", "TD3"),
-    "DDPG": ("stable_baselines3", "DDPG"),
-    "TQC": ("sb3_contrib", "TQC"),
-    "TRPO": ("sb3_contrib", "TRPO"),
-    "RecurrentPPO": ("sb3_contrib", "RecurrentPPO"),
-    "CrossQ": ("sb3_contrib", "CrossQ"),
-    "ARS": ("sb3_contrib", "ARS"),
-}
+    name: (module, name) for module, names in (
+        ("stable_baselines3", ("PPO", "A2C", "SAC", "TD3", "DDPG")),
+        ("sb3_contrib", ("TQC", "TRPO", "RecurrentPPO", "CrossQ", "ARS")))
+    for name in names}
 #: algorithms whose actions are discrete: known, but they cannot drive this environment
 _DISCRETE = ("DQN", "QRDQN", "MaskablePPO")
 #: module of the saved policy class -> algorithm (where the module alone tells)

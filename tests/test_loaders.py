@@ -39,10 +39,9 @@ from agents.loaders import (  # noqa: E402
 )
 from agents.ppo import ModelDirError, PPOController, write_manifest  # noqa: E402
 from agents.vec_env import make_sb3_vec_env, make_suite_vec_env  # noqa: E402
-from lsdiff_env.envs import OBS_NAMES  # noqa: E402
+from lsdiff_env.envs.kernel import NOBS as N_OBS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-N_OBS = len(OBS_NAMES)
 ENV_ID = "LSDiffCorner-v0"
 TINY_NET = {"net_arch": [16]}
 # torch 2.13 deprecates TorchScript; these tests write TorchScript files on purpose

@@ -9,7 +9,8 @@ variable of the car) likewise: one column appended to ``STATE`` in ``vehicle/row
 and its update in ``dynamics.substep``; the state grows by one column and every existing one stays
 bit-identical.  Recipe 4.5, step 2 (an option the kernel reads): one field of
 ``CornerConfig`` with ``kernel=True`` is a keyword of both envs, documented, validated, and
-a column of every lane's ``E`` row holding its value.
+a column of every lane's ``E`` row holding its value; a ``"range"`` option declared so is
+drawn per episode into it, and at a fixed default changes no episode.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import sys
 from pathlib import Path
 
 import lsdiff_env
+from lsdiff_env.envs import LSDiffCornerEnv
 
 PACKAGE = Path(lsdiff_env.__file__).resolve().parent
 
@@ -156,7 +158,9 @@ OPTION_EDITS = {
          '                                 "stalled", low=0.5, high=20.0, unit="m/s", '
          'kernel=True)\n'
          '    max_yaw_rate: float = _option(3.0, "number", "float", "a yaw-rate limit",\n'
-         '                                  low=0.0, high=10.0, unit="rad/s", kernel=True)\n'),),
+         '                                  low=0.0, high=10.0, unit="rad/s", kernel=True)\n'
+         '    grip_margin: ValueOrRange = _option(1.0, "range", "range", "a drawn margin",\n'
+         '                                        low=0.0, high=5.0, kernel=True)\n'),),
 }
 
 #: builds both envs of the edited copy with the new option; prints what the test checks
@@ -177,10 +181,19 @@ try:
 except ValueError as err:
     refused = str(err)
 column = ENV_ROW.columns[ENV_ROW.names.index("max_yaw_rate")]
+drawn = LSDiffCornerVectorEnv(8, grip_margin=(0.5, 1.5))
+drawn.reset(seed=4)
+margins = drawn._batch.E[:, ENV.grip_margin].tolist()
+drawn.reset(seed=4)
+plain = LSDiffCornerEnv()
+first = plain.reset(seed=3)[0].tolist()
 print(json.dumps({"single": single, "reset": float(env._batch.E[0, ENV.max_yaw_rate]),
                   "vector": venv._batch.E[:, ENV.max_yaw_rate].tolist(),
                   "column": [column.unit, column.meaning], "refused": refused,
-                  "documented": "| max_yaw_rate " in LSDiffCornerEnv.__doc__}))
+                  "documented": "| max_yaw_rate " in LSDiffCornerEnv.__doc__,
+                  "margins": margins, "again": drawn._batch.E[:, ENV.grip_margin].tolist(),
+                  "default_margin": float(plain._batch.E[0, ENV.grip_margin]),
+                  "first_obs": first}))
 """
 
 
@@ -190,3 +203,10 @@ def test_a_kernel_option_declared_once_reaches_every_lane(tmp_path: Path) -> Non
     assert got["column"] == ["rad/s", "a yaw-rate limit"]
     assert "max_yaw_rate" in got["refused"]
     assert got["documented"]
+    # a drawn one: each lane's episode draws its own value, the same again for the same seed
+    margins = got["margins"]
+    assert all(0.5 <= m <= 1.5 for m in margins) and len(set(margins)) == len(margins)
+    assert got["again"] == margins
+    # at its fixed default it draws nothing: the episode is the package's own, bit for bit
+    assert got["default_margin"] == 1.0
+    assert got["first_obs"] == LSDiffCornerEnv().reset(seed=3)[0].tolist()

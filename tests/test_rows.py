@@ -173,17 +173,29 @@ def test_an_edited_row_file_gives_a_fresh_compile_cache(tmp_path: Path,
     assert _jit._source_hash() != before
 
 
-def test_a_kernel_option_must_be_a_number(monkeypatch: pytest.MonkeyPatch) -> None:
-    """An option the kernel reads is a lane constant of ``E``: a drawn range is refused."""
+def _option_field(name: str, default: object, kind: str) -> object:
     import dataclasses
 
     from lsdiff_env.envs import config
 
-    drawn = dataclasses.field(default=(1.0, 2.0), metadata={"option": config.Option(
-        "range", "range", "a drawn value", unit="m", kernel=True)})
-    drawn.name = "drawn"
-    monkeypatch.setattr(config, "option_fields", lambda: (drawn,))
-    with pytest.raises(TypeError, match="drawn: kernel=True needs kind 'number'"):
+    made = dataclasses.field(default=default, metadata={"option": config.Option(
+        kind, kind, "an option", unit="m", kernel=True)})
+    made.name = name
+    return made
+
+
+@pytest.mark.parametrize(("default", "kind"), [({"a": 1}, "other"), (None, "range")])
+def test_a_kernel_option_is_one_number_each_episode(monkeypatch: pytest.MonkeyPatch,
+                                                    default: object, kind: str) -> None:
+    """An option the kernel reads is a column of ``E``: a number, or a range drawn per
+    episode; anything else, or a range that may be None, is refused."""
+    from lsdiff_env.envs import config
+
+    fields_ = (_option_field("fixed", 1.0, "number"), _option_field("drawn", (1.0, 2.0), "range"))
+    monkeypatch.setattr(config, "option_fields", lambda: fields_)
+    assert [c.name for c in config.kernel_option_columns()] == ["fixed", "drawn"]
+    monkeypatch.setattr(config, "option_fields", lambda: (_option_field("bad", default, kind),))
+    with pytest.raises(TypeError, match="bad: kernel=True needs kind 'number' or 'range'"):
         config.kernel_option_columns()
     assert [c.name for c in kernel.ENV_ROW.columns[-len(config.KERNEL_OPTIONS):]] == list(
         config.KERNEL_OPTIONS)

@@ -37,10 +37,9 @@ from agents.training import (  # noqa: E402
     split_hyperparams,
     train,
 )
-from lsdiff_env.envs import OBS_NAMES  # noqa: E402
+from lsdiff_env.envs.kernel import NOBS as N_OBS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-N_OBS = len(OBS_NAMES)
 # 4 lanes x 32 steps = 128 steps per rollout, one epoch, a 16-unit network
 TINY = ["--n-envs", "4", "--seed", "3", "-H", "n_steps=32", "-H", "batch_size=64",
         "-H", "n_epochs=1", "-H", "policy_kwargs={net_arch: [16]}", "--no-progress",

@@ -15,7 +15,7 @@ from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
 from ..vehicle.layout import NT, PARAM, STATE
 from ..vehicle.params import G_ACC
 from ..vehicle.threads import KernelChooser
-from .config import KERNEL_OPTIONS, CornerConfig
+from .config import CornerConfig
 from .kernel import (
     ENV,
     ENV_ROW,
@@ -130,8 +130,8 @@ class CornerBatch:
         e = self.E[i]
         for name, w in cfg.weights.items():
             e[WEIGHT_COLUMNS[name]] = w
-        for name in KERNEL_OPTIONS:
-            e[getattr(ENV, name)] = getattr(cfg, name)
+        for name, value in sc.kernel_values:
+            e[getattr(ENV, name)] = value
         c = params.chassis
         e[ENV.half_car_width] = 0.5 * max(c.t1, c.t2) + 0.1  # half the car's width (track + tyre)
         e[ENV.control_dt] = self.control_dt

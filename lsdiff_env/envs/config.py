@@ -41,9 +41,10 @@ class Option:
     columns of the docs table (``default_text`` None: the default's value) and
     ``bounds_text`` the bounds as the table shows them (None: ``low..high unit``);
     ``constructor_only`` options fix array shapes or the time step and cannot be given to
-    ``reset(options=...)``; a ``kernel`` option (a number) is read by the compiled step:
-    it is a column of every lane's ``E`` row, ``ENV.<name>`` (its unit and doc from here,
-    :data:`KERNEL_OPTIONS`), written at each reset.
+    ``reset(options=...)``; a ``kernel`` option (a ``"number"``, or a ``"range"`` drawn per
+    episode after every other draw) is read by the compiled step: it is a column of every
+    lane's ``E`` row, ``ENV.<name>`` (its unit and doc from here, :data:`KERNEL_OPTIONS`),
+    written at each reset with the episode's value.
     """
 
     kind: str
@@ -292,6 +293,12 @@ class CornerConfig:
         return self._driver_ranges
 
     @property
+    def kernel_options(self) -> tuple[tuple[str, ValueOrRange], ...]:
+        """The options the compiled step reads (:data:`KERNEL_OPTIONS`), ``(name, value)``
+        in declaration order, each a number or a ``(low, high)`` range."""
+        return tuple((name, getattr(self, name)) for name in KERNEL_OPTIONS)
+
+    @property
     def mix_configs(self) -> tuple[CornerConfig, ...]:
         """The validated options of each ``mix`` entry (empty without a mix)."""
         return self._mix
@@ -338,14 +345,17 @@ def option_fields() -> tuple[Field[Any], ...]:
 def kernel_option_columns() -> tuple[Column, ...]:
     """The ``E`` columns of the options with ``Option.kernel``: name, unit and doc of each,
     in declaration order. Raises ``TypeError`` for a kernel option that is not a
-    ``"number"`` (a lane constant is one number)."""
+    ``"number"`` or a ``"range"``, or whose default is None (a lane's value is one number
+    each episode)."""
     columns = []
     for f in option_fields():
         opt = f.metadata["option"]
         if opt.kernel:
-            if opt.kind != "number":
-                raise TypeError(f"CornerConfig.{f.name}: kernel=True needs kind 'number' "
-                                f"(a lane constant), not {opt.kind!r}")
+            if opt.kind not in ("number", "range") or f.default is None:
+                raise TypeError(f"CornerConfig.{f.name}: kernel=True needs kind 'number' or "
+                                f"'range' and a default that is not None (one number a "
+                                f"lane and episode), not kind {opt.kind!r}, default "
+                                f"{f.default!r}")
             columns.append(Column(f.name, opt.unit, opt.doc))
     return tuple(columns)
 

@@ -56,6 +56,9 @@ class ScenarioOptions(Protocol):
     def driver_ranges(self) -> tuple[tuple[str, tuple[float, float]], ...]: ...
 
     @property
+    def kernel_options(self) -> tuple[tuple[str, ValueOrRange], ...]: ...
+
+    @property
     def mix_configs(self) -> tuple[ScenarioOptions, ...]: ...
 
     def vehicle_params(self) -> VehicleParams: ...
@@ -81,6 +84,8 @@ class Scenario:
     split_mu: float
     config: ScenarioOptions
     mix_index: int = -1
+    #: the episode's value of each option the compiled step reads, ``(name, value)``
+    kernel_values: tuple[tuple[str, float], ...] = ()
 
     def summary(self) -> dict[str, float | str]:
         """The drawn scenario in a few numbers (SI units: m, rad, m/s), for ``info`` and logs."""
@@ -147,8 +152,9 @@ def _draw_one(rng: np.random.Generator, cfg: ScenarioOptions) -> Scenario:
     """Draw one episode's scenario from ``rng`` (always in the same order: radius,
     turn angle, direction, mu, aggressiveness, entry speed, track width, the driver's
     ranged parameters in name order, actuator lag, actuator rate, sensor noise, the patch
-    (friction, start, length) and the second corner (radius, angle, link); a fixed option
-    draws nothing, and the patch and the second corner draw nothing when absent)."""
+    (friction, start, length), the second corner (radius, angle, link) and the options the
+    compiled step reads, in their order; a fixed option draws nothing, and the patch and
+    the second corner draw nothing when absent)."""
     from ..vehicle.driveline import gear_for_speed
 
     params = cfg.vehicle_params()
@@ -194,9 +200,11 @@ def _draw_one(rng: np.random.Generator, cfg: ScenarioOptions) -> Scenario:
                           exit_distance=cfg.exit_distance, half_width=0.5 * width,
                           second_radius=second[0], second_turn_angle=second[1],
                           link_length=second[2])
+    kernel_values = tuple((name, _draw(rng, value)) for name, value in cfg.kernel_options)
     v_grip = corner_speeds(params, mu, aggr, radius, geom.second_radius)[0]
     gear = gear_for_speed(params, v_entry, 0.7)
     return Scenario(geometry=geom, mu=mu, aggressiveness=aggr, entry_speed=v_entry,
                     v_grip=v_grip, mu_eff=mu_eff, v_apex=v_apex, gear=gear, driver=drv,
                     actuator_tau=act_tau, actuator_rate=act_rate, sensor_noise=noise,
-                    patch=patch, split_mu=cfg.split_mu, config=cfg)
+                    patch=patch, split_mu=cfg.split_mu, config=cfg,
+                    kernel_values=kernel_values)
