@@ -33,13 +33,16 @@ import random
 import sys
 import time
 from collections import deque
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, NoReturn
 
 import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.optim as optim
+import tyro
 from gymnasium.vector import AutoresetMode
 from torch.distributions.normal import Normal
 
@@ -47,76 +50,100 @@ import lsdiff_env  # noqa: F401 - registers the LSDiff ids
 from agents.export import export_path, export_policy
 
 
-def _bool(text: str) -> bool:
-    value = text.strip().lower()
-    if value in ("1", "true", "yes", "y", "on"):
-        return True
-    if value in ("0", "false", "no", "n", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected a boolean (true/false), got {text!r}")
+@dataclass
+class Args:
+    """The experiment's settings, CleanRL's ``Args``: tyro makes each field a flag
+    (``num_envs`` is ``--num-envs``; a boolean is ``--anneal-lr`` / ``--no-anneal-lr``),
+    the docstring under a field its help."""
 
+    exp_name: str = Path(__file__).stem
+    """the name of this experiment (printed)"""
+    seed: int = 1
+    """seed of the experiment"""
+    torch_deterministic: bool = True
+    """torch.backends.cudnn.deterministic"""
+    cuda: bool = False
+    """train on CUDA if available"""
+    torch_threads: int = 1
+    """torch threads (a 64-unit MLP gains nothing from more)"""
 
-def _add_switch(parser: argparse.ArgumentParser, flag: str, default: bool, help: str) -> None:
-    """Add a CleanRL-style boolean flag: ``--flag`` alone is true, ``--flag false`` (or
-    no, 0, off) is false."""
-    parser.add_argument(flag, type=_bool, default=default, nargs="?", const=True, help=help)
-
-
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--exp-name", type=str, default=Path(__file__).stem,
-                        help="the name of this experiment (printed)")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the experiment")
-    _add_switch(parser, "--torch-deterministic", True, "torch.backends.cudnn.deterministic")
-    _add_switch(parser, "--cuda", False, "train on CUDA if available")
-    parser.add_argument("--torch-threads", type=int, default=1,
-                        help="torch threads (a 64-unit MLP gains nothing from more)")
     # algorithm
-    parser.add_argument("--env-id", type=str, default="LSDiffCorner-v0",
-                        help="a registered LSDiff id")
-    parser.add_argument("--total-timesteps", type=int, default=1_000_000,
-                        help="total env steps (all lanes) of the experiment")
-    parser.add_argument("--learning-rate", type=float, default=3e-4,
-                        help="the learning rate of the optimizer")
-    parser.add_argument("--num-envs", type=int, default=16,
-                        help="lanes of the native vector env")
-    parser.add_argument("--num-steps", type=int, default=128,
-                        help="steps per lane per policy rollout")
-    _add_switch(parser, "--anneal-lr", True, "anneal the learning rate linearly to 0")
-    parser.add_argument("--gamma", type=float, default=0.99, help="the discount factor")
-    parser.add_argument("--gae-lambda", type=float, default=0.95,
-                        help="the lambda of generalised advantage estimation")
-    parser.add_argument("--num-minibatches", type=int, default=32,
-                        help="minibatches per epoch")
-    parser.add_argument("--update-epochs", type=int, default=10,
-                        help="epochs of updates per rollout")
-    _add_switch(parser, "--norm-adv", True, "normalise advantages per minibatch")
-    parser.add_argument("--clip-coef", type=float, default=0.2,
-                        help="the surrogate clipping coefficient")
-    _add_switch(parser, "--clip-vloss", True, "clip the value loss")
-    parser.add_argument("--ent-coef", type=float, default=0.0, help="entropy coefficient")
-    parser.add_argument("--vf-coef", type=float, default=0.5, help="value function coefficient")
-    parser.add_argument("--max-grad-norm", type=float, default=0.5,
-                        help="the maximum norm for gradient clipping")
-    parser.add_argument("--target-kl", type=float, default=None,
-                        help="stop an update's epochs early above this approximate KL")
-    _add_switch(parser, "--norm-reward", True,
-                "scale rewards by the running std of the discounted return")
-    parser.add_argument("--obs-clip", type=float, default=10.0,
-                        help="clip normalised observations to +-this")
-    parser.add_argument("--log-every", type=int, default=5,
-                        help="print a progress line every this many updates")
-    parser.add_argument("--export", type=export_path, action="append", default=[],
-                        metavar="PATH",
-                        help="write the deterministic policy (raw observations in, action "
-                             "out) to PATH: .pt for TorchScript, .onnx for ONNX; repeat it "
-                             "for both")
-    args = parser.parse_args(argv)
-    for name in ("num_envs", "num_steps", "num_minibatches", "update_epochs", "log_every",
-                 "torch_threads", "total_timesteps"):
+    env_id: str = "LSDiffCorner-v0"
+    """a registered LSDiff id"""
+    total_timesteps: int = 1_000_000
+    """total env steps (all lanes) of the experiment"""
+    learning_rate: float = 3e-4
+    """the learning rate of the optimizer"""
+    num_envs: int = 16
+    """lanes of the native vector env"""
+    num_steps: int = 128
+    """steps per lane per policy rollout"""
+    anneal_lr: bool = True
+    """anneal the learning rate linearly to 0"""
+    gamma: float = 0.99
+    """the discount factor"""
+    gae_lambda: float = 0.95
+    """the lambda of generalised advantage estimation"""
+    num_minibatches: int = 32
+    """minibatches per epoch"""
+    update_epochs: int = 10
+    """epochs of updates per rollout"""
+    norm_adv: bool = True
+    """normalise advantages per minibatch"""
+    clip_coef: float = 0.2
+    """the surrogate clipping coefficient"""
+    clip_vloss: bool = True
+    """clip the value loss"""
+    ent_coef: float = 0.0
+    """entropy coefficient"""
+    vf_coef: float = 0.5
+    """value function coefficient"""
+    max_grad_norm: float = 0.5
+    """the maximum norm for gradient clipping"""
+    target_kl: float | None = None
+    """stop an update's epochs early above this approximate KL"""
+    norm_reward: bool = True
+    """scale rewards by the running std of the discounted return"""
+    obs_clip: float = 10.0
+    """clip normalised observations to +-this"""
+    log_every: int = 5
+    """print a progress line every this many updates"""
+    export: Annotated[list[Path], tyro.conf.UseAppendAction] = field(default_factory=list)
+    """write the deterministic policy (raw observations in, action out) to PATH: .pt for
+    TorchScript, .onnx for ONNX; repeat it for both"""
+
+    # filled in at runtime
+    batch_size: tyro.conf.Suppress[int] = 0
+    """env steps per update (num_envs x num_steps)"""
+    minibatch_size: tyro.conf.Suppress[int] = 0
+    """env steps per minibatch"""
+    num_updates: tyro.conf.Suppress[int] = 0
+    """policy updates of the experiment"""
+
+
+#: the settings that must be at least 1
+_POSITIVE = ("num_envs", "num_steps", "num_minibatches", "update_epochs", "log_every",
+             "torch_threads", "total_timesteps")
+
+
+def _refuse(message: str) -> NoReturn:
+    """Stop as a bad flag does: the message on stderr, exit status 2."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    """:class:`Args` from the command line (``argv``; None: ``sys.argv[1:]``), by tyro as
+    CleanRL does, then checked: the export suffixes and the settings of at least 1."""
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
+    for path in args.export:
+        try:
+            export_path(str(path))
+        except argparse.ArgumentTypeError as exc:
+            _refuse(str(exc))
+    for name in _POSITIVE:
         if getattr(args, name) < 1:
-            parser.error(f"--{name.replace('_', '-')} must be >= 1")
+            _refuse(f"--{name.replace('_', '-')} must be >= 1")
     args.batch_size = int(args.num_envs * args.num_steps)
     args.minibatch_size = max(1, int(args.batch_size // args.num_minibatches))
     args.num_updates = max(1, -(-args.total_timesteps // args.batch_size))

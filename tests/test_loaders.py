@@ -358,6 +358,7 @@ def test_cleanrl_example_rejects_an_unknown_export_suffix(
     spec = importlib.util.spec_from_file_location("cleanrl_ppo",
                                                   ROOT / "examples" / "cleanrl_ppo.py")
     example = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = example  # a dataclass looks its module up there
     spec.loader.exec_module(example)
     assert example.parse_args(["--export", "p.onnx", "--export", "p.pt"]).export == [
         Path("p.onnx"), Path("p.pt")]
