@@ -52,10 +52,11 @@ def _check_episode(env: gym.Env, seed: int, kind: str = "random", level: float =
 @st.composite
 def vehicles(draw: st.DrawFn) -> lsdiff_env.VehicleParams:
     """A preset with its mass, inertia, centre of gravity, roll stiffness split, tyre grip,
-    drag, engine torque, final drive and clutch scaled by 0.9-1.1."""
+    drag, engine torque, final drive and clutch (both capacities together) scaled by
+    0.9-1.1."""
     p = lsdiff_env.get_preset(draw(st.sampled_from(sorted(lsdiff_env.PRESETS))))
     c, d, dl = p.chassis, p.differential, p.driveline
-    torque = draw(SCALE)
+    torque, clutch = draw(SCALE), draw(SCALE)
     tyres = dataclasses.replace(
         p.tyres, front=dataclasses.replace(p.tyres.front, q2=p.tyres.front.q2 * draw(SCALE)),
         rear=dataclasses.replace(p.tyres.rear, q2=p.tyres.rear.q2 * draw(SCALE)))
@@ -68,8 +69,9 @@ def vehicles(draw: st.DrawFn) -> lsdiff_env.VehicleParams:
         driveline=dataclasses.replace(
             dl, engine_torque=tuple(t * torque for t in dl.engine_torque),
             final_drive=dl.final_drive * draw(SCALE)),
+        # both clutch capacities scaled together: the static one stays above the kinetic
         differential=dataclasses.replace(d, p_max=d.p_max * draw(SCALE),
-                                         kc=d.kc * draw(SCALE),
+                                         kc=d.kc * clutch, ks=d.ks * clutch,
                                          actuator_tau=d.actuator_tau * draw(SCALE)))
 
 
