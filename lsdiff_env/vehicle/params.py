@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 from ..validation import (
     Bounds,
     as_float_tuple,
+    bounded,
+    check_bounded_fields,
     check_each,
     check_field,
-    check_fields,
     check_in_range,
     check_number,
 )
@@ -28,107 +29,17 @@ G_ACC = 9.81  # m/s^2, gravitational acceleration used throughout
 
 
 # --- physical ranges --------------------------------------------------------------------
-# Each range admits every preset (compact, sports, gt, f1) with a wide margin and anything from
-# a kart to a heavy truck, and refuses the same number in a usual wrong unit (mm or cm
-# instead of m, tonnes instead of kg, rpm instead of rad/s, kN instead of N).
+# Each parameter declares its range with its field (validation.bounded). Each range admits
+# every preset (compact, sports, gt, f1) with a wide margin and anything from a kart to a
+# heavy truck, and refuses the same number in a usual wrong unit (mm or cm instead of m,
+# tonnes instead of kg, rpm instead of rad/s, kN instead of N).
 
-_CHASSIS_RANGES = {
-    # presets 660-1500 kg; 50 kg is below any car with its driver (1.25 is tonnes),
-    # 50 t a loaded truck (a mass in grams is far above)
-    "m": Bounds(50.0, 5e4, "kg", "a car's mass in kg: is it in tonnes?"),
-    # presets 450-2400 kg m^2; a kart about 20, a truck about 5e5
-    "J": Bounds(10.0, 1e6, "kg m^2", "yaw inertia in kg m^2: is it in t m^2?"),
-    # presets 1.22-1.8 m; a value in mm or cm is 100-1000 times larger
-    "a1": Bounds(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
-    "a2": Bounds(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?"),
-    # presets 1.46-1.58 m; karts about 1 m, trucks 2.5 m
-    "t1": Bounds(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
-    "t2": Bounds(0.3, 3.5, "m", "track width in m: is it in mm or cm?"),
-    # presets 0.30-0.55 m; a truck's G is below 3 m
-    "h": Bounds(0.05, 3.0, "m", "height of G in m: is it in mm or cm?"),
-    # presets 3.2e4-1.5e5 N m/rad; a value in kN m/rad or per degree is far smaller
-    "k_phi1": Bounds(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
-    "k_phi2": Bounds(1e3, 1e7, "N m/rad", "roll stiffness in N m/rad: is it in kN m or per deg?"),
-}
-
-_TYRE_RANGES = {
-    # presets 0.30-0.33 m; kart tyres about 0.13 m, tractor tyres below 1.5 m
-    "radius": Bounds(0.1, 1.5, "m", "rolling radius in m: is it in mm or cm, or a diameter?"),
-    # presets -6e-5 to -2.0e-5 1/N; at -1e-3 the friction is gone at about 1 kN (per kN: -0.025)
-    "q1": Bounds(-1e-3, 0.0, "1/N", "friction falls with load: q1 < 0, per N (not per kN)",
-                 open_hi=True),
-    # presets 1.10-1.85; a road or racing tyre's peak friction stays below 4
-    "q2": Bounds(0.0, 4.0, "", "the peak friction coefficient at zero load", open_lo=True),
-    # presets 4.0e4-8.0e4 N; a value in kN is 1000 times smaller
-    "q3": Bounds(1e3, 1e7, "N", "slip stiffness scale in N: is it in kN?"),
-    # presets 4000-5500 N
-    "q4": Bounds(100.0, 1e6, "N", "slip stiffness knee load in N: is it in kN?"),
-    # Magic Formula shape factor: 0 < C < 2 (lateral tyres about 1.3-1.6)
-    "C": Bounds(0.0, 2.0, "", "the Magic Formula shape factor", open_lo=True, open_hi=True),
-    # curvature factor: above 1 the force reverses at large slip; fitted tyres stay above -10
-    "E": Bounds(-10.0, 1.0, "", "the Magic Formula curvature factor"),
-}
-
-_AERO_RANGES = {
-    # presets 1.5-2.0 m^2; a truck about 10 m^2 (a value in cm^2 is 1e4 times larger)
-    "S": Bounds(0.1, 20.0, "m^2", "frontal area in m^2: is it in cm^2?"),
-    # presets 0.32-0.9; a bluff truck about 1
-    "cx": Bounds(0.0, 3.0, "", "the drag coefficient"),
-    # presets 0-3.0 (f1); the highest-downforce racing cars stay below 6
-    "cz": Bounds(0.0, 6.0, "", "the downforce coefficient (downforce positive)"),
-    "balance": Bounds(0.0, 1.0, "", "the front share of the downforce"),
-    # presets 1.2 kg/m^3; air at altitude or in the cold stays within 0.3-2
-    "rho": Bounds(0.3, 2.0, "kg/m^3", "air density in kg/m^3"),
-    "drag_height": Bounds(0.0, 3.0, "m", "height of the drag line in m: is it in mm or cm?"),
-}
-
-_DRIVELINE_RANGES = {
-    # closed-throttle drag: presets 10-20 N m and 0.02-0.06 N m s/rad
-    "drag_torque0": Bounds(0.0, 1e3, "N m", "engine drag torque in N m"),
-    "drag_coeff": Bounds(0.0, 10.0, "N m s/rad", "engine drag per rad/s: is it per rpm?"),
-    # presets 89-419 rad/s (850-4000 rpm); 850 rpm written as 850 is refused
-    "idle_speed": Bounds(20.0, 700.0, "rad/s", "idle speed in rad/s: is it in rpm?"),
-    # presets 712-1990 rad/s (6800-19000 rpm); 3000 rad/s is about 28600 rpm, beyond any
-    # car engine, and below any rev limit written in rpm
-    "rev_limit": Bounds(50.0, 3000.0, "rad/s", "rev limit in rad/s: is it in rpm?"),
-    # presets 3.15-6.0
-    "final_drive": Bounds(1.0, 15.0, "", "the final-drive ratio"),
-    # inertias, presets: Je 0.04-0.25, Jc 0.05-0.08, Ja 0.9-1.3, Jw 0.7-1.2 kg m^2
-    "Je": Bounds(0.005, 5.0, "kg m^2", "flywheel inertia in kg m^2: is it in g m^2?"),
-    "Jc": Bounds(0.005, 5.0, "kg m^2", "differential case inertia in kg m^2"),
-    "Ja": Bounds(0.05, 20.0, "kg m^2", "half-axle and wheel inertia in kg m^2"),
-    "Jw": Bounds(0.05, 20.0, "kg m^2", "wheel inertia in kg m^2"),
-}
 # engine map speeds: presets 105-1990 rad/s; a map in rpm (up to 6800, say) is refused
 _ENGINE_SPEED = Bounds(0.0, 3000.0, "rad/s", "engine speeds in rad/s: are they in rpm?")
 # full-throttle torques: presets up to 672 N m (gt); a truck engine about 3000 N m
 _ENGINE_TORQUE = Bounds(0.0, 1e4, "N m", "full-throttle torque in N m")
 # gear ratios: presets 0.8-4.06; a truck's crawler gear is below 20
 _GEAR_RATIO = Bounds(0.2, 20.0, "", "gearbox ratios (engine speed over output speed)")
-
-_DIFFERENTIAL_RANGES = {
-    # pinion geometry: presets 0.08 / 0.04 m; a value in mm is 1000 times larger
-    "ld": Bounds(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
-    "hd": Bounds(0.005, 0.5, "m", "pinion geometry in m: is it in mm?"),
-    # clutch capacity k = n mu r: presets 0.03-0.04 m (static 1.1 times that); 20 plates,
-    # mu 0.2, r 0.15 m give 0.6
-    "kc": Bounds(0.0, 1.0, "m", "kinetic capacity (torque per N of clamp force) in m",
-                 open_lo=True),
-    # presets 15-32 kN; a value in kN is refused; the top admits a spool (a huge p_max)
-    "p_max": Bounds(100.0, 1e9, "N", "largest clamp force in N: is it in kN?"),
-    # lock threshold: presets 0.05 rad/s
-    "eps": Bounds(0.0, 10.0, "rad/s", "lock threshold in rad/s", open_lo=True),
-    # hydraulic lag: presets 0.03 s; a value in ms is 1000 times larger
-    "actuator_tau": Bounds(1e-4, 10.0, "s", "actuator time constant in s: is it in ms?"),
-    # rate limit: presets 2e5 N/s
-    "actuator_rate": Bounds(1.0, 1e12, "N/s", "actuator rate limit in N/s"),
-}
-
-_BRAKE_RANGES = {
-    # presets 5-10 kN m at full pedal; a truck about 1e5 N m; a value in kN m is refused
-    "max_torque": Bounds(100.0, 1e5, "N m", "total brake torque in N m: is it in kN m?"),
-    "front_bias": Bounds(0.0, 1.0, "", "the front share of the brake torque"),
-}
 
 
 @dataclass(frozen=True)
@@ -146,20 +57,29 @@ class Chassis:
     k_phi1, k_phi2 : front and rear roll stiffnesses, N m/rad.
     """
 
-    m: float
-    J: float
-    a1: float
-    a2: float
-    t1: float
-    t2: float
-    h: float
+    # presets 660-1500 kg; 50 kg is below any car with its driver (1.25 is tonnes),
+    # 50 t a loaded truck (a mass in grams is far above)
+    m: float = bounded(50.0, 5e4, "kg", "a car's mass in kg: is it in tonnes?")
+    # presets 450-2400 kg m^2; a kart about 20, a truck about 5e5
+    J: float = bounded(10.0, 1e6, "kg m^2", "yaw inertia in kg m^2: is it in t m^2?")
+    # presets 1.22-1.8 m; a value in mm or cm is 100-1000 times larger
+    a1: float = bounded(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?")
+    a2: float = bounded(0.1, 10.0, "m", "axle distance in m: is it in mm or cm?")
+    # presets 1.46-1.58 m; karts about 1 m, trucks 2.5 m
+    t1: float = bounded(0.3, 3.5, "m", "track width in m: is it in mm or cm?")
+    t2: float = bounded(0.3, 3.5, "m", "track width in m: is it in mm or cm?")
+    # presets 0.30-0.55 m; a truck's G is below 3 m
+    h: float = bounded(0.05, 3.0, "m", "height of G in m: is it in mm or cm?")
     d1: float
     d2: float
-    k_phi1: float
-    k_phi2: float
+    # presets 3.2e4-1.5e5 N m/rad; a value in kN m/rad or per degree is far smaller
+    k_phi1: float = bounded(1e3, 1e7, "N m/rad",
+                            "roll stiffness in N m/rad: is it in kN m or per deg?")
+    k_phi2: float = bounded(1e3, 1e7, "N m/rad",
+                            "roll stiffness in N m/rad: is it in kN m or per deg?")
 
     def __post_init__(self) -> None:
-        check_fields(self, _CHASSIS_RANGES)
+        check_bounded_fields(self)
         check_number("Chassis", "d1", self.d1, "m")
         check_number("Chassis", "d2", self.d2, "m")
         check_field(self, "d1", 0 <= self.d1 < self.h, f"0 <= d1 < h = {self.h}")
@@ -199,13 +119,22 @@ class TyreParams:
     Magic Formula by default.
     """
 
-    radius: float
-    q1: float
-    q2: float
-    q3: float
-    q4: float
-    C: float = 1.5
-    E: float = 0.0
+    # presets 0.30-0.33 m; kart tyres about 0.13 m, tractor tyres below 1.5 m
+    radius: float = bounded(0.1, 1.5, "m", "rolling radius in m: is it in mm or cm, or a diameter?")
+    # presets -6e-5 to -2.0e-5 1/N; at -1e-3 the friction is gone at about 1 kN (per kN: -0.025)
+    q1: float = bounded(-1e-3, 0.0, "1/N", "friction falls with load: q1 < 0, per N (not per kN)",
+                        open_hi=True)
+    # presets 1.10-1.85; a road or racing tyre's peak friction stays below 4
+    q2: float = bounded(0.0, 4.0, "", "the peak friction coefficient at zero load", open_lo=True)
+    # presets 4.0e4-8.0e4 N; a value in kN is 1000 times smaller
+    q3: float = bounded(1e3, 1e7, "N", "slip stiffness scale in N: is it in kN?")
+    # presets 4000-5500 N
+    q4: float = bounded(100.0, 1e6, "N", "slip stiffness knee load in N: is it in kN?")
+    # Magic Formula shape factor: 0 < C < 2 (lateral tyres about 1.3-1.6)
+    C: float = bounded(0.0, 2.0, "", "the Magic Formula shape factor", default=1.5, open_lo=True,
+                       open_hi=True)
+    # curvature factor: above 1 the force reverses at large slip; fitted tyres stay above -10
+    E: float = bounded(-10.0, 1.0, "", "the Magic Formula curvature factor", default=0.0)
     model: TyreModel = TyreModel.MAGIC_FORMULA
 
     def __post_init__(self) -> None:
@@ -218,7 +147,7 @@ class TyreParams:
             raise ValueError(f"TyreParams.model = {self.model!r} is invalid: expected one of "
                              f"{[m.name.lower() for m in TyreModel]} or its number") from None
         object.__setattr__(self, "model", model)
-        check_fields(self, _TYRE_RANGES)
+        check_bounded_fields(self)
 
     @property
     def max_load(self) -> float:
@@ -259,15 +188,20 @@ class Aero:
     ``cz`` drag and downforce coefficients (dimensionless); ``rho`` air density, kg/m^3.
     """
 
-    S: float
-    cx: float
-    cz: float = 0.0
-    balance: float = 0.5
-    rho: float = 1.2
-    drag_height: float = 0.0
+    # presets 1.5-2.0 m^2; a truck about 10 m^2 (a value in cm^2 is 1e4 times larger)
+    S: float = bounded(0.1, 20.0, "m^2", "frontal area in m^2: is it in cm^2?")
+    # presets 0.32-0.9; a bluff truck about 1
+    cx: float = bounded(0.0, 3.0, "", "the drag coefficient")
+    # presets 0-3.0 (f1); the highest-downforce racing cars stay below 6
+    cz: float = bounded(0.0, 6.0, "", "the downforce coefficient (downforce positive)", default=0.0)
+    balance: float = bounded(0.0, 1.0, "", "the front share of the downforce", default=0.5)
+    # presets 1.2 kg/m^3; air at altitude or in the cold stays within 0.3-2
+    rho: float = bounded(0.3, 2.0, "kg/m^3", "air density in kg/m^3", default=1.2)
+    drag_height: float = bounded(0.0, 3.0, "m", "height of the drag line in m: is it in mm or cm?",
+                                 default=0.0)
 
     def __post_init__(self) -> None:
-        check_fields(self, _AERO_RANGES)
+        check_bounded_fields(self)
 
     @property
     def half_rho_s(self) -> float:
@@ -293,16 +227,22 @@ class Driveline:
 
     engine_speed: tuple[float, ...]
     engine_torque: tuple[float, ...]
-    drag_torque0: float
-    drag_coeff: float
-    idle_speed: float
-    rev_limit: float
+    # closed-throttle drag: presets 10-20 N m and 0.02-0.06 N m s/rad
+    drag_torque0: float = bounded(0.0, 1e3, "N m", "engine drag torque in N m")
+    drag_coeff: float = bounded(0.0, 10.0, "N m s/rad", "engine drag per rad/s: is it per rpm?")
+    # presets 89-419 rad/s (850-4000 rpm); 850 rpm written as 850 is refused
+    idle_speed: float = bounded(20.0, 700.0, "rad/s", "idle speed in rad/s: is it in rpm?")
+    # presets 712-1990 rad/s (6800-19000 rpm); 3000 rad/s is about 28600 rpm, beyond any
+    # car engine, and below any rev limit written in rpm
+    rev_limit: float = bounded(50.0, 3000.0, "rad/s", "rev limit in rad/s: is it in rpm?")
     gear_ratios: tuple[float, ...]
-    final_drive: float
-    Je: float
-    Jc: float
-    Ja: float
-    Jw: float
+    # presets 3.15-6.0
+    final_drive: float = bounded(1.0, 15.0, "", "the final-drive ratio")
+    # inertias, presets: Je 0.04-0.25, Jc 0.05-0.08, Ja 0.9-1.3, Jw 0.7-1.2 kg m^2
+    Je: float = bounded(0.005, 5.0, "kg m^2", "flywheel inertia in kg m^2: is it in g m^2?")
+    Jc: float = bounded(0.005, 5.0, "kg m^2", "differential case inertia in kg m^2")
+    Ja: float = bounded(0.05, 20.0, "kg m^2", "half-axle and wheel inertia in kg m^2")
+    Jw: float = bounded(0.05, 20.0, "kg m^2", "wheel inertia in kg m^2")
 
     MAX_MAP_POINTS = 16
     MAX_GEARS = 8
@@ -311,7 +251,7 @@ class Driveline:
         for name, unit in (("engine_speed", "rad/s"), ("engine_torque", "N m"),
                            ("gear_ratios", "")):
             object.__setattr__(self, name, as_float_tuple(self, name, unit))
-        check_fields(self, _DRIVELINE_RANGES)
+        check_bounded_fields(self)
         n = len(self.engine_speed)
         check_field(self, "engine_speed", 2 <= n <= self.MAX_MAP_POINTS,
                     f"between 2 and {self.MAX_MAP_POINTS} points")
@@ -357,17 +297,26 @@ class Differential:
     circuit that sets p (used by the environment).
     """
 
-    ld: float
-    hd: float
+    # pinion geometry: presets 0.08 / 0.04 m; a value in mm is 1000 times larger
+    ld: float = bounded(0.005, 0.5, "m", "pinion geometry in m: is it in mm?")
+    hd: float = bounded(0.005, 0.5, "m", "pinion geometry in m: is it in mm?")
     ks: float
-    kc: float
-    p_max: float
-    eps: float = 0.05
-    actuator_tau: float = 0.03
-    actuator_rate: float = 2.0e5
+    # clutch capacity k = n mu r: presets 0.03-0.04 m (static 1.1 times that); 20 plates,
+    # mu 0.2, r 0.15 m give 0.6
+    kc: float = bounded(0.0, 1.0, "m", "kinetic capacity (torque per N of clamp force) in m",
+                        open_lo=True)
+    # presets 15-32 kN; a value in kN is refused; the top admits a spool (a huge p_max)
+    p_max: float = bounded(100.0, 1e9, "N", "largest clamp force in N: is it in kN?")
+    # lock threshold: presets 0.05 rad/s
+    eps: float = bounded(0.0, 10.0, "rad/s", "lock threshold in rad/s", default=0.05, open_lo=True)
+    # hydraulic lag: presets 0.03 s; a value in ms is 1000 times larger
+    actuator_tau: float = bounded(1e-4, 10.0, "s", "actuator time constant in s: is it in ms?",
+                                  default=0.03)
+    # rate limit: presets 2e5 N/s
+    actuator_rate: float = bounded(1.0, 1e12, "N/s", "actuator rate limit in N/s", default=2.0e5)
 
     def __post_init__(self) -> None:
-        check_fields(self, _DIFFERENTIAL_RANGES)
+        check_bounded_fields(self)
         check_in_range("Differential", "ks", self.ks,
                        Bounds(self.kc, 1.0, "m", f"static capacity >= kinetic kc = {self.kc}"))
 
@@ -376,11 +325,12 @@ class Differential:
 class Brakes:
     """Brake system: total torque at full pedal (N m, all four wheels) and front share."""
 
-    max_torque: float
-    front_bias: float
+    # presets 5-10 kN m at full pedal; a truck about 1e5 N m; a value in kN m is refused
+    max_torque: float = bounded(100.0, 1e5, "N m", "total brake torque in N m: is it in kN m?")
+    front_bias: float = bounded(0.0, 1.0, "", "the front share of the brake torque")
 
     def __post_init__(self) -> None:
-        check_fields(self, _BRAKE_RANGES)
+        check_bounded_fields(self)
 
     def wheel_torques(self, pedal: float) -> tuple[float, float, float, float]:
         """Brake torques (N m) on wheels 11, 12, 21, 22 at pedal position 0..1."""
