@@ -235,6 +235,12 @@ TOML = [
                                                 "rev_limit_rpm", "keep one")),
     (lambda d: d["driveline"].update(idle_speed_rpm="900", idle_speed=None) or
      d["driveline"].pop("idle_speed"), ("car.toml", "idle_speed_rpm = '900'", "rpm")),
+    (lambda d: d["driveline"].update(rev_limit_rpm=80000) or d["driveline"].pop("rev_limit"),
+     ("car.toml", "Driveline.rev_limit", "the file gives rev_limit_rpm = 80000 rpm")),
+    (lambda d: d["driveline"].update(rev_limt_rpm=8000) or d["driveline"].pop("rev_limit"),
+     ("car.toml", "unknown keys ['rev_limt_rpm']", "'rev_limit_rpm'")),
+    (_drop("driveline", "idle_speed"), ("car.toml", "lacks the keys", "idle_speed (or "
+                                        "idle_speed_rpm)")),
     (_set("driveline", "gear_ratios", 3.0), ("car.toml", "[driveline]", "gear_ratios",
                                              "list of numbers")),
     (_set("differential", "p_max", [1.0, 2.0]), ("car.toml", "[differential]", "p_max",

@@ -15,6 +15,7 @@ drawn per episode into it, and at a fixed default changes no episode.
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import shutil
@@ -163,12 +164,29 @@ OPTION_EDITS = {
          '                                        low=0.0, high=5.0, kernel=True)\n'),),
 }
 
-#: builds both envs of the edited copy with the new option; prints what the test checks
-_OPTION_SCRIPT = """
+#: options under which the package's own episodes are compared with the edited copy's:
+#: draws before and after the new option's place (the sensor noise is drawn after it)
+PLAIN = {"mu": (0.6, 1.0), "sensor_noise": (0.0, 0.05)}
+
+
+def consecutive(env: LSDiffCornerEnv, k: int) -> list:
+    """Episode ``k`` of ``env``'s stream from seed 3: its first observation, its scenario
+    and a few steps' rewards (what one more draw in the stream would change)."""
+    obs, info = env.reset(seed=3 if k == 0 else None)
+    rewards = [float(env.step([0.0])[1]) for _ in range(5)]
+    return [obs.tolist(), info["scenario"], rewards]
+
+
+#: builds both envs of the edited copy with the new options; prints what the test checks
+_OPTION_SCRIPT = f"""
+from __future__ import annotations
 import json
 from lsdiff_env.envs import LSDiffCornerEnv, LSDiffCornerVectorEnv
 from lsdiff_env.envs.kernel import ENV, ENV_ROW
 
+PLAIN = {PLAIN!r}
+{inspect.getsource(consecutive)}
+""" + """
 env = LSDiffCornerEnv(max_yaw_rate=1.5)
 env.reset(seed=0)
 single = float(env._batch.E[0, ENV.max_yaw_rate])
@@ -185,15 +203,15 @@ drawn = LSDiffCornerVectorEnv(8, grip_margin=(0.5, 1.5))
 drawn.reset(seed=4)
 margins = drawn._batch.E[:, ENV.grip_margin].tolist()
 drawn.reset(seed=4)
-plain = LSDiffCornerEnv()
-first = plain.reset(seed=3)[0].tolist()
+plain = LSDiffCornerEnv(**PLAIN)
+episodes = [consecutive(plain, k) for k in range(3)]
 print(json.dumps({"single": single, "reset": float(env._batch.E[0, ENV.max_yaw_rate]),
                   "vector": venv._batch.E[:, ENV.max_yaw_rate].tolist(),
                   "column": [column.unit, column.meaning], "refused": refused,
                   "documented": "| max_yaw_rate " in LSDiffCornerEnv.__doc__,
                   "margins": margins, "again": drawn._batch.E[:, ENV.grip_margin].tolist(),
                   "default_margin": float(plain._batch.E[0, ENV.grip_margin]),
-                  "first_obs": first}))
+                  "episodes": episodes}))
 """
 
 
@@ -209,4 +227,5 @@ def test_a_kernel_option_declared_once_reaches_every_lane(tmp_path: Path) -> Non
     assert got["again"] == margins
     # at its fixed default it draws nothing: the episode is the package's own, bit for bit
     assert got["default_margin"] == 1.0
-    assert got["first_obs"] == LSDiffCornerEnv().reset(seed=3)[0].tolist()
+    plain = LSDiffCornerEnv(**PLAIN)
+    assert got["episodes"] == json.loads(json.dumps([consecutive(plain, k) for k in range(3)]))

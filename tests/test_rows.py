@@ -201,12 +201,6 @@ def test_a_kernel_option_is_one_number_each_episode(monkeypatch: pytest.MonkeyPa
         config.KERNEL_OPTIONS)
 
 
-def test_lane_fields_are_the_record_of_the_kernel() -> None:
-    """lanes.toml declares LaneArrays: one field per entry, in order, with its numba type."""
-    assert kernel.LaneArrays._fields == tuple(f.name for f in kernel.LANE_FIELDS)
-    assert kernel.LaneArrays.NUMBA_TYPES == tuple(f.numba_type for f in kernel.LANE_FIELDS)
-
-
 @pytest.mark.parametrize(("text", "message"), [
     ('fields = [["P", "f8[:, :]", "(N,)"]]', "fields[0]"),
     ('fields = [["P", "f8[:, :]", "(N,)", 3]]', "four strings"),

@@ -56,6 +56,10 @@ KNOWLEDGE: dict[str, dict[str, str]] = {
                        "mpc_privileged": "nominal (none)", "oracle": "true"},
     "slice's road features (flagship)": {"observation-only": "-", "mpc": "nominal",
                                          "mpc_privileged": "nominal", "oracle": "true"},
+    "options the kernel reads (thresholds)": {"observation-only": "-",
+                                              "mpc": "nominal (mid-range where drawn)",
+                                              "mpc_privileged": "nominal (mid-range where drawn)",
+                                              "oracle": "true"},
 }
 #: the columns of :data:`KNOWLEDGE`
 KNOWERS: tuple[str, ...] = ("observation-only", "mpc", "mpc_privileged", "oracle")
@@ -147,6 +151,9 @@ def model_scenario(real: Scenario, hyp: Hypothesis, env_id: str) -> Scenario:
     driver = cfg.driver_params
     if cfg.driver_ranges:
         driver = replace(driver, **{k: 0.5 * (lo + hi) for k, (lo, hi) in cfg.driver_ranges})
+    kernel_values = tuple((name, 0.5 * (value[0] + value[1]) if isinstance(value, tuple)
+                           else float(value)) for name, value in cfg.kernel_options)
     return replace(real, mu=hyp.mu, aggressiveness=hyp.aggressiveness, v_grip=v_grip,
                    mu_eff=mu_eff, v_apex=v_apex, driver=driver, patch=(1.0, 0.0, 0.0),
-                   split_mu=cfg.split_mu, config=cfg, mix_index=-1)
+                   split_mu=cfg.split_mu, config=cfg, kernel_values=kernel_values,
+                   mix_index=-1)

@@ -10,6 +10,7 @@ from .handling import (
     MANOEUVRES,
     HandlingCurve,
     HandlingSurface,
+    SolvedGrid,
     UVSurfaces,
     handling_curve,
     handling_surface,
@@ -21,7 +22,7 @@ from .handling import (
 from .steady_state import REASONS, SteadyStateSolver, linear_coefficients, steady_state
 
 __all__ = [
-    "MANOEUVRES", "REASONS", "HandlingCurve", "HandlingSurface", "SteadyStateSolver",
+    "MANOEUVRES", "REASONS", "HandlingCurve", "HandlingSurface", "SolvedGrid", "SteadyStateSolver",
     "UVSurfaces", "handling_curve", "handling_surface", "handling_surfaces_uv", "local_slope",
     "linear_coefficients", "steady_state", "understeer_gradient", "w_from_manoeuvres",
 ]

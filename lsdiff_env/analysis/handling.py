@@ -252,10 +252,12 @@ def handling_curve(params: VehicleParams, manoeuvre: Manoeuvre, value: float,
 
 # --- solved grids ---------------------------------------------------------------------------
 @dataclass(kw_only=True)
-class _SolvedGrid:
-    """What a solved 2-D grid holds beside its own arrays: the rear slip ratio ``chi`` and
-    the rear axle's moment ``Mz2`` (N m, [1.19]) at each point, ``valid`` and ``reason``
-    (codes of :data:`REASONS`), and the model options it was solved with."""
+class SolvedGrid:
+    """What a solved 2-D grid holds beside its own arrays (the base of
+    :class:`HandlingSurface` and :class:`UVSurfaces`; these fields are keyword-only): the
+    rear slip ratio ``chi`` and the rear axle's moment ``Mz2`` (N m, [1.19]) at each point,
+    ``valid`` and ``reason`` (codes of :data:`REASONS`), and the model options it was
+    solved with."""
 
     chi: np.ndarray
     Mz2: np.ndarray
@@ -281,7 +283,7 @@ class _SolvedGrid:
 
 # --- handling surface H(ay, s) -----------------------------------------------------------
 @dataclass
-class HandlingSurface(_SolvedGrid):
+class HandlingSurface(SolvedGrid):
     """The handling surface H(ay, s) = delta - s on a grid [2.8-2.15, Figs. 2.1, 2.2].
 
     ``ay`` (n_a,), m/s^2 and ``s`` (n_s,) = l/R define the grid; 2-D arrays are indexed
@@ -426,7 +428,7 @@ def local_slope(x: np.ndarray, y: np.ndarray, at: float, half_width: float) -> f
 
 # --- surfaces A(u, delta), Y(u, delta) ---------------------------------------------------
 @dataclass
-class UVSurfaces(_SolvedGrid):
+class UVSurfaces(SolvedGrid):
     """Handling surfaces over the (u, delta) plane [3.1-3.12, Figs. 3.1-3.3].
 
     ``u`` (n_u,) m/s and ``delta`` (n_d,) rad define the grid; 2-D arrays ``[i, j]`` at

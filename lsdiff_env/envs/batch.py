@@ -15,7 +15,7 @@ from ..vehicle.core import PARALLEL_MIN_CARS, VehicleBatch
 from ..vehicle.layout import NT, PARAM, STATE
 from ..vehicle.params import G_ACC
 from ..vehicle.threads import KernelChooser
-from .config import CornerConfig
+from .config import KERNEL_OPTIONS, CornerConfig
 from .kernel import (
     ENV,
     ENV_ROW,
@@ -130,6 +130,10 @@ class CornerBatch:
         e = self.E[i]
         for name, w in cfg.weights.items():
             e[WEIGHT_COLUMNS[name]] = w
+        if tuple(name for name, _ in sc.kernel_values) != KERNEL_OPTIONS:
+            raise ValueError(f"scenario's kernel_values name {[n for n, _ in sc.kernel_values]}"
+                             f", expected a value for each of KERNEL_OPTIONS "
+                             f"{list(KERNEL_OPTIONS)}: draw it with draw_scenario")
         for name, value in sc.kernel_values:
             e[getattr(ENV, name)] = value
         c = params.chassis

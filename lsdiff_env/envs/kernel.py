@@ -4,7 +4,8 @@ reward and termination of N lanes in one call.
 The single environment is the N = 1 case of the same kernel, so single and vector
 environments can never disagree.  The kernels take the lanes' arrays as one
 :class:`LaneArrays` (a NamedTuple, which numba passes as one value and reads by field
-name), declared once below with each array's shape, type and meaning.  The columns of
+name), declared once in ``lanes.toml`` beside this module with each array's shape,
+type and meaning.  The columns of
 each row are a :class:`~lsdiff_env.records.Record` declared in one place, the
 ``rows.toml`` of its layer, and named by :mod:`lsdiff_env.vehicle.layout` (``PARAM``,
 ``STATE``, ``INPUT``, ``TEL``), :mod:`lsdiff_env.scenario.track` (``ROAD``),

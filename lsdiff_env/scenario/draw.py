@@ -83,9 +83,10 @@ class Scenario:
     patch: tuple[float, float, float]
     split_mu: float
     config: ScenarioOptions
+    #: the episode's value of each option the compiled step reads, ``(name, value)``, in
+    #: the order of ``config.kernel_options``
+    kernel_values: tuple[tuple[str, float], ...]
     mix_index: int = -1
-    #: the episode's value of each option the compiled step reads, ``(name, value)``
-    kernel_values: tuple[tuple[str, float], ...] = ()
 
     def summary(self) -> dict[str, float | str]:
         """The drawn scenario in a few numbers (SI units: m, rad, m/s), for ``info`` and logs."""
@@ -98,7 +99,10 @@ class Scenario:
                     "link_length": g.link_length} if g.is_chicane else {}),
                 **({"patch_mu": self.patch[0], "patch_at": self.patch[1],
                     "patch_length": self.patch[2]} if self.patch[0] < 1.0 else {}),
-                **({"mix_index": self.mix_index} if self.mix_index >= 0 else {})}
+                **({"mix_index": self.mix_index} if self.mix_index >= 0 else {}),
+                **{name: value for (name, value), (_, option) in zip(
+                    self.kernel_values, self.config.kernel_options, strict=True)
+                   if isinstance(option, tuple)}}
 
 
 def top_speed_estimate(params: VehicleParams) -> float:

@@ -54,7 +54,7 @@ class CornerGeometry:
     turn_angle : total heading change theta, rad (0 < theta <= pi).
     direction : +1 left turn, -1 right turn.
     clothoid_share : share of theta turned in the two clothoids together (0 = pure arc,
-        1 = no arc); each clothoid is Lc = clothoid_share R theta long (:attr:`lc`).
+        1 = no arc); each clothoid is Lc = clothoid_share R theta long (:meth:`lengths`).
     entry_length : entry straight, m.
     exit_distance : distance from the corner's end to the exit line, m.
     half_width : half the road width, m.

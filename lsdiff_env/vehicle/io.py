@@ -44,15 +44,22 @@ def params_to_dict(params: VehicleParams) -> dict[str, Any]:
     return plain(params)
 
 
-def _build(cls: type, table: Any, where: str, source: str) -> Any:
+def _build(cls: type, table: Any, where: str, source: str,
+           given_in_rpm: dict[str, str] | None = None) -> Any:
+    """``cls`` from the TOML ``table`` [``where``] of ``source``; ``given_in_rpm``: the
+    fields that the table gave in rpm, each with the key and value it wrote (for the
+    messages)."""
     if not isinstance(table, dict):
         raise ValueError(f"{source}: [{where}] must be a TOML table, got {table!r}")
+    aliases = {field: key for key, field in _RPM_KEYS.items()} if cls is Driveline else {}
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(table) - set(names))
     if unknown:
-        raise ValueError(f"{source}: [{where}] has unknown keys {unknown}; allowed: {names} "
+        allowed = names + sorted(aliases.values())
+        raise ValueError(f"{source}: [{where}] has unknown keys {unknown}; allowed: {allowed} "
                          "(check the spelling)")
-    missing = [f.name for f in dataclasses.fields(cls)
+    missing = [f.name + (f" (or {aliases[f.name]})" if f.name in aliases else "")
+               for f in dataclasses.fields(cls)
                if f.name not in table and f.default is dataclasses.MISSING]
     if missing:
         raise ValueError(f"{source}: [{where}] lacks the keys {missing}; add them (a complete "
@@ -60,7 +67,10 @@ def _build(cls: type, table: Any, where: str, source: str) -> Any:
     try:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
     except ValueError as exc:
-        raise ValueError(f"{source}: [{where}] {exc}") from None
+        rpm = [text for name, text in (given_in_rpm or {}).items()
+               if f"{cls.__name__}.{name}" in str(exc)]
+        note = f" (the file gives {rpm[0]} rpm)" if rpm else ""
+        raise ValueError(f"{source}: [{where}] {exc}{note}") from None
 
 
 def _rpm_to_si(table: Any, source: str) -> Any:
@@ -102,7 +112,11 @@ def params_from_dict(data: dict[str, Any], source: str = "vehicle description") 
         raise ValueError(f"{source}: the vehicle description lacks the tables {missing}; "
                          "add them (a complete file is written by save_params)")
     given = {**data, "driveline": _rpm_to_si(data["driveline"], source)}
-    groups = {name: _build(cls, given[name], name, source) for name, cls in _GROUPS.items()}
+    in_rpm = ({field: f"{key} = {data['driveline'][key]!r}" for key, field in _RPM_KEYS.items()
+               if key in data["driveline"]} if isinstance(data["driveline"], dict) else {})
+    groups = {name: _build(cls, given[name], name, source,
+                           in_rpm if name == "driveline" else None)
+              for name, cls in _GROUPS.items()}
     tyres = data["tyres"]
     if not isinstance(tyres, dict) or set(tyres) != {"front", "rear"}:
         got = sorted(tyres) if isinstance(tyres, dict) else repr(tyres)

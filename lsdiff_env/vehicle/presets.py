@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+from .io import RPM as RPM  # rad/s per rpm, where the builders' callers look for it
 from .io import load_params
 from .params import VehicleParams
 
@@ -22,14 +23,17 @@ CARS_DIR = Path(__file__).with_name("cars")
 
 
 def compact() -> VehicleParams:
-    """The thesis' chapter 1 compact rear-wheel-drive passenger car, calibrated to its
-    linear handling coefficients K0, G, F [1.53, 1.54] (``cars/compact.toml``)."""
+    """The thesis' chapter 1 compact rear-wheel-drive passenger car, a C-segment car
+    (1250 kg, 2.60 m wheelbase) whose tyres are calibrated to the thesis' linear handling
+    coefficients K0, G, F [1.53, 1.54]; ``cars/compact.toml`` opens with the sources of its
+    numbers (``examples/calibrate_compact.py`` re-derives them)."""
     return load_params(CARS_DIR / "compact.toml")
 
 
 def sports() -> VehicleParams:
     """A road-going rear-wheel-drive sports car with an eLSD, BMW M3 / Porsche class
-    (``cars/sports.toml``)."""
+    (1500 kg, 420 N m, 8000 rpm, 6 gears, road tyres of peak friction about 1.1);
+    ``cars/sports.toml`` opens with the sources of its numbers."""
     return load_params(CARS_DIR / "sports.toml")
 
 
@@ -50,7 +54,9 @@ def gt() -> VehicleParams:
 
 
 def f1() -> VehicleParams:
-    """Chapter 4's F1-like car with downforce (``cars/f1.toml``)."""
+    """Chapter 4's F1-like car with downforce: chassis and aero from Perantoni and
+    Limebeer, Vehicle System Dynamics 52 (2014), a 2.4 l V8 of the thesis' era, slicks;
+    ``cars/f1.toml`` opens with the sources of its numbers."""
     return load_params(CARS_DIR / "f1.toml")
 
 
