@@ -228,6 +228,13 @@ def test_tiny_residual_dagger_run_with_the_mpc_teacher(tmp_path):
     assert refitted["validation"]["episodes"] == 1
     student = agents.make_controller("mpc_distilled", env_id=ENV, path=tmp_path / "refit")
     assert student.network.residual == 0.25
+    # several runs' labels pooled (here the same run twice: twice the labels)
+    pooled = refit([tmp_path, tmp_path], tmp_path / "pooled", again, command="test",
+                   progress=False)
+    assert pooled["samples"] == 2 * meta["data_cost"]["labels"]
+    assert [r["data_cost"] for r in pooled["refit_of"]["runs"]] == [meta["data_cost"]] * 2
+    with pytest.raises(ValueError, match="at least one data run"):
+        refit([], tmp_path / "none", again, progress=False)
     with pytest.raises(ValueError, match="features"):
         refit(tmp_path, tmp_path / "bad", DistillSettings(**{**vars(settings), "residual": 0.0}),
               progress=False)

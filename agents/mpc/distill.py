@@ -582,31 +582,50 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     return meta
 
 
-def refit(data_run: str | Path, out: str | Path, settings: DistillSettings,
-          command: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """Fit a fresh network on the labels an earlier run collected (``data_run/dataset.npz``,
-    every iteration's) with ``settings``' loss and network (``stakes``, ``shrink``,
-    ``epochs``, ``hidden``, ...), validate it as :func:`distill` does and write the folder
-    ``out`` (``weights.npz``, ``model.onnx``, ``meta.json``, which records the data run and
-    its cost): other students from the same teacher episodes, without playing them again.
-
-    Raises ``ValueError`` where the data's features are not ``settings``' student's (its
-    history settings, or ``residual`` on one side only).
-    """
-    from tqdm import tqdm
-
-    data_run, out = Path(data_run), Path(out)
+def _read_labels(data_run: Path, width: int, need_stakes: bool
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The features, labels and stakes of ``data_run/dataset.npz``, checked against the
+    student's input ``width`` (and for stakes where ``need_stakes``)."""
     with np.load(data_run / "dataset.npz") as data:
         features, share = data["features"], data["share"]
         stakes = data["stakes"] if "stakes" in data.files else None
-    width = settings.spec.n_features() + (1 if settings.residual else 0)
     if features.shape[1] != width:
         raise ValueError(f"{data_run}/dataset.npz has {features.shape[1]} features, this "
                          f"student takes {width}: use the data run's --frames, --stride, "
                          f"--no-memory and --residual (on or off)")
-    if stakes is None and settings.stakes:
+    if stakes is None and need_stakes:
         raise ValueError(f"{data_run}/dataset.npz has no stakes (collected before they were "
                          f"recorded): refit it without --stakes")
+    return features, share, stakes
+
+
+def refit(data_runs: str | Path | Sequence[str | Path], out: str | Path,
+          settings: DistillSettings, command: str | None = None,
+          progress: bool = True) -> dict[str, Any]:
+    """Fit a fresh network on the labels earlier runs collected (each ``dataset.npz``,
+    every iteration's, of one run or of several pooled) with ``settings``' loss and network
+    (``stakes``, ``shrink``, ``epochs``, ``hidden``, ...), validate it as :func:`distill`
+    does and write the folder ``out`` (``weights.npz``, ``model.onnx``, ``meta.json``,
+    which records the data runs and their cost): other students from the same teacher
+    episodes, without playing them again.
+
+    Raises ``ValueError`` where a run's features are not ``settings``' student's (its
+    history settings, or ``residual`` on one side only), or where the runs' teachers
+    differ.
+    """
+    from tqdm import tqdm
+
+    runs = ([Path(data_runs)] if isinstance(data_runs, str | Path)
+            else [Path(r) for r in data_runs])
+    if not runs:
+        raise ValueError("refit needs at least one data run")
+    out = Path(out)
+    width = settings.spec.n_features() + (1 if settings.residual else 0)
+    parts = [_read_labels(run, width, bool(settings.stakes)) for run in runs]
+    features = np.concatenate([p[0] for p in parts])
+    share = np.concatenate([p[1] for p in parts])
+    stakes = (None if any(p[2] is None for p in parts)
+              else np.concatenate([p[2] for p in parts]))
     t0 = time.perf_counter()
     net, train = fit(features, share, settings, seed=settings.seed, stakes=stakes)
     out.mkdir(parents=True, exist_ok=True)
@@ -618,13 +637,20 @@ def refit(data_run: str | Path, out: str | Path, settings: DistillSettings,
         results = _map(validate, [(e, s_, net.arrays()) for e, s_ in val.items()],
                        settings.workers, bar)
     validation = dict(zip(val, results, strict=True))
-    source = json.loads((data_run / META_FILE).read_text())
+    sources = []
+    for run in runs:
+        source = json.loads((run / META_FILE).read_text())
+        sources.append({"run": str(run), "teacher": source.get("teacher"),
+                        "command": source.get("command"), "data_cost": source.get("data_cost")})
+    teachers = sorted({str(s["teacher"]) for s in sources})
+    if len(teachers) > 1:
+        raise ValueError(f"the data runs have different teachers {teachers}: pool the runs "
+                         f"of one teacher")
     meta: dict[str, Any] = {
-        "controller": "mpc_distilled", "teacher": source.get("teacher"),
+        "controller": "mpc_distilled", "teacher": sources[0]["teacher"],
         "command": command if command is not None else " ".join(
             ["python -m agents.mpc.distill", *sys.argv[1:]]),
-        "refit_of": {"run": str(data_run), "command": source.get("command"),
-                     "data_cost": source.get("data_cost")},
+        "refit_of": sources[0] if len(sources) == 1 else {"runs": sources},
         "settings": asdict(settings) | {"ids": list(settings.ids)},
         "spec": asdict(settings.spec), "n_features": width,
         "validation_seeds": val, "samples": int(share.size),
@@ -738,10 +764,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--evaluate-episodes", type=int, default=0, help=(
         "after training, play the best network against the state machine on this many "
         "held-out tuning seeds per id (written into meta.json)"))
-    p.add_argument("--refit", type=Path, metavar="RUN", help=(
-        "play no teacher episodes: fit one fresh network on RUN's dataset.npz with this "
-        "command's loss and network settings, validate it, and write --out (the history "
-        "settings and --residual must be the data's)"))
+    p.add_argument("--refit", type=Path, nargs="+", metavar="RUN", help=(
+        "play no teacher episodes: fit one fresh network on the dataset.npz of RUN (of "
+        "several RUNs pooled) with this command's loss and network settings, validate it, "
+        "and write --out (the history settings and --residual must be the data's)"))
     p.add_argument("--resume", action="store_true", help=(
         "reuse the iterations whose data --out/dataset.npz holds (a stopped run's)"))
     p.add_argument("--quiet", action="store_true", help="no progress bars")
