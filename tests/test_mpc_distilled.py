@@ -222,6 +222,8 @@ def test_tiny_residual_dagger_run_with_the_mpc_teacher(tmp_path):
     assert np.isfinite(infos[0]["score"])
     # another student from the same labels: cost-sensitive, pulled to the state machine
     again = DistillSettings(**{**vars(settings), "stakes": 0.5, "shrink": 0.1, "epochs": 2})
+    with np.load(tmp_path / "dataset.npz") as data:  # each label records its id
+        assert set(data["env_index"].tolist()) == {SUITE_IDS.index(ENV)}
     refitted = refit(tmp_path, tmp_path / "refit", again, command="test", progress=False)
     assert refitted["refit_of"]["data_cost"] == meta["data_cost"]
     assert refitted["samples"] == meta["data_cost"]["labels"]

@@ -28,7 +28,8 @@ training seeds from ``[0, 90 000)``, validation from ``90 000 + ...`` (see
 After every iteration the output folder holds the network of the best validation score so
 far (``weights.npz``, ``model.onnx``), ``meta.json`` (the command, the seeds, the data's
 cost, the validation curve), each iteration's network (``iteration_<i>.npz``) and the
-aggregated data (``dataset.npz``), so that a crash loses nothing already saved.
+aggregated data (``dataset.npz``: each label's features, teacher share, stakes, iteration and
+id), so that a crash loses nothing already saved.
 
 ``python -m agents.mpc.distill --out DIR --iterations N --episodes-per-id K --epochs E
 --seed S`` (``--help`` for the rest).
@@ -408,10 +409,15 @@ def _stakes_summary(stakes: np.ndarray) -> dict[str, float]:
 
 
 def _save_dataset(path: Path, features: list[np.ndarray], share: list[np.ndarray],
-                  stakes: list[np.ndarray], iteration: list[np.ndarray]) -> None:
+                  stakes: list[np.ndarray], iteration: list[np.ndarray],
+                  env_index: list[np.ndarray]) -> None:
+    """Write the labels: each one's features, teacher share, stakes, DAgger iteration and
+    id (``env_index``, its index in :data:`SUITE_IDS`; -1 where a resumed run's older data
+    did not record it)."""
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, features=np.concatenate(features), share=np.concatenate(share),
-             stakes=np.concatenate(stakes), iteration=np.concatenate(iteration))
+             stakes=np.concatenate(stakes), iteration=np.concatenate(iteration),
+             env_index=np.concatenate(env_index))
     os.replace(tmp, path)
 
 
@@ -466,6 +472,7 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     data_y: list[np.ndarray] = []
     data_w: list[np.ndarray] = []
     data_it: list[np.ndarray] = []
+    data_env: list[np.ndarray] = []
     stored = np.zeros(0, dtype=np.int16)
     if resume and (out / "dataset.npz").is_file():
         with np.load(out / "dataset.npz") as old:
@@ -473,6 +480,8 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             # a dataset saved before the stakes were recorded: every label counts fully
             data_w = [old["stakes"] if "stakes" in old.files
                       else np.full(old["share"].shape, np.inf, np.float32)]
+            data_env = [old["env_index"] if "env_index" in old.files
+                        else np.full(old["share"].shape, -1, np.int16)]
         stored = data_it[0]
         log.info("resuming: iterations %s from %s", sorted(set(stored.tolist())), out)
     student: dict[str, np.ndarray] | None = None
@@ -492,12 +501,13 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
                       disable=not progress, unit="id") as bar:
                 parts = _map(collect, tasks, settings.workers, bar)
             labels_i = sum(p["labels"] for p in parts)
-            for part in parts:
+            for env_id, part in zip(settings.ids, parts, strict=True):
                 data_x.append(part["features"])
                 data_y.append(part["share"])
                 data_w.append(part["stakes"])
                 data_it.append(np.full(part["labels"], i, dtype=np.int16))
-            _save_dataset(out / "dataset.npz", data_x, data_y, data_w, data_it)
+                data_env.append(np.full(part["labels"], SUITE_IDS.index(env_id), np.int16))
+            _save_dataset(out / "dataset.npz", data_x, data_y, data_w, data_it, data_env)
         collect_wall = time.perf_counter() - t0
         features, share = np.concatenate(data_x), np.concatenate(data_y)
         mask = np.concatenate(data_it) <= i
