@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,8 @@ RPM = 2.0 * math.pi / 60.0
 #: keys of a [driveline] table in rpm: each one's field, in rad/s
 _RPM_KEYS: dict[str, str] = {"engine_speed_rpm": "engine_speed", "idle_speed_rpm": "idle_speed",
                              "rev_limit_rpm": "rev_limit"}
+#: the tables that may give speeds in rpm, with their keys
+_RPM_TABLES: dict[str, dict[str, str]] = {"driveline": _RPM_KEYS}
 
 _GROUPS: dict[str, type] = {
     "chassis": Chassis,
@@ -44,14 +47,37 @@ def params_to_dict(params: VehicleParams) -> dict[str, Any]:
     return plain(params)
 
 
+def _from_rpm(table: dict[str, Any], where: str, source: str, rpm_keys: Mapping[str, str]
+              ) -> tuple[dict[str, Any], dict[str, str]]:
+    """``table`` with each of its ``rpm_keys`` (key in rpm -> field in rad/s) given as
+    the field, and the text ``key = value`` of each field so given (for the messages)."""
+    out, given = dict(table), {}
+    for key, name in rpm_keys.items():
+        if key not in out:
+            continue
+        if name in out:
+            raise ValueError(f"{source}: [{where}] gives both {name} (rad/s) and {key} "
+                             "(rpm); keep one")
+        value = out.pop(key)
+        items = value if isinstance(value, list) else [value]
+        if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in items):
+            raise ValueError(f"{source}: [{where}] {key} = {value!r} is invalid: expected "
+                             "engine speeds in rpm (numbers)")
+        converted = [x * RPM for x in items]
+        out[name] = converted if isinstance(value, list) else converted[0]
+        given[name] = f"{key} = {value!r}"
+    return out, given
+
+
 def _build(cls: type, table: Any, where: str, source: str,
-           given_in_rpm: dict[str, str] | None = None) -> Any:
-    """``cls`` from the TOML ``table`` [``where``] of ``source``; ``given_in_rpm``: the
-    fields that the table gave in rpm, each with the key and value it wrote (for the
-    messages)."""
+           rpm_keys: Mapping[str, str] | None = None) -> Any:
+    """``cls`` from the TOML ``table`` [``where``] of ``source``; ``rpm_keys``: the keys
+    the table may give in rpm instead, each with its field in rad/s."""
     if not isinstance(table, dict):
         raise ValueError(f"{source}: [{where}] must be a TOML table, got {table!r}")
-    aliases = {field: key for key, field in _RPM_KEYS.items()} if cls is Driveline else {}
+    rpm_keys = rpm_keys or {}
+    table, in_rpm = _from_rpm(table, where, source, rpm_keys)
+    aliases = {field: key for key, field in rpm_keys.items()}
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(table) - set(names))
     if unknown:
@@ -67,32 +93,9 @@ def _build(cls: type, table: Any, where: str, source: str,
     try:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in table.items()})
     except ValueError as exc:
-        rpm = [text for name, text in (given_in_rpm or {}).items()
-               if f"{cls.__name__}.{name}" in str(exc)]
+        rpm = [text for name, text in in_rpm.items() if f"{cls.__name__}.{name}" in str(exc)]
         note = f" (the file gives {rpm[0]} rpm)" if rpm else ""
         raise ValueError(f"{source}: [{where}] {exc}{note}") from None
-
-
-def _rpm_to_si(table: Any, source: str) -> Any:
-    """``table`` (a [driveline] table) with its rpm keys (:data:`_RPM_KEYS`) as the fields
-    in rad/s."""
-    if not isinstance(table, dict):
-        return table
-    out = dict(table)
-    for key, name in _RPM_KEYS.items():
-        if key not in out:
-            continue
-        if name in out:
-            raise ValueError(f"{source}: [driveline] gives both {name} (rad/s) and {key} "
-                             "(rpm); keep one")
-        value = out.pop(key)
-        items = value if isinstance(value, list) else [value]
-        if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in items):
-            raise ValueError(f"{source}: [driveline] {key} = {value!r} is invalid: expected "
-                             "engine speeds in rpm (numbers)")
-        converted = [x * RPM for x in items]
-        out[name] = converted if isinstance(value, list) else converted[0]
-    return out
 
 
 def params_from_dict(data: dict[str, Any], source: str = "vehicle description") -> VehicleParams:
@@ -111,11 +114,7 @@ def params_from_dict(data: dict[str, Any], source: str = "vehicle description") 
     if missing:
         raise ValueError(f"{source}: the vehicle description lacks the tables {missing}; "
                          "add them (a complete file is written by save_params)")
-    given = {**data, "driveline": _rpm_to_si(data["driveline"], source)}
-    in_rpm = ({field: f"{key} = {data['driveline'][key]!r}" for key, field in _RPM_KEYS.items()
-               if key in data["driveline"]} if isinstance(data["driveline"], dict) else {})
-    groups = {name: _build(cls, given[name], name, source,
-                           in_rpm if name == "driveline" else None)
+    groups = {name: _build(cls, data[name], name, source, _RPM_TABLES.get(name))
               for name, cls in _GROUPS.items()}
     tyres = data["tyres"]
     if not isinstance(tyres, dict) or set(tyres) != {"front", "rear"}:
