@@ -26,10 +26,11 @@ def export_path(text: str) -> Path:
     return path
 
 
-def export_policy(policy: Any, path: Path, n_obs: int) -> None:
+def export_policy(policy: Any, path: Path, n_obs: int, output_name: str = "action") -> None:
     """Write ``policy`` (a ``torch.nn.Module``, observation batch in, action batch out) as
     TorchScript (``.pt``, traced) or ONNX (``.onnx``, the TorchScript-based exporter with a
-    dynamic batch axis; needs the ``onnx`` package), by ``path``'s suffix."""
+    dynamic batch axis, input ``obs`` and output ``output_name``; needs the ``onnx``
+    package), by ``path``'s suffix."""
     import torch
 
     path = Path(path)
@@ -47,8 +48,8 @@ def export_policy(policy: Any, path: Path, n_obs: int) -> None:
     except ImportError as err:
         raise ImportError(f"export {path}: ONNX needs the onnx package ({err}): "
                           f"pip install -e \".[onnx]\", or export .pt (TorchScript)") from err
-    kwargs: dict[str, Any] = {"input_names": ["obs"], "output_names": ["action"],
-                              "dynamic_axes": {"obs": {0: "batch"}, "action": {0: "batch"}}}
+    kwargs: dict[str, Any] = {"input_names": ["obs"], "output_names": [output_name],
+                              "dynamic_axes": {"obs": {0: "batch"}, output_name: {0: "batch"}}}
     if "dynamo" in inspect.signature(torch.onnx.export).parameters:
         kwargs["dynamo"] = False  # the TorchScript-based exporter: needs only onnx
     with warnings.catch_warnings(), torch.no_grad():

@@ -153,11 +153,11 @@ def test_tiny_dagger_run_writes_a_loadable_folder(tmp_path):
     assert json.loads((tmp_path / "meta.json").read_text())["evaluation"] == result
     with np.load(tmp_path / "dataset.npz") as data:
         assert data["features"].shape == (meta["data_cost"]["labels"], ctrl.network.n_features)
-        assert np.all((data["share"] >= 0) & (data["share"] <= 1))
+        assert np.all((data["target"] >= 0) & (data["target"] <= 1))
         # the stakes of the teacher's decisions: none before its first (the braking), some
         # where the clutch plan changes the episode's end
         stakes = data["stakes"]
-        assert stakes.shape == data["share"].shape and np.all(stakes >= 0)
+        assert stakes.shape == data["target"].shape and np.all(stakes >= 0)
         assert stakes[0] == 0 and (stakes > 0).any()
     assert 0 < meta["iterations"][0]["label_stakes"]["zero_share"] < 1
 

@@ -10,6 +10,12 @@ lanes, so that it labels every state the car visits with its clutch share there:
   student`` of the two shares, ``beta_i = beta x beta_decay^(i - 1)`` (``beta = 0``: the
   student alone, plain DAgger).
 
+With the ``rollout`` teacher (:mod:`agents.mpc.advantage`) the labels are instead the
+gains of holding each clutch level over the state machine, from rollouts on forks of the
+real car, and the student an option network (:class:`agents.mpc.distilled.OptionRule`)
+fitted to them by the Huber loss, an ensemble of ``ensemble`` networks averaged into one;
+the state machine drives at iteration 0 and the student at the later ones.
+
 The labelled states aggregate over the iterations, and after each one a fresh MLP (tanh
 hidden layers, :class:`agents.mpc.distilled.MLPNetwork`) is fitted with torch by the mean
 squared error of the share (a residual student, ``residual`` = A > 0: of its correction
@@ -28,8 +34,8 @@ training seeds from ``[0, 90 000)``, validation from ``90 000 + ...`` (see
 After every iteration the output folder holds the network of the best validation score so
 far (``weights.npz``, ``model.onnx``), ``meta.json`` (the command, the seeds, the data's
 cost, the validation curve), each iteration's network (``iteration_<i>.npz``) and the
-aggregated data (``dataset.npz``: each label's features, teacher share, stakes, iteration and
-id), so that a crash loses nothing already saved.
+aggregated data (``dataset.npz``: each label's features, target (the teacher's share or the
+options' gains), stakes, iteration and id), so that a crash loses nothing already saved.
 
 ``python -m agents.mpc.distill --out DIR --iterations N --episodes-per-id K --epochs E
 --seed S`` (``--help`` for the rest).
@@ -59,6 +65,7 @@ from agents.bench.rollout import run_episodes
 from agents.bench.suite import SUITE_IDS, TUNE_SEEDS, calibration
 from agents.registry import make_controller
 
+from .advantage import collect_gains
 from .distilled import (
     META_FILE,
     ONNX_FILE,
@@ -67,6 +74,7 @@ from .distilled import (
     HistorySpec,
     MLPNetwork,
     ObsHistory,
+    OptionRule,
     base_state_machine,
     with_base_share,
 )
@@ -75,12 +83,15 @@ log = logging.getLogger(__name__)
 
 #: training seeds are drawn from [0, TRAIN_SEED_END); validation seeds lie above it
 TRAIN_SEED_END = 90_000
+#: the suite's control period (s): every id runs its controller at 50 Hz
+CONTROL_DT = 0.02
 #: first validation seed of the ids (id j's are VALIDATION_SEED_BASE + 100 j + k)
 VALIDATION_SEED_BASE = 90_000
 #: first seed of the held-out evaluation (id j's are EVALUATION_SEED_BASE + 200 j + k)
 EVALUATION_SEED_BASE = 95_000
-#: the teachers a student can imitate
-TEACHERS = ("mpc_privileged", "mpc")
+#: the teachers a student can learn from (``rollout``: the gains of clutch options over the
+#: state machine, :mod:`agents.mpc.advantage`)
+TEACHERS = ("mpc_privileged", "mpc", "rollout")
 
 
 @dataclass
@@ -101,12 +112,18 @@ class DistillSettings:
     lr, batch_size, weight_decay : Adam's step, mini-batch (samples) and L2 weight.
     val_episodes : held-out episodes per id for each iteration's validation (0: none).
     teacher : keyword arguments of the teacher (planner settings).
-    teacher_name : the teacher, ``"mpc_privileged"`` or ``"mpc"``.
+    teacher_name : the teacher, ``"mpc_privileged"``, ``"mpc"`` or ``"rollout"``.
     residual : 0: the student gives the share; A in (0, 1]: a correction in [-A, A] of the
         share of the state machine (calibrated per id), whose share is its last feature.
     stakes : 0: every label weighs 1; S > 0 (m/s): a label weighs min(stakes / S, 1).
     shrink : weight of the mean square of a residual student's correction in the loss
         (0: none; needs ``residual``).
+    hold, decide_every, threshold : with the ``rollout`` teacher, the student's
+        :class:`OptionRule`: the time a level is held (s; the labels' too), between two of
+        its decisions (s) and the least predicted gain it acts on (m/s).
+    label_every : with ``rollout``, the time between two labelled steps (s).
+    ensemble : with ``rollout``, networks fitted (other seeds) and averaged into one.
+    huber : with ``rollout``, the Huber loss's threshold (m/s of gain).
     workers : processes that play the ids in parallel.
     """
 
@@ -131,11 +148,17 @@ class DistillSettings:
     residual: float = 0.0
     stakes: float = 0.0
     shrink: float = 0.0
+    hold: float = 0.5
+    decide_every: float = 0.5
+    threshold: float = 0.05
+    label_every: float = 0.2
+    ensemble: int = 1
+    huber: float = 1.0
     workers: int = 1
 
     def __post_init__(self) -> None:
         for name in ("iterations", "episodes_per_id", "epochs", "hidden", "layers",
-                     "batch_size", "workers"):
+                     "batch_size", "ensemble", "workers"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"DistillSettings.{name} = {getattr(self, name)!r}: "
                                  f"expected an integer >= 1")
@@ -158,6 +181,13 @@ class DistillSettings:
         if self.shrink and not self.residual:
             raise ValueError(f"shrink = {self.shrink} pulls a residual student's correction "
                              f"to 0: it needs residual > 0")
+        if self.rollout and (self.residual or self.stakes):
+            raise ValueError("the rollout teacher's student is an option network: it takes "
+                             "no residual and no stakes weights")
+        if not (np.isfinite(self.huber) and self.huber > 0.0):
+            raise ValueError(f"huber = {self.huber}: expected a threshold > 0 m/s")
+        self.steps("label_every")
+        self.rule  # noqa: B018  (validates hold, decide_every and threshold)
         unknown = sorted(set(self.ids) - set(SUITE_IDS))
         if unknown or not self.ids:
             raise ValueError(f"ids {list(self.ids)}: choose among {', '.join(SUITE_IDS)}")
@@ -168,8 +198,37 @@ class DistillSettings:
         """The student's memory."""
         return HistorySpec(frames=self.frames, stride=self.stride, memory=self.memory)
 
+    @property
+    def rollout(self) -> bool:
+        """Whether the teacher is the rollout over the state machine (option students)."""
+        return self.teacher_name == "rollout"
+
+    def steps(self, name: str) -> int:
+        """The time setting ``name`` (s) in control steps; a ``ValueError`` unless a whole
+        number of them (>= 1)."""
+        value = getattr(self, name)
+        k = round(value / CONTROL_DT)
+        if k < 1 or abs(k * CONTROL_DT - value) > 1e-9:
+            raise ValueError(f"DistillSettings.{name} = {value} s: expected a positive "
+                             f"multiple of the control period {CONTROL_DT} s")
+        return k
+
+    @property
+    def rule(self) -> OptionRule:
+        """The option student's decision rule (with the ``rollout`` teacher)."""
+        return OptionRule(hold=self.steps("hold"), every=self.steps("decide_every"),
+                          threshold=self.threshold)
+
+    @property
+    def n_features(self) -> int:
+        """Width of the student's input (the history, and the state machine's share)."""
+        return self.spec.n_features() + (1 if self.residual or self.rollout else 0)
+
     def mixture(self, iteration: int) -> float:
-        """The teacher's weight in the played share at ``iteration`` (1 at iteration 0)."""
+        """The teacher's weight in the played share at ``iteration`` (1 at iteration 0; with
+        the ``rollout`` teacher the student alone drives from iteration 1)."""
+        if self.rollout:
+            return 1.0 if iteration == 0 else 0.0
         return 1.0 if iteration == 0 else self.beta * self.beta_decay ** (iteration - 1)
 
 
@@ -218,7 +277,7 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
 
     Returns
     -------
-    ``features`` (float32 ``(m, n_features)``), ``share`` (the teacher's label, float32
+    ``features`` (float32 ``(m, n_features)``), ``target`` (the teacher's share, float32
     ``(m,)``), ``stakes`` (of the teacher's decision behind each label, m/s, float32
     ``(m,)``), ``episodes``, ``labels`` (= m), ``scores`` (of the episodes as played, m/s),
     ``state_machine_scores`` (the state machine on the same seeds, m/s), ``wall_s`` and
@@ -264,7 +323,7 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
     decisions = ctrl.timing.decision_ms
     sm = make_controller("state_machine", **calibration("state_machine", env_id))
     (paired,) = run_episodes(sm, env_id, seeds, names=["state_machine"])
-    return {"features": np.concatenate(features), "share": np.concatenate(labels),
+    return {"features": np.concatenate(features), "target": np.concatenate(labels),
             "stakes": np.concatenate(stakes), "episodes": n,
             "labels": int(sum(len(b) for b in labels)),
             "scores": scores.tolist(), "state_machine_scores": [fi["score"] for fi in paired],
@@ -294,14 +353,13 @@ def label_weights(stakes: np.ndarray, scale: float) -> np.ndarray:
     return np.clip(np.asarray(stakes, dtype=np.float64) / scale, 0.0, 1.0)
 
 
-def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
-        seed: int, stakes: np.ndarray | None = None) -> tuple[MLPNetwork, dict[str, float]]:
-    """Fit a fresh MLP to the labels ``share`` by MSE (torch, Adam): of the share, or for a
-    residual student (``settings.residual`` = A > 0) of its correction ``A tanh(z)`` of
-    the base share (the last feature) against the label's, clipped to [-A, A]; each label
-    weighted by :func:`label_weights` of its ``stakes`` (None: all 1), plus
-    ``settings.shrink`` times the mean square of the correction; return it and the
-    training's ``mse`` (last epoch's mean loss), ``mse_first`` and ``wall_s``."""
+def _train(features: np.ndarray, n_out: int, loss_of: Any, settings: DistillSettings,
+           seed: int) -> tuple[dict[str, Any], dict[str, float]]:
+    """Fit a fresh MLP (``settings.hidden`` x ``settings.layers`` tanh, ``n_out`` linear
+    outputs) on the normalised ``features`` with Adam and a cosine schedule, the mini-batch
+    loss being ``loss_of(outputs, index)``; return the network's arrays (``mean``,
+    ``scale``, ``weights``, ``biases``) and the training's ``loss`` (last epoch's mean),
+    ``loss_first`` and ``wall_s``."""
     import torch
 
     t0 = time.perf_counter()
@@ -309,15 +367,7 @@ def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
     mean = features.mean(axis=0).astype(np.float64)
     scale = np.maximum(features.std(axis=0).astype(np.float64), 1e-3)
     x = torch.tensor((features - mean) / scale, dtype=torch.float32)
-    amplitude = settings.residual
-    if amplitude:
-        target = np.clip(share - features[:, -1], -amplitude, amplitude)
-    else:
-        target = share
-    y = torch.tensor(target, dtype=torch.float32)
-    w = torch.tensor(np.ones(share.shape) if stakes is None
-                     else label_weights(stakes, settings.stakes), dtype=torch.float32)
-    sizes = [features.shape[1]] + [settings.hidden] * settings.layers + [1]
+    sizes = [features.shape[1]] + [settings.hidden] * settings.layers + [n_out]
     linears = [torch.nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
     modules: list[torch.nn.Module] = []
     for layer in linears[:-1]:
@@ -333,23 +383,69 @@ def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
         total = 0.0
         for start in range(0, x.shape[0], settings.batch_size):
             idx = order[start:start + settings.batch_size]
-            z = model(x[idx])[:, 0]
-            pred = amplitude * torch.tanh(z) if amplitude else torch.sigmoid(z)
-            loss = torch.mean(w[idx] * (pred - y[idx]) ** 2)
-            if settings.shrink:
-                loss = loss + settings.shrink * torch.mean(pred ** 2)
+            loss = loss_of(model(x[idx]), idx)
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += loss.item() * idx.numel()
         sched.step()
         losses.append(total / x.shape[0])
-    net = MLPNetwork(spec=settings.spec, mean=mean, scale=scale,
-                     weights=[lin.weight.detach().double().numpy().T.copy() for lin in linears],
-                     biases=[lin.bias.detach().double().numpy().copy() for lin in linears],
-                     residual=amplitude)
-    return net, {"mse": losses[-1], "mse_first": losses[0],
-                 "wall_s": time.perf_counter() - t0}
+    arrays = {"mean": mean, "scale": scale,
+              "weights": [lin.weight.detach().double().numpy().T.copy() for lin in linears],
+              "biases": [lin.bias.detach().double().numpy().copy() for lin in linears]}
+    return arrays, {"loss": losses[-1], "loss_first": losses[0],
+                    "wall_s": time.perf_counter() - t0}
+
+
+def fit(features: np.ndarray, share: np.ndarray, settings: DistillSettings,
+        seed: int, stakes: np.ndarray | None = None) -> tuple[MLPNetwork, dict[str, float]]:
+    """Fit a fresh MLP to the labels ``share`` by MSE (torch, Adam): of the share, or for a
+    residual student (``settings.residual`` = A > 0) of its correction ``A tanh(z)`` of
+    the base share (the last feature) against the label's, clipped to [-A, A]; each label
+    weighted by :func:`label_weights` of its ``stakes`` (None: all 1), plus
+    ``settings.shrink`` times the mean square of the correction; return it and the
+    training's ``loss`` (last epoch's mean), ``loss_first`` and ``wall_s``."""
+    import torch
+
+    amplitude = settings.residual
+    target = np.clip(share - features[:, -1], -amplitude, amplitude) if amplitude else share
+    y = torch.tensor(target, dtype=torch.float32)
+    w = torch.tensor(np.ones(share.shape) if stakes is None
+                     else label_weights(stakes, settings.stakes), dtype=torch.float32)
+
+    def loss_of(out: Any, idx: Any) -> Any:
+        z = out[:, 0]
+        pred = amplitude * torch.tanh(z) if amplitude else torch.sigmoid(z)
+        loss = torch.mean(w[idx] * (pred - y[idx]) ** 2)
+        return loss + settings.shrink * torch.mean(pred ** 2) if settings.shrink else loss
+
+    arrays, train = _train(features, 1, loss_of, settings, seed)
+    return MLPNetwork(spec=settings.spec, residual=amplitude, **arrays), train
+
+
+def fit_gains(features: np.ndarray, gains: np.ndarray, settings: DistillSettings,
+              seed: int) -> tuple[MLPNetwork, dict[str, float]]:
+    """Fit ``settings.ensemble`` fresh MLPs (seeds ``seed``, ``seed + 1``, ...) to the
+    options' gains ``gains`` ``(m, len(levels))`` (m/s) by the Huber loss of threshold
+    ``settings.huber`` and return their average as one option network
+    (:meth:`MLPNetwork.ensemble`, with ``settings.rule``) and the training's mean ``loss``,
+    ``loss_first`` and total ``wall_s``."""
+    import torch
+
+    y = torch.tensor(gains, dtype=torch.float32)
+
+    def loss_of(out: Any, idx: Any) -> Any:
+        return torch.nn.functional.huber_loss(out, y[idx], delta=settings.huber)
+
+    members, trains = [], []
+    for k in range(settings.ensemble):
+        arrays, train = _train(features, gains.shape[1], loss_of, settings, seed + k)
+        members.append(MLPNetwork(spec=settings.spec, rule=settings.rule, **arrays))
+        trains.append(train)
+    return MLPNetwork.ensemble(members), {
+        "loss": float(np.mean([t["loss"] for t in trains])),
+        "loss_first": float(np.mean([t["loss_first"] for t in trains])),
+        "wall_s": float(sum(t["wall_s"] for t in trains))}
 
 
 def _map(fn: Any, tasks: list[tuple[Any, ...]], workers: int, bar: Any) -> list[Any]:
@@ -408,17 +504,22 @@ def _stakes_summary(stakes: np.ndarray) -> dict[str, float]:
             **{k: round(float(v), 4) for k, v in zip(("q25", "median", "q75"), q, strict=True)}}
 
 
-def _save_dataset(path: Path, features: list[np.ndarray], share: list[np.ndarray],
+def _save_dataset(path: Path, features: list[np.ndarray], target: list[np.ndarray],
                   stakes: list[np.ndarray], iteration: list[np.ndarray],
                   env_index: list[np.ndarray]) -> None:
-    """Write the labels: each one's features, teacher share, stakes, DAgger iteration and
-    id (``env_index``, its index in :data:`SUITE_IDS`; -1 where a resumed run's older data
-    did not record it)."""
+    """Write the labels: each one's features, target (the teacher's share, or the options'
+    gains), stakes, DAgger iteration and id (``env_index``, its index in
+    :data:`SUITE_IDS`; -1 where a resumed run's older data did not record it)."""
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, features=np.concatenate(features), share=np.concatenate(share),
+    np.savez(tmp, features=np.concatenate(features), target=np.concatenate(target),
              stakes=np.concatenate(stakes), iteration=np.concatenate(iteration),
              env_index=np.concatenate(env_index))
     os.replace(tmp, path)
+
+
+def _target(data: Any) -> np.ndarray:
+    """The labels of a ``dataset.npz`` (``share`` in one saved before the gains existed)."""
+    return data["target"] if "target" in data.files else data["share"]
 
 
 def _write_meta(out: Path, meta: dict[str, Any]) -> None:
@@ -459,7 +560,7 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
         "command": command if command is not None else " ".join(
             ["python -m agents.mpc.distill", *sys.argv[1:]]),
         "settings": asdict(settings) | {"ids": list(settings.ids)},
-        "spec": asdict(spec), "n_features": spec.n_features() + (1 if settings.residual else 0),
+        "spec": asdict(spec), "n_features": settings.n_features,
         "seed_policy": f"training seeds drawn from [0, {TRAIN_SEED_END}) (TUNE_SEEDS) by "
                        f"seed {settings.seed}; validation seeds {VALIDATION_SEED_BASE} + 100 "
                        f"x (suite index) + k; no reported seed",
@@ -476,12 +577,13 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     stored = np.zeros(0, dtype=np.int16)
     if resume and (out / "dataset.npz").is_file():
         with np.load(out / "dataset.npz") as old:
-            data_x, data_y, data_it = [old["features"]], [old["share"]], [old["iteration"]]
+            data_x, data_y, data_it = [old["features"]], [_target(old)], [old["iteration"]]
+            m = len(data_y[0])
             # a dataset saved before the stakes were recorded: every label counts fully
             data_w = [old["stakes"] if "stakes" in old.files
-                      else np.full(old["share"].shape, np.inf, np.float32)]
+                      else np.full(m, np.inf, np.float32)]
             data_env = [old["env_index"] if "env_index" in old.files
-                        else np.full(old["share"].shape, -1, np.int16)]
+                        else np.full(m, -1, np.int16)]
         stored = data_it[0]
         log.info("resuming: iterations %s from %s", sorted(set(stored.tolist())), out)
     student: dict[str, np.ndarray] | None = None
@@ -494,16 +596,22 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             parts: list[dict[str, Any]] = []
             labels_i = int((stored == i).sum())
         else:
-            tasks = [(env_id, seeds[i][j], spec, student, mix, settings.teacher,
-                      settings.teacher_name, settings.residual)
-                     for j, env_id in enumerate(settings.ids)]
+            if settings.rollout:
+                collector, tasks = collect_gains, [
+                    (env_id, seeds[i][j], spec, student, settings.rule,
+                     settings.steps("label_every")) for j, env_id in enumerate(settings.ids)]
+            else:
+                collector, tasks = collect, [
+                    (env_id, seeds[i][j], spec, student, mix, settings.teacher,
+                     settings.teacher_name, settings.residual)
+                    for j, env_id in enumerate(settings.ids)]
             with tqdm(total=len(tasks), desc=f"DAgger {i} collect (beta {mix:.3g})",
                       disable=not progress, unit="id") as bar:
-                parts = _map(collect, tasks, settings.workers, bar)
+                parts = _map(collector, tasks, settings.workers, bar)
             labels_i = sum(p["labels"] for p in parts)
             for env_id, part in zip(settings.ids, parts, strict=True):
                 data_x.append(part["features"])
-                data_y.append(part["share"])
+                data_y.append(part["target"])
                 data_w.append(part["stakes"])
                 data_it.append(np.full(part["labels"], i, dtype=np.int16))
                 data_env.append(np.full(part["labels"], SUITE_IDS.index(env_id), np.int16))
@@ -517,7 +625,7 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
         if played is not None:
             log.info("iteration %d: %d labels this iteration, %d in all, %.1f s wall; played "
                      "%.3f m/s (%d failures), state machine %.3f m/s (%d) on the same seeds",
-                     i, labels_i, share.size, collect_wall, played["mean"],
+                     i, labels_i, len(share), collect_wall, played["mean"],
                      played["failures"], played["state_machine_mean"],
                      played["state_machine_failures"])
         saved = out / f"iteration_{i}.npz"
@@ -525,11 +633,13 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             net = MLPNetwork.load(saved)
             train: dict[str, Any] = {"wall_s": 0.0, "resumed": 1.0}
         else:
-            net, train = fit(features, share, settings, seed=settings.seed + i,
-                             stakes=label_stakes)
+            net, train = (fit_gains(features, share, settings, seed=settings.seed + i)
+                          if settings.rollout else
+                          fit(features, share, settings, seed=settings.seed + i,
+                              stakes=label_stakes))
             np.savez(saved, **net.arrays())
-            log.info("iteration %d: fit on %d samples, mse %.5f (first epoch %.5f), %.1f s",
-                     i, share.size, train["mse"], train["mse_first"], train["wall_s"])
+            log.info("iteration %d: fit on %d samples, loss %.5f (first epoch %.5f), %.1f s",
+                     i, len(share), train["loss"], train["loss_first"], train["wall_s"])
         student = net.arrays()
         t1 = time.perf_counter()
         validation: dict[str, dict[str, Any]] = {}
@@ -547,7 +657,7 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             "iteration": i, "beta": mix, "training_seeds": dict(zip(settings.ids, seeds[i],
                                                                      strict=True)),
             "teacher_episodes": len(settings.ids) * settings.episodes_per_id,
-            "labels": labels_i, "samples_total": int(share.size), "resumed": resumed,
+            "labels": labels_i, "samples_total": len(share), "resumed": resumed,
             "collect_wall_s": None if resumed else round(collect_wall, 2),
             "collect_cpu_s": None if resumed else round(sum(p["cpu_s"] for p in parts), 2),
             "teacher_decision_ms": None if resumed else round(float(np.mean(
@@ -597,7 +707,7 @@ def _read_labels(data_run: Path, width: int, need_stakes: bool
     """The features, labels and stakes of ``data_run/dataset.npz``, checked against the
     student's input ``width`` (and for stakes where ``need_stakes``)."""
     with np.load(data_run / "dataset.npz") as data:
-        features, share = data["features"], data["share"]
+        features, share = data["features"], _target(data)
         stakes = data["stakes"] if "stakes" in data.files else None
     if features.shape[1] != width:
         raise ValueError(f"{data_run}/dataset.npz has {features.shape[1]} features, this "
@@ -630,14 +740,15 @@ def refit(data_runs: str | Path | Sequence[str | Path], out: str | Path,
     if not runs:
         raise ValueError("refit needs at least one data run")
     out = Path(out)
-    width = settings.spec.n_features() + (1 if settings.residual else 0)
+    width = settings.n_features
     parts = [_read_labels(run, width, bool(settings.stakes)) for run in runs]
     features = np.concatenate([p[0] for p in parts])
     share = np.concatenate([p[1] for p in parts])
     stakes = (None if any(p[2] is None for p in parts)
               else np.concatenate([p[2] for p in parts]))
     t0 = time.perf_counter()
-    net, train = fit(features, share, settings, seed=settings.seed, stakes=stakes)
+    net, train = (fit_gains(features, share, settings, seed=settings.seed) if settings.rollout
+                  else fit(features, share, settings, seed=settings.seed, stakes=stakes))
     out.mkdir(parents=True, exist_ok=True)
     net.save(out)
     net.export_onnx(out / ONNX_FILE)
@@ -663,7 +774,7 @@ def refit(data_runs: str | Path | Sequence[str | Path], out: str | Path,
         "refit_of": sources[0] if len(sources) == 1 else {"runs": sources},
         "settings": asdict(settings) | {"ids": list(settings.ids)},
         "spec": asdict(settings.spec), "n_features": width,
-        "validation_seeds": val, "samples": int(share.size),
+        "validation_seeds": val, "samples": len(share),
         "label_stakes": None if stakes is None else _stakes_summary(stakes),
         "train": {k: round(v, 6) for k, v in train.items()},
         "validation": _summary(validation) if validation else None,
@@ -759,7 +870,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help='the teacher\'s settings as JSON, e.g. \'{"candidates": 16}\'')
     p.add_argument("--teacher-controller", choices=TEACHERS, default=d.teacher_name,
                    help=f"the teacher (default {d.teacher_name}; mpc estimates the hidden "
-                        f"draws from the sensors, as the student must)")
+                        f"draws from the sensors, as the student must; rollout labels the "
+                        f"gains of clutch options over the state machine)")
     p.add_argument("--residual", type=float, default=d.residual, metavar="A", help=(
         "a residual student: a correction in [-A, A] of the state machine's share "
         "(calibrated per id) instead of the share itself (default 0: off)"))
@@ -770,6 +882,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         "with --residual: weight of the mean square of the correction in the loss, pulling "
         "the student to the state machine where the teacher's choice does not matter "
         "(default 0)"))
+    p.add_argument("--hold", type=float, default=d.hold, help=(
+        f"with --teacher-controller rollout: the time an option holds its level, s "
+        f"(default {d.hold})"))
+    p.add_argument("--decide-every", type=float, default=d.decide_every, help=(
+        f"with rollout: the time between the student's decisions, s (default "
+        f"{d.decide_every})"))
+    p.add_argument("--threshold", type=float, default=d.threshold, help=(
+        f"with rollout: the least predicted gain the student acts on, m/s (default "
+        f"{d.threshold})"))
+    p.add_argument("--label-every", type=float, default=d.label_every, help=(
+        f"with rollout: the time between labelled steps, s (default {d.label_every})"))
+    p.add_argument("--ensemble", type=int, default=d.ensemble, help=(
+        "with rollout: networks fitted and averaged into one (default 1)"))
+    p.add_argument("--huber", type=float, default=d.huber, help=(
+        f"with rollout: the Huber loss's threshold, m/s (default {d.huber})"))
     p.add_argument("--workers", type=int, default=d.workers, help="parallel processes")
     p.add_argument("--evaluate-episodes", type=int, default=0, help=(
         "after training, play the best network against the state machine on this many "
@@ -790,7 +917,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         beta_decay=args.beta_decay, lr=args.lr, batch_size=args.batch_size,
         val_episodes=args.val_episodes, teacher=args.teacher,
         teacher_name=args.teacher_controller, residual=args.residual, stakes=args.stakes,
-        shrink=args.shrink, workers=args.workers)
+        shrink=args.shrink, hold=args.hold, decide_every=args.decide_every,
+        threshold=args.threshold, label_every=args.label_every, ensemble=args.ensemble,
+        huber=args.huber, workers=args.workers)
     command = " ".join(["python -m agents.mpc.distill",
                         *(sys.argv[1:] if argv is None else argv)])
     if args.refit is not None:

@@ -18,14 +18,24 @@ the state machine instead: the state machine, calibrated for the id as the bench
 it, gives its share ``b`` as one more feature (the last), and the network's share is
 ``clip(b + A tanh(z), 0, 1)``; with ``z = 0`` it is the state machine. Inference runs in
 NumPy from the weights in ``weights.npz`` (no torch); the same network, normalisation
-included, is exported to ``model.onnx`` (input ``features`` ``(n, n_features)``, output
+included, is exported to ``model.onnx`` (input ``obs``, the features ``(n, n_features)``, output
 ``action`` ``(n, 1)``).
-:mod:`agents.mpc.distill` trains it (behaviour cloning with DAgger).
+
+An *option* network (``rule``, an :class:`OptionRule`) drives the state machine too but
+chooses instead of correcting: its outputs are the predicted gains (m/s of episode score)
+of holding each clutch level of ``rule.levels`` for ``rule.hold`` control steps, then
+following the state machine, over following it now (the labels of
+:mod:`agents.mpc.advantage`, a rollout teacher). Every ``rule.every`` control steps it
+holds the level of the largest predicted gain where that gain exceeds ``rule.threshold``,
+and plays the state machine otherwise; the ONNX file's output is then the gains
+``(n, len(levels))``. :mod:`agents.mpc.distill` trains both kinds (behaviour cloning or
+advantage regression, with DAgger).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -114,6 +124,45 @@ class ObsHistory:
         return np.concatenate(parts, axis=1)
 
 
+@dataclass(frozen=True)
+class OptionRule:
+    """How an option network drives (see the module docstring).
+
+    Attributes
+    ----------
+    levels : the clutch shares p / p_max it may hold (one network output each), in [0, 1].
+    hold : control steps a chosen level is held (then the state machine plays).
+    every : control steps between two decisions, counted from the episode's start.
+    threshold : the least predicted gain (m/s) for which it leaves the state machine.
+    """
+
+    levels: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    hold: int = 25
+    every: int = 25
+    threshold: float = 0.05
+
+    def __post_init__(self) -> None:
+        levels = np.asarray(self.levels, dtype=np.float64)
+        if levels.ndim != 1 or not levels.size or not np.all((levels >= 0) & (levels <= 1)):
+            raise ValueError(f"OptionRule.levels = {self.levels!r}: expected one or more "
+                             f"clutch shares in [0, 1]")
+        for name in ("hold", "every"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"OptionRule.{name} = {value!r} is invalid: expected a "
+                                 f"number of control steps >= 1")
+        if not (np.isfinite(self.threshold) and self.threshold >= 0.0):
+            raise ValueError(f"OptionRule.threshold = {self.threshold!r}: expected a gain "
+                             f">= 0 m/s")
+
+    def choose(self, gains: np.ndarray) -> np.ndarray:
+        """The level each row of ``gains`` ``(n, len(levels))`` holds, NaN where none gains
+        more than the threshold (the state machine plays)."""
+        best = np.argmax(gains, axis=1)
+        top = gains[np.arange(gains.shape[0]), best]
+        return np.where(top > self.threshold, np.asarray(self.levels)[best], np.nan)
+
+
 @dataclass
 class MLPNetwork:
     """The student network: normalisation, tanh hidden layers, a linear output ``z``.
@@ -126,6 +175,8 @@ class MLPNetwork:
         output, the logit of the clutch force share.
     residual : 0: the output is the share's logit; A in (0, 1]: the output ``z`` corrects
         the state machine's share ``b`` (the last feature) to ``clip(b + A tanh(z), 0, 1)``.
+    rule : an :class:`OptionRule`: the outputs are the gains of its levels over the state
+        machine, whose share is the last feature (``residual`` must be 0).
     """
 
     spec: HistorySpec
@@ -134,36 +185,83 @@ class MLPNetwork:
     weights: list[np.ndarray]
     biases: list[np.ndarray]
     residual: float = 0.0
+    rule: OptionRule | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.residual <= 1.0:
             raise ValueError(f"MLPNetwork.residual = {self.residual!r}: expected a share "
                              f"amplitude in [0, 1] (0: no base controller)")
-        width = self.spec.n_features() + (1 if self.residual else 0)
+        if self.rule is not None and self.residual:
+            raise ValueError("MLPNetwork: an option network (rule) chooses between the state "
+                             "machine and its levels; it takes no residual")
+        width = self.spec.n_features() + (1 if self.has_base else 0)
+        outputs = 1 if self.rule is None else len(self.rule.levels)
         shapes = [w.shape for w in self.weights]
         if (self.mean.shape != (width,) or self.scale.shape != (width,) or not shapes
-                or shapes[0][0] != width or shapes[-1][1] != 1
+                or shapes[0][0] != width or shapes[-1][1] != outputs
                 or any(a[1] != b[0] for a, b in zip(shapes, shapes[1:], strict=False))
                 or [b.shape for b in self.biases] != [(s[1],) for s in shapes]):
             raise ValueError(f"MLPNetwork: layer shapes {shapes} (biases "
                              f"{[b.shape for b in self.biases]}) and normalisation "
                              f"{self.mean.shape} do not make a network from {width} features "
-                             f"({self.spec}) to one output")
+                             f"({self.spec}) to {outputs} output(s)")
+
+    @property
+    def has_base(self) -> bool:
+        """Whether the state machine runs beside the network (its share the last feature)."""
+        return bool(self.residual) or self.rule is not None
 
     @property
     def n_features(self) -> int:
         """Width of the input."""
         return int(self.mean.shape[0])
 
-    def logit(self, features: np.ndarray) -> np.ndarray:
-        """The output ``z`` ``(n,)`` for the feature batch ``(n, n_features)``."""
+    def outputs(self, features: np.ndarray) -> np.ndarray:
+        """The outputs ``(n, n_outputs)`` for the feature batch ``(n, n_features)``: the
+        logit ``z``, or an option network's gains (m/s)."""
         x = (np.asarray(features, dtype=np.float64) - self.mean) / self.scale
         for w, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
             x = np.tanh(x @ w + b)
-        return (x @ self.weights[-1] + self.biases[-1])[:, 0]
+        return x @ self.weights[-1] + self.biases[-1]
+
+    def logit(self, features: np.ndarray) -> np.ndarray:
+        """The output ``z`` ``(n,)`` of a share or residual network."""
+        return self.outputs(features)[:, 0]
+
+    @classmethod
+    def ensemble(cls, members: Sequence[MLPNetwork]) -> MLPNetwork:
+        """One network whose output is the mean of the ``members``' (same input, its
+        normalisation and layer count): their hidden layers side by side, block-diagonal,
+        and the output layer averaging them. It is the ensemble, exactly, in one pass."""
+        first = members[0]
+        if any(m.spec != first.spec or m.rule != first.rule or m.residual != first.residual
+               or len(m.weights) != len(first.weights)
+               or not (np.array_equal(m.mean, first.mean)
+                       and np.array_equal(m.scale, first.scale)) for m in members):
+            raise ValueError("MLPNetwork.ensemble: the members differ in their input, "
+                             "normalisation, depth or kind")
+        weights, biases = [], []
+        for layer in range(len(first.weights)):
+            ws = [m.weights[layer] for m in members]
+            if layer == 0:
+                w = np.concatenate(ws, axis=1)
+            elif layer == len(first.weights) - 1:
+                w = np.concatenate(ws, axis=0) / len(members)
+            else:
+                w = _block_diagonal(ws)
+            weights.append(w)
+            bs = [m.biases[layer] for m in members]
+            biases.append(np.mean(bs, axis=0) if layer == len(first.weights) - 1
+                          else np.concatenate(bs))
+        return cls(spec=first.spec, mean=first.mean, scale=first.scale, weights=weights,
+                   biases=biases, residual=first.residual, rule=first.rule)
 
     def share(self, features: np.ndarray) -> np.ndarray:
-        """Clutch force share p / p_max in [0, 1], shape ``(n,)``."""
+        """Clutch force share p / p_max in [0, 1], shape ``(n,)`` (not of an option network,
+        whose choice depends on the time: :class:`DistilledController` plays it)."""
+        if self.rule is not None:
+            raise ValueError("MLPNetwork.share: an option network's share depends on its "
+                             "decisions' times; play it with DistilledController")
         if self.residual:
             base = np.asarray(features, dtype=np.float64)[:, -1]
             return np.clip(base + self.residual * np.tanh(self.logit(features)), 0.0, 1.0)
@@ -183,6 +281,10 @@ class MLPNetwork:
             "frames": np.array(self.spec.frames), "stride": np.array(self.spec.stride),
             "memory": np.array(self.spec.memory), "mean": self.mean, "scale": self.scale,
             "residual": np.array(self.residual)}
+        if self.rule is not None:
+            out |= {"levels": np.asarray(self.rule.levels, dtype=np.float64),
+                    "hold": np.array(self.rule.hold), "every": np.array(self.rule.every),
+                    "threshold": np.array(self.rule.threshold)}
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             out[f"w{i}"], out[f"b{i}"] = w, b
         return out
@@ -193,7 +295,10 @@ class MLPNetwork:
         spec = HistorySpec(frames=int(arrays["frames"]), stride=int(arrays["stride"]),
                            memory=bool(arrays["memory"]))
         layers = sum(1 for key in arrays if key.startswith("w"))
-        return cls(spec=spec, mean=np.asarray(arrays["mean"], np.float64),
+        rule = None if "levels" not in arrays else OptionRule(
+            levels=tuple(float(v) for v in arrays["levels"]), hold=int(arrays["hold"]),
+            every=int(arrays["every"]), threshold=float(arrays["threshold"]))
+        return cls(spec=spec, rule=rule, mean=np.asarray(arrays["mean"], np.float64),
                    scale=np.asarray(arrays["scale"], np.float64),
                    weights=[np.asarray(arrays[f"w{i}"], np.float64) for i in range(layers)],
                    biases=[np.asarray(arrays[f"b{i}"], np.float64) for i in range(layers)],
@@ -219,16 +324,19 @@ class MLPNetwork:
             return cls.from_arrays(arrays)
 
     def export_onnx(self, path: str | Path) -> Path:
-        """Write the network, normalisation included, as ONNX: ``features`` ``(n,
-        n_features)`` float32 in, ``action`` ``(n, 1)`` out (needs torch and onnx)."""
+        """Write the network, normalisation included, as ONNX: ``obs`` (the features,
+        ``(n, n_features)`` float32) in, ``action`` ``(n, 1)`` out, or an option network's
+        ``gain`` ``(n, len(levels))`` (needs torch and onnx)."""
         from agents.export import export_policy
 
         path = Path(path)
-        export_policy(self.torch_module(), path, self.n_features)
+        export_policy(self.torch_module(), path, self.n_features,
+                      output_name="action" if self.rule is None else "gain")
         return path
 
     def torch_module(self) -> Any:
-        """The network as a ``torch.nn.Module`` (features in, action out; float32)."""
+        """The network as a ``torch.nn.Module`` (features in, action or an option network's
+        gains out; float32)."""
         import torch
 
         net = self
@@ -251,12 +359,24 @@ class MLPNetwork:
                 for layer in self.layers[:-1]:
                     x = torch.tanh(layer(x))
                 z = self.layers[-1](x)
+                if net.rule is not None:
+                    return z
                 if not net.residual:
                     return torch.tanh(0.5 * z)
                 share = features[:, -1:] + net.residual * torch.tanh(z)
                 return 2.0 * torch.clamp(share, 0.0, 1.0) - 1.0
 
         return _Module().eval()
+
+
+def _block_diagonal(blocks: Sequence[np.ndarray]) -> np.ndarray:
+    """The matrices ``blocks`` on the diagonal of one, zeros elsewhere."""
+    out = np.zeros((sum(b.shape[0] for b in blocks), sum(b.shape[1] for b in blocks)))
+    r = c = 0
+    for b in blocks:
+        out[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r, c = r + b.shape[0], c + b.shape[1]
+    return out
 
 
 def read_meta(folder: str | Path) -> dict[str, Any]:
@@ -266,11 +386,26 @@ def read_meta(folder: str | Path) -> dict[str, Any]:
 
 
 @dataclass
-class ResidualMemory:
-    """A residual student's state: its observation memory and its base state machine's."""
+class BaseMemory:
+    """The state of a student with a base state machine: its observation memory, the
+    state machine's state, and for an option network each lane's clock (control steps since
+    its episode's start), the level it holds (NaN: none) and the steps it still holds it."""
 
     history: ObsHistory
     base: Any
+    clock: np.ndarray
+    held: np.ndarray
+    left: np.ndarray
+
+    @classmethod
+    def start(cls, history: ObsHistory, base: Any) -> BaseMemory:
+        n = history.low.shape[0]
+        return cls(history, base, np.zeros(n, dtype=np.int64), np.full(n, np.nan),
+                   np.zeros(n, dtype=np.int64))
+
+    def reset_lanes(self, lanes: np.ndarray) -> None:
+        """Restart the clock and drop the held level of the lanes in the mask ``lanes``."""
+        self.clock[lanes], self.held[lanes], self.left[lanes] = 0, np.nan, 0
 
 
 class DistilledController(Controller):
@@ -278,9 +413,9 @@ class DistilledController(Controller):
 
     Parameters
     ----------
-    env_id : the id whose calibration a residual network's state machine takes (as the
-        benchmark makes it; None: the flagship's); a direct network ignores it: one
-        network plays every id and sees only the observations.
+    env_id : the id whose calibration the state machine of a residual or option network
+        takes (as the benchmark makes it; None: the flagship's); a direct network ignores
+        it: one network plays every id and sees only the observations.
     path : a folder with ``weights.npz`` (default: the shipped
         ``agents/pretrained/mpc_distilled/``) or the ``.npz`` file.
     network : a network to play instead of reading ``path`` (training uses it).
@@ -293,40 +428,54 @@ class DistilledController(Controller):
         self.env_id = env_id
         self.path = Path(DEFAULT_PATH if path is None else path)
         self.network = MLPNetwork.load(self.path) if network is None else network
-        self.base = base_state_machine(env_id) if self.network.residual else None
+        self.base = base_state_machine(env_id) if self.network.has_base else None
 
     def __repr__(self) -> str:
         return f"DistilledController({self.path}, {asdict(self.network.spec)})"
 
-    def initial_state(self, n: int) -> ObsHistory | ResidualMemory:
+    def initial_state(self, n: int) -> ObsHistory | BaseMemory:
         """Empty memories of ``n`` lanes (and the base state machine's initial state)."""
         history = ObsHistory(n, self.network.spec)
-        return history if self.base is None else ResidualMemory(history,
-                                                                self.base.initial_state(n))
+        return history if self.base is None else BaseMemory.start(
+            history, self.base.initial_state(n))
 
-    def reset_lanes(self, state: ObsHistory | ResidualMemory,
-                    lanes: np.ndarray) -> ObsHistory | ResidualMemory:
+    def reset_lanes(self, state: ObsHistory | BaseMemory,
+                    lanes: np.ndarray) -> ObsHistory | BaseMemory:
         """Forget the past of the lanes in the bool mask ``lanes``."""
-        if isinstance(state, ResidualMemory):
+        if isinstance(state, BaseMemory):
             state.history.reset_lanes(lanes)
             state.base = self.base.reset_lanes(state.base, lanes)
+            state.reset_lanes(lanes)
         else:
             state.reset_lanes(lanes)
         return state
 
-    def act(self, obs: np.ndarray, state: ObsHistory | ResidualMemory
-            ) -> tuple[np.ndarray, ObsHistory | ResidualMemory]:
+    def act(self, obs: np.ndarray, state: ObsHistory | BaseMemory
+            ) -> tuple[np.ndarray, ObsHistory | BaseMemory]:
         """Actions ``(n, 1)`` in [-1, 1] from the network on the lanes' memories."""
-        history = state.history if isinstance(state, ResidualMemory) else state
+        history = state.history if isinstance(state, BaseMemory) else state
         if obs.shape[0] != history.low.shape[0]:
             raise ValueError(f"mpc_distilled: the state holds {history.low.shape[0]} lanes, "
                              f"predict got {obs.shape[0]} observations (pass state=None to "
                              f"start afresh)")
         features = history.push(obs)
-        if isinstance(state, ResidualMemory):
-            base_action, state.base = self.base.act(obs, state.base)
-            features = with_base_share(features, base_action)
-        return self.network.action(features), state
+        if not isinstance(state, BaseMemory):
+            return self.network.action(features), state
+        base_action, state.base = self.base.act(obs, state.base)
+        features = with_base_share(features, base_action)
+        rule = self.network.rule
+        if rule is None:
+            return self.network.action(features), state
+        deciding = state.clock % rule.every == 0
+        if deciding.any():
+            state.held[deciding] = rule.choose(self.network.outputs(features[deciding]))
+            state.left[deciding] = rule.hold
+        holding = (state.left > 0) & ~np.isnan(state.held)
+        action = np.where(holding, 2.0 * state.held - 1.0,
+                          np.asarray(base_action, dtype=np.float64).reshape(-1))
+        state.left -= 1
+        state.clock += 1
+        return action.astype(np.float32).reshape(-1, 1), state
 
 
 def base_state_machine(env_id: str | None) -> Controller:
