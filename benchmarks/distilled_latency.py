@@ -10,9 +10,11 @@ Times, on one feature row (the network's input: the observation history, see
 
 - ``onnx``: ``model.onnx`` in onnxruntime with ``intra_op_num_threads = 1`` and
   ``inter_op_num_threads = 1`` (the exported network, the issue's budget of 0.1 ms);
-- ``numpy``: :meth:`MLPNetwork.action` from ``weights.npz`` (what the controller runs);
+- ``numpy``: :meth:`MLPNetwork.outputs` from ``weights.npz`` (the forward pass the
+  controller runs);
 - ``controller``: a whole :meth:`DistilledController.predict` of one observation (the
-  history's update, input checks and the network),
+  history's update, input checks, the state machine beside a residual or option network,
+  and the network at a decision),
 
 and prints the median over ``calls`` calls in µs (the best median of ``repeats`` rounds,
 each round's median in brackets). NumPy's BLAS is held to one thread by setting
@@ -76,7 +78,7 @@ def workloads(folder: Path) -> dict[str, Callable[[], object]]:
     obs = x[0, :len(OBS_NAMES)]
     state = ctrl.initial_state(1)
     return {"onnx": lambda: session.run(None, {name: x32}),
-            "numpy": lambda: net.action(x),
+            "numpy": lambda: net.outputs(x),
             "controller": lambda: ctrl.predict(obs, state)}
 
 

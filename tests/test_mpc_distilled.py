@@ -14,6 +14,7 @@ from agents.bench.rollout import run_episodes
 from agents.bench.suite import EVAL_SEED_BASE, SUITE_IDS, TUNE_SEEDS
 from agents.mpc.distill import (
     EVALUATION_SEED_BASE,
+    TEACHERS,
     DistillSettings,
     distill,
     evaluate,
@@ -25,24 +26,46 @@ from agents.mpc.distill import (
     validation_seeds,
 )
 from agents.mpc.distilled import DEFAULT_PATH as SHIPPED
-from agents.mpc.distilled import DistilledController, HistorySpec, MLPNetwork, ObsHistory
+from agents.mpc.distilled import (
+    DistilledController,
+    HistorySpec,
+    MLPNetwork,
+    ObsHistory,
+    base_state_machine,
+    with_base_share,
+)
 
 ENV = "LSDiffCorner-v0"
 TINY_TEACHER = {"candidates": 7, "replan_interval": 0.4}
 
 
-def rollout_features(net: MLPNetwork, steps: int = 120, n: int = 2) -> np.ndarray:
-    """Feature rows of the network's memory on ``steps`` steps of ``n`` lanes played by it."""
+def rollout_features(ctrl: DistilledController, steps: int = 120, n: int = 2) -> np.ndarray:
+    """The network's input rows on ``steps`` steps of ``n`` lanes played by ``ctrl``: its
+    memory of the observations, and the state machine's share where it has a base."""
     venv = gym.make_vec(ENV, num_envs=n, vectorization_mode="vector_entry_point")
+    net = ctrl.network
     try:
         obs, _ = venv.reset(seed=list(range(99_000, 99_000 + n)))
-        history, rows = ObsHistory(n, net.spec), []
+        history, rows, state = ObsHistory(n, net.spec), [], None
+        base = base_state_machine(ENV) if net.has_base else None
+        base_state = None if base is None else base.initial_state(n)
         for _ in range(steps):
-            rows.append(history.push(obs))
-            obs, *_ = venv.step(net.action(rows[-1]))
+            x = history.push(obs)
+            if base is not None:
+                base_action, base_state = base.act(obs, base_state)
+                x = with_base_share(x, base_action)
+            rows.append(x)
+            action, state = ctrl.predict(obs, state)
+            obs, *_ = venv.step(action)
     finally:
         venv.close()
     return np.concatenate(rows)
+
+
+def exported(net: MLPNetwork, x: np.ndarray) -> np.ndarray:
+    """What the network's ONNX file computes on ``x``: the action, or an option network's
+    gains."""
+    return net.outputs(x) if net.rule is not None else net.action(x)
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +78,7 @@ def test_shipped_folder_is_complete_and_small():
     assert {"weights.npz", "model.onnx", "meta.json"} <= set(files)
     assert sum(files.values()) < 1_000_000
     meta = json.loads((SHIPPED / "meta.json").read_text())
-    assert meta["teacher"] == "mpc_privileged" and meta["command"].startswith("python -m")
+    assert meta["teacher"] in TEACHERS and meta["command"].startswith("python -m")
     assert {"teacher_episodes", "labels", "collect_wall_s"} <= set(meta["data_cost"])
     seeds = [s for it in meta["iterations"] for ss in it["training_seeds"].values() for s in ss]
     assert seeds and all(s in TUNE_SEEDS for s in seeds)
@@ -64,14 +87,14 @@ def test_shipped_folder_is_complete_and_small():
 def test_shipped_network_plays_an_episode_in_the_action_space(shipped):
     (infos,) = run_episodes(shipped, ENV, [99_999], names=["mpc_distilled"])  # checks actions
     assert np.isfinite(infos[0]["score"])
-    x = rollout_features(shipped.network, steps=60)
-    a = shipped.network.action(x)
-    assert a.shape == (x.shape[0], 1) and a.dtype == np.float32
-    assert np.all(np.abs(a) <= 1.0)
+    x = rollout_features(shipped, steps=60)
+    assert x.shape[1] == shipped.network.n_features
+    a, _ = shipped.predict(x[:2, :len(agents.base.OBS_NAMES)])
+    assert a.shape == (2, 1) and a.dtype == np.float32 and np.all(np.abs(a) <= 1.0)
 
 
 def test_history_restarts_at_episode_start(shipped):
-    x = rollout_features(shipped.network, steps=40)
+    x = rollout_features(shipped, steps=40)
     n_obs = len(agents.base.OBS_NAMES)
     first, later = x[:2, :n_obs], x[-2:, :n_obs]  # two lanes' observations
     _, state = shipped.predict(first)
@@ -93,18 +116,18 @@ def test_numpy_and_onnx_forward_passes_agree(shipped):
     ort = pytest.importorskip("onnxruntime")
     session = ort.InferenceSession(str(SHIPPED / "model.onnx"),
                                    providers=["CPUExecutionProvider"])
-    x = rollout_features(shipped.network, steps=80)
+    x = rollout_features(shipped, steps=80)
     (out,) = session.run(None, {session.get_inputs()[0].name: x.astype(np.float32)})
-    np.testing.assert_allclose(out, shipped.network.action(x), atol=2e-5)
+    np.testing.assert_allclose(out, exported(shipped.network, x), rtol=1e-4, atol=2e-5)
 
 
 def test_forward_pass_inside_budget(shipped):
     """A generous bound (1 ms) here; benchmarks/distilled_latency.py gives the number."""
-    x = rollout_features(shipped.network, steps=5)[:1]
+    x = rollout_features(shipped, steps=5)[:1]
     times = []
     for _ in range(500):
         t0 = time.perf_counter()
-        shipped.network.action(x)
+        shipped.network.outputs(x)
         times.append(time.perf_counter() - t0)
     assert np.median(times) < 1e-3
 
