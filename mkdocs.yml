@@ -41,6 +41,7 @@ nav:
       - The state machine: experiments/state-machine.md
       - PPO: experiments/ppo.md
       - Model-predictive control: experiments/mpc.md
+      - Distillation: experiments/distillation.md
   - API reference:
       - lsdiff_env: api/lsdiff_env.md
       - agents: api/agents.md

@@ -70,11 +70,20 @@ def test_a_sample_of_its_episodes_replays(run: dict, env_id: str) -> None:
 
 
 LADDER = ROOT / "results" / "leaderboard" / "ladder.json.gz"
+#: the shipped mpc_distilled beside the state machine: seeds 1000000..1000029 and
+#: 1000030..1000059 of every id, 1000060..1000119 of the heavy ids
 LADDER_DISTILLED = ROOT / "results" / "leaderboard" / "ladder_distilled.json.gz"
+LADDER_DISTILLED_30 = ROOT / "results" / "leaderboard" / "ladder_distilled_30.json.gz"
+LADDER_DISTILLED_HEAVY = ROOT / "results" / "leaderboard" / "ladder_distilled_heavy_60.json.gz"
 #: the ladder's second 30 episodes of every id (seeds 1000030..1000059), every controller
 LADDER_30 = ROOT / "results" / "leaderboard" / "ladder_30.json.gz"
 #: the heavy ids' third and fourth 30 episodes (seeds 1000060..1000119), every controller
 LADDER_HEAVY = ROOT / "results" / "leaderboard" / "ladder_heavy_60.json.gz"
+#: the ladder's runs in the order they are stacked; a block's controller comes from its
+#: first run that has it, so the distilled runs precede ladder_30 and ladder_heavy_60, which
+#: hold the episodes of the first (behaviour-cloned) network
+LADDER_RUNS = [LADDER, LADDER_DISTILLED, LADDER_DISTILLED_30, LADDER_30, LADDER_DISTILLED_HEAVY,
+               LADDER_HEAVY]
 #: the controllers whose rows are in the ladder's runs, not in the reference run
 LADDER_ONLY = (*MODEL_BASED, "mpc_distilled")
 ORACLE_FILE = ROOT / "benchmarks" / "results" / "headroom_suite.json"
@@ -88,13 +97,13 @@ def test_the_ladder_runs_are_complete_current_and_on_the_page() -> None:
     ladder on 60 episodes of every id and 120 of each heavy id, and docs/leaderboard.md and
     README show their two ladder tables (the suite's on 60 episodes per id, the heavy ids'
     on 120)."""
-    runs = [leaderboard.load_run(path) for path in (LADDER, LADDER_DISTILLED, LADDER_30)]
-    heavy = leaderboard.load_run(LADDER_HEAVY)
-    for run, ids in [(r, SUITE_IDS) for r in runs] + [(heavy, HEAVY_IDS)]:
+    runs = [leaderboard.load_run(path) for path in LADDER_RUNS]
+    for path, run in zip(LADDER_RUNS, runs, strict=True):
         jsonschema.validate(run, json.loads(SCHEMA_FILE.read_text()))
         assert run["complete"] and run["suite_version"] == SUITE_VERSION
-        assert run["config"]["env_ids"] == list(ids)
-    ladder = stack_runs([*runs, heavy])
+        heavy = path in (LADDER_DISTILLED_HEAVY, LADDER_HEAVY)
+        assert run["config"]["env_ids"] == list(HEAVY_IDS if heavy else SUITE_IDS)
+    ladder = stack_runs(runs)
     assert set(LADDER_ONLY) <= set(ladder["config"]["names"])
     for env_id, seeds in ladder["config"]["seeds_by_env"].items():
         assert len(seeds) == (120 if env_id in HEAVY_IDS else 60), env_id
@@ -104,6 +113,21 @@ def test_the_ladder_runs_are_complete_current_and_on_the_page() -> None:
     page, readme = PAGE.read_text(), (ROOT / "README.md").read_text()
     assert all(table in page for table in tables)
     assert tables[0] in readme
+    # the page's and README's command stacks the runs in this order
+    command = " ".join(str(path.relative_to(ROOT)) for path in LADDER_RUNS)
+    assert command in page and command in readme
+
+
+def test_a_ladder_episode_of_mpc_distilled_replays() -> None:
+    """The shipped network's stored episodes are what it plays today, bit for bit (one id
+    of the heavy run, its first three seeds)."""
+    run = leaderboard.load_run(LADDER_DISTILLED_HEAVY)
+    env_id, seeds = "LSDiffPowerChicane-v0", run["config"]["seeds"][:3]
+    ctrl = build_controller(parse_spec("mpc_distilled", list_controllers()), env_id, {})
+    (played,) = run_episodes([ctrl], env_id, seeds)
+    stored = [e["score"] for e in run["episodes"] if e["controller"] == "mpc_distilled"
+              and e["env_id"] == env_id and e["seed"] in seeds]
+    assert stored == [fi["score"] for fi in played]
 
 
 def test_the_heavy_oracle_repeats_the_suite_oracle_on_its_seeds() -> None:

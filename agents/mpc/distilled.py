@@ -1,10 +1,12 @@
-"""``mpc_distilled``: a small network that imitates an MPC teacher from the observations.
+"""``mpc_distilled``: a small network on the observations, taught by a model-based teacher.
 
-The teacher (:func:`agents.mpc.privileged_mpc`) is told the episode's static hidden draws
-(friction, the driver's aggressiveness, the car) and plans on forks of the real car; the
-student sees only what a control unit sees, the observation, and so is given a memory from
-which those draws can be inferred (the braking before turn-in tells the friction, the
-apex speed the aggressiveness, cruise throttle and engine speed the car):
+The teacher plans or rolls out on forks of the real car with the episode's hidden draws
+(an MPC, ``mpc_privileged`` or ``mpc`` (:class:`agents.mpc.MPCController`), or the
+rollout over the state machine, :mod:`agents.mpc.advantage`, which the shipped network
+learnt from); the student sees only what a control unit sees, the observation, and so is
+given a memory from which those draws can be inferred (the braking before turn-in tells
+the friction, the apex speed the aggressiveness, cruise throttle and engine speed the
+car):
 
 * the last ``frames`` observations, ``stride`` control steps apart (the current one first;
   at an episode's start the missing past is the first observation repeated);
@@ -18,8 +20,8 @@ the state machine instead: the state machine, calibrated for the id as the bench
 it, gives its share ``b`` as one more feature (the last), and the network's share is
 ``clip(b + A tanh(z), 0, 1)``; with ``z = 0`` it is the state machine. Inference runs in
 NumPy from the weights in ``weights.npz`` (no torch); the same network, normalisation
-included, is exported to ``model.onnx`` (input ``obs``, the features ``(n, n_features)``, output
-``action`` ``(n, 1)``).
+included, is exported to ``model.onnx`` (input ``obs``, the features ``(n, n_features)``,
+output ``action`` ``(n, 1)``).
 
 An *option* network (``rule``, an :class:`OptionRule`) drives the state machine too but
 chooses instead of correcting: its outputs are the predicted gains (m/s of episode score)
