@@ -31,8 +31,7 @@ from agents.mpc.distilled import (
     HistorySpec,
     MLPNetwork,
     ObsHistory,
-    base_state_machine,
-    with_base_share,
+    StudentInput,
 )
 
 ENV = "LSDiffCorner-v0"
@@ -46,15 +45,9 @@ def rollout_features(ctrl: DistilledController, steps: int = 120, n: int = 2) ->
     net = ctrl.network
     try:
         obs, _ = venv.reset(seed=list(range(99_000, 99_000 + n)))
-        history, rows, state = ObsHistory(n, net.spec), [], None
-        base = base_state_machine(ENV) if net.has_base else None
-        base_state = None if base is None else base.initial_state(n)
+        inputs, rows, state = StudentInput(n, net.spec, ENV, net.has_base), [], None
         for _ in range(steps):
-            x = history.push(obs)
-            if base is not None:
-                base_action, base_state = base.act(obs, base_state)
-                x = with_base_share(x, base_action)
-            rows.append(x)
+            rows.append(inputs.push(obs)[0])
             action, state = ctrl.predict(obs, state)
             obs, *_ = venv.step(action)
     finally:

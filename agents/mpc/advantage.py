@@ -32,17 +32,16 @@ import lsdiff_env
 from agents.base import Controller
 from agents.bench.rollout import run_episodes
 from lsdiff_env.envs.batch import CornerBatch
-from lsdiff_env.envs.kernel import EPISODE, EXIT, RUNNING
+from lsdiff_env.score import FAILURE_SCORE
 
 from .distilled import (
     DistilledController,
     HistorySpec,
     MLPNetwork,
-    ObsHistory,
     OptionRule,
-    base_state_machine,
-    with_base_share,
+    StudentInput,
 )
+from .planner import roll_to_end
 
 
 def option_scores(real: CornerBatch, lanes: np.ndarray, model: CornerBatch,
@@ -59,27 +58,30 @@ def option_scores(real: CornerBatch, lanes: np.ndarray, model: CornerBatch,
         model.fork(int(lane), rows[j * k:(j + 1) * k], source=real)
     forced = np.tile(np.concatenate([[np.nan], levels]), len(lanes))
     state = np.repeat(base_state, k, axis=0)
-    model.active[:] = 0
-    model.active[rows] = 1
-    live = np.ones(rows.size, dtype=bool)
-    scores = np.zeros(rows.size)
-    step = 0
-    while live.any():
+
+    def share_at(step: int) -> np.ndarray:
+        nonlocal state
         action, state = base.act(model.obs[rows], state)
         share = 0.5 * (np.asarray(action, dtype=np.float64)[:, 0] + 1.0)
-        if step < hold:
-            share = np.where(np.isnan(forced), share, forced)
-        model.act[rows] = 2.0 * share - 1.0
-        model.step()
-        step += 1
-        ended = live & (model.outcome[rows] != RUNNING)
-        if ended.any():
-            done = rows[ended]
-            scores[ended] = np.where(model.outcome[done] == EXIT,
-                                     model.A[done, EPISODE.exit_speed], 0.0)
-            model.active[done] = 0
-            live &= ~ended
+        return np.where(np.isnan(forced), share, forced) if step < hold else share
+
+    exited, speed, _ = roll_to_end(model, rows, share_at)
+    scores = np.where(exited, speed, FAILURE_SCORE)
     return scores.reshape(len(lanes), k)
+
+
+def step_playing(venv: Any, action: np.ndarray, playing: np.ndarray,
+                 scores: np.ndarray) -> np.ndarray:
+    """Step the vector environment ``venv`` with ``action`` ``(n, 1)``; the lanes of the
+    mask ``playing`` whose episode ends get its score (:func:`lsdiff_env.episode_score`)
+    in ``scores`` and leave ``playing`` (both in place: a lane's later, autoreset,
+    episodes are not played). Returns the observations."""
+    obs, _, term, trunc, info = venv.step(action.reshape(-1, 1))
+    for i in np.flatnonzero((term | trunc) & playing):
+        scores[i] = lsdiff_env.episode_score(
+            {"outcome": str(info["outcome"][i]), "exit_speed": info["exit_speed"][i]})
+    playing &= ~(term | trunc)
+    return obs
 
 
 def collect_gains(env_id: str, seeds: Sequence[int], spec: HistorySpec,
@@ -107,22 +109,20 @@ def collect_gains(env_id: str, seeds: Sequence[int], spec: HistorySpec,
         obs, _ = venv.reset(seed=[int(s) for s in seeds])
         real = venv.unwrapped.batch
         model = CornerBatch(n * (1 + len(levels)), real.config)
-        base = base_state_machine(env_id)
-        base_state = base.initial_state(n)
+        inputs = StudentInput(n, spec, env_id, with_base=True)
         driver = None if student is None else DistilledController(
             env_id, network=MLPNetwork.from_arrays(student))
         driver_state = None if driver is None else driver.initial_state(n)
-        history = ObsHistory(n, spec)
         playing = np.ones(n, dtype=bool)
         scores, step = np.zeros(n), 0
         while playing.any():
-            before = base_state.copy()
-            base_action, base_state = base.act(obs, base_state)
-            x = with_base_share(history.push(obs), base_action)
+            before = inputs.base_state.copy()
+            x, base_action = inputs.push(obs)
             if step % label_every == 0:
                 lanes = np.flatnonzero(playing)
                 t1 = time.perf_counter()
-                s = option_scores(real, lanes, model, base, before[lanes], levels, rule.hold)
+                s = option_scores(real, lanes, model, inputs.base, before[lanes], levels,
+                                  rule.hold)
                 decisions.append((time.perf_counter() - t1) * 1e3 / lanes.size)
                 features.append(x[lanes].astype(np.float32))
                 gains.append((s[:, 1:] - s[:, :1]).astype(np.float32))
@@ -132,15 +132,11 @@ def collect_gains(env_id: str, seeds: Sequence[int], spec: HistorySpec,
             else:
                 action, driver_state = driver.act(obs, driver_state)
             action = np.where(playing[:, None], action, 0.0).astype(np.float32)
-            obs, _, term, trunc, info = venv.step(action.reshape(n, 1))
+            obs = step_playing(venv, action, playing, scores)
             step += 1
-            for i in np.flatnonzero((term | trunc) & playing):
-                scores[i] = lsdiff_env.episode_score(
-                    {"outcome": str(info["outcome"][i]), "exit_speed": info["exit_speed"][i]})
-            playing &= ~(term | trunc)  # a lane's later (autoreset) episodes are not played
     finally:
         venv.close()
-    (paired,) = run_episodes(base, env_id, seeds, names=["state_machine"])
+    (paired,) = run_episodes(inputs.base, env_id, seeds, names=["state_machine"])
     target = np.concatenate(gains)
     return {"features": np.concatenate(features), "target": target,
             "stakes": np.concatenate(stakes), "episodes": n, "labels": int(target.shape[0]),
@@ -149,4 +145,4 @@ def collect_gains(env_id: str, seeds: Sequence[int], spec: HistorySpec,
             "decision_ms": float(np.mean(decisions)) if decisions else 0.0}
 
 
-__all__ = ["collect_gains", "option_scores"]
+__all__ = ["collect_gains", "option_scores", "step_playing"]

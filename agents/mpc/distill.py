@@ -60,12 +60,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import lsdiff_env
 from agents.bench.rollout import run_episodes
 from agents.bench.suite import SUITE_IDS, TUNE_SEEDS, calibration
 from agents.registry import make_controller
 
-from .advantage import collect_gains
+from .advantage import collect_gains, step_playing
 from .distilled import (
     META_FILE,
     ONNX_FILE,
@@ -73,10 +72,8 @@ from .distilled import (
     DistilledController,
     HistorySpec,
     MLPNetwork,
-    ObsHistory,
     OptionRule,
-    base_state_machine,
-    with_base_share,
+    StudentInput,
 )
 
 log = logging.getLogger(__name__)
@@ -296,16 +293,11 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
         ctrl = make_controller(teacher_name, **{**calibration(teacher_name, env_id), **teacher})
         playing = np.ones(n, dtype=bool)
         ctrl.attach(venv.unwrapped.batch, np.arange(n), playing)
-        history = ObsHistory(n, spec)
-        base = base_state_machine(env_id) if residual else None
-        base_state = None if base is None else base.initial_state(n)
+        inputs = StudentInput(n, spec, env_id, with_base=bool(residual))
         state, scores = None, np.zeros(n)
         while playing.any():
             told, state = ctrl.predict(obs, state)
-            x = history.push(obs)
-            if base is not None:
-                base_action, base_state = base.act(obs, base_state)
-                x = with_base_share(x, base_action)
+            x, _ = inputs.push(obs)
             share = 0.5 * (told[:, 0].astype(np.float64) + 1.0)
             features.append(x[playing].astype(np.float32))
             labels.append(share[playing].astype(np.float32))
@@ -313,11 +305,7 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
             if net is not None and mixture < 1.0:
                 share = mixture * share + (1.0 - mixture) * net.share(x)
             action = np.where(playing, 2.0 * share - 1.0, 0.0).astype(np.float32)
-            obs, _, term, trunc, info = venv.step(action.reshape(n, 1))
-            for i in np.flatnonzero((term | trunc) & playing):
-                scores[i] = lsdiff_env.episode_score(
-                    {"outcome": str(info["outcome"][i]), "exit_speed": info["exit_speed"][i]})
-            playing &= ~(term | trunc)  # a lane's later (autoreset) episodes are not played
+            obs = step_playing(venv, action, playing, scores)
     finally:
         venv.close()
     decisions = ctrl.timing.decision_ms

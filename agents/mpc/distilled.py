@@ -495,3 +495,25 @@ def with_base_share(features: np.ndarray, base_action: np.ndarray) -> np.ndarray
     column (a residual network's input)."""
     share = 0.5 * (np.asarray(base_action, dtype=np.float64).reshape(-1, 1) + 1.0)
     return np.concatenate([features, share], axis=1)
+
+
+class StudentInput:
+    """A student's input, step by step, for ``n`` lanes from their episodes' start: its
+    :class:`ObsHistory` of the observations and, with ``env_id`` (a residual or option
+    network's base), the share of the state machine calibrated for it as the last
+    feature. :attr:`base` and :attr:`base_state` are that state machine and its state."""
+
+    def __init__(self, n: int, spec: HistorySpec, env_id: str | None = None,
+                 with_base: bool = False) -> None:
+        self.history = ObsHistory(n, spec)
+        self.base = base_state_machine(env_id) if with_base else None
+        self.base_state = None if self.base is None else self.base.initial_state(n)
+
+    def push(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The features ``(n, n_features)`` of the observation batch ``obs`` and the state
+        machine's action ``(n, 1)`` on it (None without a base)."""
+        features = self.history.push(obs)
+        if self.base is None:
+            return features, None
+        action, self.base_state = self.base.act(obs, self.base_state)
+        return with_base_share(features, action), action

@@ -19,6 +19,7 @@ lane ``j``'s candidates are the model lanes ``j * candidates ...``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,24 +156,36 @@ class Planner:
         for lane, j in zip(lanes, js, strict=True):
             m.fork(int(lane), self._rows(j), source=real, scenario=False)
         shares = plans.reshape(-1, self.n_seg)
-        m.active[:] = 0
-        m.active[rows] = 1
-        live = np.ones(rows.size, dtype=bool)
-        fitness = np.empty(rows.size)
-        step = 0
-        while live.any():
-            seg = min(step // self.segment_steps, self.n_seg - 1)
-            m.act[rows] = 2.0 * shares[:, seg] - 1.0
-            m.step()
-            step += 1
-            ended = live & (m.outcome[rows] != RUNNING)
-            if ended.any():
-                done = rows[ended]
-                covered = np.clip(m.D[done, DRIVER.s]
-                                  / np.maximum(m.Q[done, SCENARIO.s_exit], 1e-9),
-                                  0.0, 1.0)
-                fitness[ended] = np.where(m.outcome[done] == EXIT, m.A[done, EPISODE.exit_speed],
-                                          covered - 1.0)
-                m.active[done] = 0
-                live &= ~ended
+        exited, speed, covered = roll_to_end(
+            m, rows, lambda step: shares[:, min(step // self.segment_steps, self.n_seg - 1)])
+        fitness = np.where(exited, speed, covered - 1.0)
         return fitness.reshape(len(js), self.k)
+
+
+def roll_to_end(model: CornerBatch, rows: np.ndarray, share_at: Callable[[int], np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step ``model``'s lanes ``rows`` (running episodes; every other lane is left alone)
+    with the clutch shares ``share_at(step)`` ``(len(rows),)`` (step 0 the first) until
+    each episode ends; return per row whether it ended at the exit line, its exit speed
+    (m/s) and the share of the road it covered (in [0, 1]), read at its end."""
+    model.active[:] = 0
+    model.active[rows] = 1
+    live = np.ones(rows.size, dtype=bool)
+    exited = np.zeros(rows.size, dtype=bool)
+    speed = np.zeros(rows.size)
+    covered = np.zeros(rows.size)
+    step = 0
+    while live.any():
+        model.act[rows] = 2.0 * share_at(step) - 1.0
+        model.step()
+        step += 1
+        ended = live & (model.outcome[rows] != RUNNING)
+        if ended.any():
+            done = rows[ended]
+            exited[ended] = model.outcome[done] == EXIT
+            speed[ended] = model.A[done, EPISODE.exit_speed]
+            covered[ended] = np.clip(model.D[done, DRIVER.s]
+                                     / np.maximum(model.Q[done, SCENARIO.s_exit], 1e-9), 0.0, 1.0)
+            model.active[done] = 0
+            live &= ~ended
+    return exited, speed, covered
