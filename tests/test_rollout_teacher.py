@@ -11,7 +11,7 @@ import pytest
 
 from agents.bench.rollout import run_episodes
 from agents.mpc.advantage import option_scores
-from agents.mpc.distill import DistillSettings, distill, fit_gains
+from agents.mpc.distill import DistillSettings, distill, fit_gains, refit
 from agents.mpc.distilled import (
     DistilledController,
     HistorySpec,
@@ -42,7 +42,7 @@ def play_greedy_on_true_gains(hold: int) -> tuple[np.ndarray, np.ndarray]:
         held = np.full(n, np.nan)
         while playing.any():
             before = state.copy()
-            action, state = sm.act(obs, state)
+            action, state = sm.act(obs.astype(np.float64), state)
             if step % hold == 0:
                 lanes = np.flatnonzero(playing)
                 s = option_scores(real, lanes, model, sm, before[lanes], LEVELS, hold)
@@ -64,16 +64,15 @@ def play_greedy_on_true_gains(hold: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_the_state_machine_option_replays_its_episode_and_greedy_never_loses():
-    """Column 0 of the first decision is the state machine's own episode (the fork is
-    exact, and this id has no sensor noise; the model batch, of another size, may take the
-    other compiled kernel, equal to rounding); choosing the best option at every
+    """Column 0 of the first decision is the state machine's own episode, bit for bit (the
+    fork is exact, and this id has no sensor noise); choosing the best option at every
     decision (the rollout algorithm on the true model) scores at least as much on every
     seed, and more on some: the labels carry a real gain."""
     greedy, first = play_greedy_on_true_gains(hold=25)
     sm = base_state_machine(ENV)
     (infos,) = run_episodes(sm, ENV, SEEDS, names=["state_machine"])
     sm_scores = np.array([fi["score"] for fi in infos])
-    np.testing.assert_allclose(first, sm_scores, rtol=1e-7)
+    np.testing.assert_array_equal(first, sm_scores)
     assert np.all(greedy >= sm_scores - 1e-9)
     assert greedy.mean() > sm_scores.mean() + 0.05
 
@@ -143,6 +142,15 @@ def test_bad_rules_and_settings_are_refused():
         DistillSettings(teacher_name="rollout", residual=0.5)
     with pytest.raises(ValueError, match="multiple of the control period"):
         DistillSettings(teacher_name="rollout", hold=0.03)
+    with pytest.raises(ValueError, match="multiple of the control period"):
+        DistillSettings(teacher_name="rollout", label_every=float("nan"))
+    with pytest.raises(ValueError, match="rollout teacher only"):
+        DistillSettings(teacher_name="mpc", ensemble=3)
+    with pytest.raises(ValueError, match="not finite"):
+        OptionRule().choose(np.array([[0.0, np.nan, 1.0, 0.0, 0.0]]))
+    assert OptionRule(levels=[0, 1]).levels == (0.0, 1.0)
+    with pytest.raises(ValueError, match="hidden"):
+        MLPNetwork.ensemble([])
     net = option_network(OptionRule())
     with pytest.raises(ValueError, match="DistilledController"):
         net.share(np.zeros((1, net.n_features)))
@@ -186,3 +194,8 @@ def test_tiny_rollout_run_writes_a_playable_folder(tmp_path):
     x = np.random.default_rng(1).normal(size=(4, ctrl.network.n_features))
     (out,) = session.run(["gain"], {"obs": x.astype(np.float32)})
     np.testing.assert_allclose(out, ctrl.network.outputs(x), rtol=1e-4, atol=1e-4)
+    again = refit(tmp_path, tmp_path / "refit", settings, command="test", progress=False)
+    assert again["teacher"] == "rollout" and again["samples"] == meta["data_cost"]["labels"]
+    with pytest.raises(ValueError, match="--teacher-controller rollout"):
+        refit(tmp_path, tmp_path / "bad", DistillSettings(ids=(ENV,), residual=0.5),
+              progress=False)

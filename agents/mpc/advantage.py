@@ -61,7 +61,8 @@ def option_scores(real: CornerBatch, lanes: np.ndarray, model: CornerBatch,
 
     def share_at(step: int) -> np.ndarray:
         nonlocal state
-        action, state = base.act(model.obs[rows], state)
+        # float64, as Controller.predict gives the state machine its observations
+        action, state = base.act(model.obs[rows].astype(np.float64), state)
         share = 0.5 * (np.asarray(action, dtype=np.float64)[:, 0] + 1.0)
         return np.where(np.isnan(forced), share, forced) if step < hold else share
 
@@ -130,7 +131,7 @@ def collect_gains(env_id: str, seeds: Sequence[int], spec: HistorySpec,
             if driver is None:
                 action = base_action
             else:
-                action, driver_state = driver.act(obs, driver_state)
+                action, driver_state = driver.act(obs.astype(np.float64), driver_state)
             action = np.where(playing[:, None], action, 0.0).astype(np.float32)
             obs = step_playing(venv, action, playing, scores)
             step += 1

@@ -53,7 +53,7 @@ import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -82,6 +82,8 @@ log = logging.getLogger(__name__)
 TRAIN_SEED_END = 90_000
 #: the suite's control period (s): every id runs its controller at 50 Hz
 CONTROL_DT = 0.02
+#: the settings of the rollout teacher and its option student alone
+ROLLOUT_ONLY = ("hold", "decide_every", "threshold", "label_every", "ensemble", "huber")
 #: first validation seed of the ids (id j's are VALIDATION_SEED_BASE + 100 j + k)
 VALIDATION_SEED_BASE = 90_000
 #: first seed of the held-out evaluation (id j's are EVALUATION_SEED_BASE + 200 j + k)
@@ -178,13 +180,24 @@ class DistillSettings:
         if self.shrink and not self.residual:
             raise ValueError(f"shrink = {self.shrink} pulls a residual student's correction "
                              f"to 0: it needs residual > 0")
-        if self.rollout and (self.residual or self.stakes):
-            raise ValueError("the rollout teacher's student is an option network: it takes "
-                             "no residual and no stakes weights")
-        if not (np.isfinite(self.huber) and self.huber > 0.0):
-            raise ValueError(f"huber = {self.huber}: expected a threshold > 0 m/s")
-        self.steps("label_every")
-        self.rule  # noqa: B018  (validates hold, decide_every and threshold)
+        if self.rollout:
+            if self.residual or self.stakes:
+                raise ValueError("the rollout teacher's student is an option network: it "
+                                 "takes no residual and no stakes weights")
+            if not (np.isfinite(self.huber) and self.huber > 0.0):
+                raise ValueError(f"huber = {self.huber}: expected a threshold > 0 m/s")
+            self.steps("label_every")
+            try:
+                self.rule  # noqa: B018  (validates hold, decide_every and threshold)
+            except ValueError as err:
+                raise ValueError(f"{err} (--hold, --decide-every, --threshold)") from None
+        else:
+            defaults = {f.name: f.default for f in fields(self) if f.name in ROLLOUT_ONLY}
+            changed = sorted(n for n in ROLLOUT_ONLY if getattr(self, n) != defaults[n])
+            if changed:
+                raise ValueError(f"{', '.join(changed)} apply to the rollout teacher only: "
+                                 f"pass --teacher-controller rollout, or leave them at their "
+                                 f"defaults")
         unknown = sorted(set(self.ids) - set(SUITE_IDS))
         if unknown or not self.ids:
             raise ValueError(f"ids {list(self.ids)}: choose among {', '.join(SUITE_IDS)}")
@@ -204,6 +217,9 @@ class DistillSettings:
         """The time setting ``name`` (s) in control steps; a ``ValueError`` unless a whole
         number of them (>= 1)."""
         value = getattr(self, name)
+        if not np.isfinite(value):
+            raise ValueError(f"DistillSettings.{name} = {value} s: expected a positive "
+                             f"multiple of the control period {CONTROL_DT} s")
         k = round(value / CONTROL_DT)
         if k < 1 or abs(k * CONTROL_DT - value) > 1e-9:
             raise ValueError(f"DistillSettings.{name} = {value} s: expected a positive "
@@ -605,15 +621,15 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
                 data_env.append(np.full(part["labels"], SUITE_IDS.index(env_id), np.int16))
             _save_dataset(out / "dataset.npz", data_x, data_y, data_w, data_it, data_env)
         collect_wall = time.perf_counter() - t0
-        features, share = np.concatenate(data_x), np.concatenate(data_y)
+        features, target = np.concatenate(data_x), np.concatenate(data_y)
         mask = np.concatenate(data_it) <= i
-        features, share = features[mask], share[mask]
+        features, target = features[mask], target[mask]
         label_stakes = np.concatenate(data_w)[mask]
         played = _played(parts, settings.ids) if parts else None
         if played is not None:
             log.info("iteration %d: %d labels this iteration, %d in all, %.1f s wall; played "
                      "%.3f m/s (%d failures), state machine %.3f m/s (%d) on the same seeds",
-                     i, labels_i, len(share), collect_wall, played["mean"],
+                     i, labels_i, len(target), collect_wall, played["mean"],
                      played["failures"], played["state_machine_mean"],
                      played["state_machine_failures"])
         saved = out / f"iteration_{i}.npz"
@@ -621,13 +637,13 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             net = MLPNetwork.load(saved)
             train: dict[str, Any] = {"wall_s": 0.0, "resumed": 1.0}
         else:
-            net, train = (fit_gains(features, share, settings, seed=settings.seed + i)
+            net, train = (fit_gains(features, target, settings, seed=settings.seed + i)
                           if settings.rollout else
-                          fit(features, share, settings, seed=settings.seed + i,
+                          fit(features, target, settings, seed=settings.seed + i,
                               stakes=label_stakes))
             np.savez(saved, **net.arrays())
             log.info("iteration %d: fit on %d samples, loss %.5f (first epoch %.5f), %.1f s",
-                     i, len(share), train["loss"], train["loss_first"], train["wall_s"])
+                     i, len(target), train["loss"], train["loss_first"], train["wall_s"])
         student = net.arrays()
         t1 = time.perf_counter()
         validation: dict[str, dict[str, Any]] = {}
@@ -645,7 +661,7 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
             "iteration": i, "beta": mix, "training_seeds": dict(zip(settings.ids, seeds[i],
                                                                      strict=True)),
             "teacher_episodes": len(settings.ids) * settings.episodes_per_id,
-            "labels": labels_i, "samples_total": len(share), "resumed": resumed,
+            "labels": labels_i, "samples_total": len(target), "resumed": resumed,
             "collect_wall_s": None if resumed else round(collect_wall, 2),
             "collect_cpu_s": None if resumed else round(sum(p["cpu_s"] for p in parts), 2),
             "teacher_decision_ms": None if resumed else round(float(np.mean(
@@ -690,21 +706,29 @@ def distill(out: str | Path, settings: DistillSettings, command: str | None = No
     return meta
 
 
-def _read_labels(data_run: Path, width: int, need_stakes: bool
+def _read_labels(data_run: Path, settings: DistillSettings
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The features, labels and stakes of ``data_run/dataset.npz``, checked against the
-    student's input ``width`` (and for stakes where ``need_stakes``)."""
+    student of ``settings``: its input's width, its kind of labels (the gains of the
+    rollout teacher's levels, or a share), and stakes where it weighs by them."""
     with np.load(data_run / "dataset.npz") as data:
-        features, share = data["features"], _target(data)
+        features, target = data["features"], _target(data)
         stakes = data["stakes"] if "stakes" in data.files else None
+    width, need_stakes = settings.n_features, bool(settings.stakes)
     if features.shape[1] != width:
         raise ValueError(f"{data_run}/dataset.npz has {features.shape[1]} features, this "
                          f"student takes {width}: use the data run's --frames, --stride, "
-                         f"--no-memory and --residual (on or off)")
+                         f"--no-memory, --residual (on or off) and --teacher-controller")
+    expected = (len(settings.rule.levels),) if settings.rollout else ()
+    if target.shape[1:] != expected:
+        kind = "the gains of a rollout run" if target.ndim == 2 else "an MPC teacher's shares"
+        raise ValueError(f"{data_run}/dataset.npz holds {kind} (labels of shape "
+                         f"{target.shape}): refit it with the --teacher-controller it was "
+                         f"collected with")
     if stakes is None and need_stakes:
         raise ValueError(f"{data_run}/dataset.npz has no stakes (collected before they were "
                          f"recorded): refit it without --stakes")
-    return features, share, stakes
+    return features, target, stakes
 
 
 def refit(data_runs: str | Path | Sequence[str | Path], out: str | Path,
@@ -728,24 +752,6 @@ def refit(data_runs: str | Path | Sequence[str | Path], out: str | Path,
     if not runs:
         raise ValueError("refit needs at least one data run")
     out = Path(out)
-    width = settings.n_features
-    parts = [_read_labels(run, width, bool(settings.stakes)) for run in runs]
-    features = np.concatenate([p[0] for p in parts])
-    share = np.concatenate([p[1] for p in parts])
-    stakes = (None if any(p[2] is None for p in parts)
-              else np.concatenate([p[2] for p in parts]))
-    t0 = time.perf_counter()
-    net, train = (fit_gains(features, share, settings, seed=settings.seed) if settings.rollout
-                  else fit(features, share, settings, seed=settings.seed, stakes=stakes))
-    out.mkdir(parents=True, exist_ok=True)
-    net.save(out)
-    net.export_onnx(out / ONNX_FILE)
-    val = {e: validation_seeds(e, settings.val_episodes) for e in settings.ids} \
-        if settings.val_episodes else {}
-    with tqdm(total=len(val), desc="validate", disable=not progress, unit="id") as bar:
-        results = _map(validate, [(e, s_, net.arrays()) for e, s_ in val.items()],
-                       settings.workers, bar)
-    validation = dict(zip(val, results, strict=True))
     sources = []
     for run in runs:
         source = json.loads((run / META_FILE).read_text())
@@ -755,14 +761,34 @@ def refit(data_runs: str | Path | Sequence[str | Path], out: str | Path,
     if len(teachers) > 1:
         raise ValueError(f"the data runs have different teachers {teachers}: pool the runs "
                          f"of one teacher")
+    if (teachers[0] == "rollout") != settings.rollout:
+        raise ValueError(f"the data runs' teacher is {teachers[0]}: refit them with "
+                         f"--teacher-controller {teachers[0]}")
+    parts = [_read_labels(run, settings) for run in runs]
+    features = np.concatenate([p[0] for p in parts])
+    target = np.concatenate([p[1] for p in parts])
+    stakes = (None if any(p[2] is None for p in parts)
+              else np.concatenate([p[2] for p in parts]))
+    t0 = time.perf_counter()
+    net, train = (fit_gains(features, target, settings, seed=settings.seed) if settings.rollout
+                  else fit(features, target, settings, seed=settings.seed, stakes=stakes))
+    out.mkdir(parents=True, exist_ok=True)
+    net.save(out)
+    net.export_onnx(out / ONNX_FILE)
+    val = {e: validation_seeds(e, settings.val_episodes) for e in settings.ids} \
+        if settings.val_episodes else {}
+    with tqdm(total=len(val), desc="validate", disable=not progress, unit="id") as bar:
+        results = _map(validate, [(e, s_, net.arrays()) for e, s_ in val.items()],
+                       settings.workers, bar)
+    validation = dict(zip(val, results, strict=True))
     meta: dict[str, Any] = {
         "controller": "mpc_distilled", "teacher": sources[0]["teacher"],
         "command": command if command is not None else " ".join(
             ["python -m agents.mpc.distill", *sys.argv[1:]]),
         "refit_of": sources[0] if len(sources) == 1 else {"runs": sources},
         "settings": asdict(settings) | {"ids": list(settings.ids)},
-        "spec": asdict(settings.spec), "n_features": width,
-        "validation_seeds": val, "samples": len(share),
+        "spec": asdict(settings.spec), "n_features": settings.n_features,
+        "validation_seeds": val, "samples": len(target),
         "label_stakes": None if stakes is None else _stakes_summary(stakes),
         "train": {k: round(v, 6) for k, v in train.items()},
         "validation": _summary(validation) if validation else None,

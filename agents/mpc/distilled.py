@@ -145,6 +145,7 @@ class OptionRule:
 
     def __post_init__(self) -> None:
         levels = np.asarray(self.levels, dtype=np.float64)
+        object.__setattr__(self, "levels", tuple(float(v) for v in levels.ravel()))
         if levels.ndim != 1 or not levels.size or not np.all((levels >= 0) & (levels <= 1)):
             raise ValueError(f"OptionRule.levels = {self.levels!r}: expected one or more "
                              f"clutch shares in [0, 1]")
@@ -159,7 +160,11 @@ class OptionRule:
 
     def choose(self, gains: np.ndarray) -> np.ndarray:
         """The level each row of ``gains`` ``(n, len(levels))`` holds, NaN where none gains
-        more than the threshold (the state machine plays)."""
+        more than the threshold (the state machine plays); a ``ValueError`` on a
+        non-finite gain."""
+        if not np.all(np.isfinite(gains)):
+            raise ValueError("OptionRule.choose: a predicted gain is not finite: the "
+                             "network's input holds a NaN or an infinity")
         best = np.argmax(gains, axis=1)
         top = gains[np.arange(gains.shape[0]), best]
         return np.where(top > self.threshold, np.asarray(self.levels)[best], np.nan)
@@ -174,7 +179,7 @@ class MLPNetwork:
     spec : its input's :class:`HistorySpec`.
     mean, scale : the features' normalisation ``(x - mean) / scale`` (``(n_features,)``).
     weights, biases : per layer, ``(n_in, n_out)`` and ``(n_out,)``; the last layer has one
-        output, the logit of the clutch force share.
+        output, the logit of the clutch force share (an option network's: one per level).
     residual : 0: the output is the share's logit; A in (0, 1]: the output ``z`` corrects
         the state machine's share ``b`` (the last feature) to ``clip(b + A tanh(z), 0, 1)``.
     rule : an :class:`OptionRule`: the outputs are the gains of its levels over the state
@@ -235,6 +240,9 @@ class MLPNetwork:
         """One network whose output is the mean of the ``members``' (same input, its
         normalisation and layer count): their hidden layers side by side, block-diagonal,
         and the output layer averaging them. It is the ensemble, exactly, in one pass."""
+        if not members or len(members[0].weights) < 2:
+            raise ValueError("MLPNetwork.ensemble: needs one or more members with a hidden "
+                             "layer")
         first = members[0]
         if any(m.spec != first.spec or m.rule != first.rule or m.residual != first.residual
                or len(m.weights) != len(first.weights)
@@ -411,7 +419,8 @@ class BaseMemory:
 
 
 class DistilledController(Controller):
-    """``mpc_distilled``: the student network of an MPC teacher (see the module docstring).
+    """``mpc_distilled``: the student network of a model-based teacher (see the module
+    docstring).
 
     Parameters
     ----------
@@ -481,8 +490,8 @@ class DistilledController(Controller):
 
 
 def base_state_machine(env_id: str | None) -> Controller:
-    """The state machine a residual student corrects: its calibration for ``env_id`` (the
-    flagship's if None), as the benchmark makes it."""
+    """The state machine a residual or option student drives with: its calibration for
+    ``env_id`` (the flagship's if None), as the benchmark makes it."""
     from agents.bench.suite import calibration
     from agents.registry import make_controller
 
@@ -499,8 +508,8 @@ def with_base_share(features: np.ndarray, base_action: np.ndarray) -> np.ndarray
 
 class StudentInput:
     """A student's input, step by step, for ``n`` lanes from their episodes' start: its
-    :class:`ObsHistory` of the observations and, with ``env_id`` (a residual or option
-    network's base), the share of the state machine calibrated for it as the last
+    :class:`ObsHistory` of the observations and, ``with_base`` (a residual or option
+    network), the share of the state machine calibrated for ``env_id`` as the last
     feature. :attr:`base` and :attr:`base_state` are that state machine and its state."""
 
     def __init__(self, n: int, spec: HistorySpec, env_id: str | None = None,
@@ -512,6 +521,7 @@ class StudentInput:
     def push(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The features ``(n, n_features)`` of the observation batch ``obs`` and the state
         machine's action ``(n, 1)`` on it (None without a base)."""
+        obs = np.asarray(obs, dtype=np.float64)  # as Controller.predict gives it
         features = self.history.push(obs)
         if self.base is None:
             return features, None

@@ -164,7 +164,7 @@ class Planner:
 
 def roll_to_end(model: CornerBatch, rows: np.ndarray, share_at: Callable[[int], np.ndarray]
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Step ``model``'s lanes ``rows`` (running episodes; every other lane is left alone)
+    """Step ``model``'s lanes ``rows`` (running episodes; every other lane is made inactive)
     with the clutch shares ``share_at(step)`` ``(len(rows),)`` (step 0 the first) until
     each episode ends; return per row whether it ended at the exit line, its exit speed
     (m/s) and the share of the road it covered (in [0, 1]), read at its end."""
