@@ -32,6 +32,7 @@ from agents.mpc.distilled import (
     MLPNetwork,
     ObsHistory,
     StudentInput,
+    base_state_machine,
 )
 
 ENV = "LSDiffCorner-v0"
@@ -45,7 +46,8 @@ def rollout_features(ctrl: DistilledController, steps: int = 120, n: int = 2) ->
     net = ctrl.network
     try:
         obs, _ = venv.reset(seed=list(range(99_000, 99_000 + n)))
-        inputs, rows, state = StudentInput(n, net.spec, ENV, net.has_base), [], None
+        base = base_state_machine(ENV) if net.has_base else None
+        inputs, rows, state = StudentInput(n, net.spec, base), [], None
         for _ in range(steps):
             rows.append(inputs.push(obs)[0])
             action, state = ctrl.predict(obs, state)

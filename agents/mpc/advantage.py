@@ -40,6 +40,7 @@ from .distilled import (
     MLPNetwork,
     OptionRule,
     StudentInput,
+    base_state_machine,
 )
 from .planner import roll_to_end
 
@@ -110,7 +111,7 @@ def collect_gains(env_id: str, seeds: Sequence[int], spec: HistorySpec,
         obs, _ = venv.reset(seed=[int(s) for s in seeds])
         real = venv.unwrapped.batch
         model = CornerBatch(n * (1 + len(levels)), real.config)
-        inputs = StudentInput(n, spec, env_id, with_base=True)
+        inputs = StudentInput(n, spec, base_state_machine(env_id))
         driver = None if student is None else DistilledController(
             env_id, network=MLPNetwork.from_arrays(student))
         driver_state = None if driver is None else driver.initial_state(n)

@@ -74,6 +74,7 @@ from .distilled import (
     MLPNetwork,
     OptionRule,
     StudentInput,
+    base_state_machine,
 )
 
 log = logging.getLogger(__name__)
@@ -309,7 +310,7 @@ def collect(env_id: str, seeds: Sequence[int], spec: HistorySpec,
         ctrl = make_controller(teacher_name, **{**calibration(teacher_name, env_id), **teacher})
         playing = np.ones(n, dtype=bool)
         ctrl.attach(venv.unwrapped.batch, np.arange(n), playing)
-        inputs = StudentInput(n, spec, env_id, with_base=bool(residual))
+        inputs = StudentInput(n, spec, base_state_machine(env_id) if residual else None)
         state, scores = None, np.zeros(n)
         while playing.any():
             told, state = ctrl.predict(obs, state)

@@ -395,26 +395,61 @@ def read_meta(folder: str | Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-@dataclass
-class BaseMemory:
-    """The state of a student with a base state machine: its observation memory, the
-    state machine's state, and for an option network each lane's clock (control steps since
-    its episode's start), the level it holds (NaN: none) and the steps it still holds it."""
+class StudentInput:
+    """A student's input, step by step, for ``n`` lanes from their episodes' start: its
+    :class:`ObsHistory` of the observations and, with a ``base`` (the state machine of a
+    residual or option network), that controller's share as the last feature;
+    :attr:`base_state` is its state."""
 
-    history: ObsHistory
-    base: Any
+    def __init__(self, n: int, spec: HistorySpec, base: Controller | None = None) -> None:
+        self.history = ObsHistory(n, spec)
+        self.base = base
+        self.base_state = None if base is None else base.initial_state(n)
+
+    @property
+    def n(self) -> int:
+        """Number of lanes."""
+        return int(self.history.low.shape[0])
+
+    def reset_lanes(self, lanes: np.ndarray) -> None:
+        """Start the memory (and the base's state) of the lanes in the bool mask ``lanes``
+        afresh."""
+        self.history.reset_lanes(lanes)
+        if self.base is not None:
+            self.base_state = self.base.reset_lanes(self.base_state, lanes)
+
+    def push(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The features ``(n, n_features)`` of the observation batch ``obs`` and the base's
+        action ``(n, 1)`` on it (None without a base)."""
+        obs = np.asarray(obs, dtype=np.float64)  # as Controller.predict gives it
+        features = self.history.push(obs)
+        if self.base is None:
+            return features, None
+        action, self.base_state = self.base.act(obs, self.base_state)
+        return with_base_share(features, action), action
+
+
+@dataclass
+class StudentMemory:
+    """A :class:`DistilledController`'s state: its input's memory (:class:`StudentInput`)
+    and, for an option network, each lane's clock (control steps since its episode's
+    start), the level it holds (NaN: none) and the steps it still holds it."""
+
+    inputs: StudentInput
     clock: np.ndarray
     held: np.ndarray
     left: np.ndarray
 
     @classmethod
-    def start(cls, history: ObsHistory, base: Any) -> BaseMemory:
-        n = history.low.shape[0]
-        return cls(history, base, np.zeros(n, dtype=np.int64), np.full(n, np.nan),
+    def start(cls, inputs: StudentInput) -> StudentMemory:
+        n = inputs.n
+        return cls(inputs, np.zeros(n, dtype=np.int64), np.full(n, np.nan),
                    np.zeros(n, dtype=np.int64))
 
     def reset_lanes(self, lanes: np.ndarray) -> None:
-        """Restart the clock and drop the held level of the lanes in the mask ``lanes``."""
+        """Start the lanes in the bool mask ``lanes`` afresh: their input's memory, clock
+        and held level."""
+        self.inputs.reset_lanes(lanes)
         self.clock[lanes], self.held[lanes], self.left[lanes] = 0, np.nan, 0
 
 
@@ -444,36 +479,22 @@ class DistilledController(Controller):
     def __repr__(self) -> str:
         return f"DistilledController({self.path}, {asdict(self.network.spec)})"
 
-    def initial_state(self, n: int) -> ObsHistory | BaseMemory:
+    def initial_state(self, n: int) -> StudentMemory:
         """Empty memories of ``n`` lanes (and the base state machine's initial state)."""
-        history = ObsHistory(n, self.network.spec)
-        return history if self.base is None else BaseMemory.start(
-            history, self.base.initial_state(n))
+        return StudentMemory.start(StudentInput(n, self.network.spec, self.base))
 
-    def reset_lanes(self, state: ObsHistory | BaseMemory,
-                    lanes: np.ndarray) -> ObsHistory | BaseMemory:
+    def reset_lanes(self, state: StudentMemory, lanes: np.ndarray) -> StudentMemory:
         """Forget the past of the lanes in the bool mask ``lanes``."""
-        if isinstance(state, BaseMemory):
-            state.history.reset_lanes(lanes)
-            state.base = self.base.reset_lanes(state.base, lanes)
-            state.reset_lanes(lanes)
-        else:
-            state.reset_lanes(lanes)
+        state.reset_lanes(lanes)
         return state
 
-    def act(self, obs: np.ndarray, state: ObsHistory | BaseMemory
-            ) -> tuple[np.ndarray, ObsHistory | BaseMemory]:
+    def act(self, obs: np.ndarray, state: StudentMemory) -> tuple[np.ndarray, StudentMemory]:
         """Actions ``(n, 1)`` in [-1, 1] from the network on the lanes' memories."""
-        history = state.history if isinstance(state, BaseMemory) else state
-        if obs.shape[0] != history.low.shape[0]:
-            raise ValueError(f"mpc_distilled: the state holds {history.low.shape[0]} lanes, "
+        if obs.shape[0] != state.inputs.n:
+            raise ValueError(f"mpc_distilled: the state holds {state.inputs.n} lanes, "
                              f"predict got {obs.shape[0]} observations (pass state=None to "
                              f"start afresh)")
-        features = history.push(obs)
-        if not isinstance(state, BaseMemory):
-            return self.network.action(features), state
-        base_action, state.base = self.base.act(obs, state.base)
-        features = with_base_share(features, base_action)
+        features, base_action = state.inputs.push(obs)
         rule = self.network.rule
         if rule is None:
             return self.network.action(features), state
@@ -505,25 +526,3 @@ def with_base_share(features: np.ndarray, base_action: np.ndarray) -> np.ndarray
     share = 0.5 * (np.asarray(base_action, dtype=np.float64).reshape(-1, 1) + 1.0)
     return np.concatenate([features, share], axis=1)
 
-
-class StudentInput:
-    """A student's input, step by step, for ``n`` lanes from their episodes' start: its
-    :class:`ObsHistory` of the observations and, ``with_base`` (a residual or option
-    network), the share of the state machine calibrated for ``env_id`` as the last
-    feature. :attr:`base` and :attr:`base_state` are that state machine and its state."""
-
-    def __init__(self, n: int, spec: HistorySpec, env_id: str | None = None,
-                 with_base: bool = False) -> None:
-        self.history = ObsHistory(n, spec)
-        self.base = base_state_machine(env_id) if with_base else None
-        self.base_state = None if self.base is None else self.base.initial_state(n)
-
-    def push(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """The features ``(n, n_features)`` of the observation batch ``obs`` and the state
-        machine's action ``(n, 1)`` on it (None without a base)."""
-        obs = np.asarray(obs, dtype=np.float64)  # as Controller.predict gives it
-        features = self.history.push(obs)
-        if self.base is None:
-            return features, None
-        action, self.base_state = self.base.act(obs, self.base_state)
-        return with_base_share(features, action), action
