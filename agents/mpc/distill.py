@@ -76,6 +76,7 @@ from .distilled import (
     StudentInput,
     base_state_machine,
 )
+from .planner import control_steps
 
 log = logging.getLogger(__name__)
 
@@ -215,17 +216,8 @@ class DistillSettings:
         return self.teacher_name == "rollout"
 
     def steps(self, name: str) -> int:
-        """The time setting ``name`` (s) in control steps; a ``ValueError`` unless a whole
-        number of them (>= 1)."""
-        value = getattr(self, name)
-        if not np.isfinite(value):
-            raise ValueError(f"DistillSettings.{name} = {value} s: expected a positive "
-                             f"multiple of the control period {CONTROL_DT} s")
-        k = round(value / CONTROL_DT)
-        if k < 1 or abs(k * CONTROL_DT - value) > 1e-9:
-            raise ValueError(f"DistillSettings.{name} = {value} s: expected a positive "
-                             f"multiple of the control period {CONTROL_DT} s")
-        return k
+        """The time setting ``name`` (s) in control steps (:func:`control_steps`)."""
+        return control_steps(f"DistillSettings.{name}", getattr(self, name), CONTROL_DT)
 
     @property
     def rule(self) -> OptionRule:

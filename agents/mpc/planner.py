@@ -78,13 +78,18 @@ class MPCSettings:
 
     def steps(self, name: str, control_dt: float) -> int:
         """The setting ``name`` (``segment`` or ``replan_interval``) in control steps of
-        ``control_dt`` s; a ``ValueError`` if it is not a whole number of them."""
-        value = getattr(self, name)
-        k = round(value / control_dt)
-        if k < 1 or abs(k * control_dt - value) > 1e-9 * max(1.0, value):
-            raise ValueError(f"MPCSettings.{name} = {value} s is not a whole number of "
-                             f"control periods ({control_dt} s): use a multiple of it")
-        return k
+        ``control_dt`` s (:func:`control_steps`)."""
+        return control_steps(f"MPCSettings.{name}", getattr(self, name), control_dt)
+
+
+def control_steps(label: str, value: float, control_dt: float) -> int:
+    """The time ``value`` (s; named ``label`` in the error) in control steps of
+    ``control_dt`` s; a ``ValueError`` unless a whole number of them, at least one."""
+    k = round(value / control_dt) if np.isfinite(value) else 0
+    if k < 1 or abs(k * control_dt - value) > 1e-9 * max(1.0, value):
+        raise ValueError(f"{label} = {value} s is not a whole number of control periods "
+                         f"({control_dt} s): use a positive multiple of the control period")
+    return k
 
 
 class Planner:
